@@ -1,0 +1,118 @@
+//! Rollout backends: where one batch of K rollouts is evaluated and reduced to an update.
+//!
+//! A backend receives the current state, the nominal sequence, the reference slice and the
+//! packed parameters, runs every rollout, turns the costs into weights
+//! (`kernels::reduce::softmax_weights` or its WGSL twin) and returns the weighted noise
+//! sum `Σ_k w_k δu_k` per horizon step together with the weighting's statistics. The
+//! controller owns the nominal sequence and applies the update.
+
+pub mod cpu;
+
+use crate::kernels::cost::CostParams;
+use crate::kernels::dynamics::DynamicsParams;
+use crate::kernels::reduce::{WeightStats, Weighting};
+use crate::kernels::rollout::RolloutParams;
+use crate::state::{ControlF32, StateF32};
+use serde::{Deserialize, Serialize};
+
+/// Everything one batch of rollouts reads.
+#[derive(Clone, Copy, Debug)]
+pub struct RolloutBatch<'a> {
+    /// The state the rollouts start from.
+    pub state: &'a StateF32,
+    /// The nominal control sequence, one per horizon step (N).
+    pub nominal: &'a [ControlF32],
+    /// The reference slice, N + 1 samples from the current time on.
+    pub reference: &'a [StateF32],
+    /// Sample count, horizon, seed, iteration, noise σ, previous thrust.
+    pub rollout: RolloutParams,
+    /// The model.
+    pub dynamics: DynamicsParams,
+    /// The cost.
+    pub cost: CostParams,
+    /// How costs become weights.
+    pub weighting: Weighting,
+    /// Temperature λ.
+    pub lambda: f32,
+}
+
+/// Which kind of backend ran a batch.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum BackendKind {
+    /// The native CPU backend.
+    Cpu,
+    /// The WGSL backend on a wgpu adapter.
+    Gpu,
+}
+
+impl BackendKind {
+    /// `cpu` or `gpu`.
+    pub fn name(self) -> &'static str {
+        match self {
+            BackendKind::Cpu => "cpu",
+            BackendKind::Gpu => "gpu",
+        }
+    }
+}
+
+/// What a backend runs on, for reports.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize)]
+pub struct BackendInfo {
+    /// CPU or GPU.
+    pub kind: BackendKind,
+    /// The adapter's name (the CPU's model for the CPU backend).
+    pub adapter: String,
+    /// The adapter's device type (`Cpu` for the native backend).
+    pub device_type: String,
+}
+
+/// A failure the caller cannot foresee: no adapter, a lost device, a failed map.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum BackendError {
+    /// The requested backend does not exist in this build or on this machine.
+    #[error("{0}")]
+    Unavailable(String),
+    /// The batch does not fit the backend (too many samples, a horizon too long).
+    #[error("{0}")]
+    TooLarge(String),
+    /// The device reported an error.
+    #[error("GPU error: {0}")]
+    Device(String),
+}
+
+/// One batch of rollouts, reduced to the control update.
+pub trait RolloutBackend {
+    /// What this backend runs on.
+    fn info(&self) -> &BackendInfo;
+
+    /// Runs `batch`, writes `Σ_k w_k δu_k` for each horizon step into `update`
+    /// (length N) and returns the weighting's statistics. When every sample is non-finite,
+    /// `update` is zeroed and the statistics say so.
+    fn run_batch(&mut self, batch: &RolloutBatch<'_>, update: &mut [ControlF32]) -> Result<WeightStats, BackendError>;
+
+    /// Copies the costs of the last batch into `out` (length K); for tests and diagnostics.
+    fn last_costs(&mut self, out: &mut [f32]) -> Result<(), BackendError>;
+}
+
+/// Which backend to use.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "lowercase")]
+pub enum BackendChoice {
+    /// A hardware GPU when there is one, else the native CPU backend.
+    Auto,
+    /// The native CPU backend.
+    Cpu,
+    /// The WGSL backend on the best adapter of any type.
+    Gpu,
+}
+
+/// Builds the backend `choice` asks for.
+pub fn create_backend(choice: BackendChoice) -> Result<Box<dyn RolloutBackend>, BackendError> {
+    match choice {
+        BackendChoice::Auto | BackendChoice::Cpu => Ok(Box::new(cpu::CpuBackend::new())),
+        BackendChoice::Gpu => Err(BackendError::Unavailable(
+            "the GPU backend is not built yet; use --backend cpu or auto".to_string(),
+        )),
+    }
+}

@@ -1,0 +1,485 @@
+//! Run configuration as plain data: every field public, documented with its meaning, unit
+//! and default, and checked by `validate()`, which names the offending field.
+//!
+//! Defaults are the paper's model and its Circle preset (`crate::presets`).
+
+use crate::kernels::cost::{CostParams, MAX_PROGRESS_LEVELS};
+use crate::kernels::dynamics::DynamicsParams;
+use crate::kernels::reduce::Weighting;
+use crate::reference::Shape;
+use serde::{Deserialize, Serialize};
+
+/// Longest horizon a controller accepts (steps).
+pub const MAX_HORIZON: usize = 256;
+/// Most samples a controller accepts (the CPU backend's memory is 8 bytes per sample).
+pub const MAX_SAMPLES: usize = 1 << 26;
+
+/// A configuration value that is out of range; names the field.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+#[error("{field} {reason}")]
+pub struct ConfigError {
+    /// Dotted path of the field, e.g. `mppi.samples`.
+    pub field: String,
+    /// What is wrong with it, including the value given.
+    pub reason: String,
+}
+
+fn bad(field: &str, reason: impl Into<String>) -> ConfigError {
+    ConfigError { field: field.to_string(), reason: reason.into() }
+}
+
+fn positive(field: &str, v: f64) -> Result<(), ConfigError> {
+    if v.is_finite() && v > 0.0 {
+        Ok(())
+    } else {
+        Err(bad(field, format!("must be a positive finite number (got {v})")))
+    }
+}
+
+fn non_negative(field: &str, v: f64) -> Result<(), ConfigError> {
+    if v.is_finite() && v >= 0.0 {
+        Ok(())
+    } else {
+        Err(bad(field, format!("must be a non-negative finite number (got {v})")))
+    }
+}
+
+fn finite(field: &str, v: f64) -> Result<(), ConfigError> {
+    if v.is_finite() {
+        Ok(())
+    } else {
+        Err(bad(field, format!("must be finite (got {v})")))
+    }
+}
+
+/// The quadrotor model, shared by the plant and the rollouts.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ModelConfig {
+    /// Mass (kg). Default 1.21.
+    pub mass_kg: f64,
+    /// Linear drag coefficient c_v (N·s/m); the drag acceleration is −(c_v/m)·v. Default 0.1.
+    pub linear_drag: f64,
+    /// Time constant τ_ω of the first-order body-rate response (s). Default 0.1.
+    pub rate_time_constant_s: f64,
+    /// Body-rate damping c_ω (1/s). Default 0.15.
+    pub rate_damping: f64,
+    /// Least thrust (N). Default 0.3.
+    pub thrust_min_n: f64,
+    /// Most thrust (N). Default 19.0.
+    pub thrust_max_n: f64,
+    /// Limit on each commanded body rate (rad/s). Default 5.0.
+    pub rate_command_limit_rad_s: f64,
+    /// Speed norm limit (m/s), applied after each step. Default 30.
+    pub max_speed_m_s: f64,
+    /// Body-rate norm limit (rad/s), applied after each step. Default 8.
+    pub max_rate_rad_s: f64,
+    /// Thrust-rate limit (N/s); 0 turns it off. Default 0 (the paper declares 50 N/s but
+    /// its code leaves it off).
+    pub max_thrust_rate_n_s: f64,
+    /// Control and integration step (s). Default 0.05 (20 Hz).
+    pub dt_s: f64,
+    /// Gravity's magnitude (m/s²). Default 9.81.
+    pub gravity_m_s2: f64,
+}
+
+impl Default for ModelConfig {
+    fn default() -> Self {
+        Self {
+            mass_kg: 1.21,
+            linear_drag: 0.1,
+            rate_time_constant_s: 0.1,
+            rate_damping: 0.15,
+            thrust_min_n: 0.3,
+            thrust_max_n: 19.0,
+            rate_command_limit_rad_s: 5.0,
+            max_speed_m_s: 30.0,
+            max_rate_rad_s: 8.0,
+            max_thrust_rate_n_s: 0.0,
+            dt_s: 0.05,
+            gravity_m_s2: crate::state::G,
+        }
+    }
+}
+
+impl ModelConfig {
+    /// Checks every field; the error names the first bad one.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        positive("model.mass_kg", self.mass_kg)?;
+        non_negative("model.linear_drag", self.linear_drag)?;
+        positive("model.rate_time_constant_s", self.rate_time_constant_s)?;
+        non_negative("model.rate_damping", self.rate_damping)?;
+        non_negative("model.thrust_min_n", self.thrust_min_n)?;
+        positive("model.thrust_max_n", self.thrust_max_n)?;
+        if self.thrust_max_n <= self.thrust_min_n {
+            return Err(bad(
+                "model.thrust_max_n",
+                format!("must exceed model.thrust_min_n ({} <= {})", self.thrust_max_n, self.thrust_min_n),
+            ));
+        }
+        positive("model.rate_command_limit_rad_s", self.rate_command_limit_rad_s)?;
+        positive("model.max_speed_m_s", self.max_speed_m_s)?;
+        positive("model.max_rate_rad_s", self.max_rate_rad_s)?;
+        non_negative("model.max_thrust_rate_n_s", self.max_thrust_rate_n_s)?;
+        positive("model.dt_s", self.dt_s)?;
+        non_negative("model.gravity_m_s2", self.gravity_m_s2)?;
+        Ok(())
+    }
+
+    /// The hover thrust m·g (N).
+    pub fn hover_thrust_n(&self) -> f64 {
+        self.mass_kg * self.gravity_m_s2
+    }
+
+    /// The model as the f32 kernels read it.
+    pub fn to_kernel(&self) -> DynamicsParams {
+        DynamicsParams {
+            mass: self.mass_kg as f32,
+            linear_drag: self.linear_drag as f32,
+            rate_time_constant: self.rate_time_constant_s as f32,
+            rate_damping: self.rate_damping as f32,
+            thrust_min: self.thrust_min_n as f32,
+            thrust_max: self.thrust_max_n as f32,
+            rate_command_limit: self.rate_command_limit_rad_s as f32,
+            max_speed: self.max_speed_m_s as f32,
+            max_rate: self.max_rate_rad_s as f32,
+            max_thrust_rate: self.max_thrust_rate_n_s as f32,
+            dt: self.dt_s as f32,
+            gravity: self.gravity_m_s2 as f32,
+        }
+    }
+}
+
+/// Which reference sample a rollout state is costed against.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum TimeAlignment {
+    /// The state reached after step j (time t + (j+1)·dt) against the reference at the same
+    /// time. Ours, and the default.
+    Aligned,
+    /// The paper code's pairing: that state against the reference at t + j·dt, a one-step
+    /// lag that makes the vehicle trail the reference.
+    Lagged,
+}
+
+/// The MPPI cost (see `kernels::cost`).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct CostConfig {
+    /// Position weight c_p (per m²). Circle: 250.
+    pub position_weight: f64,
+    /// Attitude weight c_q, on the rotation angle divided by π. Circle: 10.
+    pub attitude_weight: f64,
+    /// Velocity weight c_v (per (m/s)²). Circle: 25.
+    pub velocity_weight: f64,
+    /// Body-rate weight c_ω (per (rad/s)²). Circle: 4.
+    pub rate_weight: f64,
+    /// Diagonal of R on `u − u_hover` (thrust, ωx, ωy, ωz). Circle: .003 .04 .04 .08.
+    pub control_weight: [f64; 4],
+    /// Diagonal of R_Δ on the control change between steps. Circle: .008 .08 .08 .15.
+    pub smoothness_weight: [f64; 4],
+    /// Multiplier on the last step's tracking and control cost. Circle: 2.
+    pub terminal_multiplier: f64,
+    /// Progressive-reward thresholds (m), tightest first, at most 8. Circle: .2 .5 1 1.5 2.
+    pub progress_thresholds_m: Vec<f64>,
+    /// Bonus subtracted for the first threshold the position error is under. Circle:
+    /// 100 50 25 10 5.
+    pub progress_bonuses: Vec<f64>,
+    /// Heading-reward weight. Circle: 15.
+    pub heading_weight: f64,
+    /// Time-weight decay: step j's tracking and control cost is weighted exp(−decay·j).
+    /// Circle and Figure-8: 0.05; Tilted circle: 0 (uniform).
+    pub time_decay: f64,
+    /// Least value of a stage cost. Default 0.1.
+    pub stage_floor: f64,
+    /// Least speed (m/s) of vehicle and reference for the heading reward. Default 0.1.
+    pub heading_min_speed_m_s: f64,
+    /// Which reference sample each state is compared with. Default `aligned`.
+    pub time_alignment: TimeAlignment,
+}
+
+impl Default for CostConfig {
+    fn default() -> Self {
+        crate::presets::Preset::Circle.scenario().cost
+    }
+}
+
+impl CostConfig {
+    /// Checks every field; the error names the first bad one.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        non_negative("cost.position_weight", self.position_weight)?;
+        non_negative("cost.attitude_weight", self.attitude_weight)?;
+        non_negative("cost.velocity_weight", self.velocity_weight)?;
+        non_negative("cost.rate_weight", self.rate_weight)?;
+        for (i, v) in self.control_weight.iter().enumerate() {
+            non_negative(&format!("cost.control_weight[{i}]"), *v)?;
+        }
+        for (i, v) in self.smoothness_weight.iter().enumerate() {
+            non_negative(&format!("cost.smoothness_weight[{i}]"), *v)?;
+        }
+        non_negative("cost.terminal_multiplier", self.terminal_multiplier)?;
+        if self.progress_thresholds_m.len() > MAX_PROGRESS_LEVELS {
+            return Err(bad(
+                "cost.progress_thresholds_m",
+                format!("holds at most {MAX_PROGRESS_LEVELS} levels (got {})", self.progress_thresholds_m.len()),
+            ));
+        }
+        if self.progress_bonuses.len() != self.progress_thresholds_m.len() {
+            return Err(bad(
+                "cost.progress_bonuses",
+                format!(
+                    "must have one bonus per threshold ({} bonuses, {} thresholds)",
+                    self.progress_bonuses.len(),
+                    self.progress_thresholds_m.len()
+                ),
+            ));
+        }
+        for (i, v) in self.progress_thresholds_m.iter().enumerate() {
+            positive(&format!("cost.progress_thresholds_m[{i}]"), *v)?;
+        }
+        for (i, v) in self.progress_bonuses.iter().enumerate() {
+            finite(&format!("cost.progress_bonuses[{i}]"), *v)?;
+        }
+        finite("cost.heading_weight", self.heading_weight)?;
+        non_negative("cost.time_decay", self.time_decay)?;
+        finite("cost.stage_floor", self.stage_floor)?;
+        non_negative("cost.heading_min_speed_m_s", self.heading_min_speed_m_s)?;
+        Ok(())
+    }
+
+    /// The cost as the f32 kernels read it, with `hover_thrust` (N) as u_hover's thrust.
+    pub fn to_kernel(&self, hover_thrust: f64) -> CostParams {
+        let mut thresholds = [[0.0f32; 4]; 2];
+        let mut bonuses = [[0.0f32; 4]; 2];
+        for (i, (t, b)) in self.progress_thresholds_m.iter().zip(&self.progress_bonuses).enumerate() {
+            thresholds[i / 4][i % 4] = *t as f32;
+            bonuses[i / 4][i % 4] = *b as f32;
+        }
+        let f4 = |a: &[f64; 4]| [a[0] as f32, a[1] as f32, a[2] as f32, a[3] as f32];
+        CostParams {
+            tracking: [
+                self.position_weight as f32,
+                self.attitude_weight as f32,
+                self.velocity_weight as f32,
+                self.rate_weight as f32,
+            ],
+            control: f4(&self.control_weight),
+            smoothness: f4(&self.smoothness_weight),
+            hover: [hover_thrust as f32, 0.0, 0.0, 0.0],
+            progress_thresholds: thresholds,
+            progress_bonuses: bonuses,
+            progress_levels: self.progress_thresholds_m.len() as u32,
+            lagged: u32::from(self.time_alignment == TimeAlignment::Lagged),
+            terminal_multiplier: self.terminal_multiplier as f32,
+            heading_weight: self.heading_weight as f32,
+            time_decay: self.time_decay as f32,
+            stage_floor: self.stage_floor as f32,
+            heading_min_speed: self.heading_min_speed_m_s as f32,
+            pad: 0.0,
+        }
+    }
+}
+
+/// Sampling and weighting.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct MppiConfig {
+    /// Number of rollouts K per control step. Default 500.
+    pub samples: usize,
+    /// Horizon N (steps of `model.dt_s`). Default 20 (1 s).
+    pub horizon: usize,
+    /// Temperature λ (dimensionless for `normalized`, cost units for `plain`). Default 0.05.
+    pub lambda: f64,
+    /// How costs become weights. Default `normalized` (the paper's code).
+    pub weighting: Weighting,
+    /// Noise standard deviation per channel: thrust (N), body rates (rad/s). Circle:
+    /// 2.8 0.7 0.7 0.5.
+    pub noise_sigma: [f64; 4],
+    /// Noise seed; the same seed gives a bit-identical run. Default 0.
+    pub seed: u64,
+}
+
+impl Default for MppiConfig {
+    fn default() -> Self {
+        crate::presets::Preset::Circle.scenario().mppi
+    }
+}
+
+impl MppiConfig {
+    /// Checks every field; the error names the first bad one.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        if self.samples == 0 || self.samples > MAX_SAMPLES {
+            return Err(bad("mppi.samples", format!("must be in 1..={MAX_SAMPLES} (got {})", self.samples)));
+        }
+        if self.horizon == 0 || self.horizon > MAX_HORIZON {
+            return Err(bad("mppi.horizon", format!("must be in 1..={MAX_HORIZON} (got {})", self.horizon)));
+        }
+        positive("mppi.lambda", self.lambda)?;
+        for (i, v) in self.noise_sigma.iter().enumerate() {
+            non_negative(&format!("mppi.noise_sigma[{i}]"), *v)?;
+        }
+        Ok(())
+    }
+}
+
+/// Sign convention of the altitude error.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum PidSign {
+    /// e = z_ref − z, as the paper writes it. Default.
+    Paper,
+    /// e = z − z_ref, what the paper's code computes through a double negation.
+    Code,
+}
+
+/// The altitude PID added to the MPPI thrust.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct PidConfig {
+    /// Proportional gain (N/m). Default 0.8.
+    pub kp: f64,
+    /// Integral gain (N/(m·s)). Default 0.2.
+    pub ki: f64,
+    /// Derivative gain (N·s/m). Default 0.1.
+    pub kd: f64,
+    /// Bound on |∫e dt| (m·s). Default 5.
+    pub integral_limit: f64,
+    /// Error sign. Default `paper`.
+    pub sign: PidSign,
+}
+
+impl Default for PidConfig {
+    fn default() -> Self {
+        Self { kp: 0.8, ki: 0.2, kd: 0.1, integral_limit: 5.0, sign: PidSign::Paper }
+    }
+}
+
+impl PidConfig {
+    /// Checks every field; the error names the first bad one.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        finite("pid.kp", self.kp)?;
+        finite("pid.ki", self.ki)?;
+        finite("pid.kd", self.kd)?;
+        non_negative("pid.integral_limit", self.integral_limit)?;
+        Ok(())
+    }
+}
+
+/// The reference path.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ReferenceConfig {
+    /// The path's shape. Default `circle`.
+    pub shape: Shape,
+    /// Scale s (m): the circle's radius, the figure-8's half width. Default 4.
+    pub scale_m: f64,
+    /// Altitude h (m) of the path's centre. Default 4.
+    pub altitude_m: f64,
+    /// Period T (s) of one loop. Default 5.
+    pub period_s: f64,
+}
+
+impl Default for ReferenceConfig {
+    fn default() -> Self {
+        Self { shape: Shape::Circle, scale_m: 4.0, altitude_m: 4.0, period_s: 5.0 }
+    }
+}
+
+impl ReferenceConfig {
+    /// Checks every field; the error names the first bad one.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        positive("reference.scale_m", self.scale_m)?;
+        finite("reference.altitude_m", self.altitude_m)?;
+        positive("reference.period_s", self.period_s)?;
+        Ok(())
+    }
+}
+
+/// Everything one flight needs.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Scenario {
+    /// A name for reports. Default `circle`.
+    pub name: String,
+    /// Flight length (s); the reference runs for `duration_s / reference.period_s` loops.
+    /// Default 400.
+    pub duration_s: f64,
+    /// A flight whose position error exceeds this (m) is stopped and reported diverged.
+    /// Default 5.
+    pub divergence_threshold_m: f64,
+    /// The vehicle model (plant and rollouts).
+    pub model: ModelConfig,
+    /// The MPPI cost.
+    pub cost: CostConfig,
+    /// Sampling and weighting.
+    pub mppi: MppiConfig,
+    /// Altitude PID.
+    pub pid: PidConfig,
+    /// The reference path.
+    pub reference: ReferenceConfig,
+}
+
+impl Default for Scenario {
+    fn default() -> Self {
+        crate::presets::Preset::Circle.scenario()
+    }
+}
+
+impl Scenario {
+    /// Checks every field; the error names the first bad one.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        positive("duration_s", self.duration_s)?;
+        positive("divergence_threshold_m", self.divergence_threshold_m)?;
+        self.model.validate()?;
+        self.cost.validate()?;
+        self.mppi.validate()?;
+        self.pid.validate()?;
+        self.reference.validate()?;
+        Ok(())
+    }
+
+    /// Number of plant steps the flight takes.
+    pub fn steps(&self) -> usize {
+        (self.duration_s / self.model.dt_s).round() as usize
+    }
+
+    /// The cost as the kernels read it.
+    pub fn cost_params(&self) -> CostParams {
+        self.cost.to_kernel(self.model.hover_thrust_n())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn defaults_are_valid() {
+        Scenario::default().validate().unwrap();
+    }
+
+    #[test]
+    fn validation_names_the_field() {
+        let mut s = Scenario::default();
+        s.mppi.samples = 0;
+        assert_eq!(s.validate().unwrap_err().to_string(), "mppi.samples must be in 1..=67108864 (got 0)");
+        let mut s = Scenario::default();
+        s.duration_s = f64::NAN;
+        assert_eq!(s.validate().unwrap_err().to_string(), "duration_s must be a positive finite number (got NaN)");
+        let mut s = Scenario::default();
+        s.mppi.lambda = -1.0;
+        assert_eq!(s.validate().unwrap_err().field, "mppi.lambda");
+        let mut s = Scenario::default();
+        s.cost.progress_bonuses.pop();
+        assert_eq!(
+            s.validate().unwrap_err().to_string(),
+            "cost.progress_bonuses must have one bonus per threshold (4 bonuses, 5 thresholds)"
+        );
+        let mut s = Scenario::default();
+        s.model.thrust_max_n = 0.2;
+        assert_eq!(s.validate().unwrap_err().field, "model.thrust_max_n");
+        let mut s = Scenario::default();
+        s.mppi.noise_sigma[2] = f64::INFINITY;
+        assert_eq!(s.validate().unwrap_err().field, "mppi.noise_sigma[2]");
+    }
+}

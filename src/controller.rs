@@ -1,0 +1,175 @@
+//! The MPPI controller with the altitude PID: one call per control step.
+
+use crate::backend::{BackendError, BackendInfo, RolloutBackend, RolloutBatch};
+use crate::config::{ConfigError, Scenario};
+use crate::kernels::cost::CostParams;
+use crate::kernels::dynamics::{clip_control, DynamicsParams};
+use crate::kernels::reduce::{WeightStats, Weighting};
+use crate::kernels::rng::seed_key;
+use crate::kernels::rollout::RolloutParams;
+use crate::pid::AltitudePid;
+use crate::reference::Reference;
+use crate::state::{ControlF32, State, StateF32};
+use serde::Serialize;
+
+/// Why a control step produced no control.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum ControlError {
+    /// The measured state has a NaN or infinite component.
+    #[error("the measured state is not finite: {0:?}")]
+    NonFiniteState(State),
+    /// The configuration is invalid.
+    #[error(transparent)]
+    Config(#[from] ConfigError),
+    /// The backend failed.
+    #[error(transparent)]
+    Backend(#[from] BackendError),
+}
+
+/// How one control step went.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
+pub struct StepStats {
+    /// Smallest rollout cost (NaN when no rollout was finite).
+    pub min_cost: f32,
+    /// Effective sample size of the weights, 1/Σw² (1 ≤ ESS ≤ K; 0 when none was finite).
+    pub effective_sample_size: f32,
+    /// Rollouts whose cost was not finite.
+    pub nonfinite_samples: u32,
+    /// True when every rollout was non-finite and the previous nominal was kept unchanged.
+    pub kept_previous_nominal: bool,
+}
+
+/// The result of one control step.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct StepOutput {
+    /// The control to apply: thrust (N) and body-rate commands (rad/s), clipped.
+    pub control: [f64; 4],
+    /// The altitude PID's thrust correction (N), before clipping.
+    pub pid_thrust: f64,
+    /// How the step went.
+    pub stats: StepStats,
+}
+
+/// MPPI over a rollout backend plus the altitude PID.
+pub struct Controller {
+    backend: Box<dyn RolloutBackend>,
+    dynamics: DynamicsParams,
+    cost: CostParams,
+    weighting: Weighting,
+    lambda: f32,
+    sigma: [f32; 4],
+    seed: [u32; 2],
+    samples: usize,
+    horizon: usize,
+    iteration: u64,
+    nominal: Vec<ControlF32>,
+    update: Vec<ControlF32>,
+    reference_slice: Vec<StateF32>,
+    previous_thrust: f32,
+    pid: AltitudePid,
+}
+
+impl Controller {
+    /// A controller for `scenario` on `backend`, its nominal sequence at hover.
+    pub fn new(scenario: &Scenario, backend: Box<dyn RolloutBackend>) -> Result<Self, ControlError> {
+        scenario.validate()?;
+        let m = &scenario.mppi;
+        let hover = scenario.model.hover_thrust_n() as f32;
+        let f4 = |a: [f64; 4]| [a[0] as f32, a[1] as f32, a[2] as f32, a[3] as f32];
+        Ok(Self {
+            backend,
+            dynamics: scenario.model.to_kernel(),
+            cost: scenario.cost_params(),
+            weighting: m.weighting,
+            lambda: m.lambda as f32,
+            sigma: f4(m.noise_sigma),
+            seed: seed_key(m.seed),
+            samples: m.samples,
+            horizon: m.horizon,
+            iteration: 0,
+            nominal: vec![[hover, 0.0, 0.0, 0.0]; m.horizon],
+            update: vec![[0.0; 4]; m.horizon],
+            reference_slice: vec![[0.0; crate::state::NX]; m.horizon + 1],
+            previous_thrust: hover,
+            pid: AltitudePid::new(scenario.pid.clone(), scenario.model.dt_s),
+        })
+    }
+
+    /// What the rollouts run on.
+    pub fn backend_info(&self) -> &BackendInfo {
+        self.backend.info()
+    }
+
+    /// The nominal control sequence (N steps).
+    pub fn nominal(&self) -> &[ControlF32] {
+        &self.nominal
+    }
+
+    /// Control steps taken so far.
+    pub fn iteration(&self) -> u64 {
+        self.iteration
+    }
+
+    /// One control step from the `measured` state at reference index `i`.
+    ///
+    /// Runs K rollouts, updates the nominal with the weighted noise, adds the altitude PID
+    /// to the first control's thrust, clips, and shifts the nominal by one step.
+    pub fn step(&mut self, measured: &State, reference: &Reference, i: usize) -> Result<StepOutput, ControlError> {
+        if !measured.is_finite() {
+            return Err(ControlError::NonFiniteState(*measured));
+        }
+        let x = measured.to_f32();
+        reference.slice_into(i, &mut self.reference_slice);
+        let batch = RolloutBatch {
+            state: &x,
+            nominal: &self.nominal,
+            reference: &self.reference_slice,
+            rollout: self.rollout_params(),
+            dynamics: self.dynamics,
+            cost: self.cost,
+            weighting: self.weighting,
+            lambda: self.lambda,
+        };
+        let weights: WeightStats = self.backend.run_batch(&batch, &mut self.update)?;
+        let kept = weights.all_nonfinite(self.samples);
+        if !kept {
+            for (u, du) in self.nominal.iter_mut().zip(&self.update) {
+                for c in 0..4 {
+                    u[c] += du[c];
+                }
+            }
+        }
+        let pid_thrust = self.pid.update(reference.sample(i).p.z, measured.p.z);
+        let mut u0 = self.nominal[0];
+        u0[0] += pid_thrust as f32;
+        let u = clip_control(&u0, self.previous_thrust, &self.dynamics);
+        self.previous_thrust = u[0];
+        self.nominal.rotate_left(1);
+        let last = self.horizon - 1;
+        self.nominal[last] = self.nominal[last.saturating_sub(1)];
+        self.iteration += 1;
+        Ok(StepOutput {
+            control: [u[0] as f64, u[1] as f64, u[2] as f64, u[3] as f64],
+            pid_thrust,
+            stats: StepStats {
+                min_cost: weights.min_cost,
+                effective_sample_size: weights.effective_sample_size,
+                nonfinite_samples: weights.nonfinite_samples,
+                kept_previous_nominal: kept,
+            },
+        })
+    }
+
+    /// The packed sampling parameters of the next batch.
+    pub fn rollout_params(&self) -> RolloutParams {
+        RolloutParams {
+            samples: self.samples as u32,
+            horizon: self.horizon as u32,
+            seed: self.seed,
+            iteration: [self.iteration as u32, (self.iteration >> 32) as u32],
+            previous_thrust: self.previous_thrust,
+            pad: 0.0,
+            sigma: self.sigma,
+        }
+    }
+}

@@ -1,0 +1,241 @@
+//! The MPPI stage cost and smoothness term of the paper, in f32.
+//!
+//! CPU twin of `shaders/shared/cost.wgsl`. One call costs one state (reached after a
+//! horizon step) and the clipped control that produced it against one reference sample.
+
+use crate::state::{ControlF32, StateF32, P, Q, V, W};
+use bytemuck::{Pod, Zeroable};
+
+/// Most progressive-reward levels a cost can hold.
+pub const MAX_PROGRESS_LEVELS: usize = 8;
+
+/// The cost's weights as the kernels read them.
+///
+/// Keep in sync with `struct CostParams` in `shaders/shared/cost.wgsl`. Every group is a
+/// 4-vector so the layout is identical in uniform and storage buffers.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, PartialEq, Pod, Zeroable)]
+pub struct CostParams {
+    /// Tracking weights: position c_p, attitude c_q, velocity c_v, body rate c_ω.
+    pub tracking: [f32; 4],
+    /// Diagonal of R, the control-magnitude weight on `u − u_hover`.
+    pub control: [f32; 4],
+    /// Diagonal of R_Δ, the weight on the change of control between horizon steps.
+    pub smoothness: [f32; 4],
+    /// The hover control `(m·g, 0, 0, 0)` the control term is measured from.
+    pub hover: [f32; 4],
+    /// Progressive-reward distance thresholds (m), tightest first.
+    pub progress_thresholds: [[f32; 4]; 2],
+    /// Progressive-reward bonus of each threshold.
+    pub progress_bonuses: [[f32; 4]; 2],
+    /// Number of progressive-reward levels in use.
+    pub progress_levels: u32,
+    /// 1 pairs the state after step j with reference sample j (the paper code's one-step
+    /// lag); 0 pairs it with sample j + 1, the reference at the same time.
+    pub lagged: u32,
+    /// Multiplier on the last step's tracking and control cost.
+    pub terminal_multiplier: f32,
+    /// Heading-reward weight.
+    pub heading_weight: f32,
+    /// Time-weight decay: step j is weighted by exp(−decay · j).
+    pub time_decay: f32,
+    /// Least value of a stage cost.
+    pub stage_floor: f32,
+    /// Least speed (m/s) of both the state and the reference for the heading reward.
+    pub heading_min_speed: f32,
+    /// Padding to a 16-byte multiple.
+    pub pad: f32,
+}
+
+const _: () = assert!(core::mem::size_of::<CostParams>() == 160);
+
+impl CostParams {
+    /// Threshold of progressive level `i`.
+    #[inline(always)]
+    pub fn threshold(&self, i: usize) -> f32 {
+        self.progress_thresholds[i / 4][i % 4]
+    }
+
+    /// Bonus of progressive level `i`.
+    #[inline(always)]
+    pub fn bonus(&self, i: usize) -> f32 {
+        self.progress_bonuses[i / 4][i % 4]
+    }
+}
+
+/// The reference sample that the state reached after horizon step `step` is compared with.
+#[inline(always)]
+pub fn reference_index(step: u32, c: &CostParams) -> usize {
+    if c.lagged != 0 {
+        step as usize
+    } else {
+        step as usize + 1
+    }
+}
+
+/// Stage cost of the state `x` reached after horizon step `step` (0-based) under the
+/// clipped control `u`, against reference sample `r`.
+#[inline(always)]
+pub fn stage_cost(
+    x: &StateF32,
+    u: &ControlF32,
+    r: &StateF32,
+    step: u32,
+    horizon: u32,
+    c: &CostParams,
+) -> f32 {
+    let dpx = x[P] - r[P];
+    let dpy = x[P + 1] - r[P + 1];
+    let dpz = x[P + 2] - r[P + 2];
+    let dp2 = dpx * dpx + dpy * dpy + dpz * dpz;
+    // Shortest rotation between q and q_ref: the w of q* ⊗ q_ref is their dot product.
+    let dot = x[Q] * r[Q] + x[Q + 1] * r[Q + 1] + x[Q + 2] * r[Q + 2] + x[Q + 3] * r[Q + 3];
+    let theta = 2.0 * dot.abs().min(1.0).acos();
+    let dvx = x[V] - r[V];
+    let dvy = x[V + 1] - r[V + 1];
+    let dvz = x[V + 2] - r[V + 2];
+    let dwx = x[W] - r[W];
+    let dwy = x[W + 1] - r[W + 1];
+    let dwz = x[W + 2] - r[W + 2];
+    let tracking = c.tracking[0] * dp2
+        + c.tracking[1] * theta * core::f32::consts::FRAC_1_PI
+        + c.tracking[2] * (dvx * dvx + dvy * dvy + dvz * dvz)
+        + c.tracking[3] * (dwx * dwx + dwy * dwy + dwz * dwz);
+    let mut control = 0.0f32;
+    for i in 0..4 {
+        let d = u[i] - c.hover[i];
+        control += c.control[i] * d * d;
+    }
+    let mut cost = (tracking + control) * (-c.time_decay * step as f32).exp();
+    if step + 1 == horizon {
+        cost *= c.terminal_multiplier;
+    }
+    let dist = dp2.sqrt();
+    for i in 0..c.progress_levels as usize {
+        if dist < c.threshold(i) {
+            cost -= c.bonus(i);
+            break;
+        }
+    }
+    let speed = (x[V] * x[V] + x[V + 1] * x[V + 1] + x[V + 2] * x[V + 2]).sqrt();
+    let ref_speed = (r[V] * r[V] + r[V + 1] * r[V + 1] + r[V + 2] * r[V + 2]).sqrt();
+    if speed > c.heading_min_speed && ref_speed > c.heading_min_speed {
+        let cos = (x[V] * r[V] + x[V + 1] * r[V + 1] + x[V + 2] * r[V + 2]) / (speed * ref_speed);
+        cost -= c.heading_weight * 0.5 * (cos + 1.0);
+    }
+    // Written as a comparison, not `max`, so a NaN cost stays NaN and is caught later.
+    if cost < c.stage_floor {
+        cost = c.stage_floor;
+    }
+    cost
+}
+
+/// Smoothness cost `(u − u_prev)ᵀ R_Δ (u − u_prev)` between consecutive clipped controls.
+#[inline(always)]
+pub fn smoothness_cost(u: &ControlF32, u_prev: &ControlF32, c: &CostParams) -> f32 {
+    let mut s = 0.0f32;
+    for i in 0..4 {
+        let d = u[i] - u_prev[i];
+        s += c.smoothness[i] * d * d;
+    }
+    s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::presets::Preset;
+    use crate::state::NX;
+
+    fn params() -> CostParams {
+        Preset::Circle.scenario().cost_params()
+    }
+
+    fn level_state(vx: f32) -> StateF32 {
+        let mut x = [0.0f32; NX];
+        x[Q] = 1.0;
+        x[P + 2] = 4.0;
+        x[V] = vx;
+        x
+    }
+
+    #[test]
+    fn perfect_tracking_at_hover_costs_the_floor() {
+        let c = params();
+        let x = level_state(0.0);
+        // Tracking 0, control 0, bonus 100 for being within 0.2 m, floored to 0.1.
+        assert_eq!(stage_cost(&x, &c.hover, &x, 0, 20, &c), 0.1);
+    }
+
+    #[test]
+    fn position_error_costs_c_p_times_the_square_minus_the_bonus() {
+        let c = params();
+        let r = level_state(0.0);
+        let mut x = r;
+        x[P] += 0.6; // Between 0.5 and 1 m: the third bonus (25) applies.
+        let expected = 250.0 * 0.36 - 25.0;
+        let got = stage_cost(&x, &c.hover, &r, 0, 20, &c);
+        assert!((got - expected).abs() < 1e-3, "{got} vs {expected}");
+        // Time weight exp(−0.05·3) applies to tracking, not to the bonus.
+        let got3 = stage_cost(&x, &c.hover, &r, 3, 20, &c);
+        let expected3 = 250.0 * 0.36 * (-0.15f32).exp() - 25.0;
+        assert!((got3 - expected3).abs() < 1e-3, "{got3} vs {expected3}");
+        // The last step carries the terminal multiplier 2.
+        let got_last = stage_cost(&x, &c.hover, &r, 19, 20, &c);
+        let expected_last = 250.0 * 0.36 * (-0.95f32).exp() * 2.0 - 25.0;
+        assert!((got_last - expected_last).abs() < 1e-3, "{got_last} vs {expected_last}");
+    }
+
+    #[test]
+    fn attitude_term_uses_the_shortest_rotation() {
+        let c = params();
+        let r = level_state(0.0);
+        let mut x = r;
+        x[P] += 3.0; // Beyond every threshold, so no bonus.
+        let base = stage_cost(&x, &c.hover, &r, 0, 20, &c);
+        // −q is the same rotation: same cost.
+        let mut neg = x;
+        for i in 0..4 {
+            neg[Q + i] = -x[Q + i];
+        }
+        assert_eq!(stage_cost(&neg, &c.hover, &r, 0, 20, &c), base);
+        // A 90° yaw adds c_q · (π/2)/π = c_q / 2.
+        let mut yawed = x;
+        yawed[Q] = core::f32::consts::FRAC_1_SQRT_2;
+        yawed[Q + 3] = core::f32::consts::FRAC_1_SQRT_2;
+        let got = stage_cost(&yawed, &c.hover, &r, 0, 20, &c) - base;
+        assert!((got - 5.0).abs() < 1e-3, "attitude cost {got}");
+    }
+
+    #[test]
+    fn heading_reward_pays_for_flying_along_the_reference() {
+        let c = params();
+        let r = level_state(5.0);
+        let mut along = r;
+        along[P] += 3.0;
+        let mut against = along;
+        against[V] = -5.0;
+        let d = stage_cost(&against, &c.hover, &r, 0, 20, &c)
+            - stage_cost(&along, &c.hover, &r, 0, 20, &c);
+        // Against: c_v·100 more tracking and the full heading weight 15 less reward.
+        assert!((d - (25.0 * 100.0 + 15.0)).abs() < 1e-2, "difference {d}");
+    }
+
+    #[test]
+    fn nan_state_gives_nan_cost() {
+        let c = params();
+        let r = level_state(0.0);
+        let mut x = r;
+        x[P] = f32::NAN;
+        assert!(stage_cost(&x, &c.hover, &r, 0, 20, &c).is_nan());
+    }
+
+    #[test]
+    fn smoothness_is_the_weighted_square_of_the_change() {
+        let c = params();
+        let a = [10.0, 0.0, 0.0, 0.0];
+        let b = [11.0, 1.0, 0.0, -1.0];
+        let expected = 0.008 + 0.08 + 0.15;
+        assert!((smoothness_cost(&b, &a, &c) - expected).abs() < 1e-6);
+    }
+}

@@ -1,0 +1,230 @@
+//! Quadrotor dynamics and the RK4 step, in f32, as the rollouts compute them.
+//!
+//! CPU twin of `shaders/shared/dynamics.wgsl`: same function names, same argument order,
+//! same index constants (`crate::state`). The plant integrates the same model in f64 in
+//! `crate::sim::plant`; a test checks the two agree over one step.
+
+use crate::state::{ControlF32, StateF32, NX, P, Q, V, W};
+use bytemuck::{Pod, Zeroable};
+
+/// The model's constants as the kernels read them.
+///
+/// Keep in sync with `struct DynamicsParams` in `shaders/shared/dynamics.wgsl`.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, PartialEq, Pod, Zeroable)]
+pub struct DynamicsParams {
+    /// Vehicle mass (kg).
+    pub mass: f32,
+    /// Linear drag coefficient c_v (N·s/m); the acceleration is −(c_v/m)·v.
+    pub linear_drag: f32,
+    /// Time constant τ_ω of the body-rate response (s).
+    pub rate_time_constant: f32,
+    /// Rate damping c_ω (1/s).
+    pub rate_damping: f32,
+    /// Least thrust (N).
+    pub thrust_min: f32,
+    /// Most thrust (N).
+    pub thrust_max: f32,
+    /// Limit on each commanded body rate (rad/s).
+    pub rate_command_limit: f32,
+    /// Largest speed |v| (m/s); faster states are scaled down to it.
+    pub max_speed: f32,
+    /// Largest body-rate norm |ω| (rad/s); faster states are scaled down to it.
+    pub max_rate: f32,
+    /// Largest thrust change per second (N/s); 0 turns the limit off.
+    pub max_thrust_rate: f32,
+    /// Integration step (s).
+    pub dt: f32,
+    /// Gravity's magnitude (m/s²).
+    pub gravity: f32,
+}
+
+const _: () = assert!(core::mem::size_of::<DynamicsParams>() == 48);
+
+/// Clamps a control to the actuator limits; with a thrust-rate limit, the thrust also stays
+/// within `max_thrust_rate · dt` of `previous_thrust`.
+#[inline(always)]
+pub fn clip_control(u: &ControlF32, previous_thrust: f32, p: &DynamicsParams) -> ControlF32 {
+    let mut thrust = u[0];
+    if p.max_thrust_rate > 0.0 {
+        let step = p.max_thrust_rate * p.dt;
+        thrust = thrust.clamp(previous_thrust - step, previous_thrust + step);
+    }
+    let r = p.rate_command_limit;
+    [
+        thrust.clamp(p.thrust_min, p.thrust_max),
+        u[1].clamp(-r, r),
+        u[2].clamp(-r, r),
+        u[3].clamp(-r, r),
+    ]
+}
+
+/// The state's time derivative under control `u` (already clipped).
+#[inline(always)]
+pub fn dynamics(x: &StateF32, u: &ControlF32, p: &DynamicsParams) -> StateF32 {
+    let (qw, qx, qy, qz) = (x[Q], x[Q + 1], x[Q + 2], x[Q + 3]);
+    let (wx, wy, wz) = (x[W], x[W + 1], x[W + 2]);
+    let mut dx = [0.0f32; NX];
+    // ṗ = v
+    dx[P] = x[V];
+    dx[P + 1] = x[V + 1];
+    dx[P + 2] = x[V + 2];
+    // q̇ = ½ q ⊗ (0, ω)
+    dx[Q] = 0.5 * (-qx * wx - qy * wy - qz * wz);
+    dx[Q + 1] = 0.5 * (qw * wx + qy * wz - qz * wy);
+    dx[Q + 2] = 0.5 * (qw * wy + qz * wx - qx * wz);
+    dx[Q + 3] = 0.5 * (qw * wz + qx * wy - qy * wx);
+    // v̇ = (F/m) R(q) e₃ + g − (c_v/m) v
+    let thrust_acc = u[0] / p.mass;
+    let drag = p.linear_drag / p.mass;
+    dx[V] = thrust_acc * 2.0 * (qx * qz + qw * qy) - drag * x[V];
+    dx[V + 1] = thrust_acc * 2.0 * (qy * qz - qw * qx) - drag * x[V + 1];
+    dx[V + 2] = thrust_acc * (1.0 - 2.0 * (qx * qx + qy * qy)) - p.gravity - drag * x[V + 2];
+    // ω̇ = (ω_d − ω)/τ − c_ω ω
+    let inv_tau = 1.0 / p.rate_time_constant;
+    dx[W] = (u[1] - wx) * inv_tau - p.rate_damping * wx;
+    dx[W + 1] = (u[2] - wy) * inv_tau - p.rate_damping * wy;
+    dx[W + 2] = (u[3] - wz) * inv_tau - p.rate_damping * wz;
+    dx
+}
+
+#[inline(always)]
+fn add_scaled(x: &StateF32, k: &StateF32, h: f32) -> StateF32 {
+    let mut y = [0.0f32; NX];
+    for i in 0..NX {
+        y[i] = x[i] + h * k[i];
+    }
+    y
+}
+
+/// Normalises the quaternion and scales the speed and body-rate norms down to their limits.
+#[inline(always)]
+pub fn project_state(x: &mut StateF32, p: &DynamicsParams) {
+    let qn = (x[Q] * x[Q] + x[Q + 1] * x[Q + 1] + x[Q + 2] * x[Q + 2] + x[Q + 3] * x[Q + 3]).sqrt();
+    for i in 0..4 {
+        x[Q + i] /= qn;
+    }
+    let speed = (x[V] * x[V] + x[V + 1] * x[V + 1] + x[V + 2] * x[V + 2]).sqrt();
+    if speed > p.max_speed {
+        let s = p.max_speed / speed;
+        for i in 0..3 {
+            x[V + i] *= s;
+        }
+    }
+    let rate = (x[W] * x[W] + x[W + 1] * x[W + 1] + x[W + 2] * x[W + 2]).sqrt();
+    if rate > p.max_rate {
+        let s = p.max_rate / rate;
+        for i in 0..3 {
+            x[W + i] *= s;
+        }
+    }
+}
+
+/// One classic RK4 step of `dt` with the (clipped) control held, then [`project_state`].
+#[inline(always)]
+pub fn rk4_step(x: &StateF32, u: &ControlF32, p: &DynamicsParams) -> StateF32 {
+    let h = p.dt;
+    let k1 = dynamics(x, u, p);
+    let k2 = dynamics(&add_scaled(x, &k1, 0.5 * h), u, p);
+    let k3 = dynamics(&add_scaled(x, &k2, 0.5 * h), u, p);
+    let k4 = dynamics(&add_scaled(x, &k3, h), u, p);
+    let mut y = [0.0f32; NX];
+    for i in 0..NX {
+        y[i] = x[i] + h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
+    }
+    project_state(&mut y, p);
+    y
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::config::ModelConfig;
+
+    fn params() -> DynamicsParams {
+        ModelConfig::default().to_kernel()
+    }
+
+    fn hover_state() -> StateF32 {
+        let mut x = [0.0f32; NX];
+        x[P + 2] = 4.0;
+        x[Q] = 1.0;
+        x
+    }
+
+    #[test]
+    fn hover_is_an_equilibrium() {
+        let p = params();
+        let u = [p.mass * p.gravity, 0.0, 0.0, 0.0];
+        let mut x = hover_state();
+        for _ in 0..200 {
+            x = rk4_step(&x, &clip_control(&u, 0.0, &p), &p);
+        }
+        let d = dynamics(&x, &u, &p);
+        assert!(d.iter().all(|v| v.abs() < 1e-5), "derivative at hover: {d:?}");
+        assert!((x[P + 2] - 4.0).abs() < 1e-4, "altitude drifted to {}", x[P + 2]);
+    }
+
+    #[test]
+    fn free_fall_matches_gravity() {
+        // Least thrust and zero drag: the drop over 1 s is (g − F_min/m)/2 exactly for RK4.
+        let mut p = params();
+        p.linear_drag = 0.0;
+        let u = clip_control(&[0.0, 0.0, 0.0, 0.0], 0.0, &p);
+        assert_eq!(u[0], p.thrust_min);
+        let mut x = hover_state();
+        for _ in 0..20 {
+            x = rk4_step(&x, &u, &p);
+        }
+        let a = p.gravity - p.thrust_min / p.mass;
+        let expected_z = 4.0 - 0.5 * a * 1.0;
+        assert!((x[P + 2] - expected_z).abs() < 1e-4, "z = {}, expected {expected_z}", x[P + 2]);
+        assert!((x[V + 2] + a).abs() < 1e-4, "vz = {}, expected {}", x[V + 2], -a);
+    }
+
+    #[test]
+    fn quaternion_stays_unit() {
+        let p = params();
+        let mut x = hover_state();
+        for i in 0..400 {
+            let t = i as f32 * 0.05;
+            let u = [12.0, 4.0 * t.sin(), -3.0 * (1.3 * t).cos(), 5.0];
+            x = rk4_step(&x, &clip_control(&u, 0.0, &p), &p);
+            let n = (x[Q] * x[Q] + x[Q + 1] * x[Q + 1] + x[Q + 2] * x[Q + 2] + x[Q + 3] * x[Q + 3]).sqrt();
+            assert!((n - 1.0).abs() < 1e-6, "step {i}: |q| = {n}");
+        }
+    }
+
+    #[test]
+    fn speed_and_rate_norms_are_clipped() {
+        let p = params();
+        let mut x = hover_state();
+        x[V] = 40.0;
+        x[V + 1] = 30.0;
+        x[W] = 9.0;
+        x[W + 2] = 9.0;
+        project_state(&mut x, &p);
+        let speed = (x[V] * x[V] + x[V + 1] * x[V + 1]).sqrt();
+        let rate = (x[W] * x[W] + x[W + 2] * x[W + 2]).sqrt();
+        assert!((speed - 30.0).abs() < 1e-4, "speed {speed}");
+        assert!((rate - 8.0).abs() < 1e-5, "rate {rate}");
+        assert!((x[V] / x[V + 1] - 4.0 / 3.0).abs() < 1e-6, "direction kept");
+    }
+
+    #[test]
+    fn controls_are_clipped_to_the_limits() {
+        let p = params();
+        assert_eq!(clip_control(&[25.0, 7.0, -9.0, 1.0], 0.0, &p), [19.0, 5.0, -5.0, 1.0]);
+        assert_eq!(clip_control(&[0.0, 0.0, 0.0, 0.0], 0.0, &p)[0], 0.3);
+    }
+
+    #[test]
+    fn thrust_rate_limit_bounds_the_change_per_step() {
+        let mut p = params();
+        p.max_thrust_rate = 50.0;
+        // 50 N/s over 0.05 s allows 2.5 N per step.
+        assert_eq!(clip_control(&[19.0, 0.0, 0.0, 0.0], 10.0, &p)[0], 12.5);
+        assert_eq!(clip_control(&[1.0, 0.0, 0.0, 0.0], 10.0, &p)[0], 7.5);
+        assert_eq!(clip_control(&[11.0, 0.0, 0.0, 0.0], 10.0, &p)[0], 11.0);
+    }
+}

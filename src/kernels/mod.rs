@@ -1,0 +1,15 @@
+//! The rollout math, one file per WGSL file and with the same names (the CPU twins).
+//!
+//! | Rust | WGSL |
+//! |---|---|
+//! | `rng.rs` | `shaders/shared/rng.wgsl` |
+//! | `dynamics.rs` | `shaders/shared/dynamics.wgsl` |
+//! | `cost.rs` | `shaders/shared/cost.wgsl` |
+//! | `rollout.rs` | `shaders/rollout.wgsl` |
+//! | `reduce.rs` | `shaders/reduce.wgsl` |
+
+pub mod cost;
+pub mod dynamics;
+pub mod reduce;
+pub mod rng;
+pub mod rollout;

@@ -1,0 +1,94 @@
+//! One MPPI rollout: sample the noise, integrate the horizon, accumulate the cost.
+//!
+//! CPU twin of `shaders/rollout.wgsl`, whose entry point runs one invocation per sample.
+
+use super::cost::{reference_index, smoothness_cost, stage_cost, CostParams};
+use super::dynamics::{clip_control, rk4_step, DynamicsParams};
+use super::rng::normal4;
+use crate::state::{ControlF32, StateF32};
+use bytemuck::{Pod, Zeroable};
+
+/// Per-batch sampling parameters as the kernels read them.
+///
+/// Keep in sync with `struct RolloutParams` in `shaders/rollout.wgsl`.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, PartialEq, Pod, Zeroable)]
+pub struct RolloutParams {
+    /// Number of samples K.
+    pub samples: u32,
+    /// Horizon length N.
+    pub horizon: u32,
+    /// Low and high words of the noise seed.
+    pub seed: [u32; 2],
+    /// Low and high words of the iteration counter (one per control step).
+    pub iteration: [u32; 2],
+    /// The thrust applied at the previous plant step (N), for the thrust-rate limit.
+    pub previous_thrust: f32,
+    /// Padding to a 16-byte multiple.
+    pub pad: f32,
+    /// Noise standard deviation per channel (thrust N, body rates rad/s).
+    pub sigma: [f32; 4],
+}
+
+const _: () = assert!(core::mem::size_of::<RolloutParams>() == 48);
+
+impl RolloutParams {
+    /// The iteration counter as one number.
+    #[inline(always)]
+    pub fn iteration(&self) -> u64 {
+        self.iteration[0] as u64 | (self.iteration[1] as u64) << 32
+    }
+}
+
+/// The noise δu of `sample` at horizon `step`: σ times counter-based standard normals.
+#[inline(always)]
+pub fn sample_noise(rp: &RolloutParams, sample: u32, step: u32) -> ControlF32 {
+    let z = normal4(rp.seed, rp.iteration(), sample, step);
+    [
+        z[0] * rp.sigma[0],
+        z[1] * rp.sigma[1],
+        z[2] * rp.sigma[2],
+        z[3] * rp.sigma[3],
+    ]
+}
+
+/// The total cost of one rollout; `f32::INFINITY` when any part of it is not finite.
+///
+/// `nominal` holds N controls and `reference` N + 1 samples (the current one first).
+/// `visit` sees every state reached, with its step, so callers can record trajectories
+/// without a second integration; pass `|_, _| {}` when they need none.
+#[inline(always)]
+pub fn rollout(
+    sample: u32,
+    x0: &StateF32,
+    nominal: &[ControlF32],
+    reference: &[StateF32],
+    rp: &RolloutParams,
+    dp: &DynamicsParams,
+    cp: &CostParams,
+    mut visit: impl FnMut(u32, &StateF32),
+) -> f32 {
+    let mut x = *x0;
+    let mut total = 0.0f32;
+    let mut previous = [0.0f32; 4];
+    let mut applied_thrust = rp.previous_thrust;
+    for step in 0..rp.horizon {
+        let n = nominal[step as usize];
+        let du = sample_noise(rp, sample, step);
+        let raw = [n[0] + du[0], n[1] + du[1], n[2] + du[2], n[3] + du[3]];
+        let u = clip_control(&raw, applied_thrust, dp);
+        applied_thrust = u[0];
+        x = rk4_step(&x, &u, dp);
+        visit(step, &x);
+        total += stage_cost(&x, &u, &reference[reference_index(step, cp)], step, rp.horizon, cp);
+        if step > 0 {
+            total += smoothness_cost(&u, &previous, cp);
+        }
+        previous = u;
+    }
+    if total.is_finite() && x.iter().all(|v| v.is_finite()) {
+        total
+    } else {
+        f32::INFINITY
+    }
+}

@@ -1,0 +1,215 @@
+//! Reference trajectories: circle, figure-8 and tilted circle, sampled every control step.
+//!
+//! Positions and velocities are analytic. The attitude is level with the yaw along the
+//! horizontal velocity (held when it is slower than 0.1 m/s), and the body rates come from
+//! differencing consecutive attitudes. Two fixes over the paper's code, both invisible on
+//! a smooth path but real at the ±π yaw wrap: consecutive quaternions are kept in one
+//! hemisphere, and each difference takes the shortest rotation.
+
+use crate::config::ReferenceConfig;
+use crate::state::{State, StateF32};
+use nalgebra::{Quaternion, Vector3};
+use serde::{Deserialize, Serialize};
+
+/// Vertical amplitude of the tilted circle, as a fraction of its scale.
+pub const TILT_RATIO: f64 = 0.3;
+/// Below this horizontal speed (m/s) the reference yaw holds its previous value.
+pub const YAW_MIN_SPEED: f64 = 0.1;
+
+/// The shape of a reference path.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "kebab-case")]
+pub enum Shape {
+    /// (s cos ω₀t, s sin ω₀t, h).
+    Circle,
+    /// (s sin ω₀t, ½ s sin 2ω₀t, h).
+    #[value(name = "figure8")]
+    Figure8,
+    /// (s cos ω₀t, s sin ω₀t, h + 0.3 s sin ω₀t).
+    TiltedCircle,
+}
+
+impl Shape {
+    /// The name used on the command line and in files.
+    pub fn name(self) -> &'static str {
+        match self {
+            Shape::Circle => "circle",
+            Shape::Figure8 => "figure8",
+            Shape::TiltedCircle => "tilted-circle",
+        }
+    }
+
+    /// Position (m) and velocity (m/s) at time `t` (s).
+    pub fn position_velocity(self, cfg: &ReferenceConfig, t: f64) -> (Vector3<f64>, Vector3<f64>) {
+        let s = cfg.scale_m;
+        let h = cfg.altitude_m;
+        let w = std::f64::consts::TAU / cfg.period_s;
+        let (sn, cs) = (w * t).sin_cos();
+        match self {
+            Shape::Circle => (Vector3::new(s * cs, s * sn, h), Vector3::new(-s * w * sn, s * w * cs, 0.0)),
+            Shape::Figure8 => {
+                let (sn2, cs2) = (2.0 * w * t).sin_cos();
+                (Vector3::new(s * sn, 0.5 * s * sn2, h), Vector3::new(s * w * cs, s * w * cs2, 0.0))
+            }
+            Shape::TiltedCircle => (
+                Vector3::new(s * cs, s * sn, h + TILT_RATIO * s * sn),
+                Vector3::new(-s * w * sn, s * w * cs, TILT_RATIO * s * w * cs),
+            ),
+        }
+    }
+}
+
+impl std::fmt::Display for Shape {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+/// A reference sampled at `t_i = i·dt`, i = 0..=steps, packed for the kernels too.
+#[derive(Clone, Debug)]
+pub struct Reference {
+    /// Sample spacing (s).
+    pub dt: f64,
+    /// The samples (p, q, v, ω), the first at t = 0.
+    pub samples: Vec<State>,
+    packed: Vec<StateF32>,
+}
+
+/// ω such that integrating it for `dt` turns `a` into `b` (body frame), by the shortest way.
+fn rate_between(a: &Quaternion<f64>, b: &Quaternion<f64>, dt: f64) -> Vector3<f64> {
+    let mut dq = a.conjugate() * b;
+    if dq.w < 0.0 {
+        dq = -dq;
+    }
+    if dq.w >= 1.0 - 1e-12 {
+        return Vector3::zeros();
+    }
+    let angle = 2.0 * dq.w.acos();
+    let axis = dq.imag() / (0.5 * angle).sin();
+    axis * (angle / dt)
+}
+
+impl Reference {
+    /// Samples `cfg`'s shape from t = 0 to `duration_s` (inclusive) every `dt` seconds.
+    pub fn generate(cfg: &ReferenceConfig, duration_s: f64, dt: f64) -> Self {
+        let steps = (duration_s / dt).round() as usize;
+        let mut samples = Vec::with_capacity(steps + 1);
+        let mut yaw = 0.0f64;
+        let mut previous_q: Option<Quaternion<f64>> = None;
+        for i in 0..=steps {
+            let (p, v) = cfg.shape.position_velocity(cfg, i as f64 * dt);
+            if v.xy().norm() > YAW_MIN_SPEED {
+                yaw = v.y.atan2(v.x);
+            }
+            // ZYX Euler → quaternion with roll = pitch = 0.
+            let mut q = Quaternion::new((0.5 * yaw).cos(), 0.0, 0.0, (0.5 * yaw).sin());
+            if let Some(prev) = previous_q {
+                if prev.dot(&q) < 0.0 {
+                    q = -q;
+                }
+            }
+            previous_q = Some(q);
+            samples.push(State { p, q, v, w: Vector3::zeros() });
+        }
+        for i in 0..samples.len().saturating_sub(1) {
+            samples[i].w = rate_between(&samples[i].q, &samples[i + 1].q, dt);
+        }
+        if samples.len() > 1 {
+            let n = samples.len();
+            samples[n - 1].w = samples[n - 2].w;
+        }
+        let packed = samples.iter().map(State::to_f32).collect();
+        Self { dt, samples, packed }
+    }
+
+    /// Number of samples.
+    pub fn len(&self) -> usize {
+        self.samples.len()
+    }
+
+    /// True when there are no samples.
+    pub fn is_empty(&self) -> bool {
+        self.samples.is_empty()
+    }
+
+    /// Sample `i`, or the last one past the end.
+    pub fn sample(&self, i: usize) -> &State {
+        &self.samples[i.min(self.samples.len() - 1)]
+    }
+
+    /// Fills `out` with samples `i, i+1, …`, padded with the last sample past the end.
+    pub fn slice_into(&self, i: usize, out: &mut [StateF32]) {
+        let last = self.packed.len() - 1;
+        for (j, o) in out.iter_mut().enumerate() {
+            *o = self.packed[(i + j).min(last)];
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn cfg(shape: Shape) -> ReferenceConfig {
+        ReferenceConfig { shape, ..ReferenceConfig::default() }
+    }
+
+    #[test]
+    fn velocity_matches_the_finite_difference_of_position() {
+        for shape in [Shape::Circle, Shape::Figure8, Shape::TiltedCircle] {
+            let c = cfg(shape);
+            for k in 0..50 {
+                let t = 0.137 * k as f64;
+                let h = 1e-5;
+                let (p1, _) = shape.position_velocity(&c, t - h);
+                let (p2, _) = shape.position_velocity(&c, t + h);
+                let (_, v) = shape.position_velocity(&c, t);
+                let fd = (p2 - p1) / (2.0 * h);
+                assert!((fd - v).norm() < 1e-6, "{shape} t={t}: {fd:?} vs {v:?}");
+            }
+        }
+    }
+
+    #[test]
+    fn circle_yaw_rate_is_two_pi_over_the_period() {
+        let r = Reference::generate(&cfg(Shape::Circle), 20.0, 0.05);
+        let expected = std::f64::consts::TAU / 5.0;
+        for (i, s) in r.samples.iter().enumerate() {
+            assert!((s.w.z - expected).abs() < 1e-9, "sample {i}: yaw rate {}", s.w.z);
+            assert!(s.w.x.abs() < 1e-12 && s.w.y.abs() < 1e-12);
+        }
+    }
+
+    #[test]
+    fn yaw_follows_the_velocity_and_quaternions_stay_continuous() {
+        let r = Reference::generate(&cfg(Shape::Figure8), 10.0, 0.05);
+        for pair in r.samples.windows(2) {
+            assert!(pair[0].q.dot(&pair[1].q) > 0.0, "hemisphere flip");
+        }
+        for s in &r.samples {
+            let yaw = 2.0 * s.q.k.atan2(s.q.w);
+            let heading = nalgebra::Vector2::new(yaw.cos(), yaw.sin());
+            let along = heading.dot(&s.v.xy()) / s.v.xy().norm();
+            assert!((along - 1.0).abs() < 1e-9, "heading off the velocity: {along}");
+        }
+    }
+
+    #[test]
+    fn starts_on_the_path_and_has_one_sample_per_step() {
+        let r = Reference::generate(&cfg(Shape::TiltedCircle), 400.0, 0.05);
+        assert_eq!(r.len(), 8001);
+        assert!((r.samples[0].p - Vector3::new(4.0, 0.0, 4.0)).norm() < 1e-12);
+        // 80 whole loops: back where it started.
+        assert!((r.samples[8000].p - r.samples[0].p).norm() < 1e-9);
+    }
+
+    #[test]
+    fn slices_are_padded_with_the_last_sample() {
+        let r = Reference::generate(&cfg(Shape::Circle), 1.0, 0.05);
+        let mut out = [[0.0f32; 13]; 5];
+        r.slice_into(18, &mut out);
+        assert_eq!(out[0], r.samples[18].to_f32());
+        assert_eq!(out[2], r.samples[20].to_f32());
+        assert_eq!(out[4], r.samples[20].to_f32());
+    }
+}

@@ -1,0 +1,330 @@
+//! The closed loop: the f64 plant, the controller, the reference, and the flight's record.
+
+use crate::config::{ModelConfig, Scenario};
+use crate::controller::{ControlError, Controller, StepStats};
+use crate::reference::Reference;
+use crate::state::State;
+use nalgebra::{Quaternion, Vector3};
+use serde::Serialize;
+use std::time::Instant;
+
+/// The simulated vehicle, integrated in f64 with the same model the rollouts use.
+#[derive(Clone, Debug)]
+pub struct Plant {
+    model: ModelConfig,
+    /// The true state.
+    pub state: State,
+    /// The thrust applied at the last step (N), for the optional thrust-rate limit.
+    pub applied_thrust: f64,
+    /// Steps whose result was not finite, where the previous state was kept.
+    pub nonfinite_steps: u64,
+}
+
+/// The time derivative of `s` under the clipped control `u`, in f64 (the plant's twin of
+/// `kernels::dynamics::dynamics`).
+pub fn plant_derivative(s: &State, u: &[f64; 4], m: &ModelConfig) -> State {
+    let q = s.q;
+    let dq = q * Quaternion::new(0.0, s.w.x, s.w.y, s.w.z) * 0.5;
+    let z_body = Vector3::new(
+        2.0 * (q.i * q.k + q.w * q.j),
+        2.0 * (q.j * q.k - q.w * q.i),
+        1.0 - 2.0 * (q.i * q.i + q.j * q.j),
+    );
+    let dv = z_body * (u[0] / m.mass_kg) - Vector3::new(0.0, 0.0, m.gravity_m_s2) - s.v * (m.linear_drag / m.mass_kg);
+    let wd = Vector3::new(u[1], u[2], u[3]);
+    let dw = (wd - s.w) / m.rate_time_constant_s - s.w * m.rate_damping;
+    State { p: s.v, q: dq, v: dv, w: dw }
+}
+
+fn add_scaled(s: &State, d: &State, h: f64) -> State {
+    State { p: s.p + d.p * h, q: s.q + d.q * h, v: s.v + d.v * h, w: s.w + d.w * h }
+}
+
+impl Plant {
+    /// A plant at `state`, its last thrust at hover.
+    pub fn new(model: ModelConfig, state: State) -> Self {
+        let applied_thrust = model.hover_thrust_n();
+        Self { model, state, applied_thrust, nonfinite_steps: 0 }
+    }
+
+    /// Clips `u` to the limits, integrates one RK4 step, normalises and norm-clips; returns
+    /// the control applied. A non-finite result keeps the previous state and is counted.
+    pub fn step(&mut self, u: [f64; 4]) -> [f64; 4] {
+        let m = &self.model;
+        let mut thrust = u[0];
+        if m.max_thrust_rate_n_s > 0.0 {
+            let d = m.max_thrust_rate_n_s * m.dt_s;
+            thrust = thrust.clamp(self.applied_thrust - d, self.applied_thrust + d);
+        }
+        let r = m.rate_command_limit_rad_s;
+        let u = [thrust.clamp(m.thrust_min_n, m.thrust_max_n), u[1].clamp(-r, r), u[2].clamp(-r, r), u[3].clamp(-r, r)];
+        let h = m.dt_s;
+        let s = &self.state;
+        let k1 = plant_derivative(s, &u, m);
+        let k2 = plant_derivative(&add_scaled(s, &k1, 0.5 * h), &u, m);
+        let k3 = plant_derivative(&add_scaled(s, &k2, 0.5 * h), &u, m);
+        let k4 = plant_derivative(&add_scaled(s, &k3, h), &u, m);
+        let mut next = State {
+            p: s.p + (k1.p + k2.p * 2.0 + k3.p * 2.0 + k4.p) * (h / 6.0),
+            q: s.q + (k1.q + k2.q * 2.0 + k3.q * 2.0 + k4.q) * (h / 6.0),
+            v: s.v + (k1.v + k2.v * 2.0 + k3.v * 2.0 + k4.v) * (h / 6.0),
+            w: s.w + (k1.w + k2.w * 2.0 + k3.w * 2.0 + k4.w) * (h / 6.0),
+        };
+        next.q = next.q / next.q.norm();
+        let speed = next.v.norm();
+        if speed > m.max_speed_m_s {
+            next.v *= m.max_speed_m_s / speed;
+        }
+        let rate = next.w.norm();
+        if rate > m.max_rate_rad_s {
+            next.w *= m.max_rate_rad_s / rate;
+        }
+        if next.is_finite() {
+            self.state = next;
+        } else {
+            self.nonfinite_steps += 1;
+        }
+        self.applied_thrust = u[0];
+        u
+    }
+}
+
+/// One plant step of a flight, as observers see it.
+#[derive(Clone, Copy, Debug)]
+pub struct StepRecord {
+    /// Step index (0-based); the record describes the time after the step.
+    pub step: usize,
+    /// Time after the step (s).
+    pub t: f64,
+    /// The plant's state after the step.
+    pub state: State,
+    /// The reference at time `t`.
+    pub reference: State,
+    /// The control applied during the step.
+    pub control: [f64; 4],
+    /// Position error |p − p_ref| at `t` (m).
+    pub position_error_m: f64,
+    /// The controller's statistics for the step.
+    pub stats: StepStats,
+    /// Wall time of the control step (rollouts, weighting, PID), milliseconds.
+    pub control_ms: f64,
+}
+
+/// How a flight went.
+#[derive(Clone, Debug, Serialize)]
+pub struct FlightSummary {
+    /// Scenario name.
+    pub trajectory: String,
+    /// `cpu` or `gpu`.
+    pub backend: String,
+    /// The adapter (or CPU) the rollouts ran on.
+    pub adapter: String,
+    /// Rollouts per step K.
+    pub samples: usize,
+    /// Horizon N.
+    pub horizon: usize,
+    /// Requested flight length (s).
+    pub duration_s: f64,
+    /// Plant steps flown (fewer than requested when the flight diverged).
+    pub steps: usize,
+    /// Simulated time flown (s).
+    pub flown_s: f64,
+    /// RMS position error over the flight (m).
+    pub rms_position_error_m: f64,
+    /// Largest position error over the flight (m).
+    pub max_position_error_m: f64,
+    /// RMS position error from the end of the first loop on (m).
+    pub rms_position_error_after_first_loop_m: f64,
+    /// Largest position error from the end of the first loop on (m).
+    pub max_position_error_after_first_loop_m: f64,
+    /// Mean speed |v| (km/h).
+    pub mean_speed_kmh: f64,
+    /// Whole reference loops flown: ⌊flown time / period⌋.
+    pub loops_completed: u64,
+    /// True when the error exceeded the divergence threshold and the flight was stopped.
+    pub diverged: bool,
+    /// Median wall time of a control step (ms).
+    pub ms_per_step_median: f64,
+    /// 99th percentile wall time of a control step (ms).
+    pub ms_per_step_p99: f64,
+    /// Wall time of the whole flight (s).
+    pub wall_time_s: f64,
+    /// Mean effective sample size over the steps.
+    pub mean_effective_sample_size: f64,
+    /// Rollouts with a non-finite cost, over the flight.
+    pub nonfinite_samples: u64,
+    /// Steps where every rollout was non-finite and the nominal was kept.
+    pub kept_nominal_steps: u64,
+    /// Plant steps that went non-finite and kept the previous state.
+    pub plant_nonfinite_steps: u64,
+    /// Noise seed.
+    pub seed: u64,
+    /// `aligned` or `lagged`.
+    pub time_alignment: crate::config::TimeAlignment,
+    /// `normalized` or `plain`.
+    pub weighting: crate::kernels::reduce::Weighting,
+    /// `paper` or `code`.
+    pub pid_sign: crate::config::PidSign,
+}
+
+/// The value at quantile `q` ∈ [0, 1] of `values` (sorted in place; nearest rank).
+pub fn quantile(values: &mut [f64], q: f64) -> f64 {
+    if values.is_empty() {
+        return f64::NAN;
+    }
+    values.sort_by(f64::total_cmp);
+    let idx = ((values.len() as f64 * q).ceil() as usize).clamp(1, values.len()) - 1;
+    values[idx]
+}
+
+/// Flies `scenario` with `controller`, calling `observe` after every plant step.
+///
+/// Stops early, with `diverged` set, when the position error exceeds the scenario's
+/// divergence threshold.
+pub fn fly(
+    scenario: &Scenario,
+    controller: &mut Controller,
+    mut observe: impl FnMut(&StepRecord),
+) -> Result<FlightSummary, ControlError> {
+    scenario.validate()?;
+    let dt = scenario.model.dt_s;
+    let steps = scenario.steps();
+    let reference = Reference::generate(&scenario.reference, scenario.duration_s, dt);
+    let mut plant = Plant::new(scenario.model.clone(), *reference.sample(0));
+    let period = scenario.reference.period_s;
+    let mut control_ms = Vec::with_capacity(steps);
+    let (mut sum_sq, mut max_err, mut n) = (0.0f64, 0.0f64, 0usize);
+    let (mut sum_sq_late, mut max_late, mut n_late) = (0.0f64, 0.0f64, 0usize);
+    let (mut speed_sum, mut ess_sum) = (0.0f64, 0.0f64);
+    let (mut nonfinite_samples, mut kept_nominal_steps) = (0u64, 0u64);
+    let mut diverged = false;
+    let started = Instant::now();
+    for i in 0..steps {
+        let t0 = Instant::now();
+        let out = controller.step(&plant.state, &reference, i)?;
+        let ms = t0.elapsed().as_secs_f64() * 1e3;
+        control_ms.push(ms);
+        let applied = plant.step(out.control);
+        let t = (i + 1) as f64 * dt;
+        let r = *reference.sample(i + 1);
+        let err = (plant.state.p - r.p).norm();
+        sum_sq += err * err;
+        max_err = max_err.max(err);
+        n += 1;
+        // The first loop ends at t = T; a small tolerance keeps t = T itself in it.
+        if t > period + 1e-9 {
+            sum_sq_late += err * err;
+            max_late = max_late.max(err);
+            n_late += 1;
+        }
+        speed_sum += plant.state.v.norm();
+        ess_sum += out.stats.effective_sample_size as f64;
+        nonfinite_samples += out.stats.nonfinite_samples as u64;
+        kept_nominal_steps += u64::from(out.stats.kept_previous_nominal);
+        observe(&StepRecord {
+            step: i,
+            t,
+            state: plant.state,
+            reference: r,
+            control: applied,
+            position_error_m: err,
+            stats: out.stats,
+            control_ms: ms,
+        });
+        if !err.is_finite() || err > scenario.divergence_threshold_m {
+            diverged = true;
+            break;
+        }
+    }
+    let wall_time_s = started.elapsed().as_secs_f64();
+    let rms = |s: f64, n: usize| if n > 0 { (s / n as f64).sqrt() } else { f64::NAN };
+    let info = controller.backend_info();
+    let flown = n as f64 * dt;
+    Ok(FlightSummary {
+        trajectory: scenario.name.clone(),
+        backend: info.kind.name().to_string(),
+        adapter: info.adapter.clone(),
+        samples: scenario.mppi.samples,
+        horizon: scenario.mppi.horizon,
+        duration_s: scenario.duration_s,
+        steps: n,
+        flown_s: flown,
+        rms_position_error_m: rms(sum_sq, n),
+        max_position_error_m: max_err,
+        rms_position_error_after_first_loop_m: rms(sum_sq_late, n_late),
+        max_position_error_after_first_loop_m: if n_late > 0 { max_late } else { f64::NAN },
+        mean_speed_kmh: if n > 0 { speed_sum / n as f64 * 3.6 } else { 0.0 },
+        loops_completed: ((flown + 1e-9) / period).floor() as u64,
+        diverged,
+        ms_per_step_median: quantile(&mut control_ms, 0.5),
+        ms_per_step_p99: quantile(&mut control_ms, 0.99),
+        wall_time_s,
+        mean_effective_sample_size: if n > 0 { ess_sum / n as f64 } else { 0.0 },
+        nonfinite_samples,
+        kept_nominal_steps,
+        plant_nonfinite_steps: plant.nonfinite_steps,
+        seed: scenario.mppi.seed,
+        time_alignment: scenario.cost.time_alignment,
+        weighting: scenario.mppi.weighting,
+        pid_sign: scenario.pid.sign,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::kernels::dynamics::{clip_control, rk4_step};
+
+    #[test]
+    fn f32_rollout_step_agrees_with_the_f64_plant() {
+        let model = ModelConfig::default();
+        let dp = model.to_kernel();
+        let mut s = State::hover_at(Vector3::new(1.0, -2.0, 4.0));
+        s.q = Quaternion::new(0.9, 0.1, -0.2, 0.3).normalize();
+        s.v = Vector3::new(3.0, -1.0, 0.5);
+        s.w = Vector3::new(0.4, -0.3, 1.1);
+        let u = [13.0, 1.5, -2.0, 0.7];
+        let mut plant = Plant::new(model, s);
+        plant.step(u);
+        let x32 = rk4_step(&s.to_f32(), &clip_control(&[13.0, 1.5, -2.0, 0.7], 0.0, &dp), &dp);
+        let ours = plant.state.to_f32();
+        for i in 0..crate::state::NX {
+            let d = (x32[i] - ours[i]).abs();
+            assert!(d < 2e-6 * (1.0 + ours[i].abs()), "index {i}: f32 {} f64 {} diff {d}", x32[i], ours[i]);
+        }
+    }
+
+    #[test]
+    fn quantile_is_nearest_rank() {
+        let mut v: Vec<f64> = (1..=100).map(f64::from).collect();
+        assert_eq!(quantile(&mut v, 0.5), 50.0);
+        assert_eq!(quantile(&mut v, 0.99), 99.0);
+        assert_eq!(quantile(&mut v, 1.0), 100.0);
+    }
+
+    #[test]
+    fn rk4_error_shrinks_sixteenfold_when_dt_halves() {
+        // Over a fixed 1 s, RK4's global error is O(dt⁴); compare against a fine solution.
+        let start = {
+            let mut s = State::hover_at(Vector3::new(0.0, 0.0, 4.0));
+            s.v = Vector3::new(2.0, 0.0, 0.0);
+            s.w = Vector3::new(0.0, 0.5, 0.0);
+            s
+        };
+        let u = [14.0, 2.0, -1.5, 1.0];
+        let run = |dt: f64| {
+            let model = ModelConfig { dt_s: dt, ..ModelConfig::default() };
+            let mut plant = Plant::new(model, start);
+            for _ in 0..(1.0 / dt).round() as usize {
+                plant.step(u);
+            }
+            let s = plant.state;
+            [s.p.x, s.p.y, s.p.z, s.q.w, s.q.i, s.q.j, s.q.k, s.v.x, s.v.y, s.v.z, s.w.x, s.w.y, s.w.z]
+        };
+        let fine = run(0.05 / 64.0);
+        let err = |x: [f64; 13]| x.iter().zip(&fine).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+        let (e1, e2) = (err(run(0.05)), err(run(0.025)));
+        let ratio = e1 / e2;
+        assert!((13.0..19.0).contains(&ratio), "error ratio {ratio} (e1 {e1:e}, e2 {e2:e})");
+    }
+}

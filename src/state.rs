@@ -1,0 +1,88 @@
+//! State and control layout, shared by every kernel, the plant and the shaders.
+//!
+//! State `x` (13): position `p` (m, world frame, z up), unit quaternion `q` (w, x, y, z,
+//! body → world), linear velocity `v` (m/s, world frame), body rates `ω` (rad/s, body
+//! frame), in that order. Control `u` (4): total thrust `F_t` (N, along body +z) and the
+//! desired body rates `ω_d` (rad/s).
+//!
+//! Keep in sync with `shaders/shared/dynamics.wgsl` (the same index constants).
+
+/// Index of the first position component (x; y and z follow).
+pub const P: usize = 0;
+/// Index of the quaternion's scalar part w (x, y, z follow).
+pub const Q: usize = 3;
+/// Index of the first linear-velocity component.
+pub const V: usize = 7;
+/// Index of the first body-rate component.
+pub const W: usize = 10;
+/// Number of state components.
+pub const NX: usize = 13;
+/// Number of control components: thrust and three body rates.
+pub const NU: usize = 4;
+
+/// Gravity's magnitude (m/s²); the world's gravity vector is (0, 0, −G).
+pub const G: f64 = 9.81;
+
+/// A rollout state in the kernels' precision (f32), laid out as described above.
+pub type StateF32 = [f32; NX];
+/// A control in the kernels' precision: thrust (N) and desired body rates (rad/s).
+pub type ControlF32 = [f32; NU];
+
+/// The plant's state in double precision, with named parts.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct State {
+    /// Position (m, world).
+    pub p: nalgebra::Vector3<f64>,
+    /// Attitude, body → world, as a (not necessarily normalised) quaternion.
+    pub q: nalgebra::Quaternion<f64>,
+    /// Linear velocity (m/s, world).
+    pub v: nalgebra::Vector3<f64>,
+    /// Body rates (rad/s, body).
+    pub w: nalgebra::Vector3<f64>,
+}
+
+impl State {
+    /// Level hover at `position` with zero velocity and rates.
+    pub fn hover_at(position: nalgebra::Vector3<f64>) -> Self {
+        Self {
+            p: position,
+            q: nalgebra::Quaternion::identity(),
+            v: nalgebra::Vector3::zeros(),
+            w: nalgebra::Vector3::zeros(),
+        }
+    }
+
+    /// The state packed in the kernels' f32 layout.
+    pub fn to_f32(&self) -> StateF32 {
+        let mut x = [0.0f32; NX];
+        for i in 0..3 {
+            x[P + i] = self.p[i] as f32;
+            x[V + i] = self.v[i] as f32;
+            x[W + i] = self.w[i] as f32;
+        }
+        x[Q] = self.q.w as f32;
+        x[Q + 1] = self.q.i as f32;
+        x[Q + 2] = self.q.j as f32;
+        x[Q + 3] = self.q.k as f32;
+        x
+    }
+
+    /// A state from the kernels' f32 layout.
+    pub fn from_f32(x: &StateF32) -> Self {
+        let f = |i: usize| x[i] as f64;
+        Self {
+            p: nalgebra::Vector3::new(f(P), f(P + 1), f(P + 2)),
+            q: nalgebra::Quaternion::new(f(Q), f(Q + 1), f(Q + 2), f(Q + 3)),
+            v: nalgebra::Vector3::new(f(V), f(V + 1), f(V + 2)),
+            w: nalgebra::Vector3::new(f(W), f(W + 1), f(W + 2)),
+        }
+    }
+
+    /// True when every component is finite.
+    pub fn is_finite(&self) -> bool {
+        self.p.iter().all(|c| c.is_finite())
+            && self.q.coords.iter().all(|c| c.is_finite())
+            && self.v.iter().all(|c| c.is_finite())
+            && self.w.iter().all(|c| c.is_finite())
+    }
+}
