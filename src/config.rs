@@ -25,14 +25,20 @@ pub struct ConfigError {
 }
 
 fn bad(field: &str, reason: impl Into<String>) -> ConfigError {
-    ConfigError { field: field.to_string(), reason: reason.into() }
+    ConfigError {
+        field: field.to_string(),
+        reason: reason.into(),
+    }
 }
 
 fn positive(field: &str, v: f64) -> Result<(), ConfigError> {
     if v.is_finite() && v > 0.0 {
         Ok(())
     } else {
-        Err(bad(field, format!("must be a positive finite number (got {v})")))
+        Err(bad(
+            field,
+            format!("must be a positive finite number (got {v})"),
+        ))
     }
 }
 
@@ -40,7 +46,10 @@ fn non_negative(field: &str, v: f64) -> Result<(), ConfigError> {
     if v.is_finite() && v >= 0.0 {
         Ok(())
     } else {
-        Err(bad(field, format!("must be a non-negative finite number (got {v})")))
+        Err(bad(
+            field,
+            format!("must be a non-negative finite number (got {v})"),
+        ))
     }
 }
 
@@ -114,10 +123,16 @@ impl ModelConfig {
         if self.thrust_max_n <= self.thrust_min_n {
             return Err(bad(
                 "model.thrust_max_n",
-                format!("must exceed model.thrust_min_n ({} <= {})", self.thrust_max_n, self.thrust_min_n),
+                format!(
+                    "must exceed model.thrust_min_n ({} <= {})",
+                    self.thrust_max_n, self.thrust_min_n
+                ),
             ));
         }
-        positive("model.rate_command_limit_rad_s", self.rate_command_limit_rad_s)?;
+        positive(
+            "model.rate_command_limit_rad_s",
+            self.rate_command_limit_rad_s,
+        )?;
         positive("model.max_speed_m_s", self.max_speed_m_s)?;
         positive("model.max_rate_rad_s", self.max_rate_rad_s)?;
         non_negative("model.max_thrust_rate_n_s", self.max_thrust_rate_n_s)?;
@@ -221,7 +236,10 @@ impl CostConfig {
         if self.progress_thresholds_m.len() > MAX_PROGRESS_LEVELS {
             return Err(bad(
                 "cost.progress_thresholds_m",
-                format!("holds at most {MAX_PROGRESS_LEVELS} levels (got {})", self.progress_thresholds_m.len()),
+                format!(
+                    "holds at most {MAX_PROGRESS_LEVELS} levels (got {})",
+                    self.progress_thresholds_m.len()
+                ),
             ));
         }
         if self.progress_bonuses.len() != self.progress_thresholds_m.len() {
@@ -251,7 +269,12 @@ impl CostConfig {
     pub fn to_kernel(&self, hover_thrust: f64) -> CostParams {
         let mut thresholds = [[0.0f32; 4]; 2];
         let mut bonuses = [[0.0f32; 4]; 2];
-        for (i, (t, b)) in self.progress_thresholds_m.iter().zip(&self.progress_bonuses).enumerate() {
+        for (i, (t, b)) in self
+            .progress_thresholds_m
+            .iter()
+            .zip(&self.progress_bonuses)
+            .enumerate()
+        {
             thresholds[i / 4][i % 4] = *t as f32;
             bonuses[i / 4][i % 4] = *b as f32;
         }
@@ -309,10 +332,16 @@ impl MppiConfig {
     /// Checks every field; the error names the first bad one.
     pub fn validate(&self) -> Result<(), ConfigError> {
         if self.samples == 0 || self.samples > MAX_SAMPLES {
-            return Err(bad("mppi.samples", format!("must be in 1..={MAX_SAMPLES} (got {})", self.samples)));
+            return Err(bad(
+                "mppi.samples",
+                format!("must be in 1..={MAX_SAMPLES} (got {})", self.samples),
+            ));
         }
         if self.horizon == 0 || self.horizon > MAX_HORIZON {
-            return Err(bad("mppi.horizon", format!("must be in 1..={MAX_HORIZON} (got {})", self.horizon)));
+            return Err(bad(
+                "mppi.horizon",
+                format!("must be in 1..={MAX_HORIZON} (got {})", self.horizon),
+            ));
         }
         positive("mppi.lambda", self.lambda)?;
         for (i, v) in self.noise_sigma.iter().enumerate() {
@@ -350,7 +379,13 @@ pub struct PidConfig {
 
 impl Default for PidConfig {
     fn default() -> Self {
-        Self { kp: 0.8, ki: 0.2, kd: 0.1, integral_limit: 5.0, sign: PidSign::Paper }
+        Self {
+            kp: 0.8,
+            ki: 0.2,
+            kd: 0.1,
+            integral_limit: 5.0,
+            sign: PidSign::Paper,
+        }
     }
 }
 
@@ -381,7 +416,12 @@ pub struct ReferenceConfig {
 
 impl Default for ReferenceConfig {
     fn default() -> Self {
-        Self { shape: Shape::Circle, scale_m: 4.0, altitude_m: 4.0, period_s: 5.0 }
+        Self {
+            shape: Shape::Circle,
+            scale_m: 4.0,
+            altitude_m: 4.0,
+            period_s: 5.0,
+        }
     }
 }
 
@@ -462,10 +502,18 @@ mod tests {
     fn validation_names_the_field() {
         let mut s = Scenario::default();
         s.mppi.samples = 0;
-        assert_eq!(s.validate().unwrap_err().to_string(), "mppi.samples must be in 1..=67108864 (got 0)");
-        let mut s = Scenario::default();
-        s.duration_s = f64::NAN;
-        assert_eq!(s.validate().unwrap_err().to_string(), "duration_s must be a positive finite number (got NaN)");
+        assert_eq!(
+            s.validate().unwrap_err().to_string(),
+            "mppi.samples must be in 1..=67108864 (got 0)"
+        );
+        let s = Scenario {
+            duration_s: f64::NAN,
+            ..Scenario::default()
+        };
+        assert_eq!(
+            s.validate().unwrap_err().to_string(),
+            "duration_s must be a positive finite number (got NaN)"
+        );
         let mut s = Scenario::default();
         s.mppi.lambda = -1.0;
         assert_eq!(s.validate().unwrap_err().field, "mppi.lambda");

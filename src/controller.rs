@@ -71,7 +71,10 @@ pub struct Controller {
 
 impl Controller {
     /// A controller for `scenario` on `backend`, its nominal sequence at hover.
-    pub fn new(scenario: &Scenario, backend: Box<dyn RolloutBackend>) -> Result<Self, ControlError> {
+    pub fn new(
+        scenario: &Scenario,
+        backend: Box<dyn RolloutBackend>,
+    ) -> Result<Self, ControlError> {
         scenario.validate()?;
         let m = &scenario.mppi;
         let hover = scenario.model.hover_thrust_n() as f32;
@@ -114,7 +117,12 @@ impl Controller {
     ///
     /// Runs K rollouts, updates the nominal with the weighted noise, adds the altitude PID
     /// to the first control's thrust, clips, and shifts the nominal by one step.
-    pub fn step(&mut self, measured: &State, reference: &Reference, i: usize) -> Result<StepOutput, ControlError> {
+    pub fn step(
+        &mut self,
+        measured: &State,
+        reference: &Reference,
+        i: usize,
+    ) -> Result<StepOutput, ControlError> {
         if !measured.is_finite() {
             return Err(ControlError::NonFiniteState(*measured));
         }

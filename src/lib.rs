@@ -43,3 +43,8 @@ pub mod reference;
 pub mod report;
 pub mod sim;
 pub mod state;
+
+/// Compiles and runs the examples in README.md as doctests.
+#[doc = include_str!("../README.md")]
+#[cfg(doctest)]
+pub struct ReadmeDoctests;

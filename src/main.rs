@@ -70,31 +70,31 @@ struct FlyArgs {
     #[arg(long, value_enum, default_value = "circle")]
     trajectory: Preset,
     /// Flight length in seconds.
-    #[arg(long, value_name = "S", value_parser = positive_number, default_value = "400")]
+    #[arg(long, value_name = "S", allow_negative_numbers = true, value_parser = positive_number, default_value = "400")]
     duration: f64,
     /// Rollouts per control step K.
-    #[arg(long, value_name = "K", value_parser = clap::value_parser!(u32).range(1..=quadmppi::config::MAX_SAMPLES as i64))]
+    #[arg(long, value_name = "K", allow_negative_numbers = true, value_parser = clap::value_parser!(u32).range(1..=quadmppi::config::MAX_SAMPLES as i64))]
     samples: Option<u32>,
     /// Horizon N in steps of 0.05 s.
-    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u32).range(1..=quadmppi::config::MAX_HORIZON as i64))]
+    #[arg(long, value_name = "N", allow_negative_numbers = true, value_parser = clap::value_parser!(u32).range(1..=quadmppi::config::MAX_HORIZON as i64))]
     horizon: Option<u32>,
     /// Noise seed; the same seed gives a bit-identical flight.
-    #[arg(long, value_name = "N")]
+    #[arg(long, value_name = "N", allow_negative_numbers = true)]
     seed: Option<u64>,
     /// Where the rollouts run.
     #[arg(long, value_enum, default_value = "auto")]
     backend: BackendChoice,
     /// Reference scale in metres (the circle's radius).
-    #[arg(long, value_name = "M", value_parser = positive_number)]
+    #[arg(long, value_name = "M", allow_negative_numbers = true, value_parser = positive_number)]
     scale: Option<f64>,
     /// Reference altitude in metres.
-    #[arg(long, value_name = "M", value_parser = finite_number)]
+    #[arg(long, value_name = "M", allow_negative_numbers = true, value_parser = finite_number)]
     altitude: Option<f64>,
     /// Reference period in seconds (one loop).
-    #[arg(long, value_name = "S", value_parser = positive_number)]
+    #[arg(long, value_name = "S", allow_negative_numbers = true, value_parser = positive_number)]
     period: Option<f64>,
     /// MPPI temperature λ.
-    #[arg(long, value_name = "L", value_parser = positive_number)]
+    #[arg(long, value_name = "L", allow_negative_numbers = true, value_parser = positive_number)]
     lambda: Option<f64>,
     /// How costs become weights.
     #[arg(long, value_enum)]
@@ -118,13 +118,18 @@ enum WeightingArg {
 #[derive(Args)]
 struct ReproduceArgs {
     /// Flight length in seconds for each preset.
-    #[arg(long, value_name = "S", value_parser = positive_number, default_value = "400")]
+    #[arg(long, value_name = "S", allow_negative_numbers = true, value_parser = positive_number, default_value = "400")]
     duration: f64,
     /// Where the rollouts run.
     #[arg(long, value_enum, default_value = "auto")]
     backend: BackendChoice,
     /// Noise seed.
-    #[arg(long, value_name = "N", default_value = "0")]
+    #[arg(
+        long,
+        value_name = "N",
+        default_value = "0",
+        allow_negative_numbers = true
+    )]
     seed: u64,
     #[command(flatten)]
     output: OutputArgs,
@@ -137,11 +142,17 @@ struct Failure {
 }
 
 fn usage(message: impl Into<String>) -> Failure {
-    Failure { code: 2, message: message.into() }
+    Failure {
+        code: 2,
+        message: message.into(),
+    }
 }
 
 fn runtime(message: impl Into<String>) -> Failure {
-    Failure { code: 1, message: message.into() }
+    Failure {
+        code: 1,
+        message: message.into(),
+    }
 }
 
 fn main() -> ExitCode {
@@ -159,7 +170,10 @@ fn main() -> ExitCode {
             }
             // One line: clap's first line names the flag and the problem.
             let text = e.to_string();
-            let first = text.lines().find(|l| !l.trim().is_empty()).unwrap_or("error: invalid arguments");
+            let first = text
+                .lines()
+                .find(|l| !l.trim().is_empty())
+                .unwrap_or("error: invalid arguments");
             eprintln!("{first}");
             return ExitCode::from(2);
         }
@@ -179,10 +193,19 @@ fn main() -> ExitCode {
 
 /// Creates `dir` and proves it writable, before any flying.
 fn prepare_out_dir(dir: &Path) -> Result<(), Failure> {
-    std::fs::create_dir_all(dir).map_err(|e| usage(format!("--out {}: cannot create directory: {e}", dir.display())))?;
+    std::fs::create_dir_all(dir).map_err(|e| {
+        usage(format!(
+            "--out {}: cannot create directory: {e}",
+            dir.display()
+        ))
+    })?;
     let probe = dir.join(format!(".quadmppi-write-test-{}", std::process::id()));
-    std::fs::write(&probe, b"")
-        .map_err(|e| usage(format!("--out {}: directory is not writable: {e}", dir.display())))?;
+    std::fs::write(&probe, b"").map_err(|e| {
+        usage(format!(
+            "--out {}: directory is not writable: {e}",
+            dir.display()
+        ))
+    })?;
     let _ = std::fs::remove_file(&probe);
     Ok(())
 }
@@ -233,7 +256,8 @@ fn fly_scenario(
     .map_err(|e| runtime(e.to_string()))?;
     bar.finish_and_clear();
     if let (Some(dir), Some(log)) = (out, log) {
-        log.commit().map_err(|e| runtime(format!("{}: {e}", dir.join("flight.csv").display())))?;
+        log.commit()
+            .map_err(|e| runtime(format!("{}: {e}", dir.join("flight.csv").display())))?;
         let json = serde_json::to_string_pretty(&summary).expect("summary serialises");
         write_atomic(&dir.join("summary.json"), json.as_bytes())
             .map_err(|e| runtime(format!("{}: {e}", dir.join("summary.json").display())))?;
@@ -280,9 +304,17 @@ fn run_fly(args: FlyArgs) -> Result<(), Failure> {
     if let Some(dir) = &args.output.out {
         prepare_out_dir(dir)?;
     }
-    let summary = fly_scenario(&scenario, args.backend, args.output.out.as_deref(), args.output.quiet)?;
+    let summary = fly_scenario(
+        &scenario,
+        args.backend,
+        args.output.out.as_deref(),
+        args.output.quiet,
+    )?;
     if args.output.json {
-        println!("{}", serde_json::to_string(&summary).expect("summary serialises"));
+        println!(
+            "{}",
+            serde_json::to_string(&summary).expect("summary serialises")
+        );
     } else {
         print!("{}", summary_text(&summary));
     }
@@ -306,7 +338,12 @@ fn run_reproduce(args: ReproduceArgs) -> Result<(), Failure> {
         if let Some(dir) = &sub {
             prepare_out_dir(dir)?;
         }
-        rows.push(fly_scenario(&scenario, args.backend, sub.as_deref(), args.output.quiet)?);
+        rows.push(fly_scenario(
+            &scenario,
+            args.backend,
+            sub.as_deref(),
+            args.output.quiet,
+        )?);
     }
     let meets = |s: &FlightSummary| {
         !s.diverged
@@ -355,7 +392,10 @@ fn reproduce_table(rows: &[FlightSummary], meets: impl Fn(&FlightSummary) -> boo
     }
     t.push_str(&format!(
         "\nmedian control step: {}\n",
-        rows.iter().map(|s| format!("{} {:.3} ms", s.trajectory, s.ms_per_step_median)).collect::<Vec<_>>().join(", ")
+        rows.iter()
+            .map(|s| format!("{} {:.3} ms", s.trajectory, s.ms_per_step_median))
+            .collect::<Vec<_>>()
+            .join(", ")
     ));
     t
 }

@@ -14,7 +14,12 @@ pub struct AltitudePid {
 impl AltitudePid {
     /// A fresh PID stepping every `dt` seconds.
     pub fn new(config: PidConfig, dt: f64) -> Self {
-        Self { config, dt, integral: 0.0, previous_error: None }
+        Self {
+            config,
+            dt,
+            integral: 0.0,
+            previous_error: None,
+        }
     }
 
     /// The accumulated integral ∫e dt (m·s), within ±`integral_limit`.
@@ -58,7 +63,10 @@ mod tests {
 
     #[test]
     fn the_code_sign_inverts_the_correction() {
-        let cfg = PidConfig { sign: PidSign::Code, ..PidConfig::default() };
+        let cfg = PidConfig {
+            sign: PidSign::Code,
+            ..PidConfig::default()
+        };
         let mut pid = AltitudePid::new(cfg, 0.05);
         assert!(pid.update(4.0, 3.5) < 0.0);
     }

@@ -1,6 +1,8 @@
 //! The paper's three parameter sets (its Table V), as complete scenarios.
 
-use crate::config::{CostConfig, MppiConfig, ModelConfig, PidConfig, ReferenceConfig, Scenario, TimeAlignment};
+use crate::config::{
+    CostConfig, ModelConfig, MppiConfig, PidConfig, ReferenceConfig, Scenario, TimeAlignment,
+};
 use crate::kernels::reduce::Weighting;
 use crate::reference::Shape;
 
@@ -112,7 +114,10 @@ impl Preset {
                 seed: 0,
             },
             pid: PidConfig::default(),
-            reference: ReferenceConfig { shape: self.shape(), ..ReferenceConfig::default() },
+            reference: ReferenceConfig {
+                shape: self.shape(),
+                ..ReferenceConfig::default()
+            },
         }
     }
 }

@@ -46,10 +46,16 @@ impl Shape {
         let w = std::f64::consts::TAU / cfg.period_s;
         let (sn, cs) = (w * t).sin_cos();
         match self {
-            Shape::Circle => (Vector3::new(s * cs, s * sn, h), Vector3::new(-s * w * sn, s * w * cs, 0.0)),
+            Shape::Circle => (
+                Vector3::new(s * cs, s * sn, h),
+                Vector3::new(-s * w * sn, s * w * cs, 0.0),
+            ),
             Shape::Figure8 => {
                 let (sn2, cs2) = (2.0 * w * t).sin_cos();
-                (Vector3::new(s * sn, 0.5 * s * sn2, h), Vector3::new(s * w * cs, s * w * cs2, 0.0))
+                (
+                    Vector3::new(s * sn, 0.5 * s * sn2, h),
+                    Vector3::new(s * w * cs, s * w * cs2, 0.0),
+                )
             }
             Shape::TiltedCircle => (
                 Vector3::new(s * cs, s * sn, h + TILT_RATIO * s * sn),
@@ -109,7 +115,12 @@ impl Reference {
                 }
             }
             previous_q = Some(q);
-            samples.push(State { p, q, v, w: Vector3::zeros() });
+            samples.push(State {
+                p,
+                q,
+                v,
+                w: Vector3::zeros(),
+            });
         }
         for i in 0..samples.len().saturating_sub(1) {
             samples[i].w = rate_between(&samples[i].q, &samples[i + 1].q, dt);
@@ -119,7 +130,11 @@ impl Reference {
             samples[n - 1].w = samples[n - 2].w;
         }
         let packed = samples.iter().map(State::to_f32).collect();
-        Self { dt, samples, packed }
+        Self {
+            dt,
+            samples,
+            packed,
+        }
     }
 
     /// Number of samples.
@@ -151,7 +166,10 @@ mod tests {
     use super::*;
 
     fn cfg(shape: Shape) -> ReferenceConfig {
-        ReferenceConfig { shape, ..ReferenceConfig::default() }
+        ReferenceConfig {
+            shape,
+            ..ReferenceConfig::default()
+        }
     }
 
     #[test]
@@ -175,7 +193,11 @@ mod tests {
         let r = Reference::generate(&cfg(Shape::Circle), 20.0, 0.05);
         let expected = std::f64::consts::TAU / 5.0;
         for (i, s) in r.samples.iter().enumerate() {
-            assert!((s.w.z - expected).abs() < 1e-9, "sample {i}: yaw rate {}", s.w.z);
+            assert!(
+                (s.w.z - expected).abs() < 1e-9,
+                "sample {i}: yaw rate {}",
+                s.w.z
+            );
             assert!(s.w.x.abs() < 1e-12 && s.w.y.abs() < 1e-12);
         }
     }
@@ -190,7 +212,10 @@ mod tests {
             let yaw = 2.0 * s.q.k.atan2(s.q.w);
             let heading = nalgebra::Vector2::new(yaw.cos(), yaw.sin());
             let along = heading.dot(&s.v.xy()) / s.v.xy().norm();
-            assert!((along - 1.0).abs() < 1e-9, "heading off the velocity: {along}");
+            assert!(
+                (along - 1.0).abs() < 1e-9,
+                "heading off the velocity: {along}"
+            );
         }
     }
 

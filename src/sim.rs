@@ -30,21 +30,38 @@ pub fn plant_derivative(s: &State, u: &[f64; 4], m: &ModelConfig) -> State {
         2.0 * (q.j * q.k - q.w * q.i),
         1.0 - 2.0 * (q.i * q.i + q.j * q.j),
     );
-    let dv = z_body * (u[0] / m.mass_kg) - Vector3::new(0.0, 0.0, m.gravity_m_s2) - s.v * (m.linear_drag / m.mass_kg);
+    let dv = z_body * (u[0] / m.mass_kg)
+        - Vector3::new(0.0, 0.0, m.gravity_m_s2)
+        - s.v * (m.linear_drag / m.mass_kg);
     let wd = Vector3::new(u[1], u[2], u[3]);
     let dw = (wd - s.w) / m.rate_time_constant_s - s.w * m.rate_damping;
-    State { p: s.v, q: dq, v: dv, w: dw }
+    State {
+        p: s.v,
+        q: dq,
+        v: dv,
+        w: dw,
+    }
 }
 
 fn add_scaled(s: &State, d: &State, h: f64) -> State {
-    State { p: s.p + d.p * h, q: s.q + d.q * h, v: s.v + d.v * h, w: s.w + d.w * h }
+    State {
+        p: s.p + d.p * h,
+        q: s.q + d.q * h,
+        v: s.v + d.v * h,
+        w: s.w + d.w * h,
+    }
 }
 
 impl Plant {
     /// A plant at `state`, its last thrust at hover.
     pub fn new(model: ModelConfig, state: State) -> Self {
         let applied_thrust = model.hover_thrust_n();
-        Self { model, state, applied_thrust, nonfinite_steps: 0 }
+        Self {
+            model,
+            state,
+            applied_thrust,
+            nonfinite_steps: 0,
+        }
     }
 
     /// Clips `u` to the limits, integrates one RK4 step, normalises and norm-clips; returns
@@ -57,7 +74,12 @@ impl Plant {
             thrust = thrust.clamp(self.applied_thrust - d, self.applied_thrust + d);
         }
         let r = m.rate_command_limit_rad_s;
-        let u = [thrust.clamp(m.thrust_min_n, m.thrust_max_n), u[1].clamp(-r, r), u[2].clamp(-r, r), u[3].clamp(-r, r)];
+        let u = [
+            thrust.clamp(m.thrust_min_n, m.thrust_max_n),
+            u[1].clamp(-r, r),
+            u[2].clamp(-r, r),
+            u[3].clamp(-r, r),
+        ];
         let h = m.dt_s;
         let s = &self.state;
         let k1 = plant_derivative(s, &u, m);
@@ -237,7 +259,13 @@ pub fn fly(
         }
     }
     let wall_time_s = started.elapsed().as_secs_f64();
-    let rms = |s: f64, n: usize| if n > 0 { (s / n as f64).sqrt() } else { f64::NAN };
+    let rms = |s: f64, n: usize| {
+        if n > 0 {
+            (s / n as f64).sqrt()
+        } else {
+            f64::NAN
+        }
+    };
     let info = controller.backend_info();
     let flown = n as f64 * dt;
     Ok(FlightSummary {
@@ -253,7 +281,11 @@ pub fn fly(
         max_position_error_m: max_err,
         rms_position_error_after_first_loop_m: rms(sum_sq_late, n_late),
         max_position_error_after_first_loop_m: if n_late > 0 { max_late } else { f64::NAN },
-        mean_speed_kmh: if n > 0 { speed_sum / n as f64 * 3.6 } else { 0.0 },
+        mean_speed_kmh: if n > 0 {
+            speed_sum / n as f64 * 3.6
+        } else {
+            0.0
+        },
         loops_completed: ((flown + 1e-9) / period).floor() as u64,
         diverged,
         ms_per_step_median: quantile(&mut control_ms, 0.5),
@@ -286,11 +318,20 @@ mod tests {
         let u = [13.0, 1.5, -2.0, 0.7];
         let mut plant = Plant::new(model, s);
         plant.step(u);
-        let x32 = rk4_step(&s.to_f32(), &clip_control(&[13.0, 1.5, -2.0, 0.7], 0.0, &dp), &dp);
+        let x32 = rk4_step(
+            &s.to_f32(),
+            &clip_control(&[13.0, 1.5, -2.0, 0.7], 0.0, &dp),
+            &dp,
+        );
         let ours = plant.state.to_f32();
         for i in 0..crate::state::NX {
             let d = (x32[i] - ours[i]).abs();
-            assert!(d < 2e-6 * (1.0 + ours[i].abs()), "index {i}: f32 {} f64 {} diff {d}", x32[i], ours[i]);
+            assert!(
+                d < 2e-6 * (1.0 + ours[i].abs()),
+                "index {i}: f32 {} f64 {} diff {d}",
+                x32[i],
+                ours[i]
+            );
         }
     }
 
@@ -313,18 +354,32 @@ mod tests {
         };
         let u = [14.0, 2.0, -1.5, 1.0];
         let run = |dt: f64| {
-            let model = ModelConfig { dt_s: dt, ..ModelConfig::default() };
+            let model = ModelConfig {
+                dt_s: dt,
+                ..ModelConfig::default()
+            };
             let mut plant = Plant::new(model, start);
             for _ in 0..(1.0 / dt).round() as usize {
                 plant.step(u);
             }
             let s = plant.state;
-            [s.p.x, s.p.y, s.p.z, s.q.w, s.q.i, s.q.j, s.q.k, s.v.x, s.v.y, s.v.z, s.w.x, s.w.y, s.w.z]
+            [
+                s.p.x, s.p.y, s.p.z, s.q.w, s.q.i, s.q.j, s.q.k, s.v.x, s.v.y, s.v.z, s.w.x, s.w.y,
+                s.w.z,
+            ]
         };
         let fine = run(0.05 / 64.0);
-        let err = |x: [f64; 13]| x.iter().zip(&fine).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+        let err = |x: [f64; 13]| {
+            x.iter()
+                .zip(&fine)
+                .map(|(a, b)| (a - b).abs())
+                .fold(0.0, f64::max)
+        };
         let (e1, e2) = (err(run(0.05)), err(run(0.025)));
         let ratio = e1 / e2;
-        assert!((13.0..19.0).contains(&ratio), "error ratio {ratio} (e1 {e1:e}, e2 {e2:e})");
+        assert!(
+            (13.0..19.0).contains(&ratio),
+            "error ratio {ratio} (e1 {e1:e}, e2 {e2:e})"
+        );
     }
 }

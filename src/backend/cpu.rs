@@ -51,7 +51,11 @@ impl RolloutBackend for CpuBackend {
         &self.info
     }
 
-    fn run_batch(&mut self, batch: &RolloutBatch<'_>, update: &mut [ControlF32]) -> Result<WeightStats, BackendError> {
+    fn run_batch(
+        &mut self,
+        batch: &RolloutBatch<'_>,
+        update: &mut [ControlF32],
+    ) -> Result<WeightStats, BackendError> {
         let k = batch.rollout.samples as usize;
         let n = batch.rollout.horizon as usize;
         if batch.nominal.len() < n || batch.reference.len() < n + 1 || update.len() < n {
@@ -78,7 +82,12 @@ impl RolloutBackend for CpuBackend {
                 |_, _| {},
             );
         }
-        let stats = softmax_weights(&self.costs, batch.weighting, batch.lambda, &mut self.weights);
+        let stats = softmax_weights(
+            &self.costs,
+            batch.weighting,
+            batch.lambda,
+            &mut self.weights,
+        );
         if stats.all_nonfinite(k) {
             update[..n].fill([0.0; 4]);
         } else {

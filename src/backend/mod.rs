@@ -89,7 +89,11 @@ pub trait RolloutBackend {
     /// Runs `batch`, writes `Σ_k w_k δu_k` for each horizon step into `update`
     /// (length N) and returns the weighting's statistics. When every sample is non-finite,
     /// `update` is zeroed and the statistics say so.
-    fn run_batch(&mut self, batch: &RolloutBatch<'_>, update: &mut [ControlF32]) -> Result<WeightStats, BackendError>;
+    fn run_batch(
+        &mut self,
+        batch: &RolloutBatch<'_>,
+        update: &mut [ControlF32],
+    ) -> Result<WeightStats, BackendError>;
 
     /// Copies the costs of the last batch into `out` (length K); for tests and diagnostics.
     fn last_costs(&mut self, out: &mut [f32]) -> Result<(), BackendError>;

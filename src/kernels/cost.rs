@@ -183,7 +183,10 @@ mod tests {
         // The last step carries the terminal multiplier 2.
         let got_last = stage_cost(&x, &c.hover, &r, 19, 20, &c);
         let expected_last = 250.0 * 0.36 * (-0.95f32).exp() * 2.0 - 25.0;
-        assert!((got_last - expected_last).abs() < 1e-3, "{got_last} vs {expected_last}");
+        assert!(
+            (got_last - expected_last).abs() < 1e-3,
+            "{got_last} vs {expected_last}"
+        );
     }
 
     #[test]

@@ -161,8 +161,15 @@ mod tests {
             x = rk4_step(&x, &clip_control(&u, 0.0, &p), &p);
         }
         let d = dynamics(&x, &u, &p);
-        assert!(d.iter().all(|v| v.abs() < 1e-5), "derivative at hover: {d:?}");
-        assert!((x[P + 2] - 4.0).abs() < 1e-4, "altitude drifted to {}", x[P + 2]);
+        assert!(
+            d.iter().all(|v| v.abs() < 1e-5),
+            "derivative at hover: {d:?}"
+        );
+        assert!(
+            (x[P + 2] - 4.0).abs() < 1e-4,
+            "altitude drifted to {}",
+            x[P + 2]
+        );
     }
 
     #[test]
@@ -178,8 +185,17 @@ mod tests {
         }
         let a = p.gravity - p.thrust_min / p.mass;
         let expected_z = 4.0 - 0.5 * a * 1.0;
-        assert!((x[P + 2] - expected_z).abs() < 1e-4, "z = {}, expected {expected_z}", x[P + 2]);
-        assert!((x[V + 2] + a).abs() < 1e-4, "vz = {}, expected {}", x[V + 2], -a);
+        assert!(
+            (x[P + 2] - expected_z).abs() < 1e-4,
+            "z = {}, expected {expected_z}",
+            x[P + 2]
+        );
+        assert!(
+            (x[V + 2] + a).abs() < 1e-4,
+            "vz = {}, expected {}",
+            x[V + 2],
+            -a
+        );
     }
 
     #[test]
@@ -190,7 +206,8 @@ mod tests {
             let t = i as f32 * 0.05;
             let u = [12.0, 4.0 * t.sin(), -3.0 * (1.3 * t).cos(), 5.0];
             x = rk4_step(&x, &clip_control(&u, 0.0, &p), &p);
-            let n = (x[Q] * x[Q] + x[Q + 1] * x[Q + 1] + x[Q + 2] * x[Q + 2] + x[Q + 3] * x[Q + 3]).sqrt();
+            let n = (x[Q] * x[Q] + x[Q + 1] * x[Q + 1] + x[Q + 2] * x[Q + 2] + x[Q + 3] * x[Q + 3])
+                .sqrt();
             assert!((n - 1.0).abs() < 1e-6, "step {i}: |q| = {n}");
         }
     }
@@ -214,7 +231,10 @@ mod tests {
     #[test]
     fn controls_are_clipped_to_the_limits() {
         let p = params();
-        assert_eq!(clip_control(&[25.0, 7.0, -9.0, 1.0], 0.0, &p), [19.0, 5.0, -5.0, 1.0]);
+        assert_eq!(
+            clip_control(&[25.0, 7.0, -9.0, 1.0], 0.0, &p),
+            [19.0, 5.0, -5.0, 1.0]
+        );
         assert_eq!(clip_control(&[0.0, 0.0, 0.0, 0.0], 0.0, &p)[0], 0.3);
     }
 

@@ -8,6 +8,10 @@
 //! | `rollout.rs` | `shaders/rollout.wgsl` |
 //! | `reduce.rs` | `shaders/reduce.wgsl` |
 
+// Index loops and long argument lists mirror the WGSL twins line for line, which is the point.
+#![allow(clippy::needless_range_loop)]
+#![allow(clippy::too_many_arguments)]
+
 pub mod cost;
 pub mod dynamics;
 pub mod reduce;

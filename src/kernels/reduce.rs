@@ -42,7 +42,12 @@ impl WeightStats {
 }
 
 /// Fills `weights` (normalised to sum 1) from `costs`; non-finite costs get weight 0.
-pub fn softmax_weights(costs: &[f32], mode: Weighting, lambda: f32, weights: &mut [f32]) -> WeightStats {
+pub fn softmax_weights(
+    costs: &[f32],
+    mode: Weighting,
+    lambda: f32,
+    weights: &mut [f32],
+) -> WeightStats {
     debug_assert_eq!(costs.len(), weights.len());
     let (mut min, mut max, mut nonfinite) = (f32::INFINITY, f32::NEG_INFINITY, 0u32);
     for &s in costs {
@@ -69,7 +74,11 @@ pub fn softmax_weights(costs: &[f32], mode: Weighting, lambda: f32, weights: &mu
     let inv_t = 1.0 / temperature;
     let mut sum = 0.0f64;
     for (w, &s) in weights.iter_mut().zip(costs) {
-        let e = if s.is_finite() { (-(s as f64 - min as f64) * inv_t).exp() } else { 0.0 };
+        let e = if s.is_finite() {
+            (-(s as f64 - min as f64) * inv_t).exp()
+        } else {
+            0.0
+        };
         *w = e as f32;
         sum += e;
     }
@@ -119,20 +128,30 @@ mod tests {
             let costs = vec![3.5f32; 400];
             let mut w = vec![0.0f32; 400];
             let stats = softmax_weights(&costs, mode, 0.05, &mut w);
-            assert!(w.iter().all(|&v| (v - 1.0 / 400.0).abs() < 1e-9), "{mode:?}");
+            assert!(
+                w.iter().all(|&v| (v - 1.0 / 400.0).abs() < 1e-9),
+                "{mode:?}"
+            );
             assert!((stats.effective_sample_size - 400.0).abs() < 1e-2);
         }
     }
 
     #[test]
     fn weights_sum_to_one_and_favour_low_cost() {
-        let costs: Vec<f32> = (0..1000).map(|i| 100.0 + ((i * 7919) % 1000) as f32).collect();
+        let costs: Vec<f32> = (0..1000)
+            .map(|i| 100.0 + ((i * 7919) % 1000) as f32)
+            .collect();
         for mode in [Weighting::Normalized, Weighting::Plain] {
             let mut w = vec![0.0f32; costs.len()];
             let stats = softmax_weights(&costs, mode, 0.05, &mut w);
             let sum: f64 = w.iter().map(|&v| v as f64).sum();
             assert!((sum - 1.0).abs() < 1e-5, "{mode:?}: sum {sum}");
-            let best = costs.iter().enumerate().min_by(|a, b| a.1.total_cmp(b.1)).unwrap().0;
+            let best = costs
+                .iter()
+                .enumerate()
+                .min_by(|a, b| a.1.total_cmp(b.1))
+                .unwrap()
+                .0;
             assert!(w.iter().all(|&v| v <= w[best]), "{mode:?}");
             assert_eq!(stats.min_cost, 100.0);
             assert_eq!(stats.max_cost, 1099.0);
@@ -143,7 +162,10 @@ mod tests {
         let i100 = costs.iter().position(|&c| c == 100.0).unwrap();
         let i101 = costs.iter().position(|&c| c == 101.0).unwrap();
         let ratio = w[i101] / w[i100];
-        assert!((ratio - (-1.0f32 / 49.95).exp()).abs() < 1e-6, "ratio {ratio}");
+        assert!(
+            (ratio - (-1.0f32 / 49.95).exp()).abs() < 1e-6,
+            "ratio {ratio}"
+        );
     }
 
     #[test]

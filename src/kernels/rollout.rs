@@ -80,7 +80,14 @@ pub fn rollout(
         applied_thrust = u[0];
         x = rk4_step(&x, &u, dp);
         visit(step, &x);
-        total += stage_cost(&x, &u, &reference[reference_index(step, cp)], step, rp.horizon, cp);
+        total += stage_cost(
+            &x,
+            &u,
+            &reference[reference_index(step, cp)],
+            step,
+            rp.horizon,
+            cp,
+        );
         if step > 0 {
             total += smoothness_cost(&u, &previous, cp);
         }

@@ -15,12 +15,19 @@ pub struct AtomicFile {
 impl AtomicFile {
     /// Starts writing `target` (through a hidden `.NAME.partial` beside it).
     pub fn create(target: &Path) -> std::io::Result<Self> {
-        let name = target
-            .file_name()
-            .ok_or_else(|| std::io::Error::new(std::io::ErrorKind::InvalidInput, "output path has no file name"))?;
+        let name = target.file_name().ok_or_else(|| {
+            std::io::Error::new(
+                std::io::ErrorKind::InvalidInput,
+                "output path has no file name",
+            )
+        })?;
         let temporary = target.with_file_name(format!(".{}.partial", name.to_string_lossy()));
         let file = File::create(&temporary)?;
-        Ok(Self { target: target.to_path_buf(), temporary, writer: Some(BufWriter::new(file)) })
+        Ok(Self {
+            target: target.to_path_buf(),
+            temporary,
+            writer: Some(BufWriter::new(file)),
+        })
     }
 
     /// The writer for the file's contents.

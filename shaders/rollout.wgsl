@@ -1,0 +1,109 @@
+// One MPPI rollout per invocation: sample the noise, integrate the horizon, accumulate the
+// cost. Also the parity probes (noise, one RK4 step, one stage cost).
+//
+// WGSL twin of `src/kernels/rollout.rs`. The host builds the module by concatenating
+// shaders/shared/rng.wgsl, shaders/shared/dynamics.wgsl, shaders/shared/cost.wgsl,
+// shaders/shared/batch.wgsl and this file, in that order. Bindings: see batch.wgsl.
+
+// The total cost of one rollout; +∞ when any part of it is not finite.
+//
+// Reads the start state, the N nominal controls and the N + 1 reference samples (the
+// current one first) from `inputs`.
+fn rollout(sample: u32) -> f32 {
+    let rp = batch.rollout;
+    let dp = batch.dynamics;
+    let cp = batch.cost;
+    let reference_offset = input_reference_offset(rp.horizon);
+    var x = load_state(INPUT_STATE_OFFSET);
+    var total = 0.0;
+    var previous = Control(0.0, 0.0, 0.0, 0.0);
+    var applied_thrust = rp.previous_thrust;
+    for (var step = 0u; step < rp.horizon; step++) {
+        let n = load_control(INPUT_NOMINAL_OFFSET + 4u * step);
+        let du = sample_noise(sample, step);
+        let raw = Control(n[0] + du[0], n[1] + du[1], n[2] + du[2], n[3] + du[3]);
+        let u = clip_control(raw, applied_thrust, dp);
+        applied_thrust = u[0];
+        x = rk4_step(x, u, dp);
+        let r = load_state(reference_offset + NX * reference_index(step, cp));
+        total += stage_cost(x, u, r, step, rp.horizon, cp);
+        if (step > 0u) {
+            total += smoothness_cost(u, previous, cp);
+        }
+        previous = u;
+    }
+    var finite = is_finite_f32(total);
+    for (var i = 0u; i < NX; i++) {
+        finite = finite && is_finite_f32(x[i]);
+    }
+    if (finite) {
+        return total;
+    } else {
+        return f32_infinity();
+    }
+}
+
+// costs[k] = the total cost of sample k.
+@compute @workgroup_size(WORKGROUP_SIZE)
+fn rollout_main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
+    let k = sample_index(gid, nwg);
+    if (k >= batch.rollout.samples) {
+        return;
+    }
+    costs[k] = rollout(k);
+}
+
+// Parity probe for clip_control + rk4_step: invocation k < samples reads a state from
+// inputs[17k, 17k + 13) and a raw control from inputs[17k + 13, 17k + 17), clips it with
+// batch.rollout.previous_thrust, steps once and writes the state to weights[13k, 13k + 13).
+@compute @workgroup_size(WORKGROUP_SIZE)
+fn rk4_probe_main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
+    let k = sample_index(gid, nwg);
+    if (k >= batch.rollout.samples) {
+        return;
+    }
+    let x = load_state(17u * k);
+    let u = clip_control(load_control(17u * k + 13u), batch.rollout.previous_thrust, batch.dynamics);
+    let y = rk4_step(x, u, batch.dynamics);
+    for (var i = 0u; i < NX; i++) {
+        weights[NX * k + i] = y[i];
+    }
+}
+
+// Parity probe for normal4: invocation k < samples writes the unscaled normals of
+// (sample k, step j) to weights[(k · horizon + j) · 4, + 4) for every j < horizon.
+@compute @workgroup_size(WORKGROUP_SIZE)
+fn noise_probe_main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
+    let k = sample_index(gid, nwg);
+    let horizon = batch.rollout.horizon;
+    if (k >= batch.rollout.samples) {
+        return;
+    }
+    for (var j = 0u; j < horizon; j++) {
+        let z = normal4(batch.rollout.seed, batch.rollout.iteration, k, j);
+        let o = (k * horizon + j) * 4u;
+        weights[o] = z[0];
+        weights[o + 1u] = z[1];
+        weights[o + 2u] = z[2];
+        weights[o + 3u] = z[3];
+    }
+}
+
+// Parity probe for stage_cost: invocation k < samples reads, from inputs[34k ..], a state
+// (13 floats at +0), a clipped control (4 at +13), a reference sample (13 at +17), the step
+// (as f32 at +30) and the horizon (as f32 at +31), and writes the stage cost to costs[k].
+// inputs[34k + 32, 34k + 34) are unused.
+@compute @workgroup_size(WORKGROUP_SIZE)
+fn stage_cost_probe_main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
+    let k = sample_index(gid, nwg);
+    if (k >= batch.rollout.samples) {
+        return;
+    }
+    let base = 34u * k;
+    let x = load_state(base);
+    let u = load_control(base + 13u);
+    let r = load_state(base + 17u);
+    let step = u32(inputs[base + 30u]);
+    let horizon = u32(inputs[base + 31u]);
+    costs[k] = stage_cost(x, u, r, step, horizon, batch.cost);
+}

@@ -1,0 +1,130 @@
+// The batch's parameters and buffers, shared by `shaders/rollout.wgsl` and
+// `shaders/reduce.wgsl`.
+//
+// Concatenated after `shaders/shared/cost.wgsl` (uses DynamicsParams, CostParams,
+// normal4, State, Control). Every entry point of both modules uses this one bind group:
+//
+//   binding 0  uniform             BatchParams (272 bytes)
+//   binding 1  storage, read       inputs:   [0, 13) start state, [13, 16) unused,
+//                                  [16, 16 + 4N) nominal controls (4 per step),
+//                                  [16 + 4N, 16 + 4N + 13(N + 1)) reference samples
+//   binding 2  storage, read_write costs:    K rollout costs
+//   binding 3  storage, read_write weights:  K unnormalised weights
+//   binding 4  storage, read_write partials: per-workgroup partial results, G = groups:
+//                                  [0, 4G)            min, max, nonfinite (f32), nonfinite (u32 bits)
+//                                  [4G, 6G)           Σw, Σw²
+//                                  [6G, 6G + 4NG)     Σ w·δu, (g · N + j) · 4 + channel
+//   binding 5  storage, read_write result:   [0] min, [1] max, [2] nonfinite (f32),
+//                                  [3] nonfinite (u32 bits), [4] Σw, [5] Σw², [6, 8) unused,
+//                                  [8, 8 + 4N) update Σ w·δu / Σw
+//
+// Keep in sync with the Rust host (`src/kernels/rollout.rs` for RolloutParams).
+
+// Per-batch sampling parameters as the kernels read them (48 bytes).
+//
+// Keep in sync with `struct RolloutParams` in `src/kernels/rollout.rs`.
+struct RolloutParams {
+    // Number of samples K.
+    samples: u32,
+    // Horizon length N.
+    horizon: u32,
+    // Low and high words of the noise seed.
+    seed: vec2<u32>,
+    // Low and high words of the iteration counter (one per control step).
+    iteration: vec2<u32>,
+    // The thrust applied at the previous plant step (N), for the thrust-rate limit.
+    previous_thrust: f32,
+    // Padding to a 16-byte multiple.
+    pad: f32,
+    // Noise standard deviation per channel (thrust N, body rates rad/s).
+    sigma: vec4<f32>,
+}
+
+// Weighting parameters (16 bytes).
+struct ReduceParams {
+    // 0: normalised temperature λ·(S_max − S_min) + ε; 1: plain temperature λ.
+    weighting: u32,
+    // Temperature λ.
+    lambda: f32,
+    // Number of per-workgroup partial groups G = ceil(K / WORKGROUP_SIZE) of the partial
+    // passes; the partials' regions are placed by it.
+    groups: u32,
+    // Padding to a 16-byte multiple.
+    pad: u32,
+}
+
+// Everything one batch reads (272 bytes).
+struct BatchParams {
+    rollout: RolloutParams,
+    dynamics: DynamicsParams,
+    cost: CostParams,
+    reduce: ReduceParams,
+}
+
+@group(0) @binding(0) var<uniform> batch: BatchParams;
+@group(0) @binding(1) var<storage, read> inputs: array<f32>;
+@group(0) @binding(2) var<storage, read_write> costs: array<f32>;
+@group(0) @binding(3) var<storage, read_write> weights: array<f32>;
+@group(0) @binding(4) var<storage, read_write> partials: array<f32>;
+@group(0) @binding(5) var<storage, read_write> result: array<f32>;
+
+// Invocations per workgroup; a power of two, at most MAX_WG.
+override WORKGROUP_SIZE: u32 = 256u;
+// Size of the workgroup scratch arrays: the largest WORKGROUP_SIZE the shaders support.
+const MAX_WG: u32 = 256u;
+
+// Where the start state, nominal controls and reference samples lie in `inputs`.
+const INPUT_STATE_OFFSET: u32 = 0u;
+const INPUT_NOMINAL_OFFSET: u32 = 16u;
+fn input_reference_offset(horizon: u32) -> u32 {
+    return INPUT_NOMINAL_OFFSET + 4u * horizon;
+}
+
+// Where the update starts in `result`.
+const RESULT_UPDATE_OFFSET: u32 = 8u;
+
+// IEEE-754 single-precision infinities, built from their bits (WGSL has no literal).
+fn f32_infinity() -> f32 {
+    return bitcast<f32>(0x7f800000u);
+}
+fn f32_neg_infinity() -> f32 {
+    return bitcast<f32>(0xff800000u);
+}
+
+// True when `x` is neither infinite nor NaN (WGSL has no isnan/isinf); tests the bits so
+// fast-math compilers cannot assume it away.
+fn is_finite_f32(x: f32) -> bool {
+    return (bitcast<u32>(x) & 0x7f800000u) != 0x7f800000u;
+}
+
+// The sample (or output) index of an invocation; the dispatch may be 2-D when K needs more
+// than 65535 workgroups in x.
+fn sample_index(gid: vec3<u32>, nwg: vec3<u32>) -> u32 {
+    return gid.x + gid.y * nwg.x * WORKGROUP_SIZE;
+}
+
+// The flattened workgroup index (so invocation `lid` of workgroup g handles sample
+// g · WORKGROUP_SIZE + lid).
+fn group_index(wg: vec3<u32>, nwg: vec3<u32>) -> u32 {
+    return wg.x + wg.y * nwg.x;
+}
+
+// The noise δu of `sample` at horizon `step`: σ times counter-based standard normals.
+// (Rust: `sample_noise` in `src/kernels/rollout.rs`.)
+fn sample_noise(sample: u32, step: u32) -> Control {
+    return normal4(batch.rollout.seed, batch.rollout.iteration, sample, step) * batch.rollout.sigma;
+}
+
+// A state of 13 floats from `inputs[offset ..]`.
+fn load_state(offset: u32) -> State {
+    var x: State;
+    for (var i = 0u; i < NX; i++) {
+        x[i] = inputs[offset + i];
+    }
+    return x;
+}
+
+// A control of 4 floats from `inputs[offset ..]`.
+fn load_control(offset: u32) -> Control {
+    return Control(inputs[offset], inputs[offset + 1u], inputs[offset + 2u], inputs[offset + 3u]);
+}

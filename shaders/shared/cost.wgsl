@@ -1,0 +1,127 @@
+// The MPPI stage cost and smoothness term of the paper, in f32.
+//
+// WGSL twin of `src/kernels/cost.rs`. One call costs one state (reached after a horizon
+// step) and the clipped control that produced it against one reference sample.
+//
+// Concatenated after `shaders/shared/dynamics.wgsl` (uses State, Control, P, Q, V, W).
+
+// Most progressive-reward levels a cost can hold.
+const MAX_PROGRESS_LEVELS: u32 = 8u;
+
+// 1/π as Rust's `core::f32::consts::FRAC_1_PI` rounds it.
+const FRAC_1_PI: f32 = 0.3183098861837907;
+
+// The cost's weights as the kernels read them (160 bytes).
+//
+// Keep in sync with `struct CostParams` in `src/kernels/cost.rs`. Every group is a
+// 4-vector so the layout is identical in uniform and storage buffers.
+struct CostParams {
+    // Tracking weights: position c_p, attitude c_q, velocity c_v, body rate c_ω.
+    tracking: vec4<f32>,
+    // Diagonal of R, the control-magnitude weight on `u − u_hover`.
+    control: vec4<f32>,
+    // Diagonal of R_Δ, the weight on the change of control between horizon steps.
+    smoothness: vec4<f32>,
+    // The hover control `(m·g, 0, 0, 0)` the control term is measured from.
+    hover: vec4<f32>,
+    // Progressive-reward distance thresholds (m), tightest first.
+    progress_thresholds: array<vec4<f32>, 2>,
+    // Progressive-reward bonus of each threshold.
+    progress_bonuses: array<vec4<f32>, 2>,
+    // Number of progressive-reward levels in use.
+    progress_levels: u32,
+    // 1 pairs the state after step j with reference sample j (the paper code's one-step
+    // lag); 0 pairs it with sample j + 1, the reference at the same time.
+    lagged: u32,
+    // Multiplier on the last step's tracking and control cost.
+    terminal_multiplier: f32,
+    // Heading-reward weight.
+    heading_weight: f32,
+    // Time-weight decay: step j is weighted by exp(−decay · j).
+    time_decay: f32,
+    // Least value of a stage cost.
+    stage_floor: f32,
+    // Least speed (m/s) of both the state and the reference for the heading reward.
+    heading_min_speed: f32,
+    // Padding to a 16-byte multiple.
+    pad: f32,
+}
+
+// Threshold of progressive level `i` (Rust: `CostParams::threshold`).
+fn cost_threshold(c: CostParams, i: u32) -> f32 {
+    return c.progress_thresholds[i / 4u][i % 4u];
+}
+
+// Bonus of progressive level `i` (Rust: `CostParams::bonus`).
+fn cost_bonus(c: CostParams, i: u32) -> f32 {
+    return c.progress_bonuses[i / 4u][i % 4u];
+}
+
+// The reference sample that the state reached after horizon step `step` is compared with.
+fn reference_index(step: u32, c: CostParams) -> u32 {
+    if (c.lagged != 0u) {
+        return step;
+    } else {
+        return step + 1u;
+    }
+}
+
+// Stage cost of the state `x` reached after horizon step `step` (0-based) under the
+// clipped control `u`, against reference sample `r`.
+fn stage_cost(x: State, u: Control, r: State, step: u32, horizon: u32, c: CostParams) -> f32 {
+    let dpx = x[P] - r[P];
+    let dpy = x[P + 1u] - r[P + 1u];
+    let dpz = x[P + 2u] - r[P + 2u];
+    let dp2 = dpx * dpx + dpy * dpy + dpz * dpz;
+    // Shortest rotation between q and q_ref: the w of q* ⊗ q_ref is their dot product.
+    let q_dot = x[Q] * r[Q] + x[Q + 1u] * r[Q + 1u] + x[Q + 2u] * r[Q + 2u] + x[Q + 3u] * r[Q + 3u];
+    let theta = 2.0 * acos(min(abs(q_dot), 1.0));
+    let dvx = x[V] - r[V];
+    let dvy = x[V + 1u] - r[V + 1u];
+    let dvz = x[V + 2u] - r[V + 2u];
+    let dwx = x[W] - r[W];
+    let dwy = x[W + 1u] - r[W + 1u];
+    let dwz = x[W + 2u] - r[W + 2u];
+    let tracking = c.tracking[0] * dp2
+        + c.tracking[1] * theta * FRAC_1_PI
+        + c.tracking[2] * (dvx * dvx + dvy * dvy + dvz * dvz)
+        + c.tracking[3] * (dwx * dwx + dwy * dwy + dwz * dwz);
+    var control = 0.0;
+    for (var i = 0u; i < 4u; i++) {
+        let d = u[i] - c.hover[i];
+        control += c.control[i] * d * d;
+    }
+    var cost = (tracking + control) * exp(-c.time_decay * f32(step));
+    if (step + 1u == horizon) {
+        cost *= c.terminal_multiplier;
+    }
+    let dist = sqrt(dp2);
+    let levels = min(c.progress_levels, MAX_PROGRESS_LEVELS);
+    for (var i = 0u; i < levels; i++) {
+        if (dist < cost_threshold(c, i)) {
+            cost -= cost_bonus(c, i);
+            break;
+        }
+    }
+    let speed = sqrt(x[V] * x[V] + x[V + 1u] * x[V + 1u] + x[V + 2u] * x[V + 2u]);
+    let ref_speed = sqrt(r[V] * r[V] + r[V + 1u] * r[V + 1u] + r[V + 2u] * r[V + 2u]);
+    if (speed > c.heading_min_speed && ref_speed > c.heading_min_speed) {
+        let cos_heading = (x[V] * r[V] + x[V + 1u] * r[V + 1u] + x[V + 2u] * r[V + 2u]) / (speed * ref_speed);
+        cost -= c.heading_weight * 0.5 * (cos_heading + 1.0);
+    }
+    // Written as a comparison, not `max`, so a NaN cost stays NaN and is caught later.
+    if (cost < c.stage_floor) {
+        cost = c.stage_floor;
+    }
+    return cost;
+}
+
+// Smoothness cost `(u − u_prev)ᵀ R_Δ (u − u_prev)` between consecutive clipped controls.
+fn smoothness_cost(u: Control, u_prev: Control, c: CostParams) -> f32 {
+    var s = 0.0;
+    for (var i = 0u; i < 4u; i++) {
+        let d = u[i] - u_prev[i];
+        s += c.smoothness[i] * d * d;
+    }
+    return s;
+}

@@ -1,0 +1,167 @@
+// Quadrotor dynamics and the RK4 step, in f32, as the rollouts compute them.
+//
+// WGSL twin of `src/kernels/dynamics.rs`: same function names, same argument order,
+// same index constants (`src/state.rs`).
+//
+// State x (13): position p (m, world frame, z up), unit quaternion q (w, x, y, z,
+// body → world), linear velocity v (m/s, world frame), body rates ω (rad/s, body frame).
+// Control u (4): total thrust F_t (N, along body +z) and the desired body rates ω_d (rad/s).
+//
+// Concatenated after `shaders/shared/rng.wgsl`; `shaders/shared/cost.wgsl` follows.
+
+// Index of the first position component (x; y and z follow).
+const P: u32 = 0u;
+// Index of the quaternion's scalar part w (x, y, z follow).
+const Q: u32 = 3u;
+// Index of the first linear-velocity component.
+const V: u32 = 7u;
+// Index of the first body-rate component.
+const W: u32 = 10u;
+// Number of state components.
+const NX: u32 = 13u;
+// Number of control components: thrust and three body rates.
+const NU: u32 = 4u;
+
+// A rollout state, laid out as described above (Rust: `StateF32`).
+alias State = array<f32, 13>;
+// A control: thrust (N) and desired body rates (rad/s) (Rust: `ControlF32`).
+alias Control = vec4<f32>;
+
+// The model's constants as the kernels read them (48 bytes).
+//
+// Keep in sync with `struct DynamicsParams` in `src/kernels/dynamics.rs`.
+struct DynamicsParams {
+    // Vehicle mass (kg).
+    mass: f32,
+    // Linear drag coefficient c_v (N·s/m); the acceleration is −(c_v/m)·v.
+    linear_drag: f32,
+    // Time constant τ_ω of the body-rate response (s).
+    rate_time_constant: f32,
+    // Rate damping c_ω (1/s).
+    rate_damping: f32,
+    // Least thrust (N).
+    thrust_min: f32,
+    // Most thrust (N).
+    thrust_max: f32,
+    // Limit on each commanded body rate (rad/s).
+    rate_command_limit: f32,
+    // Largest speed |v| (m/s); faster states are scaled down to it.
+    max_speed: f32,
+    // Largest body-rate norm |ω| (rad/s); faster states are scaled down to it.
+    max_rate: f32,
+    // Largest thrust change per second (N/s); 0 turns the limit off.
+    max_thrust_rate: f32,
+    // Integration step (s).
+    dt: f32,
+    // Gravity's magnitude (m/s²).
+    gravity: f32,
+}
+
+// Rust's `f32::clamp`: written as comparisons so a NaN stays NaN (WGSL's `clamp` does not
+// promise that).
+fn clamp_f32(x: f32, lo: f32, hi: f32) -> f32 {
+    var y = x;
+    if (y < lo) {
+        y = lo;
+    }
+    if (y > hi) {
+        y = hi;
+    }
+    return y;
+}
+
+// Clamps a control to the actuator limits; with a thrust-rate limit, the thrust also stays
+// within `max_thrust_rate · dt` of `previous_thrust`.
+fn clip_control(u: Control, previous_thrust: f32, p: DynamicsParams) -> Control {
+    var thrust = u[0];
+    if (p.max_thrust_rate > 0.0) {
+        let step = p.max_thrust_rate * p.dt;
+        thrust = clamp_f32(thrust, previous_thrust - step, previous_thrust + step);
+    }
+    let r = p.rate_command_limit;
+    return Control(
+        clamp_f32(thrust, p.thrust_min, p.thrust_max),
+        clamp_f32(u[1], -r, r),
+        clamp_f32(u[2], -r, r),
+        clamp_f32(u[3], -r, r),
+    );
+}
+
+// The state's time derivative under control `u` (already clipped).
+fn dynamics(x: State, u: Control, p: DynamicsParams) -> State {
+    let qw = x[Q];
+    let qx = x[Q + 1u];
+    let qy = x[Q + 2u];
+    let qz = x[Q + 3u];
+    let wx = x[W];
+    let wy = x[W + 1u];
+    let wz = x[W + 2u];
+    var dx: State;
+    // ṗ = v
+    dx[P] = x[V];
+    dx[P + 1u] = x[V + 1u];
+    dx[P + 2u] = x[V + 2u];
+    // q̇ = ½ q ⊗ (0, ω)
+    dx[Q] = 0.5 * (-qx * wx - qy * wy - qz * wz);
+    dx[Q + 1u] = 0.5 * (qw * wx + qy * wz - qz * wy);
+    dx[Q + 2u] = 0.5 * (qw * wy + qz * wx - qx * wz);
+    dx[Q + 3u] = 0.5 * (qw * wz + qx * wy - qy * wx);
+    // v̇ = (F/m) R(q) e₃ + g − (c_v/m) v
+    let thrust_acc = u[0] / p.mass;
+    let drag = p.linear_drag / p.mass;
+    dx[V] = thrust_acc * 2.0 * (qx * qz + qw * qy) - drag * x[V];
+    dx[V + 1u] = thrust_acc * 2.0 * (qy * qz - qw * qx) - drag * x[V + 1u];
+    dx[V + 2u] = thrust_acc * (1.0 - 2.0 * (qx * qx + qy * qy)) - p.gravity - drag * x[V + 2u];
+    // ω̇ = (ω_d − ω)/τ − c_ω ω
+    let inv_tau = 1.0 / p.rate_time_constant;
+    dx[W] = (u[1] - wx) * inv_tau - p.rate_damping * wx;
+    dx[W + 1u] = (u[2] - wy) * inv_tau - p.rate_damping * wy;
+    dx[W + 2u] = (u[3] - wz) * inv_tau - p.rate_damping * wz;
+    return dx;
+}
+
+fn add_scaled(x: State, k: State, h: f32) -> State {
+    var y: State;
+    for (var i = 0u; i < NX; i++) {
+        y[i] = x[i] + h * k[i];
+    }
+    return y;
+}
+
+// Normalises the quaternion and scales the speed and body-rate norms down to their limits.
+fn project_state(x: ptr<function, State>, p: DynamicsParams) {
+    let qn = sqrt((*x)[Q] * (*x)[Q] + (*x)[Q + 1u] * (*x)[Q + 1u] + (*x)[Q + 2u] * (*x)[Q + 2u]
+        + (*x)[Q + 3u] * (*x)[Q + 3u]);
+    for (var i = 0u; i < 4u; i++) {
+        (*x)[Q + i] /= qn;
+    }
+    let speed = sqrt((*x)[V] * (*x)[V] + (*x)[V + 1u] * (*x)[V + 1u] + (*x)[V + 2u] * (*x)[V + 2u]);
+    if (speed > p.max_speed) {
+        let s = p.max_speed / speed;
+        for (var i = 0u; i < 3u; i++) {
+            (*x)[V + i] *= s;
+        }
+    }
+    let rate = sqrt((*x)[W] * (*x)[W] + (*x)[W + 1u] * (*x)[W + 1u] + (*x)[W + 2u] * (*x)[W + 2u]);
+    if (rate > p.max_rate) {
+        let s = p.max_rate / rate;
+        for (var i = 0u; i < 3u; i++) {
+            (*x)[W + i] *= s;
+        }
+    }
+}
+
+// One classic RK4 step of `dt` with the (clipped) control held, then `project_state`.
+fn rk4_step(x: State, u: Control, p: DynamicsParams) -> State {
+    let h = p.dt;
+    let k1 = dynamics(x, u, p);
+    let k2 = dynamics(add_scaled(x, k1, 0.5 * h), u, p);
+    let k3 = dynamics(add_scaled(x, k2, 0.5 * h), u, p);
+    let k4 = dynamics(add_scaled(x, k3, h), u, p);
+    var y: State;
+    for (var i = 0u; i < NX; i++) {
+        y[i] = x[i] + h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
+    }
+    project_state(&y, p);
+    return y;
+}

@@ -1,0 +1,170 @@
+//! Closed-loop behaviour on the CPU backend: the paper's three presets for the full 400 s,
+//! determinism, and the API's refusal of a non-finite state.
+//!
+//! The bounds below are what the faithful system (paper Table V parameters, with the two
+//! fixes of PAPER-SYSTEM.md: aligned time and the paper's PID sign) achieves with seed 0,
+//! plus a margin; README.md gives the measured numbers. The paper's own claim, a max error
+//! below 0.5 m, is checked by the ignored `paper_claim_*` test: this system does not meet
+//! it (measured max after loop 1: circle 0.62 m, figure-8 1.08 m, tilted circle 0.55 m).
+
+use quadmppi::backend::{create_backend, BackendChoice};
+use quadmppi::controller::{ControlError, Controller};
+use quadmppi::presets::Preset;
+use quadmppi::reference::Reference;
+use quadmppi::sim::{fly, FlightSummary, StepRecord};
+use quadmppi::state::State;
+
+fn fly_preset(preset: Preset, duration_s: f64) -> FlightSummary {
+    let mut scenario = preset.scenario();
+    scenario.duration_s = duration_s;
+    let mut controller =
+        Controller::new(&scenario, create_backend(BackendChoice::Cpu).unwrap()).unwrap();
+    let s = fly(&scenario, &mut controller, |_| {}).unwrap();
+    println!(
+        "{}: {} s, RMS {:.3} m, max {:.3} m; after loop 1 RMS {:.3} m, max {:.3} m; {:.2} km/h; median step {:.3} ms; wall {:.1} s",
+        s.trajectory,
+        s.flown_s,
+        s.rms_position_error_m,
+        s.max_position_error_m,
+        s.rms_position_error_after_first_loop_m,
+        s.max_position_error_after_first_loop_m,
+        s.mean_speed_kmh,
+        s.ms_per_step_median,
+        s.wall_time_s
+    );
+    s
+}
+
+fn assert_flight(s: &FlightSummary, rms_bound: f64, max_bound: f64) {
+    assert!(
+        !s.diverged,
+        "{} diverged after {} s",
+        s.trajectory, s.flown_s
+    );
+    assert_eq!(s.steps, 8000, "{}: full 400 s", s.trajectory);
+    assert_eq!(s.loops_completed, 80);
+    assert!(
+        (10.0..=20.0).contains(&s.mean_speed_kmh),
+        "{}: mean speed {:.2} km/h outside the paper's 10–20 km/h",
+        s.trajectory,
+        s.mean_speed_kmh
+    );
+    assert!(
+        s.rms_position_error_after_first_loop_m < rms_bound,
+        "{}: RMS after loop 1 {:.3} m ≥ {rms_bound} m",
+        s.trajectory,
+        s.rms_position_error_after_first_loop_m
+    );
+    assert!(
+        s.max_position_error_after_first_loop_m < max_bound,
+        "{}: max after loop 1 {:.3} m ≥ {max_bound} m",
+        s.trajectory,
+        s.max_position_error_after_first_loop_m
+    );
+    assert_eq!(s.nonfinite_samples, 0);
+    assert_eq!(s.plant_nonfinite_steps, 0);
+}
+
+#[test]
+fn circle_flies_400_s() {
+    // Measured: RMS 0.379 m, max 0.624 m after loop 1, 17.25 km/h.
+    assert_flight(&fly_preset(Preset::Circle, 400.0), 0.45, 0.75);
+}
+
+#[test]
+fn figure8_flies_400_s() {
+    // Measured: RMS 0.497 m, max 1.079 m after loop 1, 15.45 km/h. The lobes ask for
+    // 13.4 m/s² of lateral acceleration where the thrust limit allows 12.3.
+    assert_flight(&fly_preset(Preset::Figure8, 400.0), 0.6, 1.3);
+}
+
+#[test]
+fn tilted_circle_flies_400_s() {
+    // Measured: RMS 0.256 m, max 0.553 m after loop 1, 17.85 km/h.
+    assert_flight(&fly_preset(Preset::TiltedCircle, 400.0), 0.32, 0.7);
+}
+
+#[test]
+#[ignore = "the paper's claim (max error < 0.5 m on all shapes) is not met by the faithful system; see README"]
+fn paper_claim_max_error_below_half_a_metre() {
+    for preset in Preset::ALL {
+        let s = fly_preset(preset, 400.0);
+        assert!(
+            s.max_position_error_after_first_loop_m < 0.5,
+            "{}",
+            s.trajectory
+        );
+    }
+}
+
+fn records(seed: u64) -> Vec<(f64, [f32; 13], [f64; 4])> {
+    let mut scenario = Preset::Figure8.scenario();
+    scenario.duration_s = 3.0;
+    scenario.mppi.samples = 200;
+    scenario.mppi.seed = seed;
+    let mut controller =
+        Controller::new(&scenario, create_backend(BackendChoice::Cpu).unwrap()).unwrap();
+    let mut out = Vec::new();
+    fly(&scenario, &mut controller, |r: &StepRecord| {
+        out.push((r.position_error_m, r.state.to_f32(), r.control))
+    })
+    .unwrap();
+    out
+}
+
+#[test]
+fn same_seed_gives_a_bit_identical_flight() {
+    let a = records(11);
+    let b = records(11);
+    assert_eq!(a.len(), 60);
+    for (i, (x, y)) in a.iter().zip(&b).enumerate() {
+        assert!(
+            x.0.to_bits() == y.0.to_bits() && x.1 == y.1 && x.2 == y.2,
+            "step {i} differs"
+        );
+    }
+    let c = records(12);
+    assert_ne!(
+        a.last().unwrap().2,
+        c.last().unwrap().2,
+        "another seed flies differently"
+    );
+}
+
+#[test]
+fn a_non_finite_measured_state_is_refused() {
+    let scenario = Preset::Circle.scenario();
+    let mut controller =
+        Controller::new(&scenario, create_backend(BackendChoice::Cpu).unwrap()).unwrap();
+    let reference = Reference::generate(&scenario.reference, 1.0, 0.05);
+    let mut state: State = *reference.sample(0);
+    state.v.y = f64::NAN;
+    match controller.step(&state, &reference, 0) {
+        Err(ControlError::NonFiniteState(_)) => {}
+        other => panic!("expected NonFiniteState, got {other:?}"),
+    }
+    assert_eq!(controller.iteration(), 0, "a refused step changes nothing");
+}
+
+#[test]
+fn all_non_finite_rollouts_keep_the_nominal() {
+    // A NaN mass makes every rollout non-finite; the nominal must stay at hover.
+    let mut scenario = Preset::Circle.scenario();
+    scenario.mppi.samples = 16;
+    let mut controller =
+        Controller::new(&scenario, create_backend(BackendChoice::Cpu).unwrap()).unwrap();
+    let reference = Reference::generate(&scenario.reference, 1.0, 0.05);
+    let mut state: State = *reference.sample(0);
+    state.p.z = 1e30; // Overflows to infinity in f32.
+    let before = controller.nominal().to_vec();
+    let out = controller.step(&state, &reference, 0).unwrap();
+    assert!(out.stats.kept_previous_nominal);
+    assert_eq!(out.stats.nonfinite_samples, 16);
+    assert!(
+        out.control.iter().all(|c| c.is_finite()),
+        "control {:?}",
+        out.control
+    );
+    // Shifted by one step, but not updated.
+    assert_eq!(&controller.nominal()[..19], &before[1..]);
+}
