@@ -7,6 +7,7 @@
 //! controller owns the nominal sequence and applies the update.
 
 pub mod cpu;
+pub mod gpu;
 
 use crate::kernels::cost::CostParams;
 use crate::kernels::dynamics::DynamicsParams;
@@ -111,12 +112,44 @@ pub enum BackendChoice {
     Gpu,
 }
 
-/// Builds the backend `choice` asks for.
+/// Builds the backend `choice` asks for; `auto` warns on stderr when it falls back.
 pub fn create_backend(choice: BackendChoice) -> Result<Box<dyn RolloutBackend>, BackendError> {
+    select_backend(choice, |w| eprintln!("warning: {w}"))
+}
+
+/// Builds the backend `choice` asks for, passing any fallback warning to `warn`.
+///
+/// `auto` takes the best hardware GPU and otherwise the CPU backend, which also replaces a
+/// GPU that fails to start (with a warning). `gpu` takes the best adapter of any type,
+/// software included, and is an error when there is none.
+pub fn select_backend(
+    choice: BackendChoice,
+    mut warn: impl FnMut(&str),
+) -> Result<Box<dyn RolloutBackend>, BackendError> {
     match choice {
-        BackendChoice::Auto | BackendChoice::Cpu => Ok(Box::new(cpu::CpuBackend::new())),
-        BackendChoice::Gpu => Err(BackendError::Unavailable(
-            "the GPU backend is not built yet; use --backend cpu or auto".to_string(),
-        )),
+        BackendChoice::Cpu => Ok(Box::new(cpu::CpuBackend::new())),
+        BackendChoice::Gpu => Ok(Box::new(gpu::GpuBackend::new_best(
+            gpu::GpuOptions::default(),
+        )?)),
+        BackendChoice::Auto => {
+            let instance = gpu::adapters::instance();
+            let found = gpu::adapters::enumerate(&instance);
+            let (index, _) = gpu::adapters::explain_choice(&found, true);
+            let Some(i) = index else {
+                return Ok(Box::new(cpu::CpuBackend::new()));
+            };
+            let adapter = found.into_iter().nth(i).expect("index from the list");
+            let name = adapter.get_info().name;
+            match gpu::GpuBackend::new(adapter, gpu::GpuOptions::default()) {
+                Ok(b) => Ok(Box::new(b)),
+                Err(e) => {
+                    warn(&format!(
+                        "GPU {name} failed to start ({}); using the CPU backend",
+                        e.to_string().lines().next().unwrap_or("")
+                    ));
+                    Ok(Box::new(cpu::CpuBackend::new()))
+                }
+            }
+        }
     }
 }

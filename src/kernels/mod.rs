@@ -7,11 +7,13 @@
 //! | `cost.rs` | `shaders/shared/cost.wgsl` |
 //! | `rollout.rs` | `shaders/rollout.wgsl` |
 //! | `reduce.rs` | `shaders/reduce.wgsl` |
+//! | `batch.rs` | `shaders/shared/batch.wgsl` (layout only) |
 
 // Index loops and long argument lists mirror the WGSL twins line for line, which is the point.
 #![allow(clippy::needless_range_loop)]
 #![allow(clippy::too_many_arguments)]
 
+pub mod batch;
 pub mod cost;
 pub mod dynamics;
 pub mod reduce;

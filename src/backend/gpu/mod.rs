@@ -1,0 +1,711 @@
+//! The WGSL backend: rollouts and reduction as wgpu compute passes.
+//!
+//! Built once per backend: adapter, device, pipelines, bind-group layout. Buffers are
+//! sized for the largest (K, N) seen and regrown only when a batch exceeds them. One
+//! control step is two small uploads, one submission of seven dispatches, and one
+//! readback of `8 + 4N` floats. Device memory is O(K): costs and weights, plus per-workgroup
+//! partial sums; the noise is regenerated from its counters instead of stored.
+
+pub mod adapters;
+pub mod shaders;
+
+use super::{BackendError, BackendInfo, BackendKind, RolloutBackend, RolloutBatch};
+use crate::kernels::batch::{
+    input_len, input_reference_offset, partials_len, BatchParams, ReduceParams,
+    INPUT_NOMINAL_OFFSET, RESULT_UPDATE_OFFSET,
+};
+use crate::kernels::reduce::WeightStats;
+use crate::state::{ControlF32, NX};
+use std::sync::{Arc, Mutex};
+
+/// Largest workgroup the shaders' scratch arrays hold (`MAX_WG` in batch.wgsl).
+pub const MAX_WORKGROUP_SIZE: u32 = 256;
+/// Default invocations per workgroup.
+pub const DEFAULT_WORKGROUP_SIZE: u32 = 256;
+
+/// Settings of the GPU backend.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct GpuOptions {
+    /// Invocations per workgroup: a power of two, at most 256 and the adapter's limit.
+    pub workgroup_size: u32,
+}
+
+impl Default for GpuOptions {
+    fn default() -> Self {
+        Self {
+            workgroup_size: DEFAULT_WORKGROUP_SIZE,
+        }
+    }
+}
+
+struct Pipelines {
+    rollout: wgpu::ComputePipeline,
+    minmax_partial: wgpu::ComputePipeline,
+    minmax_final: wgpu::ComputePipeline,
+    weights_partial: wgpu::ComputePipeline,
+    weights_final: wgpu::ComputePipeline,
+    noise_partial: wgpu::ComputePipeline,
+    noise_final: wgpu::ComputePipeline,
+    rk4_probe: wgpu::ComputePipeline,
+    noise_probe: wgpu::ComputePipeline,
+    stage_cost_probe: wgpu::ComputePipeline,
+}
+
+/// Buffers for up to `samples` × `horizon`.
+struct Buffers {
+    samples: usize,
+    horizon: usize,
+    params: wgpu::Buffer,
+    inputs: wgpu::Buffer,
+    costs: wgpu::Buffer,
+    result: wgpu::Buffer,
+    result_staging: wgpu::Buffer,
+    bind_group: wgpu::BindGroup,
+}
+
+/// Errors the device reports asynchronously, collected instead of panicking.
+#[derive(Default)]
+struct ErrorSink {
+    first: Option<String>,
+}
+
+/// The WGSL rollout backend on one wgpu adapter.
+pub struct GpuBackend {
+    info: BackendInfo,
+    report: adapters::AdapterReport,
+    device: wgpu::Device,
+    queue: wgpu::Queue,
+    limits: wgpu::Limits,
+    workgroup_size: u32,
+    layout: wgpu::BindGroupLayout,
+    pipelines: Pipelines,
+    buffers: Option<Buffers>,
+    errors: Arc<Mutex<ErrorSink>>,
+    inputs_scratch: Vec<f32>,
+    last_samples: usize,
+}
+
+fn device_error(context: &str, e: impl std::fmt::Display) -> BackendError {
+    BackendError::Device(format!("{context}: {e}"))
+}
+
+/// Workgroup grid (x, y) covering `groups` workgroups with at most `max_dim` per dimension.
+pub fn dispatch_grid(groups: u32, max_dim: u32) -> (u32, u32) {
+    let x = groups.clamp(1, max_dim);
+    (x, groups.div_ceil(x).max(1))
+}
+
+impl GpuBackend {
+    /// A backend on the best adapter of any type (the `gpu` choice).
+    pub fn new_best(options: GpuOptions) -> Result<Self, BackendError> {
+        let instance = adapters::instance();
+        let found = adapters::enumerate(&instance);
+        let (index, why) = adapters::explain_choice(&found, false);
+        match index {
+            Some(i) => Self::new(
+                found.into_iter().nth(i).expect("index from the list"),
+                options,
+            ),
+            None => Err(BackendError::Unavailable(format!("no GPU backend: {why}"))),
+        }
+    }
+
+    /// A backend on `adapter`.
+    pub fn new(adapter: wgpu::Adapter, options: GpuOptions) -> Result<Self, BackendError> {
+        let report = adapters::AdapterReport::of(&adapter);
+        let limits = adapter.limits();
+        let wg = options.workgroup_size;
+        if !wg.is_power_of_two()
+            || wg > MAX_WORKGROUP_SIZE
+            || wg > limits.max_compute_invocations_per_workgroup
+        {
+            return Err(BackendError::Unavailable(format!(
+                "workgroup size {wg} must be a power of two no larger than {} (shaders) and {} (adapter)",
+                MAX_WORKGROUP_SIZE, limits.max_compute_invocations_per_workgroup
+            )));
+        }
+        let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
+            label: Some("quadmppi"),
+            required_features: wgpu::Features::empty(),
+            required_limits: limits.clone(),
+            experimental_features: wgpu::ExperimentalFeatures::disabled(),
+            memory_hints: wgpu::MemoryHints::Performance,
+            trace: wgpu::Trace::Off,
+        }))
+        .map_err(|e| device_error("request_device", e))?;
+        let errors = Arc::new(Mutex::new(ErrorSink::default()));
+        {
+            let sink = errors.clone();
+            device.on_uncaptured_error(Arc::new(move |e: wgpu::Error| {
+                let mut s = sink.lock().unwrap_or_else(|p| p.into_inner());
+                s.first.get_or_insert_with(|| e.to_string());
+            }));
+            let sink = errors.clone();
+            device.set_device_lost_callback(move |reason, message| {
+                let mut s = sink.lock().unwrap_or_else(|p| p.into_inner());
+                s.first
+                    .get_or_insert_with(|| format!("device lost ({reason:?}): {message}"));
+            });
+        }
+        let scope = device.push_error_scope(wgpu::ErrorFilter::Validation);
+        let layout = bind_group_layout(&device);
+        let pipeline_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+            label: Some("quadmppi batch"),
+            bind_group_layouts: &[Some(&layout)],
+            immediate_size: 0,
+        });
+        let module = |name: &str, main: &str| {
+            device.create_shader_module(wgpu::ShaderModuleDescriptor {
+                label: Some(name),
+                source: wgpu::ShaderSource::Wgsl(shaders::assemble(main).into()),
+            })
+        };
+        let rollout_module = module("rollout.wgsl", shaders::ROLLOUT);
+        let reduce_module = module("reduce.wgsl", shaders::REDUCE);
+        let constants = [("WORKGROUP_SIZE", wg as f64)];
+        let pipeline = |m: &wgpu::ShaderModule, entry: &str| {
+            device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+                label: Some(entry),
+                layout: Some(&pipeline_layout),
+                module: m,
+                entry_point: Some(entry),
+                compilation_options: wgpu::PipelineCompilationOptions {
+                    constants: &constants,
+                    zero_initialize_workgroup_memory: false,
+                },
+                cache: None,
+            })
+        };
+        let pipelines = Pipelines {
+            rollout: pipeline(&rollout_module, "rollout_main"),
+            minmax_partial: pipeline(&reduce_module, "minmax_partial_main"),
+            minmax_final: pipeline(&reduce_module, "minmax_final_main"),
+            weights_partial: pipeline(&reduce_module, "weights_partial_main"),
+            weights_final: pipeline(&reduce_module, "weights_final_main"),
+            noise_partial: pipeline(&reduce_module, "noise_partial_main"),
+            noise_final: pipeline(&reduce_module, "noise_final_main"),
+            rk4_probe: pipeline(&rollout_module, "rk4_probe_main"),
+            noise_probe: pipeline(&rollout_module, "noise_probe_main"),
+            stage_cost_probe: pipeline(&rollout_module, "stage_cost_probe_main"),
+        };
+        if let Some(e) = pollster::block_on(scope.pop()) {
+            return Err(device_error("building the WGSL pipelines", e));
+        }
+        let info = BackendInfo {
+            kind: BackendKind::Gpu,
+            adapter: report.name.clone(),
+            device_type: report.device_type.clone(),
+        };
+        Ok(Self {
+            info,
+            report,
+            device,
+            queue,
+            limits,
+            workgroup_size: wg,
+            layout,
+            pipelines,
+            buffers: None,
+            errors,
+            inputs_scratch: Vec::new(),
+            last_samples: 0,
+        })
+    }
+
+    /// The adapter this backend runs on.
+    pub fn adapter_report(&self) -> &adapters::AdapterReport {
+        &self.report
+    }
+
+    /// The first error the device reported since the last check, as an `Err`.
+    fn take_device_error(&self) -> Result<(), BackendError> {
+        let mut s = self.errors.lock().unwrap_or_else(|p| p.into_inner());
+        match s.first.take() {
+            Some(e) => Err(BackendError::Device(e)),
+            None => Ok(()),
+        }
+    }
+
+    /// Checks that K samples at horizon N fit this device; names the limit when not.
+    pub fn check_capacity(&self, samples: usize, horizon: usize) -> Result<(), BackendError> {
+        let max_binding = self
+            .limits
+            .max_storage_buffer_binding_size
+            .min(self.limits.max_buffer_size);
+        let groups = samples.div_ceil(self.workgroup_size as usize);
+        let max_dim = self.limits.max_compute_workgroups_per_dimension as usize;
+        let need = [
+            ("the cost buffer", samples as u64 * 4),
+            (
+                "the partial-sum buffer",
+                partials_len(groups.max(1), horizon) as u64 * 4,
+            ),
+        ];
+        for (what, bytes) in need {
+            if bytes > max_binding {
+                return Err(BackendError::TooLarge(format!(
+                    "K = {samples} samples need {bytes} bytes for {what}, more than this adapter's \
+                     max_storage_buffer_binding_size of {max_binding} bytes ({})",
+                    self.report.name
+                )));
+            }
+        }
+        if groups > max_dim * max_dim {
+            return Err(BackendError::TooLarge(format!(
+                "K = {samples} samples need {groups} workgroups, more than {max_dim}² \
+                 (max_compute_workgroups_per_dimension) on {}",
+                self.report.name
+            )));
+        }
+        Ok(())
+    }
+
+    fn ensure_buffers(&mut self, samples: usize, horizon: usize) -> Result<(), BackendError> {
+        if let Some(b) = &self.buffers {
+            if b.samples >= samples && b.horizon >= horizon {
+                return Ok(());
+            }
+        }
+        let (samples, horizon) = match &self.buffers {
+            Some(b) => (samples.max(b.samples), horizon.max(b.horizon)),
+            None => (samples, horizon),
+        };
+        self.check_capacity(samples, horizon)?;
+        let groups = samples.div_ceil(self.workgroup_size as usize);
+        let (gx, gy) = dispatch_grid(
+            groups as u32,
+            self.limits.max_compute_workgroups_per_dimension,
+        );
+        let dispatched = (gx * gy) as usize;
+        let scope = self.device.push_error_scope(wgpu::ErrorFilter::OutOfMemory);
+        let storage = wgpu::BufferUsages::STORAGE;
+        let buffer = |label: &str, floats: usize, usage: wgpu::BufferUsages| {
+            self.device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some(label),
+                size: (floats.max(4) * 4) as u64,
+                usage,
+                mapped_at_creation: false,
+            })
+        };
+        let copy = wgpu::BufferUsages::COPY_SRC | wgpu::BufferUsages::COPY_DST;
+        let params = self.device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("batch params"),
+            size: std::mem::size_of::<BatchParams>() as u64,
+            usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
+        let result_len = RESULT_UPDATE_OFFSET + 4 * horizon;
+        let inputs = buffer("inputs", input_len(horizon).max(17 * 4), storage | copy);
+        let costs = buffer("costs", samples, storage | copy);
+        let weights = buffer("weights", samples, storage | copy);
+        let partials = buffer("partials", partials_len(dispatched, horizon), storage);
+        let result = buffer("result", result_len, storage | copy);
+        let result_staging = buffer(
+            "result staging",
+            result_len,
+            wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+        );
+        let bind_group = self.bind_group(&params, &inputs, &costs, &weights, &partials, &result);
+        if let Some(e) = pollster::block_on(scope.pop()) {
+            return Err(device_error(
+                &format!("allocating buffers for K = {samples}"),
+                e,
+            ));
+        }
+        self.buffers = Some(Buffers {
+            samples,
+            horizon,
+            params,
+            inputs,
+            costs,
+            result,
+            result_staging,
+            bind_group,
+        });
+        Ok(())
+    }
+
+    fn bind_group(
+        &self,
+        params: &wgpu::Buffer,
+        inputs: &wgpu::Buffer,
+        costs: &wgpu::Buffer,
+        weights: &wgpu::Buffer,
+        partials: &wgpu::Buffer,
+        result: &wgpu::Buffer,
+    ) -> wgpu::BindGroup {
+        let entries: Vec<wgpu::BindGroupEntry> = [params, inputs, costs, weights, partials, result]
+            .iter()
+            .enumerate()
+            .map(|(i, b)| wgpu::BindGroupEntry {
+                binding: i as u32,
+                resource: b.as_entire_binding(),
+            })
+            .collect();
+        self.device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("batch"),
+            layout: &self.layout,
+            entries: &entries,
+        })
+    }
+
+    /// Submits `encoder`, waits, and reads `floats` floats back from `staging`.
+    fn submit_and_read(
+        &self,
+        encoder: wgpu::CommandEncoder,
+        staging: &wgpu::Buffer,
+        floats: usize,
+        out: &mut [f32],
+    ) -> Result<(), BackendError> {
+        let index = self.queue.submit([encoder.finish()]);
+        let bytes = (floats * 4) as u64;
+        let slice = staging.slice(..bytes);
+        let (tx, rx) = std::sync::mpsc::channel();
+        slice.map_async(wgpu::MapMode::Read, move |r| {
+            let _ = tx.send(r);
+        });
+        self.device
+            .poll(wgpu::PollType::Wait {
+                submission_index: Some(index),
+                timeout: None,
+            })
+            .map_err(|e| device_error("waiting for the GPU", e))?;
+        self.take_device_error()?;
+        match rx.recv() {
+            Ok(Ok(())) => {}
+            Ok(Err(e)) => return Err(device_error("mapping the result buffer", e)),
+            Err(_) => {
+                return Err(BackendError::Device(
+                    "the map callback never ran".to_string(),
+                ))
+            }
+        }
+        {
+            let view = slice
+                .get_mapped_range()
+                .map_err(|e| device_error("reading the result buffer", e))?;
+            out[..floats].copy_from_slice(&bytemuck::cast_slice::<u8, f32>(&view)[..floats]);
+        }
+        staging.unmap();
+        Ok(())
+    }
+
+    fn dispatch(
+        pass: &mut wgpu::ComputePass<'_>,
+        pipeline: &wgpu::ComputePipeline,
+        grid: (u32, u32),
+    ) {
+        pass.set_pipeline(pipeline);
+        pass.dispatch_workgroups(grid.0, grid.1, 1);
+    }
+
+    /// Runs one probe entry point over `count` invocations on freshly made buffers and
+    /// returns `out_len` floats of binding `out_binding` (2 = costs, 3 = weights). For the
+    /// parity tests; allocates, so never call it inside a control step.
+    fn run_probe(
+        &mut self,
+        pipeline: fn(&Pipelines) -> &wgpu::ComputePipeline,
+        params: &BatchParams,
+        inputs: &[f32],
+        count: usize,
+        out_binding: u32,
+        out_len: usize,
+    ) -> Result<Vec<f32>, BackendError> {
+        let storage = wgpu::BufferUsages::STORAGE
+            | wgpu::BufferUsages::COPY_SRC
+            | wgpu::BufferUsages::COPY_DST;
+        let make = |label: &str, floats: usize, usage| {
+            self.device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some(label),
+                size: (floats.max(4) * 4) as u64,
+                usage,
+                mapped_at_creation: false,
+            })
+        };
+        let p = make(
+            "probe params",
+            std::mem::size_of::<BatchParams>() / 4,
+            wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+        );
+        let input = make("probe inputs", inputs.len(), storage);
+        let costs = make(
+            "probe costs",
+            if out_binding == 2 { out_len } else { 4 },
+            storage,
+        );
+        let weights = make(
+            "probe weights",
+            if out_binding == 3 { out_len } else { 4 },
+            storage,
+        );
+        let partials = make("probe partials", 4, storage);
+        let result = make("probe result", 4, storage);
+        let staging = make(
+            "probe staging",
+            out_len,
+            wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+        );
+        self.queue.write_buffer(&p, 0, bytemuck::bytes_of(params));
+        self.queue
+            .write_buffer(&input, 0, bytemuck::cast_slice(inputs));
+        let bg = self.bind_group(&p, &input, &costs, &weights, &partials, &result);
+        let mut encoder = self
+            .device
+            .create_command_encoder(&wgpu::CommandEncoderDescriptor {
+                label: Some("probe"),
+            });
+        {
+            let mut pass = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor {
+                label: Some("probe"),
+                timestamp_writes: None,
+            });
+            pass.set_bind_group(0, &bg, &[]);
+            let groups = count.div_ceil(self.workgroup_size as usize) as u32;
+            Self::dispatch(
+                &mut pass,
+                pipeline(&self.pipelines),
+                dispatch_grid(groups, self.limits.max_compute_workgroups_per_dimension),
+            );
+        }
+        let src = if out_binding == 2 { &costs } else { &weights };
+        encoder.copy_buffer_to_buffer(src, 0, &staging, 0, (out_len * 4) as u64);
+        let mut out = vec![0.0f32; out_len];
+        self.submit_and_read(encoder, &staging, out_len, &mut out)?;
+        Ok(out)
+    }
+
+    /// The raw standard normals `normal4` for every (sample, step) of `params.rollout`,
+    /// flattened as `(sample · N + step) · 4 + channel`. For parity tests.
+    pub fn probe_noise(&mut self, params: &BatchParams) -> Result<Vec<f32>, BackendError> {
+        let (k, n) = (
+            params.rollout.samples as usize,
+            params.rollout.horizon as usize,
+        );
+        self.run_probe(|p| &p.noise_probe, params, &[0.0; 4], k, 3, k * n * 4)
+    }
+
+    /// `rk4_step(x_k, clip_control(u_k, previous_thrust))` for each (state, control) pair,
+    /// flattened 13 floats per pair. For parity tests.
+    pub fn probe_rk4(
+        &mut self,
+        params: &BatchParams,
+        pairs: &[(crate::state::StateF32, ControlF32)],
+    ) -> Result<Vec<f32>, BackendError> {
+        let mut inputs = Vec::with_capacity(pairs.len() * 17);
+        for (x, u) in pairs {
+            inputs.extend_from_slice(x);
+            inputs.extend_from_slice(u);
+        }
+        let mut p = *params;
+        p.rollout.samples = pairs.len() as u32;
+        self.run_probe(
+            |p| &p.rk4_probe,
+            &p,
+            &inputs,
+            pairs.len(),
+            3,
+            pairs.len() * NX,
+        )
+    }
+
+    /// `stage_cost(x, u, r, step, horizon)` for each case. For parity tests.
+    pub fn probe_stage_cost(
+        &mut self,
+        params: &BatchParams,
+        cases: &[(
+            crate::state::StateF32,
+            ControlF32,
+            crate::state::StateF32,
+            u32,
+            u32,
+        )],
+    ) -> Result<Vec<f32>, BackendError> {
+        let mut inputs = Vec::with_capacity(cases.len() * 34);
+        for (x, u, r, step, horizon) in cases {
+            inputs.extend_from_slice(x);
+            inputs.extend_from_slice(u);
+            inputs.extend_from_slice(r);
+            inputs.extend_from_slice(&[*step as f32, *horizon as f32, 0.0, 0.0]);
+        }
+        let mut p = *params;
+        p.rollout.samples = cases.len() as u32;
+        self.run_probe(
+            |p| &p.stage_cost_probe,
+            &p,
+            &inputs,
+            cases.len(),
+            2,
+            cases.len(),
+        )
+    }
+}
+
+fn bind_group_layout(device: &wgpu::Device) -> wgpu::BindGroupLayout {
+    let storage = |binding: u32, read_only: bool| wgpu::BindGroupLayoutEntry {
+        binding,
+        visibility: wgpu::ShaderStages::COMPUTE,
+        ty: wgpu::BindingType::Buffer {
+            ty: wgpu::BufferBindingType::Storage { read_only },
+            has_dynamic_offset: false,
+            min_binding_size: None,
+        },
+        count: None,
+    };
+    device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+        label: Some("quadmppi batch"),
+        entries: &[
+            wgpu::BindGroupLayoutEntry {
+                binding: 0,
+                visibility: wgpu::ShaderStages::COMPUTE,
+                ty: wgpu::BindingType::Buffer {
+                    ty: wgpu::BufferBindingType::Uniform,
+                    has_dynamic_offset: false,
+                    min_binding_size: None,
+                },
+                count: None,
+            },
+            storage(1, true),
+            storage(2, false),
+            storage(3, false),
+            storage(4, false),
+            storage(5, false),
+        ],
+    })
+}
+
+/// The packed parameters of `batch` for `groups` dispatched workgroups.
+pub fn batch_params(batch: &RolloutBatch<'_>, groups: u32) -> BatchParams {
+    BatchParams {
+        rollout: batch.rollout,
+        dynamics: batch.dynamics,
+        cost: batch.cost,
+        reduce: ReduceParams {
+            weighting: ReduceParams::weighting_code(batch.weighting),
+            lambda: batch.lambda,
+            groups,
+            pad: 0,
+        },
+    }
+}
+
+impl RolloutBackend for GpuBackend {
+    fn info(&self) -> &BackendInfo {
+        &self.info
+    }
+
+    fn run_batch(
+        &mut self,
+        batch: &RolloutBatch<'_>,
+        update: &mut [ControlF32],
+    ) -> Result<WeightStats, BackendError> {
+        let k = batch.rollout.samples as usize;
+        let n = batch.rollout.horizon as usize;
+        if batch.nominal.len() < n || batch.reference.len() < n + 1 || update.len() < n {
+            return Err(BackendError::TooLarge(format!(
+                "batch needs {n} nominal controls and {} reference samples (got {} and {})",
+                n + 1,
+                batch.nominal.len(),
+                batch.reference.len()
+            )));
+        }
+        self.take_device_error()?;
+        self.ensure_buffers(k, n)?;
+        let groups = k.div_ceil(self.workgroup_size as usize) as u32;
+        let grid = dispatch_grid(groups, self.limits.max_compute_workgroups_per_dimension);
+        let params = batch_params(batch, grid.0 * grid.1);
+        // The inputs: state, nominal, reference at their offsets.
+        let len = input_len(n);
+        self.inputs_scratch.clear();
+        self.inputs_scratch.resize(len, 0.0);
+        self.inputs_scratch[..NX].copy_from_slice(batch.state);
+        for (j, u) in batch.nominal[..n].iter().enumerate() {
+            self.inputs_scratch[INPUT_NOMINAL_OFFSET + 4 * j..INPUT_NOMINAL_OFFSET + 4 * j + 4]
+                .copy_from_slice(u);
+        }
+        let r0 = input_reference_offset(n);
+        for (j, r) in batch.reference[..n + 1].iter().enumerate() {
+            self.inputs_scratch[r0 + NX * j..r0 + NX * (j + 1)].copy_from_slice(r);
+        }
+        let b = self.buffers.as_ref().expect("ensured above");
+        self.queue
+            .write_buffer(&b.params, 0, bytemuck::bytes_of(&params));
+        self.queue
+            .write_buffer(&b.inputs, 0, bytemuck::cast_slice(&self.inputs_scratch));
+        let mut encoder = self
+            .device
+            .create_command_encoder(&wgpu::CommandEncoderDescriptor {
+                label: Some("batch"),
+            });
+        {
+            let mut pass = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor {
+                label: Some("batch"),
+                timestamp_writes: None,
+            });
+            pass.set_bind_group(0, &b.bind_group, &[]);
+            let p = &self.pipelines;
+            let one = (1, 1);
+            let outputs = (4 * n).div_ceil(self.workgroup_size as usize) as u32;
+            Self::dispatch(&mut pass, &p.rollout, grid);
+            Self::dispatch(&mut pass, &p.minmax_partial, grid);
+            Self::dispatch(&mut pass, &p.minmax_final, one);
+            Self::dispatch(&mut pass, &p.weights_partial, grid);
+            Self::dispatch(&mut pass, &p.weights_final, one);
+            Self::dispatch(&mut pass, &p.noise_partial, grid);
+            Self::dispatch(&mut pass, &p.noise_final, (outputs, 1));
+        }
+        let result_len = RESULT_UPDATE_OFFSET + 4 * n;
+        encoder.copy_buffer_to_buffer(&b.result, 0, &b.result_staging, 0, (result_len * 4) as u64);
+        let mut result = [0.0f32; RESULT_UPDATE_OFFSET + 4 * crate::config::MAX_HORIZON];
+        self.submit_and_read(encoder, &b.result_staging, result_len, &mut result)?;
+        self.last_samples = k;
+        let nonfinite = result[3].to_bits();
+        let (sum_w, sum_w2) = (result[4] as f64, result[5] as f64);
+        let all_nonfinite = nonfinite as usize >= k;
+        for (j, u) in update[..n].iter_mut().enumerate() {
+            let o = RESULT_UPDATE_OFFSET + 4 * j;
+            *u = if all_nonfinite {
+                [0.0; 4]
+            } else {
+                [result[o], result[o + 1], result[o + 2], result[o + 3]]
+            };
+        }
+        Ok(WeightStats {
+            min_cost: if all_nonfinite { f32::NAN } else { result[0] },
+            max_cost: if all_nonfinite { f32::NAN } else { result[1] },
+            effective_sample_size: if all_nonfinite || sum_w2 <= 0.0 {
+                0.0
+            } else {
+                (sum_w * sum_w / sum_w2) as f32
+            },
+            nonfinite_samples: nonfinite,
+        })
+    }
+
+    fn last_costs(&mut self, out: &mut [f32]) -> Result<(), BackendError> {
+        if out.len() != self.last_samples {
+            return Err(BackendError::TooLarge(format!(
+                "last batch had {} samples, buffer holds {}",
+                self.last_samples,
+                out.len()
+            )));
+        }
+        let b = self
+            .buffers
+            .as_ref()
+            .ok_or_else(|| BackendError::Device("no batch has run yet".to_string()))?;
+        let staging = self.device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("costs staging"),
+            size: (out.len().max(1) * 4) as u64,
+            usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
+        let mut encoder = self
+            .device
+            .create_command_encoder(&wgpu::CommandEncoderDescriptor {
+                label: Some("costs readback"),
+            });
+        encoder.copy_buffer_to_buffer(&b.costs, 0, &staging, 0, (out.len() * 4) as u64);
+        let n = out.len();
+        self.submit_and_read(encoder, &staging, n, out)
+    }
+}

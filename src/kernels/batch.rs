@@ -1,0 +1,79 @@
+//! The packed parameters and input layout of one batch, as the WGSL kernels read them.
+//!
+//! Twin of `shaders/shared/batch.wgsl` (its bindings, offsets and `BatchParams`).
+
+use super::cost::CostParams;
+use super::dynamics::DynamicsParams;
+use super::reduce::Weighting;
+use super::rollout::RolloutParams;
+use bytemuck::{Pod, Zeroable};
+
+/// Weighting parameters of the reduction.
+///
+/// Keep in sync with `struct ReduceParams` in `shaders/shared/batch.wgsl`.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, PartialEq, Pod, Zeroable)]
+pub struct ReduceParams {
+    /// 0 for [`Weighting::Normalized`], 1 for [`Weighting::Plain`].
+    pub weighting: u32,
+    /// Temperature λ.
+    pub lambda: f32,
+    /// Workgroups G dispatched by the per-sample passes; places the partials' regions.
+    pub groups: u32,
+    /// Padding to a 16-byte multiple.
+    pub pad: u32,
+}
+
+impl ReduceParams {
+    /// The packed weighting mode.
+    pub fn weighting_code(w: Weighting) -> u32 {
+        match w {
+            Weighting::Normalized => 0,
+            Weighting::Plain => 1,
+        }
+    }
+}
+
+/// Everything one batch reads, in the uniform buffer at binding 0.
+///
+/// Keep in sync with `struct BatchParams` in `shaders/shared/batch.wgsl`.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, PartialEq, Pod, Zeroable)]
+pub struct BatchParams {
+    /// Sampling.
+    pub rollout: RolloutParams,
+    /// The model.
+    pub dynamics: DynamicsParams,
+    /// The cost.
+    pub cost: CostParams,
+    /// The weighting.
+    pub reduce: ReduceParams,
+}
+
+const _: () = assert!(core::mem::size_of::<BatchParams>() == 272);
+const _: () = assert!(core::mem::offset_of!(BatchParams, dynamics) == 48);
+const _: () = assert!(core::mem::offset_of!(BatchParams, cost) == 96);
+const _: () = assert!(core::mem::offset_of!(BatchParams, reduce) == 256);
+
+/// Offset (floats) of the start state in the inputs buffer.
+pub const INPUT_STATE_OFFSET: usize = 0;
+/// Offset (floats) of the nominal controls in the inputs buffer.
+pub const INPUT_NOMINAL_OFFSET: usize = 16;
+
+/// Offset (floats) of the reference samples in the inputs buffer for horizon `n`.
+pub fn input_reference_offset(n: usize) -> usize {
+    INPUT_NOMINAL_OFFSET + 4 * n
+}
+
+/// Length (floats) of the inputs buffer for horizon `n`.
+pub fn input_len(n: usize) -> usize {
+    input_reference_offset(n) + 13 * (n + 1)
+}
+
+/// Offset (floats) of the update in the result buffer.
+pub const RESULT_UPDATE_OFFSET: usize = 8;
+
+/// Length (floats) of the partials buffer for `groups` workgroups and horizon `n`.
+pub fn partials_len(groups: usize, n: usize) -> usize {
+    groups * (6 + 4 * n)
+}
