@@ -29,6 +29,46 @@ enum Command {
     Fly(FlyArgs),
     /// Fly the paper's three presets and compare with its claims.
     Reproduce(ReproduceArgs),
+    /// List every wgpu adapter and say which one `--backend auto` picks, and why.
+    Adapters(AdaptersArgs),
+    /// Time full controller steps per backend and sample count.
+    Bench(BenchArgs),
+}
+
+#[derive(Args)]
+struct AdaptersArgs {
+    /// Print one JSON object instead of the readable list.
+    #[arg(long)]
+    json: bool,
+}
+
+#[derive(Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+enum BenchBackend {
+    Cpu,
+    Gpu,
+    All,
+}
+
+#[derive(Args)]
+struct BenchArgs {
+    /// Which backends to time; `all` interleaves them so they are compared side by side.
+    #[arg(long, value_enum, default_value = "all")]
+    backend: BenchBackend,
+    /// Comma-separated sample counts K.
+    #[arg(long, value_name = "LIST", value_delimiter = ',', default_value = "500,4096,65536",
+          value_parser = clap::value_parser!(u32).range(1..=quadmppi::config::MAX_SAMPLES as i64))]
+    samples: Vec<u32>,
+    /// Horizon N.
+    #[arg(long, value_name = "N", default_value = "20", allow_negative_numbers = true,
+          value_parser = clap::value_parser!(u32).range(1..=quadmppi::config::MAX_HORIZON as i64))]
+    horizon: u32,
+    /// Timed controller steps per backend and K (after two warm-up steps).
+    #[arg(long, value_name = "N", default_value = "20", allow_negative_numbers = true,
+          value_parser = clap::value_parser!(u32).range(1..))]
+    iters: u32,
+    /// Print one JSON array instead of the table.
+    #[arg(long)]
+    json: bool,
 }
 
 /// A finite number greater than zero.
@@ -181,6 +221,8 @@ fn main() -> ExitCode {
     let result = match cli.command {
         Command::Fly(args) => run_fly(args),
         Command::Reproduce(args) => run_reproduce(args),
+        Command::Adapters(args) => run_adapters(args),
+        Command::Bench(args) => run_bench(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
@@ -398,4 +440,143 @@ fn reproduce_table(rows: &[FlightSummary], meets: impl Fn(&FlightSummary) -> boo
             .join(", ")
     ));
     t
+}
+
+fn run_adapters(args: AdaptersArgs) -> Result<(), Failure> {
+    use quadmppi::backend::gpu::adapters::{enumerate, explain_choice, instance, AdapterReport};
+    let found = enumerate(&instance());
+    let reports: Vec<AdapterReport> = found.iter().map(AdapterReport::of).collect();
+    let (auto, auto_why) = explain_choice(&found, true);
+    let (gpu, gpu_why) = explain_choice(&found, false);
+    let auto_text = match auto {
+        Some(i) => format!("gpu on adapter {i}: {auto_why}"),
+        None => format!("cpu: {auto_why}"),
+    };
+    let gpu_text = match gpu {
+        Some(i) => format!("adapter {i}: {gpu_why}"),
+        None => format!("none: {gpu_why}"),
+    };
+    if args.json {
+        let v = serde_json::json!({
+            "adapters": reports,
+            "auto": { "backend": if auto.is_some() { "gpu" } else { "cpu" }, "adapter_index": auto, "reason": auto_why },
+            "gpu": { "adapter_index": gpu, "reason": gpu_why },
+        });
+        println!("{v}");
+        return Ok(());
+    }
+    if reports.is_empty() {
+        println!("no wgpu adapters found");
+    }
+    for (i, r) in reports.iter().enumerate() {
+        println!(
+            "[{i}] {} — {} {}, driver {} ({})\n    max_storage_buffer_binding_size {} B, max_buffer_size {} B, \
+             max_compute_workgroups_per_dimension {}, max_compute_invocations_per_workgroup {}, timestamp_query {}",
+            r.name,
+            r.backend,
+            r.device_type,
+            if r.driver.is_empty() { "-" } else { &r.driver },
+            r.driver_info,
+            r.max_storage_buffer_binding_size,
+            r.max_buffer_size,
+            r.max_compute_workgroups_per_dimension,
+            r.max_compute_invocations_per_workgroup,
+            r.timestamp_query
+        );
+    }
+    println!("--backend auto picks {auto_text}");
+    println!("--backend gpu picks {gpu_text}");
+    Ok(())
+}
+
+/// One row of `quadmppi bench`.
+#[derive(serde::Serialize)]
+struct BenchRow {
+    backend: String,
+    adapter: String,
+    device_type: String,
+    samples: usize,
+    horizon: usize,
+    iters: u32,
+    ms_per_iter_median: f64,
+    ms_per_iter_p90: f64,
+    sample_steps_per_s: f64,
+}
+
+fn bench_one(
+    choice: BackendChoice,
+    samples: usize,
+    horizon: usize,
+    iters: u32,
+) -> Result<BenchRow, Failure> {
+    use quadmppi::reference::Reference;
+    use quadmppi::sim::quantile;
+    let mut scenario = Preset::Circle.scenario();
+    scenario.mppi.samples = samples;
+    scenario.mppi.horizon = horizon;
+    scenario.duration_s = (iters as f64 + 2.0) * scenario.model.dt_s;
+    let backend = create_backend(choice).map_err(|e| usage(format!("--backend: {e}")))?;
+    let mut controller = Controller::new(&scenario, backend).map_err(|e| usage(e.to_string()))?;
+    let reference = Reference::generate(
+        &scenario.reference,
+        scenario.duration_s,
+        scenario.model.dt_s,
+    );
+    let mut times = Vec::with_capacity(iters as usize);
+    for i in 0..iters as usize + 2 {
+        let state = *reference.sample(i);
+        let t0 = std::time::Instant::now();
+        controller
+            .step(&state, &reference, i)
+            .map_err(|e| runtime(e.to_string()))?;
+        if i >= 2 {
+            times.push(t0.elapsed().as_secs_f64() * 1e3);
+        }
+    }
+    let info = controller.backend_info().clone();
+    let median = quantile(&mut times, 0.5);
+    Ok(BenchRow {
+        backend: info.kind.name().to_string(),
+        adapter: info.adapter,
+        device_type: info.device_type,
+        samples,
+        horizon,
+        iters,
+        ms_per_iter_median: median,
+        ms_per_iter_p90: quantile(&mut times, 0.9),
+        sample_steps_per_s: (samples * horizon) as f64 / (median * 1e-3),
+    })
+}
+
+fn run_bench(args: BenchArgs) -> Result<(), Failure> {
+    let backends: &[BackendChoice] = match args.backend {
+        BenchBackend::Cpu => &[BackendChoice::Cpu],
+        BenchBackend::Gpu => &[BackendChoice::Gpu],
+        BenchBackend::All => &[BackendChoice::Cpu, BackendChoice::Gpu],
+    };
+    let mut rows = Vec::new();
+    for &k in &args.samples {
+        for &b in backends {
+            rows.push(bench_one(b, k as usize, args.horizon as usize, args.iters)?);
+        }
+    }
+    if args.json {
+        println!("{}", serde_json::to_string(&rows).expect("rows serialise"));
+        return Ok(());
+    }
+    println!("| backend | adapter | K | N | median ms | p90 ms | sample-steps/s |");
+    println!("|---|---|---|---|---|---|---|");
+    for r in &rows {
+        println!(
+            "| {} | {} | {} | {} | {:.3} | {:.3} | {:.3e} |",
+            r.backend,
+            r.adapter,
+            r.samples,
+            r.horizon,
+            r.ms_per_iter_median,
+            r.ms_per_iter_p90,
+            r.sample_steps_per_s
+        );
+    }
+    Ok(())
 }

@@ -200,10 +200,136 @@ fn fly_json_has_the_documented_keys_and_out_writes_log_and_summary() {
 }
 
 #[test]
-fn readable_summary_and_gpu_not_built_yet() {
+fn readable_summary_names_the_backend() {
     let out = quadmppi(&["fly", "--duration", "1", "--samples", "32"]);
     assert!(out.status.success());
     let stdout = String::from_utf8(out.stdout).unwrap();
     assert!(stdout.contains("position error    RMS"), "{stdout}");
     assert!(stdout.contains("backend           cpu"), "{stdout}");
+}
+
+#[test]
+fn adapters_lists_every_adapter_and_explains_auto() {
+    let out = quadmppi(&["adapters", "--json"]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let adapters = v["adapters"].as_array().unwrap();
+    for a in adapters {
+        for key in [
+            "name",
+            "backend",
+            "device_type",
+            "driver",
+            "driver_info",
+            "max_storage_buffer_binding_size",
+        ] {
+            assert!(a.get(key).is_some(), "adapter lacks {key}: {a}");
+        }
+    }
+    let any_hardware = adapters.iter().any(|a| {
+        matches!(
+            a["device_type"].as_str(),
+            Some("DiscreteGpu" | "IntegratedGpu" | "VirtualGpu")
+        )
+    });
+    assert_eq!(
+        v["auto"]["backend"],
+        if any_hardware { "gpu" } else { "cpu" },
+        "{v}"
+    );
+    assert!(v["auto"]["reason"].as_str().unwrap().len() > 10);
+    let text = quadmppi(&["adapters"]);
+    let stdout = String::from_utf8(text.stdout).unwrap();
+    assert!(stdout.contains("--backend auto picks"), "{stdout}");
+    if std::env::var("QUADMPPI_REQUIRE_GPU").as_deref() == Ok("1") {
+        assert!(
+            !adapters.is_empty(),
+            "QUADMPPI_REQUIRE_GPU=1 but no adapter is listed"
+        );
+    }
+}
+
+#[test]
+fn fly_on_the_gpu_backend_reports_the_adapter_or_fails_clearly() {
+    let out = quadmppi(&[
+        "fly",
+        "--backend",
+        "gpu",
+        "--duration",
+        "1",
+        "--samples",
+        "256",
+        "--json",
+    ]);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    if out.status.success() {
+        let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+        assert_eq!(v["backend"], "gpu");
+        assert!(!v["adapter"].as_str().unwrap().is_empty());
+        assert_eq!(v["steps"], 20);
+    } else {
+        assert!(
+            std::env::var("QUADMPPI_REQUIRE_GPU").as_deref() != Ok("1"),
+            "no GPU under QUADMPPI_REQUIRE_GPU=1: {stderr}"
+        );
+        assert_eq!(out.status.code(), Some(2));
+        assert!(
+            stderr.starts_with("error: --backend: no GPU backend: "),
+            "{stderr}"
+        );
+        eprintln!("!!!!!!!! GPU CLI TEST SKIPPED: {stderr}");
+    }
+}
+
+#[test]
+fn bench_json_has_one_object_per_backend_and_k() {
+    let out = quadmppi(&[
+        "bench",
+        "--backend",
+        "cpu",
+        "--samples",
+        "64,128",
+        "--iters",
+        "3",
+        "--json",
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let rows = v.as_array().unwrap();
+    assert_eq!(rows.len(), 2);
+    for (row, k) in rows.iter().zip([64, 128]) {
+        for key in [
+            "backend",
+            "adapter",
+            "device_type",
+            "samples",
+            "horizon",
+            "iters",
+            "ms_per_iter_median",
+            "ms_per_iter_p90",
+            "sample_steps_per_s",
+        ] {
+            assert!(row.get(key).is_some(), "missing {key}: {row}");
+        }
+        assert_eq!(row["backend"], "cpu");
+        assert_eq!(row["samples"], k);
+        assert_eq!(row["iters"], 3);
+        assert!(row["sample_steps_per_s"].as_f64().unwrap() > 0.0);
+    }
+    assert_bad_input(
+        &["bench", "--samples", "64,0"],
+        "error: invalid value '0' for '--samples <LIST>'",
+    );
+    assert_bad_input(
+        &["bench", "--iters", "0"],
+        "error: invalid value '0' for '--iters <N>'",
+    );
 }

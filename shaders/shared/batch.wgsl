@@ -117,11 +117,22 @@ fn sample_noise(sample: u32, step: u32) -> Control {
 
 // A state of 13 floats from `inputs[offset ..]`.
 fn load_state(offset: u32) -> State {
-    var x: State;
-    for (var i = 0u; i < NX; i++) {
-        x[i] = inputs[offset + i];
-    }
-    return x;
+    // Unrolled: constant indices keep the state in registers.
+    return State(
+        inputs[offset + 0u],
+        inputs[offset + 1u],
+        inputs[offset + 2u],
+        inputs[offset + 3u],
+        inputs[offset + 4u],
+        inputs[offset + 5u],
+        inputs[offset + 6u],
+        inputs[offset + 7u],
+        inputs[offset + 8u],
+        inputs[offset + 9u],
+        inputs[offset + 10u],
+        inputs[offset + 11u],
+        inputs[offset + 12u],
+    );
 }
 
 // A control of 4 floats from `inputs[offset ..]`.

@@ -73,9 +73,21 @@ fn stage_cost(x: State, u: Control, r: State, step: u32, horizon: u32, c: CostPa
     let dpy = x[P + 1u] - r[P + 1u];
     let dpz = x[P + 2u] - r[P + 2u];
     let dp2 = dpx * dpx + dpy * dpy + dpz * dpz;
-    // Shortest rotation between q and q_ref: the w of q* ⊗ q_ref is their dot product.
-    let q_dot = x[Q] * r[Q] + x[Q + 1u] * r[Q + 1u] + x[Q + 2u] * r[Q + 2u] + x[Q + 3u] * r[Q + 3u];
-    let theta = 2.0 * acos(min(abs(q_dot), 1.0));
+    // Shortest rotation between q and q_ref: θ = 2·atan2(|e_v|, |e_w|) for e = q* ⊗ q_ref,
+    // which equals 2·acos(|e_w|) for unit quaternions but stays well-conditioned near θ = 0.
+    let qw = x[Q];
+    let qx = x[Q + 1u];
+    let qy = x[Q + 2u];
+    let qz = x[Q + 3u];
+    let rw = r[Q];
+    let rx = r[Q + 1u];
+    let ry = r[Q + 2u];
+    let rz = r[Q + 3u];
+    let ew = qw * rw + qx * rx + qy * ry + qz * rz;
+    let ex = qw * rx - rw * qx - (qy * rz - qz * ry);
+    let ey = qw * ry - rw * qy - (qz * rx - qx * rz);
+    let ez = qw * rz - rw * qz - (qx * ry - qy * rx);
+    let theta = 2.0 * atan2(sqrt(ex * ex + ey * ey + ez * ez), abs(ew));
     let dvx = x[V] - r[V];
     let dvy = x[V + 1u] - r[V + 1u];
     let dvz = x[V + 2u] - r[V + 2u];

@@ -121,33 +121,46 @@ fn dynamics(x: State, u: Control, p: DynamicsParams) -> State {
 }
 
 fn add_scaled(x: State, k: State, h: f32) -> State {
-    var y: State;
-    for (var i = 0u; i < NX; i++) {
-        y[i] = x[i] + h * k[i];
-    }
-    return y;
+    // Unrolled with constant indices so the state stays in registers (an indexed loop
+    // sends the array to scratch memory on some drivers, lavapipe among them).
+    return State(
+        x[0] + h * k[0],
+        x[1] + h * k[1],
+        x[2] + h * k[2],
+        x[3] + h * k[3],
+        x[4] + h * k[4],
+        x[5] + h * k[5],
+        x[6] + h * k[6],
+        x[7] + h * k[7],
+        x[8] + h * k[8],
+        x[9] + h * k[9],
+        x[10] + h * k[10],
+        x[11] + h * k[11],
+        x[12] + h * k[12],
+    );
 }
 
 // Normalises the quaternion and scales the speed and body-rate norms down to their limits.
 fn project_state(x: ptr<function, State>, p: DynamicsParams) {
     let qn = sqrt((*x)[Q] * (*x)[Q] + (*x)[Q + 1u] * (*x)[Q + 1u] + (*x)[Q + 2u] * (*x)[Q + 2u]
         + (*x)[Q + 3u] * (*x)[Q + 3u]);
-    for (var i = 0u; i < 4u; i++) {
-        (*x)[Q + i] /= qn;
-    }
+    (*x)[Q] /= qn;
+    (*x)[Q + 1u] /= qn;
+    (*x)[Q + 2u] /= qn;
+    (*x)[Q + 3u] /= qn;
     let speed = sqrt((*x)[V] * (*x)[V] + (*x)[V + 1u] * (*x)[V + 1u] + (*x)[V + 2u] * (*x)[V + 2u]);
     if (speed > p.max_speed) {
         let s = p.max_speed / speed;
-        for (var i = 0u; i < 3u; i++) {
-            (*x)[V + i] *= s;
-        }
+        (*x)[V] *= s;
+        (*x)[V + 1u] *= s;
+        (*x)[V + 2u] *= s;
     }
     let rate = sqrt((*x)[W] * (*x)[W] + (*x)[W + 1u] * (*x)[W + 1u] + (*x)[W + 2u] * (*x)[W + 2u]);
     if (rate > p.max_rate) {
         let s = p.max_rate / rate;
-        for (var i = 0u; i < 3u; i++) {
-            (*x)[W + i] *= s;
-        }
+        (*x)[W] *= s;
+        (*x)[W + 1u] *= s;
+        (*x)[W + 2u] *= s;
     }
 }
 
@@ -158,10 +171,21 @@ fn rk4_step(x: State, u: Control, p: DynamicsParams) -> State {
     let k2 = dynamics(add_scaled(x, k1, 0.5 * h), u, p);
     let k3 = dynamics(add_scaled(x, k2, 0.5 * h), u, p);
     let k4 = dynamics(add_scaled(x, k3, h), u, p);
-    var y: State;
-    for (var i = 0u; i < NX; i++) {
-        y[i] = x[i] + h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
-    }
+    var y = State(
+        x[0] + h / 6.0 * (k1[0] + 2.0 * k2[0] + 2.0 * k3[0] + k4[0]),
+        x[1] + h / 6.0 * (k1[1] + 2.0 * k2[1] + 2.0 * k3[1] + k4[1]),
+        x[2] + h / 6.0 * (k1[2] + 2.0 * k2[2] + 2.0 * k3[2] + k4[2]),
+        x[3] + h / 6.0 * (k1[3] + 2.0 * k2[3] + 2.0 * k3[3] + k4[3]),
+        x[4] + h / 6.0 * (k1[4] + 2.0 * k2[4] + 2.0 * k3[4] + k4[4]),
+        x[5] + h / 6.0 * (k1[5] + 2.0 * k2[5] + 2.0 * k3[5] + k4[5]),
+        x[6] + h / 6.0 * (k1[6] + 2.0 * k2[6] + 2.0 * k3[6] + k4[6]),
+        x[7] + h / 6.0 * (k1[7] + 2.0 * k2[7] + 2.0 * k3[7] + k4[7]),
+        x[8] + h / 6.0 * (k1[8] + 2.0 * k2[8] + 2.0 * k3[8] + k4[8]),
+        x[9] + h / 6.0 * (k1[9] + 2.0 * k2[9] + 2.0 * k3[9] + k4[9]),
+        x[10] + h / 6.0 * (k1[10] + 2.0 * k2[10] + 2.0 * k3[10] + k4[10]),
+        x[11] + h / 6.0 * (k1[11] + 2.0 * k2[11] + 2.0 * k3[11] + k4[11]),
+        x[12] + h / 6.0 * (k1[12] + 2.0 * k2[12] + 2.0 * k3[12] + k4[12]),
+    );
     project_state(&y, p);
     return y;
 }

@@ -29,9 +29,9 @@ fn mul_hi_lo(a: u32, b: u32) -> vec2<u32> {
     let p11 = a1 * b1;
     // Bits 16..48 of the product; at most 3 · (2^16 − 1), no overflow.
     let mid = (p00 >> 16u) + (p01 & 0xFFFFu) + (p10 & 0xFFFFu);
-    let lo = (mid << 16u) | (p00 & 0xFFFFu);
     let hi = p11 + (p01 >> 16u) + (p10 >> 16u) + (mid >> 16u);
-    return vec2<u32>(hi, lo);
+    // The low word is the wrapping 32-bit product.
+    return vec2<u32>(hi, a * b);
 }
 
 // One Philox4x32 round.
@@ -65,11 +65,53 @@ fn uniform_closed_open(word: u32) -> f32 {
     return f32(word >> 8u) * (1.0 / 16777216.0);
 }
 
+// ln 2 to 16 bits (0x3f317200) and the rest, as in the Rust twin.
+const LN2_HI: f32 = 0.69314575;
+const LN2_LO: f32 = 1.4286068e-6;
+const SQRT_2: f32 = 1.4142135;
+
+// Natural logarithm of a positive normal f32, to about one ulp: the exponent split and
+// atanh series of `ln_f32` in src/kernels/rng.rs. Shader `log` may be off by 2^-21 in
+// absolute terms near 1, exactly where Box–Muller needs relative accuracy.
+fn ln_f32(x: f32) -> f32 {
+    let bits = bitcast<u32>(x);
+    var e = i32((bits >> 23u) & 0xffu) - 127;
+    var m = bitcast<f32>((bits & 0x007fffffu) | 0x3f800000u);
+    if (m > SQRT_2) {
+        m = m * 0.5;
+        e = e + 1;
+    }
+    let s = (m - 1.0) / (m + 1.0);
+    let s2 = s * s;
+    let series = 2.0 * s * (1.0 + s2 * (0.33333334 + s2 * (0.2 + s2 * (0.14285715 + s2 * 0.11111111))));
+    let ef = f32(e);
+    return ef * LN2_HI + (series + ef * LN2_LO);
+}
+
+// (sin 2πt, cos 2πt) for t in [−½, ½): quadrant reduction and Taylor polynomials on
+// [−π/4, π/4], as `sincos_turns` in src/kernels/rng.rs.
+fn sincos_turns(t: f32) -> vec2<f32> {
+    let q = floor(4.0 * t + 0.5);
+    let phi = TAU * (t - 0.25 * q);
+    let p2 = phi * phi;
+    let s = phi * (1.0 + p2 * (-0.16666667 + p2 * (0.008333333 + p2 * (-0.0001984127 + p2 * 2.7557319e-6))));
+    let c = 1.0 + p2 * (-0.5 + p2 * (0.041666668 + p2 * (-0.0013888889 + p2 * (2.4801587e-5 - p2 * 2.755732e-7))));
+    let quadrant = ((i32(q) % 4) + 4) % 4;
+    if (quadrant == 0) {
+        return vec2<f32>(s, c);
+    } else if (quadrant == 1) {
+        return vec2<f32>(c, -s);
+    } else if (quadrant == 2) {
+        return vec2<f32>(-s, -c);
+    }
+    return vec2<f32>(-c, s);
+}
+
 // Two independent standard normals from two uniform words (Box–Muller).
 fn box_muller(a: u32, b: u32) -> vec2<f32> {
-    let r = sqrt(-2.0 * log(uniform_open_closed(a)));
-    let theta = TAU * uniform_closed_open(b);
-    return vec2<f32>(r * cos(theta), r * sin(theta));
+    let r = sqrt(-2.0 * ln_f32(uniform_open_closed(a)));
+    let sc = sincos_turns(uniform_closed_open(b) - 0.5);
+    return vec2<f32>(r * sc.y, r * sc.x);
 }
 
 // Four standard normals, one per control channel, for (seed, iteration, sample, step).

@@ -88,9 +88,15 @@ pub fn stage_cost(
     let dpy = x[P + 1] - r[P + 1];
     let dpz = x[P + 2] - r[P + 2];
     let dp2 = dpx * dpx + dpy * dpy + dpz * dpz;
-    // Shortest rotation between q and q_ref: the w of q* ⊗ q_ref is their dot product.
-    let dot = x[Q] * r[Q] + x[Q + 1] * r[Q + 1] + x[Q + 2] * r[Q + 2] + x[Q + 3] * r[Q + 3];
-    let theta = 2.0 * dot.abs().min(1.0).acos();
+    // Shortest rotation between q and q_ref: θ = 2·atan2(|e_v|, |e_w|) for e = q* ⊗ q_ref,
+    // which equals 2·acos(|e_w|) for unit quaternions but stays well-conditioned near θ = 0.
+    let (qw, qx, qy, qz) = (x[Q], x[Q + 1], x[Q + 2], x[Q + 3]);
+    let (rw, rx, ry, rz) = (r[Q], r[Q + 1], r[Q + 2], r[Q + 3]);
+    let ew = qw * rw + qx * rx + qy * ry + qz * rz;
+    let ex = qw * rx - rw * qx - (qy * rz - qz * ry);
+    let ey = qw * ry - rw * qy - (qz * rx - qx * rz);
+    let ez = qw * rz - rw * qz - (qx * ry - qy * rx);
+    let theta = 2.0 * (ex * ex + ey * ey + ez * ez).sqrt().atan2(ew.abs());
     let dvx = x[V] - r[V];
     let dvy = x[V + 1] - r[V + 1];
     let dvz = x[V + 2] - r[V + 2];

@@ -53,12 +53,61 @@ pub fn uniform_closed_open(word: u32) -> f32 {
     (word >> 8) as f32 * (1.0 / 16_777_216.0)
 }
 
+const LN2_HI: f32 = 0.693_145_75; // 0x3f317200: ln 2 to 16 bits, exact products with e.
+const LN2_LO: f32 = 1.428_606_8e-6; // ln 2 − LN2_HI.
+
+/// Natural logarithm of a positive normal f32, to about one ulp.
+///
+/// Written out (exponent split and an atanh series) instead of calling the platform's
+/// `ln`, because shader `log` may be off by 2⁻²¹ in absolute terms near 1, exactly where
+/// Box–Muller needs relative accuracy; the WGSL twin runs the same operations.
+#[inline(always)]
+pub fn ln_f32(x: f32) -> f32 {
+    let bits = x.to_bits();
+    let mut e = ((bits >> 23) & 0xff) as i32 - 127;
+    let mut m = f32::from_bits((bits & 0x007f_ffff) | 0x3f80_0000);
+    if m > core::f32::consts::SQRT_2 {
+        m *= 0.5;
+        e += 1;
+    }
+    let s = (m - 1.0) / (m + 1.0);
+    let s2 = s * s;
+    let series = 2.0
+        * s
+        * (1.0 + s2 * (0.333_333_34 + s2 * (0.2 + s2 * (0.142_857_15 + s2 * 0.111_111_11))));
+    let ef = e as f32;
+    ef * LN2_HI + (series + ef * LN2_LO)
+}
+
+/// (sin 2πt, cos 2πt) for t in [−½, ½), by quadrant reduction (exact for these t) and
+/// Taylor polynomials on [−π/4, π/4]; the WGSL twin runs the same operations.
+#[inline(always)]
+pub fn sincos_turns(t: f32) -> (f32, f32) {
+    let q = (4.0 * t + 0.5).floor();
+    let phi = core::f32::consts::TAU * (t - 0.25 * q);
+    let p2 = phi * phi;
+    let s = phi
+        * (1.0
+            + p2 * (-0.166_666_67
+                + p2 * (0.008_333_333 + p2 * (-0.000_198_412_7 + p2 * 2.755_731_9e-6))));
+    let c = 1.0
+        + p2 * (-0.5
+            + p2 * (0.041_666_668
+                + p2 * (-0.001_388_888_9 + p2 * (2.480_158_7e-5 - p2 * 2.755_732e-7))));
+    match (q as i32).rem_euclid(4) {
+        0 => (s, c),
+        1 => (c, -s),
+        2 => (-s, -c),
+        _ => (-c, s),
+    }
+}
+
 /// Two independent standard normals from two uniform words (Box–Muller).
 #[inline(always)]
 pub fn box_muller(a: u32, b: u32) -> (f32, f32) {
-    let r = (-2.0 * uniform_open_closed(a).ln()).sqrt();
-    let theta = core::f32::consts::TAU * uniform_closed_open(b);
-    (r * theta.cos(), r * theta.sin())
+    let r = (-2.0 * ln_f32(uniform_open_closed(a))).sqrt();
+    let (sin, cos) = sincos_turns(uniform_closed_open(b) - 0.5);
+    (r * cos, r * sin)
 }
 
 /// The key words of a 64-bit seed.
@@ -128,6 +177,30 @@ mod tests {
         }
         let kurtosis = sum_4 / (4.0 * n);
         assert!((kurtosis - 3.0).abs() < 0.06, "fourth moment {kurtosis}");
+    }
+
+    #[test]
+    fn ln_and_sincos_match_the_platform_functions() {
+        let mut worst_ln = 0.0f64;
+        for word in (0..=u32::MAX).step_by(4099) {
+            let u = uniform_open_closed(word);
+            let err = (ln_f32(u) as f64 - (u as f64).ln()).abs() / (u as f64).ln().abs().max(1e-30);
+            if u < 1.0 {
+                worst_ln = worst_ln.max(err);
+            }
+        }
+        assert!(worst_ln < 4e-7, "ln relative error {worst_ln:e}");
+        assert_eq!(ln_f32(1.0), 0.0);
+        let mut worst_trig = 0.0f64;
+        for i in 0..1_000_000 {
+            let t = i as f32 / 1_000_000.0 - 0.5;
+            let (s, c) = sincos_turns(t);
+            let a = std::f64::consts::TAU * t as f64;
+            worst_trig = worst_trig
+                .max((s as f64 - a.sin()).abs())
+                .max((c as f64 - a.cos()).abs());
+        }
+        assert!(worst_trig < 3e-7, "sin/cos absolute error {worst_trig:e}");
     }
 
     #[test]

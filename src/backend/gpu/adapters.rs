@@ -94,7 +94,29 @@ pub fn best_adapter(infos: &[(DeviceType, Backend)], hardware_only: bool) -> Opt
 
 /// The instance, honouring `WGPU_BACKEND` and the other wgpu environment variables.
 pub fn instance() -> wgpu::Instance {
+    quiet_headless_display_probe();
     wgpu::Instance::new(wgpu::InstanceDescriptor::new_without_display_handle_from_env())
+}
+
+/// On a headless Linux machine the GL backend's display probe prints "XDG_RUNTIME_DIR is
+/// invalid" to stderr on every start; a private runtime directory keeps stderr for our own
+/// messages. Only when the variable is unset, and only once per process.
+fn quiet_headless_display_probe() {
+    static ONCE: std::sync::Once = std::sync::Once::new();
+    ONCE.call_once(|| {
+        if cfg!(target_os = "linux") && std::env::var_os("XDG_RUNTIME_DIR").is_none() {
+            let dir = std::env::temp_dir().join("quadmppi-runtime");
+            if std::fs::create_dir_all(&dir).is_ok() {
+                #[cfg(unix)]
+                {
+                    use std::os::unix::fs::PermissionsExt;
+                    let _ = std::fs::set_permissions(&dir, std::fs::Permissions::from_mode(0o700));
+                }
+                // Before any wgpu thread exists; edition 2021 keeps `set_var` safe.
+                std::env::set_var("XDG_RUNTIME_DIR", &dir);
+            }
+        }
+    });
 }
 
 /// Every adapter wgpu finds, filtered by `WGPU_ADAPTER_NAME` when it is set.

@@ -112,6 +112,19 @@ impl GpuBackend {
 
     /// A backend on `adapter`.
     pub fn new(adapter: wgpu::Adapter, options: GpuOptions) -> Result<Self, BackendError> {
+        Self::with_shader_sources(adapter, options, shaders::ROLLOUT, shaders::REDUCE)
+    }
+
+    /// A backend whose rollout and reduce modules are `rollout` and `reduce` (each still
+    /// preceded by the shared files). For fault-injection tests: a broken shader must come
+    /// back as an `Err` carrying wgpu's message.
+    #[doc(hidden)]
+    pub fn with_shader_sources(
+        adapter: wgpu::Adapter,
+        options: GpuOptions,
+        rollout: &str,
+        reduce: &str,
+    ) -> Result<Self, BackendError> {
         let report = adapters::AdapterReport::of(&adapter);
         let limits = adapter.limits();
         let wg = options.workgroup_size;
@@ -160,8 +173,8 @@ impl GpuBackend {
                 source: wgpu::ShaderSource::Wgsl(shaders::assemble(main).into()),
             })
         };
-        let rollout_module = module("rollout.wgsl", shaders::ROLLOUT);
-        let reduce_module = module("reduce.wgsl", shaders::REDUCE);
+        let rollout_module = module("rollout.wgsl", rollout);
+        let reduce_module = module("reduce.wgsl", reduce);
         let constants = [("WORKGROUP_SIZE", wg as f64)];
         let pipeline = |m: &wgpu::ShaderModule, entry: &str| {
             device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {

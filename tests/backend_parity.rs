@@ -1,0 +1,346 @@
+//! Parity of the WGSL kernels with their CPU twins, stage by stage, and the behaviour tests
+//! written once and run against every backend.
+
+mod common;
+
+use common::{assert_all_close, gpu_backend};
+use quadmppi::backend::cpu::CpuBackend;
+use quadmppi::backend::gpu::batch_params;
+use quadmppi::backend::{RolloutBackend, RolloutBatch};
+use quadmppi::controller::Controller;
+use quadmppi::kernels::cost::stage_cost;
+use quadmppi::kernels::dynamics::{clip_control, rk4_step};
+use quadmppi::kernels::reduce::{softmax_weights, weighted_noise_sum, Weighting};
+use quadmppi::kernels::rng::{normal4, seed_key};
+use quadmppi::kernels::rollout::{rollout, RolloutParams};
+use quadmppi::presets::Preset;
+use quadmppi::reference::Reference;
+use quadmppi::sim::fly;
+use quadmppi::state::{ControlF32, StateF32, NX};
+use rand::{Rng, SeedableRng};
+
+/// A batch from the middle of a circle flight, with a perturbed start state and nominal.
+struct Fixture {
+    state: StateF32,
+    nominal: Vec<ControlF32>,
+    reference: Vec<StateF32>,
+    scenario: quadmppi::config::Scenario,
+}
+
+impl Fixture {
+    fn new(preset: Preset, samples: usize, seed: u64) -> Self {
+        let mut scenario = preset.scenario();
+        scenario.mppi.samples = samples;
+        let n = scenario.mppi.horizon;
+        let r = Reference::generate(&scenario.reference, 10.0, 0.05);
+        let mut rng = rand::rngs::StdRng::seed_from_u64(seed);
+        let mut state = r.sample(37).to_f32();
+        for i in 0..3 {
+            state[i] += rng.random_range(-0.3..0.3);
+            state[7 + i] += rng.random_range(-0.5..0.5);
+        }
+        let mut reference = vec![[0.0; NX]; n + 1];
+        r.slice_into(37, &mut reference);
+        let hover = scenario.model.hover_thrust_n() as f32;
+        let nominal = (0..n)
+            .map(|_| {
+                [
+                    hover + rng.random_range(-1.0..1.0),
+                    rng.random_range(-0.5..0.5),
+                    rng.random_range(-0.5..0.5),
+                    0.8,
+                ]
+            })
+            .collect();
+        Self {
+            state,
+            nominal,
+            reference,
+            scenario,
+        }
+    }
+
+    fn batch(&self, iteration: u64) -> RolloutBatch<'_> {
+        let m = &self.scenario.mppi;
+        RolloutBatch {
+            state: &self.state,
+            nominal: &self.nominal,
+            reference: &self.reference,
+            rollout: RolloutParams {
+                samples: m.samples as u32,
+                horizon: m.horizon as u32,
+                seed: seed_key(m.seed ^ 0xABCD_EF01_2345),
+                iteration: [iteration as u32, (iteration >> 32) as u32],
+                previous_thrust: 12.0,
+                pad: 0.0,
+                sigma: m.noise_sigma.map(|s| s as f32),
+            },
+            dynamics: self.scenario.model.to_kernel(),
+            cost: self.scenario.cost_params(),
+            weighting: m.weighting,
+            lambda: m.lambda as f32,
+        }
+    }
+}
+
+fn random_state(rng: &mut impl Rng) -> StateF32 {
+    let mut x = [0.0f32; NX];
+    for v in x.iter_mut() {
+        *v = rng.random_range(-3.0..3.0);
+    }
+    let n = (x[3] * x[3] + x[4] * x[4] + x[5] * x[5] + x[6] * x[6]).sqrt();
+    for v in &mut x[3..7] {
+        *v /= n;
+    }
+    x
+}
+
+#[test]
+fn noise_matches_element_by_element() {
+    let Some(mut gpu) = gpu_backend() else { return };
+    let f = Fixture::new(Preset::Circle, 1000, 1);
+    let batch = f.batch((1u64 << 33) + 5);
+    let p = batch_params(&batch, 0);
+    let got = gpu.probe_noise(&p).unwrap();
+    let (k, n) = (1000usize, 20usize);
+    let mut expected = Vec::with_capacity(k * n * 4);
+    for s in 0..k {
+        for j in 0..n {
+            expected.extend_from_slice(&normal4(
+                batch.rollout.seed,
+                batch.rollout.iteration(),
+                s as u32,
+                j as u32,
+            ));
+        }
+    }
+    let worst = assert_all_close("noise", &got, &expected, 1e-6, 1.0);
+    println!(
+        "noise: worst relative difference {worst:e} over {} normals",
+        got.len()
+    );
+}
+
+#[test]
+fn one_rk4_step_matches_from_random_states() {
+    let Some(mut gpu) = gpu_backend() else { return };
+    let f = Fixture::new(Preset::Circle, 1, 2);
+    let p = batch_params(&f.batch(0), 0);
+    let mut rng = rand::rngs::StdRng::seed_from_u64(3);
+    let pairs: Vec<(StateF32, ControlF32)> = (0..2000)
+        .map(|_| {
+            (
+                random_state(&mut rng),
+                [
+                    rng.random_range(-2.0..22.0),
+                    rng.random_range(-6.0..6.0),
+                    rng.random_range(-6.0..6.0),
+                    rng.random_range(-6.0..6.0),
+                ],
+            )
+        })
+        .collect();
+    let got = gpu.probe_rk4(&p, &pairs).unwrap();
+    let expected: Vec<f32> = pairs
+        .iter()
+        .flat_map(|(x, u)| {
+            rk4_step(
+                x,
+                &clip_control(u, p.rollout.previous_thrust, &p.dynamics),
+                &p.dynamics,
+            )
+        })
+        .collect();
+    let worst = assert_all_close("rk4 state", &got, &expected, 1e-5, 1.0);
+    println!("rk4: worst relative difference {worst:e}");
+}
+
+#[test]
+fn stage_cost_matches_on_random_cases() {
+    let Some(mut gpu) = gpu_backend() else { return };
+    for preset in Preset::ALL {
+        let f = Fixture::new(preset, 1, 4);
+        let p = batch_params(&f.batch(0), 0);
+        let mut rng = rand::rngs::StdRng::seed_from_u64(5);
+        let cases: Vec<_> = (0..1000)
+            .map(|i| {
+                let r = random_state(&mut rng);
+                let mut x = r;
+                let spread = [0.05f32, 0.3, 1.0, 3.0][i % 4];
+                for v in x.iter_mut() {
+                    *v += rng.random_range(-spread..spread);
+                }
+                let n = (x[3] * x[3] + x[4] * x[4] + x[5] * x[5] + x[6] * x[6]).sqrt();
+                for v in &mut x[3..7] {
+                    *v /= n;
+                }
+                let u: ControlF32 = [
+                    rng.random_range(0.3..19.0),
+                    rng.random_range(-5.0..5.0),
+                    rng.random_range(-5.0..5.0),
+                    rng.random_range(-5.0..5.0),
+                ];
+                (x, u, r, (i % 20) as u32, 20u32)
+            })
+            .collect();
+        let got = gpu.probe_stage_cost(&p, &cases).unwrap();
+        let expected: Vec<f32> = cases
+            .iter()
+            .map(|(x, u, r, j, n)| stage_cost(x, u, r, *j, *n, &p.cost))
+            .collect();
+        // Bonuses up to 100 are subtracted from the tracking cost, so the tolerance is relative
+        // to max(|cost|, 100): a cost of 0.7 may be what is left of 100.7 − 100.
+        let worst = assert_all_close(
+            &format!("{} stage cost", preset.name()),
+            &got,
+            &expected,
+            1e-5,
+            100.0,
+        );
+        println!(
+            "{} stage cost: worst relative difference {worst:e}",
+            preset.name()
+        );
+    }
+}
+
+/// Every sample's cost against the scalar kernel, and the update against the CPU reduction
+/// of the backend's own costs; then the update against the CPU backend's.
+fn check_batch(backend: &mut dyn RolloutBackend, weighting: Weighting) {
+    let mut f = Fixture::new(Preset::Figure8, 3000, 6);
+    f.scenario.mppi.weighting = weighting;
+    if weighting == Weighting::Plain {
+        f.scenario.mppi.lambda = 40.0;
+    }
+    let batch = f.batch(9);
+    let n = batch.rollout.horizon as usize;
+    let k = batch.rollout.samples as usize;
+    let mut update = vec![[0.0f32; 4]; n];
+    let stats = backend.run_batch(&batch, &mut update).unwrap();
+    let mut costs = vec![0.0f32; k];
+    backend.last_costs(&mut costs).unwrap();
+    let expected: Vec<f32> = (0..k)
+        .map(|s| {
+            rollout(
+                s as u32,
+                batch.state,
+                batch.nominal,
+                batch.reference,
+                &batch.rollout,
+                &batch.dynamics,
+                &batch.cost,
+                |_, _| {},
+            )
+        })
+        .collect();
+    let name = backend.info().kind.name();
+    let worst = assert_all_close(&format!("{name} costs"), &costs, &expected, 1e-5, 1.0);
+    println!("{name} {weighting:?}: costs worst relative difference {worst:e}");
+    // The reduction alone: the CPU softmax and noise sum over this backend's costs.
+    let mut w = vec![0.0f32; k];
+    let cpu_stats = softmax_weights(&costs, batch.weighting, batch.lambda, &mut w);
+    let mut cpu_update = vec![[0.0f32; 4]; n];
+    weighted_noise_sum(&w, &batch.rollout, &mut cpu_update);
+    assert_all_close(
+        &format!("{name} min cost"),
+        &[stats.min_cost],
+        &[cpu_stats.min_cost],
+        1e-6,
+        1.0,
+    );
+    assert_all_close(
+        &format!("{name} max cost"),
+        &[stats.max_cost],
+        &[cpu_stats.max_cost],
+        1e-6,
+        1.0,
+    );
+    assert_all_close(
+        &format!("{name} ESS"),
+        &[stats.effective_sample_size],
+        &[cpu_stats.effective_sample_size],
+        1e-3,
+        1.0,
+    );
+    assert_eq!(stats.nonfinite_samples, cpu_stats.nonfinite_samples);
+    let flat = |u: &[ControlF32]| u.iter().flatten().copied().collect::<Vec<f32>>();
+    let worst = assert_all_close(
+        &format!("{name} update Δu"),
+        &flat(&update),
+        &flat(&cpu_update),
+        1e-4,
+        0.05,
+    );
+    println!(
+        "{name} {weighting:?}: update worst relative difference {worst:e}, ESS {}",
+        stats.effective_sample_size
+    );
+    // Against the CPU backend end to end.
+    let mut cpu = CpuBackend::new();
+    let mut reference_update = vec![[0.0f32; 4]; n];
+    cpu.run_batch(&batch, &mut reference_update).unwrap();
+    assert_all_close(
+        &format!("{name} vs cpu update Δu"),
+        &flat(&update),
+        &flat(&reference_update),
+        1e-3,
+        0.05,
+    );
+}
+
+#[test]
+fn batch_costs_and_update_match_on_every_backend() {
+    for weighting in [Weighting::Normalized, Weighting::Plain] {
+        check_batch(&mut CpuBackend::new(), weighting);
+        if let Some(mut gpu) = gpu_backend() {
+            check_batch(&mut gpu, weighting);
+        }
+    }
+}
+
+/// A 60 s circle on `backend`: (RMS, max) position error.
+fn circle_60s(backend: Box<dyn RolloutBackend>) -> (f64, f64) {
+    let mut scenario = Preset::Circle.scenario();
+    scenario.duration_s = 60.0;
+    let mut controller = Controller::new(&scenario, backend).unwrap();
+    let s = fly(&scenario, &mut controller, |_| {}).unwrap();
+    assert!(!s.diverged);
+    println!(
+        "{} ({}): RMS {:.4} m, max {:.4} m, median step {:.2} ms",
+        s.backend, s.adapter, s.rms_position_error_m, s.max_position_error_m, s.ms_per_step_median
+    );
+    (s.rms_position_error_m, s.max_position_error_m)
+}
+
+#[test]
+fn closed_loop_on_the_gpu_matches_the_cpu_within_five_percent() {
+    let Some(gpu) = gpu_backend() else { return };
+    let (cpu_rms, cpu_max) = circle_60s(Box::new(CpuBackend::new()));
+    let (gpu_rms, gpu_max) = circle_60s(Box::new(gpu));
+    assert!(
+        (gpu_rms / cpu_rms - 1.0).abs() < 0.05,
+        "RMS gpu {gpu_rms} vs cpu {cpu_rms}"
+    );
+    assert!(
+        (gpu_max / cpu_max - 1.0).abs() < 0.05,
+        "max gpu {gpu_max} vs cpu {cpu_max}"
+    );
+}
+
+#[test]
+fn all_non_finite_rollouts_are_counted_on_every_backend() {
+    let mut backends: Vec<Box<dyn RolloutBackend>> = vec![Box::new(CpuBackend::new())];
+    if let Some(gpu) = gpu_backend() {
+        backends.push(Box::new(gpu));
+    }
+    for mut b in backends {
+        let mut f = Fixture::new(Preset::Circle, 300, 8);
+        f.state[2] = 1e30;
+        let batch = f.batch(0);
+        let mut update = vec![[1.0f32; 4]; 20];
+        let stats = b.run_batch(&batch, &mut update).unwrap();
+        assert_eq!(stats.nonfinite_samples, 300, "{}", b.info().kind.name());
+        assert!(stats.all_nonfinite(300));
+        assert!(update.iter().flatten().all(|&v| v == 0.0));
+    }
+}
