@@ -344,3 +344,75 @@ fn all_non_finite_rollouts_are_counted_on_every_backend() {
         assert!(update.iter().flatten().all(|&v| v == 0.0));
     }
 }
+
+#[test]
+fn lane_noise_is_bit_identical_to_the_scalar_twin() {
+    use quadmppi::backend::cpu::lanes::normal4_x8;
+    let key = seed_key(77);
+    for first in [0u32, 8, 1000, u32::MAX - 7] {
+        for step in [0u32, 5, 19] {
+            let z = normal4_x8(key, 12345, first, step);
+            for lane in 0..8u32 {
+                let scalar = normal4(key, 12345, first.wrapping_add(lane), step);
+                for c in 0..4 {
+                    assert_eq!(
+                        z[c].to_array()[lane as usize].to_bits(),
+                        scalar[c].to_bits(),
+                        "sample {} step {step} channel {c}",
+                        first.wrapping_add(lane)
+                    );
+                }
+            }
+        }
+    }
+}
+
+#[test]
+fn lanes_match_the_scalar_path_for_any_k_and_thread_count() {
+    use quadmppi::backend::cpu::CpuPath;
+    for &k in &[1usize, 7, 13, 1000, 9001, 20000] {
+        let mut f = Fixture::new(Preset::TiltedCircle, k, 10 + k as u64);
+        f.scenario.model.max_thrust_rate_n_s = if k % 2 == 1 { 50.0 } else { 0.0 };
+        let batch = f.batch(4);
+        let run = |path: CpuPath, threads: usize| {
+            let mut b = CpuBackend::with_path(path, threads);
+            let mut update = vec![[0.0f32; 4]; 20];
+            let stats = b.run_batch(&batch, &mut update).unwrap();
+            let mut costs = vec![0.0f32; k];
+            b.last_costs(&mut costs).unwrap();
+            (
+                costs,
+                update.into_iter().flatten().collect::<Vec<f32>>(),
+                stats,
+            )
+        };
+        let (scalar_costs, scalar_update, scalar_stats) = run(CpuPath::Scalar, 1);
+        let (lane_costs, lane_update, lane_stats) = run(CpuPath::Lanes, 1);
+        let worst = assert_all_close(
+            &format!("K={k} lane costs"),
+            &lane_costs,
+            &scalar_costs,
+            1e-5,
+            1.0,
+        );
+        assert_all_close(
+            &format!("K={k} lane update"),
+            &lane_update,
+            &scalar_update,
+            1e-4,
+            0.05,
+        );
+        assert_eq!(lane_stats.nonfinite_samples, scalar_stats.nonfinite_samples);
+        println!("K={k}: lanes vs scalar costs worst relative difference {worst:e}");
+        // Blocks are summed in order, so the thread count cannot change a single bit.
+        let (threaded_costs, threaded_update, _) = run(CpuPath::Lanes, 3);
+        assert_eq!(
+            threaded_costs, lane_costs,
+            "K={k}: costs depend on the thread count"
+        );
+        assert_eq!(
+            threaded_update, lane_update,
+            "K={k}: update depends on the thread count"
+        );
+    }
+}

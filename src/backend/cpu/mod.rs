@@ -1,0 +1,279 @@
+//! The native CPU backend: the rollout kernels over every sample, eight samples per SIMD
+//! lane group (`lanes`), in blocks spread over the cores when K is large.
+//!
+//! The reduction is deterministic whatever the thread count: sums are formed per block of
+//! [`BLOCK`] samples and combined in block order.
+
+pub mod lanes;
+
+use super::{BackendError, BackendInfo, BackendKind, RolloutBackend, RolloutBatch};
+use crate::config::MAX_HORIZON;
+use crate::kernels::reduce::{softmax_weights, weighted_noise_sum, WeightStats};
+use crate::kernels::rollout::{rollout, RolloutParams};
+use crate::state::ControlF32;
+use lanes::{normal4_x8, rollout_x8, StepConstants, LANES};
+use wide::f32x8;
+
+/// Samples per reduction block (a multiple of [`LANES`]).
+pub const BLOCK: usize = 2048;
+/// Below this K one thread is faster than waking several.
+pub const PARALLEL_MIN_SAMPLES: usize = 8192;
+
+/// Which implementation of the kernels runs.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum CpuPath {
+    /// The scalar twins of the WGSL kernels, one sample at a time: the reference.
+    Scalar,
+    /// Eight samples per f32x8 lane group.
+    Lanes,
+}
+
+/// Runs rollouts on the CPU; buffers grow with K and are reused across steps.
+pub struct CpuBackend {
+    info: BackendInfo,
+    path: CpuPath,
+    threads: usize,
+    costs: Vec<f32>,
+    weights: Vec<f32>,
+    block_sums: Vec<[[f64; 4]; MAX_HORIZON]>,
+    constants: StepConstants,
+}
+
+impl Default for CpuBackend {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+impl CpuBackend {
+    /// The vectorised backend on every core.
+    pub fn new() -> Self {
+        let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
+        Self::with_path(CpuPath::Lanes, threads)
+    }
+
+    /// A backend running `path` on up to `threads` threads.
+    pub fn with_path(path: CpuPath, threads: usize) -> Self {
+        Self {
+            info: BackendInfo {
+                kind: BackendKind::Cpu,
+                adapter: cpu_model_name(),
+                device_type: "Cpu".to_string(),
+            },
+            path,
+            threads: threads.max(1),
+            costs: Vec::new(),
+            weights: Vec::new(),
+            block_sums: Vec::new(),
+            constants: StepConstants {
+                time_weight: Vec::with_capacity(MAX_HORIZON),
+            },
+        }
+    }
+
+    /// The implementation this backend runs.
+    pub fn path(&self) -> CpuPath {
+        self.path
+    }
+
+    fn threads_for(&self, samples: usize) -> usize {
+        if samples < PARALLEL_MIN_SAMPLES {
+            1
+        } else {
+            self.threads.min(samples.div_ceil(BLOCK))
+        }
+    }
+}
+
+/// The CPU's model name from /proc/cpuinfo, or the architecture where that is unavailable.
+fn cpu_model_name() -> String {
+    std::fs::read_to_string("/proc/cpuinfo")
+        .ok()
+        .and_then(|s| {
+            s.lines()
+                .find(|l| l.starts_with("model name"))
+                .and_then(|l| l.split(':').nth(1))
+                .map(|m| m.trim().to_string())
+        })
+        .unwrap_or_else(|| std::env::consts::ARCH.to_string())
+}
+
+/// Costs of samples `first .. first + costs.len()` with the lane kernels (a ragged tail
+/// runs full lanes and keeps only the samples that exist).
+fn lane_costs(
+    first: usize,
+    costs: &mut [f32],
+    batch: &RolloutBatch<'_>,
+    constants: &StepConstants,
+) {
+    for (g, chunk) in costs.chunks_mut(LANES).enumerate() {
+        let c = rollout_x8(
+            (first + g * LANES) as u32,
+            batch.state,
+            batch.nominal,
+            batch.reference,
+            &batch.rollout,
+            &batch.dynamics,
+            &batch.cost,
+            constants,
+        );
+        chunk.copy_from_slice(&c[..chunk.len()]);
+    }
+}
+
+/// `Σ w_k δu_k` per step over one block of samples starting at `first`, with lane noise:
+/// f32 lanes within the block (at most 256 terms each), f64 across blocks.
+fn lane_block_sum(
+    first: usize,
+    weights: &[f32],
+    rp: &RolloutParams,
+    out: &mut [[f64; 4]; MAX_HORIZON],
+) {
+    let n = rp.horizon as usize;
+    let mut acc = [[f32x8::ZERO; 4]; MAX_HORIZON];
+    let iteration = rp.iteration();
+    let sigma: [f32x8; 4] = core::array::from_fn(|c| f32x8::splat(rp.sigma[c]));
+    for (g, chunk) in weights.chunks(LANES).enumerate() {
+        let mut w = [0.0f32; LANES];
+        w[..chunk.len()].copy_from_slice(chunk);
+        if w.iter().all(|&v| v == 0.0) {
+            continue;
+        }
+        let w = f32x8::from(w);
+        for (j, a) in acc.iter_mut().enumerate().take(n) {
+            let z = normal4_x8(rp.seed, iteration, (first + g * LANES) as u32, j as u32);
+            for c in 0..4 {
+                a[c] += w * (z[c] * sigma[c]);
+            }
+        }
+    }
+    for (o, a) in out.iter_mut().zip(&acc).take(n) {
+        *o = core::array::from_fn(|c| a[c].to_array().iter().map(|&v| v as f64).sum());
+    }
+}
+
+impl RolloutBackend for CpuBackend {
+    fn info(&self) -> &BackendInfo {
+        &self.info
+    }
+
+    fn run_batch(
+        &mut self,
+        batch: &RolloutBatch<'_>,
+        update: &mut [ControlF32],
+    ) -> Result<WeightStats, BackendError> {
+        let k = batch.rollout.samples as usize;
+        let n = batch.rollout.horizon as usize;
+        if batch.nominal.len() < n
+            || batch.reference.len() < n + 1
+            || update.len() < n
+            || n > MAX_HORIZON
+        {
+            return Err(BackendError::TooLarge(format!(
+                "batch needs {n} ≤ {MAX_HORIZON} nominal controls and {} reference samples (got {} and {})",
+                n + 1,
+                batch.nominal.len(),
+                batch.reference.len()
+            )));
+        }
+        if self.costs.len() != k {
+            self.costs.resize(k, 0.0);
+            self.weights.resize(k, 0.0);
+            self.block_sums
+                .resize(k.div_ceil(BLOCK), [[0.0; 4]; MAX_HORIZON]);
+        }
+        if self.path == CpuPath::Scalar {
+            for (sample, cost) in self.costs.iter_mut().enumerate() {
+                *cost = rollout(
+                    sample as u32,
+                    batch.state,
+                    batch.nominal,
+                    batch.reference,
+                    &batch.rollout,
+                    &batch.dynamics,
+                    &batch.cost,
+                    |_, _| {},
+                );
+            }
+            let stats = softmax_weights(
+                &self.costs,
+                batch.weighting,
+                batch.lambda,
+                &mut self.weights,
+            );
+            if stats.all_nonfinite(k) {
+                update[..n].fill([0.0; 4]);
+            } else {
+                weighted_noise_sum(&self.weights, &batch.rollout, &mut update[..n]);
+            }
+            return Ok(stats);
+        }
+        self.constants.fill(n, &batch.cost);
+        let threads = self.threads_for(k);
+        let constants = &self.constants;
+        // Blocks per thread, so every thread gets whole blocks.
+        let per_thread = k.div_ceil(BLOCK).div_ceil(threads) * BLOCK;
+        if threads == 1 {
+            lane_costs(0, &mut self.costs, batch, constants);
+        } else {
+            std::thread::scope(|s| {
+                for (t, part) in self.costs.chunks_mut(per_thread).enumerate() {
+                    s.spawn(move || lane_costs(t * per_thread, part, batch, constants));
+                }
+            });
+        }
+        let stats = softmax_weights(
+            &self.costs,
+            batch.weighting,
+            batch.lambda,
+            &mut self.weights,
+        );
+        if stats.all_nonfinite(k) {
+            update[..n].fill([0.0; 4]);
+            return Ok(stats);
+        }
+        let rp = &batch.rollout;
+        let weights = &self.weights;
+        let blocks_per_thread = per_thread / BLOCK;
+        if threads == 1 {
+            for (b, out) in self.block_sums.iter_mut().enumerate() {
+                let end = ((b + 1) * BLOCK).min(k);
+                lane_block_sum(b * BLOCK, &weights[b * BLOCK..end], rp, out);
+            }
+        } else {
+            std::thread::scope(|s| {
+                for (t, outs) in self.block_sums.chunks_mut(blocks_per_thread).enumerate() {
+                    s.spawn(move || {
+                        for (i, out) in outs.iter_mut().enumerate() {
+                            let b = t * blocks_per_thread + i;
+                            let end = ((b + 1) * BLOCK).min(k);
+                            lane_block_sum(b * BLOCK, &weights[b * BLOCK..end], rp, out);
+                        }
+                    });
+                }
+            });
+        }
+        for (j, u) in update[..n].iter_mut().enumerate() {
+            let mut acc = [0.0f64; 4];
+            for block in &self.block_sums {
+                for c in 0..4 {
+                    acc[c] += block[j][c];
+                }
+            }
+            *u = acc.map(|v| v as f32);
+        }
+        Ok(stats)
+    }
+
+    fn last_costs(&mut self, out: &mut [f32]) -> Result<(), BackendError> {
+        if out.len() != self.costs.len() {
+            return Err(BackendError::TooLarge(format!(
+                "last batch had {} samples, buffer holds {}",
+                self.costs.len(),
+                out.len()
+            )));
+        }
+        out.copy_from_slice(&self.costs);
+        Ok(())
+    }
+}
