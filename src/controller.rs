@@ -98,6 +98,11 @@ impl Controller {
         })
     }
 
+    /// Hands the backend back (its device and buffers stay built for reuse).
+    pub fn into_backend(self) -> Box<dyn RolloutBackend> {
+        self.backend
+    }
+
     /// What the rollouts run on.
     pub fn backend_info(&self) -> &BackendInfo {
         self.backend.info()

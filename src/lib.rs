@@ -34,6 +34,7 @@
 //! ```
 
 pub mod backend;
+pub mod bench;
 pub mod config;
 pub mod controller;
 pub mod kernels;

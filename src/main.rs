@@ -33,6 +33,8 @@ enum Command {
     Adapters(AdaptersArgs),
     /// Time full controller steps per backend and sample count.
     Bench(BenchArgs),
+    /// Fly one preset at several sample counts: what scale buys in tracking error.
+    Sweep(SweepArgs),
 }
 
 #[derive(Args)]
@@ -51,7 +53,7 @@ enum BenchBackend {
 
 #[derive(Args)]
 struct BenchArgs {
-    /// Which backends to time; `all` interleaves them so they are compared side by side.
+    /// Which backends to time; `all` interleaves them per K so they are compared side by side.
     #[arg(long, value_enum, default_value = "all")]
     backend: BenchBackend,
     /// Comma-separated sample counts K.
@@ -66,9 +68,48 @@ struct BenchArgs {
     #[arg(long, value_name = "N", default_value = "20", allow_negative_numbers = true,
           value_parser = clap::value_parser!(u32).range(1..))]
     iters: u32,
+    /// Also time the scalar CPU path (the reference twin), to show what the lanes buy.
+    #[arg(long)]
+    with_scalar: bool,
     /// Print one JSON array instead of the table.
     #[arg(long)]
     json: bool,
+    /// Also write the rows as CSV to this file.
+    #[arg(long, value_name = "FILE")]
+    csv: Option<PathBuf>,
+    /// Also draw throughput against K (log-log, one line per backend) into this PNG.
+    #[arg(long, value_name = "FILE.png")]
+    plot: Option<PathBuf>,
+    /// Hide the progress bar.
+    #[arg(long, short)]
+    quiet: bool,
+}
+
+#[derive(Args)]
+struct SweepArgs {
+    /// The paper preset to fly.
+    #[arg(long, value_enum, default_value = "circle")]
+    trajectory: Preset,
+    /// Comma-separated sample counts K.
+    #[arg(long, value_name = "LIST", value_delimiter = ',', default_value = "500,2000,8000,32000,131072",
+          value_parser = clap::value_parser!(u32).range(1..=quadmppi::config::MAX_SAMPLES as i64))]
+    samples: Vec<u32>,
+    /// Flight length in seconds per K.
+    #[arg(long, value_name = "S", allow_negative_numbers = true, value_parser = positive_number, default_value = "60")]
+    duration: f64,
+    /// Noise seed.
+    #[arg(
+        long,
+        value_name = "N",
+        default_value = "0",
+        allow_negative_numbers = true
+    )]
+    seed: u64,
+    /// Where the rollouts run.
+    #[arg(long, value_enum, default_value = "auto")]
+    backend: BackendChoice,
+    #[command(flatten)]
+    output: OutputArgs,
 }
 
 /// A finite number greater than zero.
@@ -181,6 +222,17 @@ struct Failure {
     message: String,
 }
 
+/// A failed control step: a batch the device cannot hold is bad input (2), the rest a failed run (1).
+fn control_failure(e: quadmppi::controller::ControlError) -> Failure {
+    use quadmppi::backend::BackendError;
+    use quadmppi::controller::ControlError;
+    match e {
+        ControlError::Backend(BackendError::TooLarge(m)) => usage(format!("--samples: {m}")),
+        ControlError::Config(c) => usage(c.to_string()),
+        other => runtime(other.to_string()),
+    }
+}
+
 fn usage(message: impl Into<String>) -> Failure {
     Failure {
         code: 2,
@@ -223,6 +275,7 @@ fn main() -> ExitCode {
         Command::Reproduce(args) => run_reproduce(args),
         Command::Adapters(args) => run_adapters(args),
         Command::Bench(args) => run_bench(args),
+        Command::Sweep(args) => run_sweep(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
@@ -295,7 +348,7 @@ fn fly_scenario(
             bar.set_message(format!("err {:.3} m", r.position_error_m));
         }
     })
-    .map_err(|e| runtime(e.to_string()))?;
+    .map_err(control_failure)?;
     bar.finish_and_clear();
     if let (Some(dir), Some(log)) = (out, log) {
         log.commit()
@@ -489,94 +542,273 @@ fn run_adapters(args: AdaptersArgs) -> Result<(), Failure> {
     Ok(())
 }
 
-/// One row of `quadmppi bench`.
-#[derive(serde::Serialize)]
-struct BenchRow {
-    backend: String,
-    adapter: String,
-    device_type: String,
-    samples: usize,
-    horizon: usize,
-    iters: u32,
-    ms_per_iter_median: f64,
-    ms_per_iter_p90: f64,
-    sample_steps_per_s: f64,
-}
-
-fn bench_one(
-    choice: BackendChoice,
-    samples: usize,
-    horizon: usize,
-    iters: u32,
-) -> Result<BenchRow, Failure> {
-    use quadmppi::reference::Reference;
-    use quadmppi::sim::quantile;
-    let mut scenario = Preset::Circle.scenario();
-    scenario.mppi.samples = samples;
-    scenario.mppi.horizon = horizon;
-    scenario.duration_s = (iters as f64 + 2.0) * scenario.model.dt_s;
-    let backend = create_backend(choice).map_err(|e| usage(format!("--backend: {e}")))?;
-    let mut controller = Controller::new(&scenario, backend).map_err(|e| usage(e.to_string()))?;
-    let reference = Reference::generate(
-        &scenario.reference,
-        scenario.duration_s,
-        scenario.model.dt_s,
-    );
-    let mut times = Vec::with_capacity(iters as usize);
-    for i in 0..iters as usize + 2 {
-        let state = *reference.sample(i);
-        let t0 = std::time::Instant::now();
-        controller
-            .step(&state, &reference, i)
-            .map_err(|e| runtime(e.to_string()))?;
-        if i >= 2 {
-            times.push(t0.elapsed().as_secs_f64() * 1e3);
+/// Checks that `file` can be created (its directory exists and is writable), naming `flag`.
+fn check_output_file(flag: &str, file: &Path, extension: Option<&str>) -> Result<(), Failure> {
+    if let Some(ext) = extension {
+        if file.extension().and_then(|e| e.to_str()) != Some(ext) {
+            return Err(usage(format!(
+                "{flag} {}: must end in .{ext}",
+                file.display()
+            )));
         }
     }
-    let info = controller.backend_info().clone();
-    let median = quantile(&mut times, 0.5);
-    Ok(BenchRow {
-        backend: info.kind.name().to_string(),
-        adapter: info.adapter,
-        device_type: info.device_type,
-        samples,
-        horizon,
-        iters,
-        ms_per_iter_median: median,
-        ms_per_iter_p90: quantile(&mut times, 0.9),
-        sample_steps_per_s: (samples * horizon) as f64 / (median * 1e-3),
-    })
+    let dir = match file.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
+        _ => PathBuf::from("."),
+    };
+    if !dir.is_dir() {
+        return Err(usage(format!(
+            "{flag} {}: directory {} does not exist",
+            file.display(),
+            dir.display()
+        )));
+    }
+    let probe = dir.join(format!(".quadmppi-write-test-{}", std::process::id()));
+    std::fs::write(&probe, b"").map_err(|e| {
+        usage(format!(
+            "{flag} {}: directory is not writable: {e}",
+            file.display()
+        ))
+    })?;
+    let _ = std::fs::remove_file(&probe);
+    Ok(())
+}
+
+fn bench_csv(rows: &[quadmppi::bench::BenchRow]) -> String {
+    let mut s = String::from("backend,path,adapter,device_type,samples,horizon,iters,ms_per_iter_median,ms_per_iter_p90,sample_steps_per_s,peak_rss_mib\n");
+    for r in rows {
+        s.push_str(&format!(
+            "{},{},\"{}\",{},{},{},{},{},{},{},{}\n",
+            r.backend,
+            r.path,
+            r.adapter.replace('"', "'"),
+            r.device_type,
+            r.samples,
+            r.horizon,
+            r.iters,
+            r.ms_per_iter_median,
+            r.ms_per_iter_p90,
+            r.sample_steps_per_s,
+            r.peak_rss_mib.map_or(String::new(), |m| format!("{m:.1}"))
+        ));
+    }
+    s
 }
 
 fn run_bench(args: BenchArgs) -> Result<(), Failure> {
-    let backends: &[BackendChoice] = match args.backend {
-        BenchBackend::Cpu => &[BackendChoice::Cpu],
-        BenchBackend::Gpu => &[BackendChoice::Gpu],
-        BenchBackend::All => &[BackendChoice::Cpu, BackendChoice::Gpu],
-    };
+    use quadmppi::backend::cpu::{CpuBackend, CpuPath};
+    use quadmppi::backend::RolloutBackend;
+    use quadmppi::bench::time_controller_steps;
+    if let Some(f) = &args.csv {
+        check_output_file("--csv", f, None)?;
+    }
+    if let Some(f) = &args.plot {
+        check_output_file("--plot", f, Some("png"))?;
+    }
+    let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
+    // Each backend is made once and reused for every K, as the benches do.
+    let mut backends: Vec<(&str, Option<Box<dyn RolloutBackend>>)> = Vec::new();
+    if matches!(args.backend, BenchBackend::Cpu | BenchBackend::All) {
+        backends.push((
+            "lanes",
+            Some(Box::new(CpuBackend::with_path(CpuPath::Lanes, threads))),
+        ));
+    }
+    if args.with_scalar {
+        backends.push((
+            "scalar",
+            Some(Box::new(CpuBackend::with_path(CpuPath::Scalar, 1))),
+        ));
+    }
+    if matches!(args.backend, BenchBackend::Gpu | BenchBackend::All) {
+        let gpu =
+            create_backend(BackendChoice::Gpu).map_err(|e| usage(format!("--backend: {e}")))?;
+        backends.push(("wgsl", Some(gpu)));
+    }
+    let bar = progress_bar(args.samples.len() * backends.len(), args.quiet, "bench");
+    bar.set_style(
+        ProgressStyle::with_template("{prefix:>14} [{bar:40}] {pos}/{len} runs {msg}")
+            .expect("static template")
+            .progress_chars("=> "),
+    );
     let mut rows = Vec::new();
     for &k in &args.samples {
-        for &b in backends {
-            rows.push(bench_one(b, k as usize, args.horizon as usize, args.iters)?);
+        for (path, slot) in backends.iter_mut() {
+            bar.set_message(format!("{path} K = {k}"));
+            let backend = slot.take().expect("each backend comes back after its run");
+            let (row, backend) =
+                time_controller_steps(backend, path, k as usize, args.horizon as usize, args.iters)
+                    .map_err(control_failure)?;
+            *slot = Some(backend);
+            rows.push(row);
+            bar.inc(1);
         }
+    }
+    bar.finish_and_clear();
+    if let Some(f) = &args.csv {
+        write_atomic(f, bench_csv(&rows).as_bytes())
+            .map_err(|e| runtime(format!("--csv {}: {e}", f.display())))?;
+    }
+    if let Some(f) = &args.plot {
+        use quadmppi::report::plot::{line_chart, Axis, Series};
+        let mut series: Vec<Series> = Vec::new();
+        for r in &rows {
+            let label = format!("{} {} ({})", r.backend, r.path, r.adapter);
+            match series.iter_mut().find(|s| s.label == label) {
+                Some(s) => s.points.push((r.samples as f64, r.sample_steps_per_s)),
+                None => series.push(Series {
+                    label,
+                    points: vec![(r.samples as f64, r.sample_steps_per_s)],
+                }),
+            }
+        }
+        line_chart(
+            f,
+            &format!("Controller step throughput, N = {}", args.horizon),
+            "samples K",
+            "sample-steps per second",
+            Axis::Log,
+            Axis::Log,
+            &series,
+        )
+        .map_err(|e| runtime(format!("--plot {e}")))?;
     }
     if args.json {
         println!("{}", serde_json::to_string(&rows).expect("rows serialise"));
         return Ok(());
     }
-    println!("| backend | adapter | K | N | median ms | p90 ms | sample-steps/s |");
-    println!("|---|---|---|---|---|---|---|");
+    println!(
+        "| backend | path | adapter | K | N | median ms | p90 ms | sample-steps/s | peak RSS |"
+    );
+    println!("|---|---|---|---|---|---|---|---|---|");
     for r in &rows {
         println!(
-            "| {} | {} | {} | {} | {:.3} | {:.3} | {:.3e} |",
+            "| {} | {} | {} | {} | {} | {:.3} | {:.3} | {:.3e} | {} |",
             r.backend,
+            r.path,
             r.adapter,
             r.samples,
             r.horizon,
             r.ms_per_iter_median,
             r.ms_per_iter_p90,
-            r.sample_steps_per_s
+            r.sample_steps_per_s,
+            r.peak_rss_mib
+                .map_or("-".to_string(), |m| format!("{m:.0} MiB"))
         );
+    }
+    let ratio = |a: &str, b: &str, k: usize| {
+        let find = |p: &str| {
+            rows.iter()
+                .find(|r| r.path == p && r.samples == k)
+                .map(|r| r.sample_steps_per_s)
+        };
+        Some(find(a)? / find(b)?)
+    };
+    let mut lines = Vec::new();
+    for &k in &args.samples {
+        let k = k as usize;
+        let mut parts = Vec::new();
+        if let Some(r) = ratio("lanes", "wgsl", k) {
+            parts.push(format!("CPU/GPU {r:.2}×"));
+        }
+        if let Some(r) = ratio("lanes", "scalar", k) {
+            parts.push(format!("lanes/scalar {r:.2}×"));
+        }
+        if !parts.is_empty() {
+            lines.push(format!("K = {k}: {}", parts.join(", ")));
+        }
+    }
+    if !lines.is_empty() {
+        println!("\nthroughput ratios: {}", lines.join("; "));
+    }
+    Ok(())
+}
+
+fn run_sweep(args: SweepArgs) -> Result<(), Failure> {
+    use quadmppi::report::plot::{line_chart, Axis, Series};
+    if let Some(dir) = &args.output.out {
+        prepare_out_dir(dir)?;
+    }
+    let mut scenario = args.trajectory.scenario();
+    scenario.duration_s = args.duration;
+    scenario.mppi.seed = args.seed;
+    scenario.validate().map_err(|e| usage(e.to_string()))?;
+    let samples: Vec<usize> = args.samples.iter().map(|&k| k as usize).collect();
+    let steps = scenario.steps();
+    let bar = progress_bar(steps * samples.len(), args.output.quiet, "sweep");
+    let mut backend_error = None;
+    let rows = quadmppi::bench::sweep(
+        &scenario,
+        &samples,
+        || create_backend(args.backend).inspect_err(|e| backend_error = Some(e.to_string())),
+        |i, r| {
+            if r.step % 20 == 0 {
+                bar.set_position((i * steps + r.step) as u64);
+                bar.set_message(format!("K = {}", samples[i]));
+            }
+        },
+    );
+    bar.finish_and_clear();
+    let rows = match (rows, backend_error) {
+        (_, Some(e)) => return Err(usage(format!("--backend: {e}"))),
+        (r, None) => r.map_err(control_failure)?,
+    };
+    let mut table = format!(
+        "{} s of {}, seed {}, backend {} ({})\n\n| K | RMS after loop 1 | max after loop 1 | mean ESS | median step | diverged |\n|---|---|---|---|---|---|\n",
+        args.duration,
+        args.trajectory.name(),
+        args.seed,
+        rows[0].flight.backend,
+        rows[0].flight.adapter
+    );
+    for r in &rows {
+        let f = &r.flight;
+        table.push_str(&format!(
+            "| {} | {:.3} m | {:.3} m | {:.0} | {:.2} ms | {} |\n",
+            r.samples,
+            f.rms_position_error_after_first_loop_m,
+            f.max_position_error_after_first_loop_m,
+            f.mean_effective_sample_size,
+            f.ms_per_step_median,
+            if f.diverged { "yes" } else { "no" }
+        ));
+    }
+    if let Some(dir) = &args.output.out {
+        let json = serde_json::to_string_pretty(&rows).expect("rows serialise");
+        write_atomic(&dir.join("sweep.json"), json.as_bytes())
+            .map_err(|e| runtime(format!("{}: {e}", dir.display())))?;
+        write_atomic(&dir.join("sweep.md"), table.as_bytes())
+            .map_err(|e| runtime(format!("{}: {e}", dir.display())))?;
+        let pick = |f: fn(&FlightSummary) -> f64| {
+            rows.iter()
+                .map(|r| (r.samples as f64, f(&r.flight)))
+                .collect::<Vec<_>>()
+        };
+        let series = [
+            Series {
+                label: "RMS error after loop 1".into(),
+                points: pick(|f| f.rms_position_error_after_first_loop_m),
+            },
+            Series {
+                label: "max error after loop 1".into(),
+                points: pick(|f| f.max_position_error_after_first_loop_m),
+            },
+        ];
+        line_chart(
+            &dir.join("sweep.png"),
+            &format!("{}: tracking error against samples", args.trajectory.name()),
+            "samples K",
+            "position error (m)",
+            Axis::Log,
+            Axis::Linear,
+            &series,
+        )
+        .map_err(runtime)?;
+    }
+    if args.output.json {
+        println!("{}", serde_json::to_string(&rows).expect("rows serialise"));
+    } else {
+        print!("{table}");
     }
     Ok(())
 }

@@ -333,3 +333,111 @@ fn bench_json_has_one_object_per_backend_and_k() {
         "error: invalid value '0' for '--iters <N>'",
     );
 }
+
+/// Decodes a PNG and checks its size and that it is not blank.
+fn assert_real_png(path: &std::path::Path, width: u32, height: u32) {
+    let img = image::open(path)
+        .unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+        .to_rgb8();
+    assert_eq!(img.dimensions(), (width, height), "{}", path.display());
+    let lum: Vec<f64> = img
+        .pixels()
+        .map(|p| (p[0] as f64 + p[1] as f64 + p[2] as f64) / 3.0)
+        .collect();
+    let mean = lum.iter().sum::<f64>() / lum.len() as f64;
+    let var = lum.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / lum.len() as f64;
+    assert!(
+        var > 50.0,
+        "{} looks blank (luminance variance {var})",
+        path.display()
+    );
+}
+
+#[test]
+fn bench_writes_csv_and_a_throughput_plot() {
+    let dir = temp_dir("bench-files");
+    std::fs::create_dir_all(&dir).unwrap();
+    let csv = dir.join("bench.csv");
+    let png = dir.join("bench.png");
+    let out = quadmppi(&[
+        "bench",
+        "--backend",
+        "cpu",
+        "--with-scalar",
+        "--samples",
+        "64,256",
+        "--iters",
+        "2",
+        "--quiet",
+        "--csv",
+        csv.to_str().unwrap(),
+        "--plot",
+        png.to_str().unwrap(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let stdout = String::from_utf8(out.stdout).unwrap();
+    assert!(stdout.contains("lanes/scalar"), "ratios missing: {stdout}");
+    let text = std::fs::read_to_string(&csv).unwrap();
+    assert_eq!(text.lines().count(), 5, "header + 2 K × 2 paths: {text}");
+    assert!(text
+        .lines()
+        .next()
+        .unwrap()
+        .starts_with("backend,path,adapter,device_type,samples"));
+    assert_real_png(&png, 1000, 640);
+    assert_bad_input(
+        &["bench", "--plot", "/tmp/x.jpg"],
+        "error: --plot /tmp/x.jpg: must end in .png",
+    );
+    assert_bad_input(
+        &["bench", "--csv", "/nonexistent-dir/b.csv"],
+        "error: --csv /nonexistent-dir/b.csv: directory /nonexistent-dir does not exist",
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn sweep_flies_each_k_and_writes_table_json_and_plot() {
+    let dir = temp_dir("sweep");
+    let out = quadmppi(&[
+        "sweep",
+        "--samples",
+        "64,256",
+        "--duration",
+        "6",
+        "--backend",
+        "cpu",
+        "--json",
+        "--quiet",
+        "--out",
+        dir.to_str().unwrap(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let rows = v.as_array().unwrap();
+    assert_eq!(rows.len(), 2);
+    assert_eq!(rows[0]["samples"], 64);
+    assert_eq!(rows[1]["samples"], 256);
+    for r in rows {
+        assert_eq!(r["steps"], 120);
+        assert!(r["rms_position_error_after_first_loop_m"].as_f64().unwrap() < 2.0);
+        assert!(r["mean_effective_sample_size"].as_f64().unwrap() >= 1.0);
+    }
+    assert!(std::fs::read_to_string(dir.join("sweep.md"))
+        .unwrap()
+        .contains("| 256 |"));
+    assert_real_png(&dir.join("sweep.png"), 1000, 640);
+    assert_bad_input(
+        &["sweep", "--samples", "0"],
+        "error: invalid value '0' for '--samples <LIST>'",
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}

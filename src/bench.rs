@@ -1,0 +1,119 @@
+//! Timing full controller steps per backend and sample count (`quadmppi bench`), and
+//! flying one scenario at several sample counts (`quadmppi sweep`).
+
+use crate::backend::{BackendError, RolloutBackend};
+use crate::config::Scenario;
+use crate::controller::{ControlError, Controller};
+use crate::reference::Reference;
+use crate::sim::{fly, quantile, FlightSummary};
+use serde::Serialize;
+
+/// One backend at one K.
+#[derive(Clone, Debug, Serialize)]
+pub struct BenchRow {
+    /// `cpu` or `gpu`.
+    pub backend: String,
+    /// `lanes` or `scalar` for the CPU backend, `wgsl` for the GPU.
+    pub path: String,
+    /// Adapter (or CPU model).
+    pub adapter: String,
+    /// Device type.
+    pub device_type: String,
+    /// Samples K.
+    pub samples: usize,
+    /// Horizon N.
+    pub horizon: usize,
+    /// Timed steps.
+    pub iters: u32,
+    /// Median wall time of a controller step (ms).
+    pub ms_per_iter_median: f64,
+    /// 90th percentile (ms).
+    pub ms_per_iter_p90: f64,
+    /// K·N / median step time.
+    pub sample_steps_per_s: f64,
+    /// Peak resident memory of the process so far (MiB), from /proc/self/status.
+    pub peak_rss_mib: Option<f64>,
+}
+
+/// Peak resident set size of this process (MiB), where the OS reports it.
+pub fn peak_rss_mib() -> Option<f64> {
+    let status = std::fs::read_to_string("/proc/self/status").ok()?;
+    let line = status.lines().find(|l| l.starts_with("VmHWM:"))?;
+    let kib: f64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kib / 1024.0)
+}
+
+/// Times `iters` controller steps (after two warm-up steps) of the circle scenario with
+/// K = `samples`, N = `horizon` on `backend`, each from the reference state; hands the
+/// backend back so the next K reuses its device.
+pub fn time_controller_steps(
+    backend: Box<dyn RolloutBackend>,
+    path: &str,
+    samples: usize,
+    horizon: usize,
+    iters: u32,
+) -> Result<(BenchRow, Box<dyn RolloutBackend>), ControlError> {
+    let mut scenario = crate::presets::Preset::Circle.scenario();
+    scenario.mppi.samples = samples;
+    scenario.mppi.horizon = horizon;
+    scenario.duration_s = (iters as f64 + 2.0) * scenario.model.dt_s;
+    let mut controller = Controller::new(&scenario, backend)?;
+    let reference = Reference::generate(
+        &scenario.reference,
+        scenario.duration_s,
+        scenario.model.dt_s,
+    );
+    let mut times = Vec::with_capacity(iters as usize);
+    for i in 0..iters as usize + 2 {
+        let state = *reference.sample(i);
+        let t0 = std::time::Instant::now();
+        controller.step(&state, &reference, i)?;
+        if i >= 2 {
+            times.push(t0.elapsed().as_secs_f64() * 1e3);
+        }
+    }
+    let info = controller.backend_info().clone();
+    let median = quantile(&mut times, 0.5);
+    let row = BenchRow {
+        backend: info.kind.name().to_string(),
+        path: path.to_string(),
+        adapter: info.adapter,
+        device_type: info.device_type,
+        samples,
+        horizon,
+        iters,
+        ms_per_iter_median: median,
+        ms_per_iter_p90: quantile(&mut times, 0.9),
+        sample_steps_per_s: (samples * horizon) as f64 / (median * 1e-3),
+        peak_rss_mib: peak_rss_mib(),
+    };
+    Ok((row, controller.into_backend()))
+}
+
+/// One K of a sweep.
+#[derive(Clone, Debug, Serialize)]
+pub struct SweepRow {
+    /// Samples K.
+    pub samples: usize,
+    /// The flight's summary.
+    #[serde(flatten)]
+    pub flight: FlightSummary,
+}
+
+/// Flies `scenario` once per K in `samples` on backends from `make_backend`.
+pub fn sweep(
+    scenario: &Scenario,
+    samples: &[usize],
+    mut make_backend: impl FnMut() -> Result<Box<dyn RolloutBackend>, BackendError>,
+    mut progress: impl FnMut(usize, &crate::sim::StepRecord),
+) -> Result<Vec<SweepRow>, ControlError> {
+    let mut rows = Vec::with_capacity(samples.len());
+    for (i, &k) in samples.iter().enumerate() {
+        let mut s = scenario.clone();
+        s.mppi.samples = k;
+        let mut controller = Controller::new(&s, make_backend()?)?;
+        let flight = fly(&s, &mut controller, |r| progress(i, r))?;
+        rows.push(SweepRow { samples: k, flight });
+    }
+    Ok(rows)
+}
