@@ -447,6 +447,8 @@ pub struct Scenario {
     /// A flight whose position error exceeds this (m) is stopped and reported diverged.
     /// Default 5.
     pub divergence_threshold_m: f64,
+    /// Where the rollouts run: `auto`, `cpu` or `gpu`. Default `auto`.
+    pub backend: crate::backend::BackendChoice,
     /// The vehicle model (plant and rollouts).
     pub model: ModelConfig,
     /// The MPPI cost.

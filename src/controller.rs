@@ -67,6 +67,40 @@ pub struct Controller {
     reference_slice: Vec<StateF32>,
     previous_thrust: f32,
     pid: AltitudePid,
+    /// The last batch's inputs, kept only while [`Controller::record_batches`] is on.
+    last_batch: Option<SavedBatch>,
+    record: bool,
+}
+
+/// The inputs of one batch, enough to replay any of its rollouts.
+#[derive(Clone, Debug)]
+struct SavedBatch {
+    state: StateF32,
+    nominal: Vec<ControlF32>,
+    reference: Vec<StateF32>,
+    rollout: RolloutParams,
+}
+
+/// One rollout of a batch, replayed: its cost and the positions it passed through.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RolloutTrace {
+    /// Sample index k.
+    pub sample: u32,
+    /// Total cost (`f32::INFINITY` when not finite).
+    pub cost: f32,
+    /// Position after each horizon step (m, world).
+    pub positions: Vec<[f32; 3]>,
+}
+
+/// The best rollouts of one step, the nominal's prediction and the reference slice.
+#[derive(Clone, Debug)]
+pub struct BatchSnapshot {
+    /// Lowest-cost rollouts, best first.
+    pub best: Vec<RolloutTrace>,
+    /// The nominal sequence flown without noise, before this step's update.
+    pub nominal: Vec<[f32; 3]>,
+    /// Reference positions of the slice (N + 1, the current one first).
+    pub reference: Vec<[f32; 3]>,
 }
 
 impl Controller {
@@ -95,7 +129,66 @@ impl Controller {
             reference_slice: vec![[0.0; crate::state::NX]; m.horizon + 1],
             previous_thrust: hover,
             pid: AltitudePid::new(scenario.pid.clone(), scenario.model.dt_s),
+            last_batch: None,
+            record: false,
         })
+    }
+
+    /// Keeps each batch's inputs (a copy of N controls and N + 1 reference samples per
+    /// step) so [`Controller::snapshot`] can replay its rollouts. Off by default, so a
+    /// control step does no extra work unless pictures are asked for.
+    pub fn record_batches(&mut self, on: bool) {
+        self.record = on;
+        if !on {
+            self.last_batch = None;
+        }
+    }
+
+    /// The `n` lowest-cost rollouts of the last step, replayed with the scalar kernel (the
+    /// same counters give the same noise), plus the nominal's prediction. `None` unless
+    /// [`Controller::record_batches`] was on for that step.
+    pub fn snapshot(&mut self, n: usize) -> Result<Option<BatchSnapshot>, ControlError> {
+        let Some(b) = &self.last_batch else {
+            return Ok(None);
+        };
+        let mut costs = vec![0.0f32; self.samples];
+        self.backend.last_costs(&mut costs)?;
+        let mut order: Vec<u32> = (0..self.samples as u32).collect();
+        order.sort_by(|&a, &c| costs[a as usize].total_cmp(&costs[c as usize]));
+        let replay = |sample: u32, rp: &RolloutParams| {
+            let mut positions = Vec::with_capacity(self.horizon);
+            let cost = crate::kernels::rollout::rollout(
+                sample,
+                &b.state,
+                &b.nominal,
+                &b.reference,
+                rp,
+                &self.dynamics,
+                &self.cost,
+                |_, x| positions.push([x[0], x[1], x[2]]),
+            );
+            RolloutTrace {
+                sample,
+                cost,
+                positions,
+            }
+        };
+        let best = order
+            .iter()
+            .take(n)
+            .map(|&k| replay(k, &b.rollout))
+            .collect();
+        let noiseless = RolloutParams {
+            sigma: [0.0; 4],
+            ..b.rollout
+        };
+        let nominal = replay(0, &noiseless).positions;
+        let reference = b.reference.iter().map(|r| [r[0], r[1], r[2]]).collect();
+        Ok(Some(BatchSnapshot {
+            best,
+            nominal,
+            reference,
+        }))
     }
 
     /// Hands the backend back (its device and buffers stay built for reuse).
@@ -144,6 +237,18 @@ impl Controller {
             lambda: self.lambda,
         };
         let weights: WeightStats = self.backend.run_batch(&batch, &mut self.update)?;
+        if self.record {
+            let saved = self.last_batch.get_or_insert_with(|| SavedBatch {
+                state: x,
+                nominal: Vec::new(),
+                reference: Vec::new(),
+                rollout: batch.rollout,
+            });
+            saved.state = x;
+            saved.rollout = batch.rollout;
+            saved.nominal.clone_from(&self.nominal);
+            saved.reference.clone_from(&self.reference_slice);
+        }
         let kept = weights.all_nonfinite(self.samples);
         if !kept {
             for (u, du) in self.nominal.iter_mut().zip(&self.update) {

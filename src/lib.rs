@@ -42,6 +42,7 @@ pub mod pid;
 pub mod presets;
 pub mod reference;
 pub mod report;
+pub mod scenario_file;
 pub mod sim;
 pub mod state;
 

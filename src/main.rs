@@ -10,7 +10,7 @@ use quadmppi::presets::Preset;
 use quadmppi::report::atomic::write_atomic;
 use quadmppi::report::csv_log::CsvLog;
 use quadmppi::report::summary_text;
-use quadmppi::sim::{fly, FlightSummary};
+use quadmppi::sim::FlightSummary;
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -35,6 +35,15 @@ enum Command {
     Bench(BenchArgs),
     /// Fly one preset at several sample counts: what scale buys in tracking error.
     Sweep(SweepArgs),
+    /// List the paper presets, or print one as a scenario file.
+    Presets(PresetsArgs),
+}
+
+#[derive(Args)]
+struct PresetsArgs {
+    /// Print this preset as TOML (a complete scenario file).
+    #[arg(long, value_enum, value_name = "NAME")]
+    toml: Option<Preset>,
 }
 
 #[derive(Args)]
@@ -143,16 +152,23 @@ struct OutputArgs {
     /// Hide the progress bar.
     #[arg(long, short)]
     quiet: bool,
+    /// With --out, also write flight.gif (always written for flights up to 20 s).
+    #[arg(long)]
+    animate: bool,
 }
 
 #[derive(Args)]
 struct FlyArgs {
-    /// The paper preset to fly (its shape and its cost, noise and PID parameters).
-    #[arg(long, value_enum, default_value = "circle")]
-    trajectory: Preset,
-    /// Flight length in seconds.
-    #[arg(long, value_name = "S", allow_negative_numbers = true, value_parser = positive_number, default_value = "400")]
-    duration: f64,
+    /// A scenario file (TOML) with every parameter of the run; the flags below override it.
+    #[arg(long, value_name = "FILE")]
+    config: Option<PathBuf>,
+    /// The paper preset to fly (its shape and its cost, noise and PID parameters); with
+    /// --config, only the reference shape. Default: circle.
+    #[arg(long, value_enum)]
+    trajectory: Option<Preset>,
+    /// Flight length in seconds. Default: the scenario's (400 for the presets).
+    #[arg(long, value_name = "S", allow_negative_numbers = true, value_parser = positive_number)]
+    duration: Option<f64>,
     /// Rollouts per control step K.
     #[arg(long, value_name = "K", allow_negative_numbers = true, value_parser = clap::value_parser!(u32).range(1..=quadmppi::config::MAX_SAMPLES as i64))]
     samples: Option<u32>,
@@ -162,9 +178,9 @@ struct FlyArgs {
     /// Noise seed; the same seed gives a bit-identical flight.
     #[arg(long, value_name = "N", allow_negative_numbers = true)]
     seed: Option<u64>,
-    /// Where the rollouts run.
-    #[arg(long, value_enum, default_value = "auto")]
-    backend: BackendChoice,
+    /// Where the rollouts run. Default: the scenario's (auto).
+    #[arg(long, value_enum)]
+    backend: Option<BackendChoice>,
     /// Reference scale in metres (the circle's radius).
     #[arg(long, value_name = "M", allow_negative_numbers = true, value_parser = positive_number)]
     scale: Option<f64>,
@@ -276,6 +292,7 @@ fn main() -> ExitCode {
         Command::Adapters(args) => run_adapters(args),
         Command::Bench(args) => run_bench(args),
         Command::Sweep(args) => run_sweep(args),
+        Command::Presets(args) => run_presets(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
@@ -322,47 +339,100 @@ fn progress_bar(steps: usize, quiet: bool, label: &str) -> ProgressBar {
 }
 
 /// Flies `scenario`, drawing progress and writing `out` (CSV log + JSON summary) if asked.
+/// Flights up to this long (s) always get `flight.gif` with `--out`; longer ones need
+/// `--animate`.
+const ALWAYS_ANIMATE_S: f64 = 20.0;
+
 fn fly_scenario(
     scenario: &Scenario,
     backend: BackendChoice,
     out: Option<&Path>,
     quiet: bool,
+    animate: bool,
 ) -> Result<FlightSummary, Failure> {
+    use quadmppi::report::figures;
     scenario.validate().map_err(|e| usage(e.to_string()))?;
     let backend = create_backend(backend).map_err(|e| usage(format!("--backend: {e}")))?;
     let mut controller = Controller::new(scenario, backend).map_err(|e| usage(e.to_string()))?;
-    let mut log = match out {
-        Some(dir) => Some(
-            CsvLog::create(&dir.join("flight.csv"))
-                .map_err(|e| runtime(format!("{}: {e}", dir.join("flight.csv").display())))?,
-        ),
+    let in_dir = |name: &str| out.map(|d| d.join(name));
+    let file_error = |name: &str, e: &dyn std::fmt::Display| {
+        runtime(format!(
+            "{}: {e}",
+            in_dir(name).unwrap_or_default().display()
+        ))
+    };
+    let mut log = match in_dir("flight.csv") {
+        Some(f) => Some(CsvLog::create(&f).map_err(|e| file_error("flight.csv", &e))?),
         None => None,
     };
-    let bar = progress_bar(scenario.steps(), quiet, &scenario.name);
-    let summary = fly(scenario, &mut controller, |r| {
-        if let Some(log) = log.as_mut() {
-            log.record(r);
-        }
-        if r.step % 20 == 0 {
-            bar.set_position(r.step as u64);
-            bar.set_message(format!("err {:.3} m", r.position_error_m));
-        }
-    })
-    .map_err(control_failure)?;
+    let steps = scenario.steps();
+    let animate = out.is_some() && (animate || scenario.duration_s <= ALWAYS_ANIMATE_S);
+    // Four evenly spaced steps for rollouts.png; every frame's step for the animation.
+    let stills: Vec<usize> = (1..=4).map(|i| i * steps / 5).collect();
+    let top_n = |i: usize| {
+        let wanted = out.is_some()
+            && (stills.contains(&i) || (animate && i % figures::STEPS_PER_FRAME == 0));
+        wanted.then_some(figures::TOP_ROLLOUTS)
+    };
+    let mut records = Vec::with_capacity(if out.is_some() { steps } else { 0 });
+    let bar = progress_bar(steps, quiet, &scenario.name);
+    let (summary, snapshots) =
+        quadmppi::sim::fly_with_snapshots(scenario, &mut controller, top_n, |r| {
+            if let Some(log) = log.as_mut() {
+                log.record(r);
+                records.push(*r);
+            }
+            if r.step % 20 == 0 {
+                bar.set_position(r.step as u64);
+                bar.set_message(format!("err {:.3} m", r.position_error_m));
+            }
+        })
+        .map_err(control_failure)?;
     bar.finish_and_clear();
     if let (Some(dir), Some(log)) = (out, log) {
-        log.commit()
-            .map_err(|e| runtime(format!("{}: {e}", dir.join("flight.csv").display())))?;
+        log.commit().map_err(|e| file_error("flight.csv", &e))?;
         let json = serde_json::to_string_pretty(&summary).expect("summary serialises");
         write_atomic(&dir.join("summary.json"), json.as_bytes())
-            .map_err(|e| runtime(format!("{}: {e}", dir.join("summary.json").display())))?;
+            .map_err(|e| file_error("summary.json", &e))?;
+        let reference = quadmppi::reference::Reference::generate(
+            &scenario.reference,
+            scenario.duration_s,
+            scenario.model.dt_s,
+        );
+        figures::tracking(&dir.join("tracking.png"), &records).map_err(runtime)?;
+        figures::path(&dir.join("path.png"), &records, &reference).map_err(runtime)?;
+        figures::controls(&dir.join("controls.png"), &records, &scenario.model).map_err(runtime)?;
+        let still_snaps: Vec<_> = snapshots
+            .iter()
+            .filter(|(i, _)| stills.contains(i))
+            .cloned()
+            .collect();
+        figures::rollouts(&dir.join("rollouts.png"), &still_snaps, &records).map_err(runtime)?;
+        if animate {
+            figures::flight_gif(&dir.join("flight.gif"), &records, &snapshots, &reference)
+                .map_err(runtime)?;
+        }
     }
     Ok(summary)
 }
 
 fn run_fly(args: FlyArgs) -> Result<(), Failure> {
-    let mut scenario = args.trajectory.scenario();
-    scenario.duration_s = args.duration;
+    let mut scenario = match &args.config {
+        Some(file) => {
+            let mut s = quadmppi::scenario_file::load(file).map_err(|e| usage(e.to_string()))?;
+            if let Some(t) = args.trajectory {
+                s.reference.shape = t.shape();
+            }
+            s
+        }
+        None => args.trajectory.unwrap_or(Preset::Circle).scenario(),
+    };
+    if let Some(d) = args.duration {
+        scenario.duration_s = d;
+    }
+    if let Some(b) = args.backend {
+        scenario.backend = b;
+    }
     if let Some(k) = args.samples {
         scenario.mppi.samples = k as usize;
     }
@@ -401,9 +471,10 @@ fn run_fly(args: FlyArgs) -> Result<(), Failure> {
     }
     let summary = fly_scenario(
         &scenario,
-        args.backend,
+        scenario.backend,
         args.output.out.as_deref(),
         args.output.quiet,
+        args.output.animate,
     )?;
     if args.output.json {
         println!(
@@ -438,6 +509,7 @@ fn run_reproduce(args: ReproduceArgs) -> Result<(), Failure> {
             args.backend,
             sub.as_deref(),
             args.output.quiet,
+            args.output.animate,
         )?);
     }
     let meets = |s: &FlightSummary| {
@@ -809,6 +881,27 @@ fn run_sweep(args: SweepArgs) -> Result<(), Failure> {
         println!("{}", serde_json::to_string(&rows).expect("rows serialise"));
     } else {
         print!("{table}");
+    }
+    Ok(())
+}
+
+fn run_presets(args: PresetsArgs) -> Result<(), Failure> {
+    match args.toml {
+        Some(p) => print!("{}", quadmppi::scenario_file::to_toml(&p.scenario())),
+        None => {
+            for p in Preset::ALL {
+                let s = p.scenario();
+                println!(
+                    "{:14} σ = {:?}, c_p = {}, heading weight {}, time decay {}, {} s",
+                    p.name(),
+                    s.mppi.noise_sigma,
+                    s.cost.position_weight,
+                    s.cost.heading_weight,
+                    s.cost.time_decay,
+                    s.duration_s
+                );
+            }
+        }
     }
     Ok(())
 }

@@ -88,6 +88,7 @@ impl Preset {
             name: self.name().to_string(),
             duration_s: 400.0,
             divergence_threshold_m: 5.0,
+            backend: crate::backend::BackendChoice::Auto,
             model: ModelConfig::default(),
             cost: CostConfig {
                 position_weight: tracking[0],

@@ -206,8 +206,26 @@ pub fn quantile(values: &mut [f64], q: f64) -> f64 {
 pub fn fly(
     scenario: &Scenario,
     controller: &mut Controller,
-    mut observe: impl FnMut(&StepRecord),
+    observe: impl FnMut(&StepRecord),
 ) -> Result<FlightSummary, ControlError> {
+    fly_with_snapshots(scenario, controller, |_| None, observe).map(|(s, _)| s)
+}
+
+/// [`fly`], also replaying the best rollouts at the steps where `top_n(step)` asks for
+/// some (`Some(n)`), for pictures. Steps that ask for none cost nothing extra.
+pub fn fly_with_snapshots(
+    scenario: &Scenario,
+    controller: &mut Controller,
+    top_n: impl Fn(usize) -> Option<usize>,
+    mut observe: impl FnMut(&StepRecord),
+) -> Result<
+    (
+        FlightSummary,
+        Vec<(usize, crate::controller::BatchSnapshot)>,
+    ),
+    ControlError,
+> {
+    let mut snapshots = Vec::new();
     scenario.validate()?;
     let dt = scenario.model.dt_s;
     let steps = scenario.steps();
@@ -222,9 +240,16 @@ pub fn fly(
     let mut diverged = false;
     let started = Instant::now();
     for i in 0..steps {
+        let wanted = top_n(i);
+        controller.record_batches(wanted.is_some());
         let t0 = Instant::now();
         let out = controller.step(&plant.state, &reference, i)?;
         let ms = t0.elapsed().as_secs_f64() * 1e3;
+        if let Some(n) = wanted {
+            if let Some(snap) = controller.snapshot(n)? {
+                snapshots.push((i, snap));
+            }
+        }
         control_ms.push(ms);
         let applied = plant.step(out.control);
         let t = (i + 1) as f64 * dt;
@@ -268,7 +293,7 @@ pub fn fly(
     };
     let info = controller.backend_info();
     let flown = n as f64 * dt;
-    Ok(FlightSummary {
+    let summary = FlightSummary {
         trajectory: scenario.name.clone(),
         backend: info.kind.name().to_string(),
         adapter: info.adapter.clone(),
@@ -299,7 +324,9 @@ pub fn fly(
         time_alignment: scenario.cost.time_alignment,
         weighting: scenario.mppi.weighting,
         pid_sign: scenario.pid.sign,
-    })
+    };
+    controller.record_batches(false);
+    Ok((summary, snapshots))
 }
 
 #[cfg(test)]

@@ -5,7 +5,7 @@
 //! fixes of PAPER-SYSTEM.md: aligned time and the paper's PID sign) achieves with seed 0,
 //! plus a margin; README.md gives the measured numbers. The paper's own claim, a max error
 //! below 0.5 m, is checked by the ignored `paper_claim_*` test: this system does not meet
-//! it on circle and figure-8 (measured max after loop 1: circle 0.70 m, figure-8 1.04 m,
+//! it on circle and figure-8 (measured max after loop 1: circle 0.70 m, figure-8 1.12 m,
 //! tilted circle 0.49 m). The max is a tail statistic and moves by ~0.1–0.2 m with the
 //! noise stream, hence the margins.
 
@@ -69,20 +69,21 @@ fn assert_flight(s: &FlightSummary, rms_bound: f64, max_bound: f64) {
 
 #[test]
 fn circle_flies_400_s() {
-    // Measured: RMS 0.382 m, max 0.699 m after loop 1, 17.2 km/h.
+    // Measured: RMS 0.383 m, max 0.696 m after loop 1, 17.2 km/h.
     assert_flight(&fly_preset(Preset::Circle, 400.0), 0.45, 0.85);
 }
 
 #[test]
 fn figure8_flies_400_s() {
-    // Measured: RMS 0.487 m, max 1.043 m after loop 1, 15.5 km/h. The lobes ask for
+    // Measured: RMS 0.499 m, max 1.119 m after loop 1, 15.4 km/h. With seed 3 this preset
+    // diverges (README); seed 0 is the one pinned here. The lobes ask for
     // 13.4 m/s² of lateral acceleration where the thrust limit allows 12.3.
     assert_flight(&fly_preset(Preset::Figure8, 400.0), 0.6, 1.6);
 }
 
 #[test]
 fn tilted_circle_flies_400_s() {
-    // Measured: RMS 0.259 m, max 0.492 m after loop 1, 17.8 km/h (meets the paper's claim).
+    // Measured: RMS 0.258 m, max 0.493 m after loop 1, 17.8 km/h (meets the paper's claim).
     assert_flight(&fly_preset(Preset::TiltedCircle, 400.0), 0.32, 0.65);
 }
 

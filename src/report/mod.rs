@@ -2,6 +2,7 @@
 
 pub mod atomic;
 pub mod csv_log;
+pub mod figures;
 pub mod plot;
 
 use crate::sim::FlightSummary;

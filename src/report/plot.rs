@@ -7,7 +7,8 @@ use std::path::{Path, PathBuf};
 
 static FONT: &[u8] = include_bytes!("../../assets/fonts/DejaVuSans.ttf");
 
-fn register_font() {
+/// Makes the bundled DejaVu Sans the `sans-serif` family (once per process).
+pub fn register_font() {
     static ONCE: std::sync::Once = std::sync::Once::new();
     ONCE.call_once(|| {
         // The bundled file is a valid font; a failure here would be a packaging bug.
@@ -34,7 +35,8 @@ pub enum Axis {
     Log,
 }
 
-const COLORS: [RGBColor; 6] = [
+/// The palette of the charts' lines.
+pub const COLORS: [RGBColor; 6] = [
     RGBColor(31, 119, 180),
     RGBColor(214, 39, 40),
     RGBColor(44, 160, 44),

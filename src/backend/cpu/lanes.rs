@@ -37,18 +37,48 @@ fn from_bits(x: u32x8) -> f32x8 {
     bytemuck::cast(x)
 }
 
+/// High and low words of `a · m` per lane.
+///
+/// On AVX2, two `vpmuludq` and a blend give both halves; `wide`'s `mul_keep_high` shuffles
+/// through memory and the low half would cost a slow `vpmulld`.
+#[inline(always)]
+fn mul_hi_lo_x8(a: u32x8, m: u32) -> (u32x8, u32x8) {
+    #[cfg(all(target_arch = "x86_64", target_feature = "avx2"))]
+    {
+        use core::arch::x86_64::*;
+        // SAFETY: the avx2 target feature is enabled at compile time (cfg above), and
+        // u32x8 and __m256i are both 32 bytes of plain integer data.
+        unsafe {
+            let av: __m256i = core::mem::transmute::<u32x8, __m256i>(a);
+            let mv = _mm256_set1_epi64x(m as i64);
+            let even = _mm256_mul_epu32(av, mv);
+            let odd = _mm256_mul_epu32(_mm256_srli_epi64::<32>(av), mv);
+            let hi = _mm256_blend_epi32::<0b1010_1010>(_mm256_srli_epi64::<32>(even), odd);
+            let lo = _mm256_blend_epi32::<0b1010_1010>(even, _mm256_slli_epi64::<32>(odd));
+            (
+                core::mem::transmute::<__m256i, u32x8>(hi),
+                core::mem::transmute::<__m256i, u32x8>(lo),
+            )
+        }
+    }
+    #[cfg(not(all(target_arch = "x86_64", target_feature = "avx2")))]
+    {
+        let mv = u32x8::splat(m);
+        (a.mul_keep_high(mv), a * mv)
+    }
+}
+
 /// Philox4x32-10 on eight counters (the key is shared).
 #[inline(always)]
 pub fn philox4x32_10_x8(counter: [u32x8; 4], key: [u32; 2]) -> [u32x8; 4] {
-    let (m0, m1) = (u32x8::splat(PHILOX_M0), u32x8::splat(PHILOX_M1));
     let mut c = counter;
     let mut k = key;
     for round in 0..10 {
         if round > 0 {
             k = [k[0].wrapping_add(PHILOX_W0), k[1].wrapping_add(PHILOX_W1)];
         }
-        let (hi0, lo0) = (m0.mul_keep_high(c[0]), m0 * c[0]);
-        let (hi1, lo1) = (m1.mul_keep_high(c[2]), m1 * c[2]);
+        let (hi0, lo0) = mul_hi_lo_x8(c[0], PHILOX_M0);
+        let (hi1, lo1) = mul_hi_lo_x8(c[2], PHILOX_M1);
         c = [
             hi1 ^ c[1] ^ u32x8::splat(k[0]),
             lo1,

@@ -1,8 +1,9 @@
 //! The native CPU backend: the rollout kernels over every sample, eight samples per SIMD
-//! lane group (`lanes`), in blocks spread over the cores when K is large.
+//! lane group (`lanes`), in blocks of [`BLOCK`] samples spread over the cores by rayon's
+//! pool (threads made once, so even K = 500 splits across cores cheaply).
 //!
-//! The reduction is deterministic whatever the thread count: sums are formed per block of
-//! [`BLOCK`] samples and combined in block order.
+//! The reduction is deterministic whatever the thread count: sums are formed per block and
+//! combined in block order.
 
 pub mod lanes;
 
@@ -12,12 +13,12 @@ use crate::kernels::reduce::{softmax_weights, weighted_noise_sum, WeightStats};
 use crate::kernels::rollout::{rollout, RolloutParams};
 use crate::state::ControlF32;
 use lanes::{normal4_x8, rollout_x8, StepConstants, LANES};
+use rayon::prelude::*;
 use wide::f32x8;
 
-/// Samples per reduction block (a multiple of [`LANES`]).
-pub const BLOCK: usize = 2048;
-/// Below this K one thread is faster than waking several.
-pub const PARALLEL_MIN_SAMPLES: usize = 8192;
+/// Samples per block, the unit of parallel work and of the reduction (a multiple of
+/// [`LANES`]; small enough that the paper's K = 500 makes two blocks).
+pub const BLOCK: usize = 256;
 
 /// Which implementation of the kernels runs.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -35,7 +36,8 @@ pub struct CpuBackend {
     threads: usize,
     costs: Vec<f32>,
     weights: Vec<f32>,
-    block_sums: Vec<[[f64; 4]; MAX_HORIZON]>,
+    /// Per block and step, `Σ w δu` of the block's samples: `blocks × N` entries.
+    block_sums: Vec<[f64; 4]>,
     constants: StepConstants,
 }
 
@@ -52,7 +54,8 @@ impl CpuBackend {
         Self::with_path(CpuPath::Lanes, threads)
     }
 
-    /// A backend running `path` on up to `threads` threads.
+    /// A backend running `path` on up to `threads` threads (1 runs on the caller's thread;
+    /// more use rayon's global pool).
     pub fn with_path(path: CpuPath, threads: usize) -> Self {
         Self {
             info: BackendInfo {
@@ -76,12 +79,8 @@ impl CpuBackend {
         self.path
     }
 
-    fn threads_for(&self, samples: usize) -> usize {
-        if samples < PARALLEL_MIN_SAMPLES {
-            1
-        } else {
-            self.threads.min(samples.div_ceil(BLOCK))
-        }
+    fn parallel(&self, samples: usize) -> bool {
+        self.threads > 1 && samples > BLOCK
     }
 }
 
@@ -122,13 +121,8 @@ fn lane_costs(
 }
 
 /// `Σ w_k δu_k` per step over one block of samples starting at `first`, with lane noise:
-/// f32 lanes within the block (at most 256 terms each), f64 across blocks.
-fn lane_block_sum(
-    first: usize,
-    weights: &[f32],
-    rp: &RolloutParams,
-    out: &mut [[f64; 4]; MAX_HORIZON],
-) {
+/// f32 lanes within the block (at most 32 terms each), f64 across blocks.
+fn lane_block_sum(first: usize, weights: &[f32], rp: &RolloutParams, out: &mut [[f64; 4]]) {
     let n = rp.horizon as usize;
     let mut acc = [[f32x8::ZERO; 4]; MAX_HORIZON];
     let iteration = rp.iteration();
@@ -179,8 +173,6 @@ impl RolloutBackend for CpuBackend {
         if self.costs.len() != k {
             self.costs.resize(k, 0.0);
             self.weights.resize(k, 0.0);
-            self.block_sums
-                .resize(k.div_ceil(BLOCK), [[0.0; 4]; MAX_HORIZON]);
         }
         if self.path == CpuPath::Scalar {
             for (sample, cost) in self.costs.iter_mut().enumerate() {
@@ -209,18 +201,21 @@ impl RolloutBackend for CpuBackend {
             return Ok(stats);
         }
         self.constants.fill(n, &batch.cost);
-        let threads = self.threads_for(k);
+        self.block_sums.resize(k.div_ceil(BLOCK) * n, [0.0; 4]);
+        let parallel = self.parallel(k);
         let constants = &self.constants;
-        // Blocks per thread, so every thread gets whole blocks.
-        let per_thread = k.div_ceil(BLOCK).div_ceil(threads) * BLOCK;
-        if threads == 1 {
-            lane_costs(0, &mut self.costs, batch, constants);
+        let cost_block =
+            |(b, costs): (usize, &mut [f32])| lane_costs(b * BLOCK, costs, batch, constants);
+        if parallel {
+            self.costs
+                .par_chunks_mut(BLOCK)
+                .enumerate()
+                .for_each(cost_block);
         } else {
-            std::thread::scope(|s| {
-                for (t, part) in self.costs.chunks_mut(per_thread).enumerate() {
-                    s.spawn(move || lane_costs(t * per_thread, part, batch, constants));
-                }
-            });
+            self.costs
+                .chunks_mut(BLOCK)
+                .enumerate()
+                .for_each(cost_block);
         }
         let stats = softmax_weights(
             &self.costs,
@@ -234,28 +229,24 @@ impl RolloutBackend for CpuBackend {
         }
         let rp = &batch.rollout;
         let weights = &self.weights;
-        let blocks_per_thread = per_thread / BLOCK;
-        if threads == 1 {
-            for (b, out) in self.block_sums.iter_mut().enumerate() {
-                let end = ((b + 1) * BLOCK).min(k);
-                lane_block_sum(b * BLOCK, &weights[b * BLOCK..end], rp, out);
-            }
+        let sum_block = |(b, out): (usize, &mut [[f64; 4]])| {
+            let end = ((b + 1) * BLOCK).min(k);
+            lane_block_sum(b * BLOCK, &weights[b * BLOCK..end], rp, out);
+        };
+        if parallel {
+            self.block_sums
+                .par_chunks_mut(n)
+                .enumerate()
+                .for_each(sum_block);
         } else {
-            std::thread::scope(|s| {
-                for (t, outs) in self.block_sums.chunks_mut(blocks_per_thread).enumerate() {
-                    s.spawn(move || {
-                        for (i, out) in outs.iter_mut().enumerate() {
-                            let b = t * blocks_per_thread + i;
-                            let end = ((b + 1) * BLOCK).min(k);
-                            lane_block_sum(b * BLOCK, &weights[b * BLOCK..end], rp, out);
-                        }
-                    });
-                }
-            });
+            self.block_sums
+                .chunks_mut(n)
+                .enumerate()
+                .for_each(sum_block);
         }
         for (j, u) in update[..n].iter_mut().enumerate() {
             let mut acc = [0.0f64; 4];
-            for block in &self.block_sums {
+            for block in self.block_sums.chunks(n) {
                 for c in 0..4 {
                     acc[c] += block[j][c];
                 }

@@ -1,0 +1,118 @@
+//! Scenario files: the shipped presets equal the built-in ones, flags override files, and
+//! every malformed file gives its own one-line error, exit code 2, and writes nothing.
+
+use quadmppi::presets::Preset;
+use quadmppi::scenario_file::{load, parse, to_toml};
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+fn scenarios_dir() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios")
+}
+
+#[test]
+fn shipped_preset_files_equal_the_built_in_presets() {
+    for p in Preset::ALL {
+        let file = scenarios_dir().join(format!("{}.toml", p.name()));
+        assert_eq!(load(&file).unwrap(), p.scenario(), "{}", file.display());
+        assert_eq!(
+            parse(&to_toml(&p.scenario()), "round trip").unwrap(),
+            p.scenario()
+        );
+    }
+}
+
+#[test]
+fn flags_override_the_file() {
+    let file = scenarios_dir().join("figure8.toml");
+    let out = Command::new(env!("CARGO_BIN_EXE_quadmppi"))
+        .args([
+            "fly",
+            "--config",
+            file.to_str().unwrap(),
+            "--samples",
+            "64",
+            "--duration",
+            "2",
+            "--seed",
+            "9",
+            "--backend",
+            "cpu",
+            "--json",
+            "-q",
+        ])
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(v["trajectory"], "figure8");
+    assert_eq!(v["samples"], 64);
+    assert_eq!(v["steps"], 40);
+    assert_eq!(v["seed"], 9);
+    assert_eq!(v["backend"], "cpu");
+}
+
+#[test]
+fn malformed_files_each_give_their_error_and_write_nothing() {
+    let cases: &[(&str, &str)] = &[
+        ("samplez = 3\n", ":1: unknown field `samplez`, expected one of `name`, `duration_s`, `divergence_threshold_m`, `backend`, `model`, `cost`, `mppi`, `pid`, `reference`"),
+        ("[mppi]\nsample = 3\n", ":2: unknown field `sample`, expected one of `samples`, `horizon`, `lambda`, `weighting`, `noise_sigma`, `seed`"),
+        ("[mppi]\nsamples = \"many\"\n", ":2: invalid type: string \"many\", expected usize"),
+        ("name = \"x\"\n[mppi]\nhorizon = 20\nsamples = 0\n", ":4: mppi.samples must be in 1..=67108864 (got 0)"),
+        ("[mppi]\nlambda = -1.0\n", ":2: mppi.lambda must be a positive finite number (got -1)"),
+        ("[reference]\nshape = \"square\"\n", ":2: unknown variant `square`, expected one of `circle`, `figure8`, `tilted-circle`"),
+        ("[mppi\nsamples = 3\n", ":1: invalid table header expected `.`, `]`"),
+        ("duration_s = nan\n", ":1: duration_s must be a positive finite number (got NaN)"),
+        ("[cost]\nprogress_thresholds_m = [0.2, 0.5]\nprogress_bonuses = [1.0]\n", ":3: cost.progress_bonuses must have one bonus per threshold (1 bonuses, 2 thresholds)"),
+        ("[mppi]\nnoise_sigma = [1.0, 2.0, 3.0]\n", ":2: invalid length 3, expected an array of length 4"),
+        ("[mppi]\nweighting = \"softmax\"\n", ":2: unknown variant `softmax`, expected `normalized` or `plain`"),
+        ("[model]\nthrust_min_n = 5.0\nthrust_max_n = 4.0\n", ":3: model.thrust_max_n must exceed model.thrust_min_n (4 <= 5)"),
+        ("backend = \"tpu\"\n", ":1: unknown variant `tpu`, expected one of `auto`, `cpu`, `gpu`"),
+        ("[pid]\nintegral_limit = -5.0\n", ":2: pid.integral_limit must be a non-negative finite number (got -5)"),
+    ];
+    let dir = std::env::temp_dir().join(format!("quadmppi-bad-scenarios-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    for (i, (text, expected)) in cases.iter().enumerate() {
+        let file = dir.join(format!("bad{i}.toml"));
+        std::fs::write(&file, text).unwrap();
+        let out_dir = dir.join(format!("out{i}"));
+        let out = Command::new(env!("CARGO_BIN_EXE_quadmppi"))
+            .args([
+                "fly",
+                "--config",
+                file.to_str().unwrap(),
+                "--out",
+                out_dir.to_str().unwrap(),
+                "-q",
+            ])
+            .output()
+            .unwrap();
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "case {i}: {stderr}");
+        assert_eq!(
+            stderr.trim_end(),
+            format!("error: {}{expected}", file.display()),
+            "case {i}"
+        );
+        assert!(!stderr.contains("panicked"));
+        assert!(
+            !out_dir.exists(),
+            "case {i}: {} was created",
+            out_dir.display()
+        );
+    }
+    let missing = dir.join("missing.toml");
+    let out = Command::new(env!("CARGO_BIN_EXE_quadmppi"))
+        .args(["fly", "--config", missing.to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr)
+        .starts_with(&format!("error: {}: cannot read: ", missing.display())));
+    std::fs::remove_dir_all(&dir).unwrap();
+}
