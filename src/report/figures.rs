@@ -111,8 +111,9 @@ fn time_panel(
         };
         if !label.is_empty() {
             let c = *color;
-            s.label(*label)
-                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2)));
+            s.label(*label).legend(move |(x, y)| {
+                PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2))
+            });
         }
     }
     chart
