@@ -37,6 +37,37 @@ enum Command {
     Sweep(SweepArgs),
     /// List the paper presets, or print one as a scenario file.
     Presets(PresetsArgs),
+    /// Fly one preset over a grid of mass error, wind, sensor noise and delay, several seeds each.
+    Robustness(RobustnessArgs),
+}
+
+#[derive(Args)]
+struct RobustnessArgs {
+    /// The paper preset to fly.
+    #[arg(long, value_enum, default_value = "circle")]
+    trajectory: Preset,
+    /// Flight length in seconds per run.
+    #[arg(long, value_name = "S", allow_negative_numbers = true, value_parser = positive_number, default_value = "30")]
+    duration: f64,
+    /// Seeds per disturbance setting.
+    #[arg(long, value_name = "N", default_value = "2", allow_negative_numbers = true,
+          value_parser = clap::value_parser!(u32).range(1..=1000))]
+    seeds: u32,
+    /// Only the undisturbed case and each factor alone (9 settings) instead of all 81.
+    #[arg(long)]
+    axes: bool,
+    /// Where the rollouts run.
+    #[arg(long, value_enum, default_value = "auto")]
+    backend: BackendChoice,
+    /// Writes robustness.csv and robustness.json into this directory.
+    #[arg(long, value_name = "DIR")]
+    out: Option<PathBuf>,
+    /// Print one JSON array instead of the table.
+    #[arg(long)]
+    json: bool,
+    /// Hide the progress bar.
+    #[arg(long, short)]
+    quiet: bool,
 }
 
 #[derive(Args)]
@@ -203,7 +234,70 @@ struct FlyArgs {
     #[arg(long)]
     code_pid_sign: bool,
     #[command(flatten)]
+    world: WorldArgs,
+    #[command(flatten)]
     output: OutputArgs,
+}
+
+/// A fraction in (−0.9, 10].
+fn mass_fraction(s: &str) -> Result<f64, String> {
+    let v: f64 = s.parse().map_err(|_| format!("'{s}' is not a number"))?;
+    if v.is_finite() && v > -0.9 && v <= 10.0 {
+        Ok(v)
+    } else {
+        Err(format!("must be a fraction in (-0.9, 10] (got {s})"))
+    }
+}
+
+/// A finite number ≥ 0.
+fn non_negative_number(s: &str) -> Result<f64, String> {
+    let v: f64 = s.parse().map_err(|_| format!("'{s}' is not a number"))?;
+    if v.is_finite() && v >= 0.0 {
+        Ok(v)
+    } else {
+        Err(format!("must be a non-negative finite number (got {s})"))
+    }
+}
+
+/// How the simulated world differs from the controller's model.
+#[derive(Args)]
+struct WorldArgs {
+    /// Plant mass relative to the model: 0.2 flies a plant 20 % heavier than the controller believes.
+    #[arg(long, value_name = "FRACTION", allow_negative_numbers = true, value_parser = mass_fraction)]
+    mass_error: Option<f64>,
+    /// Mean wind speed in m/s (blowing towards +x unless the scenario says otherwise).
+    #[arg(long, value_name = "M_S", allow_negative_numbers = true, value_parser = non_negative_number)]
+    wind: Option<f64>,
+    /// Gust standard deviation per horizontal axis in m/s (Ornstein–Uhlenbeck, 2 s correlation).
+    #[arg(long, value_name = "M_S", allow_negative_numbers = true, value_parser = non_negative_number)]
+    gust: Option<f64>,
+    /// Position measurement noise std in metres (velocity 5×/s, attitude 0.5 rad/m, rates 2×/s).
+    #[arg(long, value_name = "M", allow_negative_numbers = true, value_parser = non_negative_number)]
+    sensor_noise: Option<f64>,
+    /// Control delay in steps of 0.05 s.
+    #[arg(long, value_name = "STEPS", allow_negative_numbers = true,
+          value_parser = clap::value_parser!(u32).range(0..=quadmppi::config::MAX_DELAY_STEPS as i64))]
+    delay: Option<u32>,
+}
+
+impl WorldArgs {
+    fn apply(&self, d: &mut quadmppi::config::DisturbanceConfig) {
+        if let Some(v) = self.mass_error {
+            d.mass_error = v;
+        }
+        if let Some(v) = self.wind {
+            d.wind_m_s = v;
+        }
+        if let Some(v) = self.gust {
+            d.gust_m_s = v;
+        }
+        if let Some(v) = self.sensor_noise {
+            d.sensor_noise_m = v;
+        }
+        if let Some(v) = self.delay {
+            d.delay_steps = v as usize;
+        }
+    }
 }
 
 #[derive(Clone, Copy, clap::ValueEnum)]
@@ -293,6 +387,7 @@ fn main() -> ExitCode {
         Command::Bench(args) => run_bench(args),
         Command::Sweep(args) => run_sweep(args),
         Command::Presets(args) => run_presets(args),
+        Command::Robustness(args) => run_robustness(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
@@ -466,6 +561,7 @@ fn run_fly(args: FlyArgs) -> Result<(), Failure> {
     if args.code_pid_sign {
         scenario.pid.sign = PidSign::Code;
     }
+    args.world.apply(&mut scenario.disturbance);
     if let Some(dir) = &args.output.out {
         prepare_out_dir(dir)?;
     }
@@ -902,6 +998,86 @@ fn run_presets(args: PresetsArgs) -> Result<(), Failure> {
                 );
             }
         }
+    }
+    Ok(())
+}
+
+fn run_robustness(args: RobustnessArgs) -> Result<(), Failure> {
+    use quadmppi::robustness::{grid, run};
+    if let Some(dir) = &args.out {
+        prepare_out_dir(dir)?;
+    }
+    let mut scenario = args.trajectory.scenario();
+    scenario.duration_s = args.duration;
+    scenario.validate().map_err(|e| usage(e.to_string()))?;
+    let cases = grid(args.axes);
+    let seeds = args.seeds as usize;
+    let bar = progress_bar(cases.len() * seeds, args.quiet, "robustness");
+    bar.set_style(
+        ProgressStyle::with_template("{prefix:>14} [{bar:40}] {pos}/{len} flights ({eta})")
+            .expect("static template")
+            .progress_chars("=> "),
+    );
+    let mut backend_error = None;
+    let rows = run(
+        &scenario,
+        &cases,
+        seeds,
+        || create_backend(args.backend).inspect_err(|e| backend_error = Some(e.to_string())),
+        |done| bar.set_position(done as u64),
+    );
+    bar.finish_and_clear();
+    let rows = match (rows, backend_error) {
+        (_, Some(e)) => return Err(usage(format!("--backend: {e}"))),
+        (r, None) => r.map_err(control_failure)?,
+    };
+    let mut csv = String::from("mass_error,wind_m_s,gust_m_s,sensor_noise_m,delay_steps,seeds,rms_position_error_after_first_loop_m,max_position_error_after_first_loop_m,diverged,mean_speed_kmh\n");
+    let mut table = format!(
+        "{} s of {}, {} seeds per setting\n\n| mass | wind (gust) | sensor noise | delay | RMS after loop 1 | max after loop 1 | diverged | mean speed |\n|---|---|---|---|---|---|---|---|\n",
+        args.duration,
+        args.trajectory.name(),
+        seeds
+    );
+    for r in &rows {
+        let c = &r.case;
+        csv.push_str(&format!(
+            "{},{},{},{},{},{},{},{},{},{}\n",
+            c.mass_error,
+            c.wind_m_s,
+            c.gust_m_s,
+            c.sensor_noise_m,
+            c.delay_steps,
+            r.seeds,
+            r.rms_position_error_after_first_loop_m,
+            r.max_position_error_after_first_loop_m,
+            r.diverged,
+            r.mean_speed_kmh
+        ));
+        table.push_str(&format!(
+            "| {:+.0} % | {:.0} ({:.0}) m/s | {:.0} cm | {} | {:.3} m | {:.3} m | {}/{} | {:.1} km/h |\n",
+            c.mass_error * 100.0,
+            c.wind_m_s,
+            c.gust_m_s,
+            c.sensor_noise_m * 100.0,
+            c.delay_steps,
+            r.rms_position_error_after_first_loop_m,
+            r.max_position_error_after_first_loop_m,
+            r.diverged,
+            r.seeds,
+            r.mean_speed_kmh
+        ));
+    }
+    if let Some(dir) = &args.out {
+        write_atomic(&dir.join("robustness.csv"), csv.as_bytes())
+            .map_err(|e| runtime(format!("{}: {e}", dir.display())))?;
+        let json = serde_json::to_string_pretty(&rows).expect("rows serialise");
+        write_atomic(&dir.join("robustness.json"), json.as_bytes())
+            .map_err(|e| runtime(format!("{}: {e}", dir.display())))?;
+    }
+    if args.json {
+        println!("{}", serde_json::to_string(&rows).expect("rows serialise"));
+    } else {
+        print!("{table}");
     }
     Ok(())
 }

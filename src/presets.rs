@@ -119,6 +119,7 @@ impl Preset {
                 shape: self.shape(),
                 ..ReferenceConfig::default()
             },
+            disturbance: crate::config::DisturbanceConfig::default(),
         }
     }
 }

@@ -20,9 +20,10 @@ pub struct Plant {
     pub nonfinite_steps: u64,
 }
 
-/// The time derivative of `s` under the clipped control `u`, in f64 (the plant's twin of
-/// `kernels::dynamics::dynamics`).
-pub fn plant_derivative(s: &State, u: &[f64; 4], m: &ModelConfig) -> State {
+/// The time derivative of `s` under the clipped control `u` in the wind `wind` (m/s), in
+/// f64 (the plant's twin of `kernels::dynamics::dynamics`, which is this with no wind).
+/// Drag acts on the velocity relative to the air.
+pub fn plant_derivative(s: &State, u: &[f64; 4], m: &ModelConfig, wind: &Vector3<f64>) -> State {
     let q = s.q;
     let dq = q * Quaternion::new(0.0, s.w.x, s.w.y, s.w.z) * 0.5;
     let z_body = Vector3::new(
@@ -32,7 +33,7 @@ pub fn plant_derivative(s: &State, u: &[f64; 4], m: &ModelConfig) -> State {
     );
     let dv = z_body * (u[0] / m.mass_kg)
         - Vector3::new(0.0, 0.0, m.gravity_m_s2)
-        - s.v * (m.linear_drag / m.mass_kg);
+        - (s.v - wind) * (m.linear_drag / m.mass_kg);
     let wd = Vector3::new(u[1], u[2], u[3]);
     let dw = (wd - s.w) / m.rate_time_constant_s - s.w * m.rate_damping;
     State {
@@ -64,9 +65,15 @@ impl Plant {
         }
     }
 
-    /// Clips `u` to the limits, integrates one RK4 step, normalises and norm-clips; returns
-    /// the control applied. A non-finite result keeps the previous state and is counted.
+    /// [`Plant::step_in_wind`] in still air.
     pub fn step(&mut self, u: [f64; 4]) -> [f64; 4] {
+        self.step_in_wind(u, &Vector3::zeros())
+    }
+
+    /// Clips `u` to the limits, integrates one RK4 step in the wind `wind` (held over the
+    /// step), normalises and norm-clips; returns the control applied. A non-finite result
+    /// keeps the previous state and is counted.
+    pub fn step_in_wind(&mut self, u: [f64; 4], wind: &Vector3<f64>) -> [f64; 4] {
         let m = &self.model;
         let mut thrust = u[0];
         if m.max_thrust_rate_n_s > 0.0 {
@@ -82,10 +89,10 @@ impl Plant {
         ];
         let h = m.dt_s;
         let s = &self.state;
-        let k1 = plant_derivative(s, &u, m);
-        let k2 = plant_derivative(&add_scaled(s, &k1, 0.5 * h), &u, m);
-        let k3 = plant_derivative(&add_scaled(s, &k2, 0.5 * h), &u, m);
-        let k4 = plant_derivative(&add_scaled(s, &k3, h), &u, m);
+        let k1 = plant_derivative(s, &u, m, wind);
+        let k2 = plant_derivative(&add_scaled(s, &k1, 0.5 * h), &u, m, wind);
+        let k3 = plant_derivative(&add_scaled(s, &k2, 0.5 * h), &u, m, wind);
+        let k4 = plant_derivative(&add_scaled(s, &k3, h), &u, m, wind);
         let mut next = State {
             p: s.p + (k1.p + k2.p * 2.0 + k3.p * 2.0 + k4.p) * (h / 6.0),
             q: s.q + (k1.q + k2.q * 2.0 + k3.q * 2.0 + k4.q) * (h / 6.0),
@@ -230,7 +237,13 @@ pub fn fly_with_snapshots(
     let dt = scenario.model.dt_s;
     let steps = scenario.steps();
     let reference = Reference::generate(&scenario.reference, scenario.duration_s, dt);
-    let mut plant = Plant::new(scenario.model.clone(), *reference.sample(0));
+    let hover = [scenario.model.hover_thrust_n(), 0.0, 0.0, 0.0];
+    let mut world =
+        crate::disturbance::World::new(&scenario.disturbance, dt, scenario.mppi.seed, hover);
+    let mut plant = Plant::new(
+        crate::disturbance::plant_model(&scenario.model, &scenario.disturbance),
+        *reference.sample(0),
+    );
     let period = scenario.reference.period_s;
     let mut control_ms = Vec::with_capacity(steps);
     let (mut sum_sq, mut max_err, mut n) = (0.0f64, 0.0f64, 0usize);
@@ -243,7 +256,8 @@ pub fn fly_with_snapshots(
         let wanted = top_n(i);
         controller.record_batches(wanted.is_some());
         let t0 = Instant::now();
-        let out = controller.step(&plant.state, &reference, i)?;
+        let measured = world.measure(&plant.state);
+        let out = controller.step(&measured, &reference, i)?;
         let ms = t0.elapsed().as_secs_f64() * 1e3;
         if let Some(n) = wanted {
             if let Some(snap) = controller.snapshot(n)? {
@@ -251,7 +265,9 @@ pub fn fly_with_snapshots(
             }
         }
         control_ms.push(ms);
-        let applied = plant.step(out.control);
+        let command = world.delay(out.control);
+        let wind = world.wind();
+        let applied = plant.step_in_wind(command, &wind);
         let t = (i + 1) as f64 * dt;
         let r = *reference.sample(i + 1);
         let err = (plant.state.p - r.p).norm();

@@ -59,7 +59,7 @@ fn flags_override_the_file() {
 #[test]
 fn malformed_files_each_give_their_error_and_write_nothing() {
     let cases: &[(&str, &str)] = &[
-        ("samplez = 3\n", ":1: unknown field `samplez`, expected one of `name`, `duration_s`, `divergence_threshold_m`, `backend`, `model`, `cost`, `mppi`, `pid`, `reference`"),
+        ("samplez = 3\n", ":1: unknown field `samplez`, expected one of `name`, `duration_s`, `divergence_threshold_m`, `backend`, `model`, `cost`, `mppi`, `pid`, `reference`, `disturbance`"),
         ("[mppi]\nsample = 3\n", ":2: unknown field `sample`, expected one of `samples`, `horizon`, `lambda`, `weighting`, `noise_sigma`, `seed`"),
         ("[mppi]\nsamples = \"many\"\n", ":2: invalid type: string \"many\", expected usize"),
         ("name = \"x\"\n[mppi]\nhorizon = 20\nsamples = 0\n", ":4: mppi.samples must be in 1..=67108864 (got 0)"),
@@ -73,6 +73,9 @@ fn malformed_files_each_give_their_error_and_write_nothing() {
         ("[model]\nthrust_min_n = 5.0\nthrust_max_n = 4.0\n", ":3: model.thrust_max_n must exceed model.thrust_min_n (4 <= 5)"),
         ("backend = \"tpu\"\n", ":1: unknown variant `tpu`, expected one of `auto`, `cpu`, `gpu`"),
         ("[pid]\nintegral_limit = -5.0\n", ":2: pid.integral_limit must be a non-negative finite number (got -5)"),
+        ("[disturbance]\nmass_error = -2.0\n", ":2: disturbance.mass_error must be in (-0.9, 10] (got -2)"),
+        ("[disturbance]\ndelay_steps = 500\n", ":2: disturbance.delay_steps must be at most 100 (got 500)"),
+        ("[disturbance]\nwindd = 3.0\n", ":2: unknown field `windd`, expected one of `mass_error`, `drag_error`, `wind_m_s`, `wind_direction_deg`, `gust_m_s`, `gust_time_constant_s`, `sensor_noise_m`, `delay_steps`"),
     ];
     let dir = std::env::temp_dir().join(format!("quadmppi-bad-scenarios-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);

@@ -1,0 +1,170 @@
+//! `quadmppi robustness`: one scenario flown over a grid of disturbances and seeds.
+
+use crate::backend::{BackendError, RolloutBackend};
+use crate::config::{DisturbanceConfig, Scenario};
+use crate::controller::{ControlError, Controller};
+use crate::sim::fly;
+use serde::Serialize;
+
+/// Mass errors of the grid (fraction).
+pub const MASS_ERRORS: [f64; 3] = [-0.2, 0.0, 0.2];
+/// Mean winds of the grid (m/s); each comes with gusts of a third of it.
+pub const WINDS: [f64; 3] = [0.0, 3.0, 6.0];
+/// Sensor noise levels of the grid (m).
+pub const SENSOR_NOISE: [f64; 3] = [0.0, 0.02, 0.05];
+/// Control delays of the grid (steps).
+pub const DELAYS: [usize; 3] = [0, 1, 2];
+
+/// One disturbance setting of the grid.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct Case {
+    /// Plant mass relative to the model.
+    pub mass_error: f64,
+    /// Mean wind (m/s).
+    pub wind_m_s: f64,
+    /// Gust standard deviation (m/s).
+    pub gust_m_s: f64,
+    /// Position sensor noise (m).
+    pub sensor_noise_m: f64,
+    /// Control delay (steps).
+    pub delay_steps: usize,
+}
+
+impl Case {
+    fn apply(&self, d: &mut DisturbanceConfig) {
+        d.mass_error = self.mass_error;
+        d.wind_m_s = self.wind_m_s;
+        d.gust_m_s = self.gust_m_s;
+        d.sensor_noise_m = self.sensor_noise_m;
+        d.delay_steps = self.delay_steps;
+    }
+}
+
+/// The full 3⁴ grid, or with `axes_only` the undisturbed case and each factor alone.
+pub fn grid(axes_only: bool) -> Vec<Case> {
+    let case = |m: f64, w: f64, s: f64, d: usize| Case {
+        mass_error: m,
+        wind_m_s: w,
+        gust_m_s: w / 3.0,
+        sensor_noise_m: s,
+        delay_steps: d,
+    };
+    if axes_only {
+        let mut v = vec![case(0.0, 0.0, 0.0, 0)];
+        v.extend(
+            MASS_ERRORS
+                .iter()
+                .filter(|&&m| m != 0.0)
+                .map(|&m| case(m, 0.0, 0.0, 0)),
+        );
+        v.extend(
+            WINDS
+                .iter()
+                .filter(|&&w| w != 0.0)
+                .map(|&w| case(0.0, w, 0.0, 0)),
+        );
+        v.extend(
+            SENSOR_NOISE
+                .iter()
+                .filter(|&&s| s != 0.0)
+                .map(|&s| case(0.0, 0.0, s, 0)),
+        );
+        v.extend(
+            DELAYS
+                .iter()
+                .filter(|&&d| d != 0)
+                .map(|&d| case(0.0, 0.0, 0.0, d)),
+        );
+        return v;
+    }
+    let mut v = Vec::with_capacity(81);
+    for &m in &MASS_ERRORS {
+        for &w in &WINDS {
+            for &s in &SENSOR_NOISE {
+                for &d in &DELAYS {
+                    v.push(case(m, w, s, d));
+                }
+            }
+        }
+    }
+    v
+}
+
+/// One case over all seeds.
+#[derive(Clone, Debug, Serialize)]
+pub struct Row {
+    /// The disturbance.
+    #[serde(flatten)]
+    pub case: Case,
+    /// Seeds flown.
+    pub seeds: usize,
+    /// Mean over seeds of the RMS position error after loop 1 (m).
+    pub rms_position_error_after_first_loop_m: f64,
+    /// Largest position error after loop 1 over all seeds (m).
+    pub max_position_error_after_first_loop_m: f64,
+    /// Seeds whose flight diverged.
+    pub diverged: usize,
+    /// Mean speed over seeds (km/h).
+    pub mean_speed_kmh: f64,
+}
+
+/// Flies `scenario` for every case and seed `0..seeds` (offset by the scenario's seed).
+pub fn run(
+    scenario: &Scenario,
+    cases: &[Case],
+    seeds: usize,
+    mut make_backend: impl FnMut() -> Result<Box<dyn RolloutBackend>, BackendError>,
+    mut progress: impl FnMut(usize),
+) -> Result<Vec<Row>, ControlError> {
+    let mut rows = Vec::with_capacity(cases.len());
+    for (i, case) in cases.iter().enumerate() {
+        let (mut rms, mut max, mut diverged, mut speed) = (0.0, 0.0f64, 0, 0.0);
+        for seed in 0..seeds {
+            let mut s = scenario.clone();
+            case.apply(&mut s.disturbance);
+            s.mppi.seed = scenario.mppi.seed.wrapping_add(seed as u64);
+            let mut controller = Controller::new(&s, make_backend()?)?;
+            let f = fly(&s, &mut controller, |_| {})?;
+            rms += f.rms_position_error_after_first_loop_m / seeds as f64;
+            max = max.max(f.max_position_error_after_first_loop_m);
+            diverged += usize::from(f.diverged);
+            speed += f.mean_speed_kmh / seeds as f64;
+            progress(i * seeds + seed + 1);
+        }
+        rows.push(Row {
+            case: *case,
+            seeds,
+            rms_position_error_after_first_loop_m: rms,
+            max_position_error_after_first_loop_m: max,
+            diverged,
+            mean_speed_kmh: speed,
+        });
+    }
+    Ok(rows)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_grids_have_the_documented_sizes() {
+        assert_eq!(grid(false).len(), 81);
+        let axes = grid(true);
+        assert_eq!(axes.len(), 9);
+        assert_eq!(
+            axes[0],
+            Case {
+                mass_error: 0.0,
+                wind_m_s: 0.0,
+                gust_m_s: 0.0,
+                sensor_noise_m: 0.0,
+                delay_steps: 0
+            }
+        );
+        assert!(grid(false).iter().any(|c| c.mass_error == 0.2
+            && c.wind_m_s == 6.0
+            && c.gust_m_s == 2.0
+            && c.delay_steps == 2));
+    }
+}
