@@ -65,6 +65,9 @@ pub fn time_controller_steps(
     );
     let mut times = Vec::with_capacity(iters as usize);
     for i in 0..iters as usize + 2 {
+        if crate::sim::interrupted() {
+            return Err(ControlError::Interrupted);
+        }
         let state = *reference.sample(i);
         let t0 = std::time::Instant::now();
         controller.step(&state, &reference, i)?;

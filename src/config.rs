@@ -9,6 +9,10 @@ use crate::kernels::reduce::Weighting;
 use crate::reference::Shape;
 use serde::{Deserialize, Serialize};
 
+/// Largest magnitude accepted for values the f32 kernels use (σ, λ): well inside f32's
+/// range, so squares and sums stay finite.
+pub const MAX_KERNEL_VALUE: f64 = 1e6;
+
 /// Longest horizon a controller accepts (steps).
 pub const MAX_HORIZON: usize = 256;
 /// Most samples a controller accepts (the CPU backend's memory is 8 bytes per sample).
@@ -344,8 +348,21 @@ impl MppiConfig {
             ));
         }
         positive("mppi.lambda", self.lambda)?;
+        if self.lambda > MAX_KERNEL_VALUE {
+            return Err(bad(
+                "mppi.lambda",
+                format!("must be at most {MAX_KERNEL_VALUE:e} (got {})", self.lambda),
+            ));
+        }
         for (i, v) in self.noise_sigma.iter().enumerate() {
-            non_negative(&format!("mppi.noise_sigma[{i}]"), *v)?;
+            let field = format!("mppi.noise_sigma[{i}]");
+            non_negative(&field, *v)?;
+            if *v > MAX_KERNEL_VALUE {
+                return Err(bad(
+                    &field,
+                    format!("must be at most {MAX_KERNEL_VALUE:e} (got {v})"),
+                ));
+            }
         }
         Ok(())
     }
@@ -572,6 +589,15 @@ impl Scenario {
         self.pid.validate()?;
         self.reference.validate()?;
         self.disturbance.validate()?;
+        if self.steps() == 0 {
+            return Err(bad(
+                "duration_s",
+                format!(
+                    "must last at least one step of model.dt_s = {} s (got {})",
+                    self.model.dt_s, self.duration_s
+                ),
+            ));
+        }
         Ok(())
     }
 

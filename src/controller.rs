@@ -24,6 +24,9 @@ pub enum ControlError {
     /// The backend failed.
     #[error(transparent)]
     Backend(#[from] BackendError),
+    /// The flight was stopped by [`crate::sim::interrupt`] (e.g. on Ctrl-C).
+    #[error("interrupted")]
+    Interrupted,
 }
 
 /// How one control step went.
@@ -35,8 +38,13 @@ pub struct StepStats {
     pub effective_sample_size: f32,
     /// Rollouts whose cost was not finite.
     pub nonfinite_samples: u32,
-    /// True when every rollout was non-finite and the previous nominal was kept unchanged.
+    /// True when every rollout was non-finite, or the update was, and the previous
+    /// nominal was kept unchanged.
     pub kept_previous_nominal: bool,
+    /// True when the control came out non-finite and the documented safe action (hover
+    /// thrust m·g, zero body rates) was applied instead. Never true for a valid scenario
+    /// in practice; it guards the plant against any NaN.
+    pub safe_action: bool,
 }
 
 /// The result of one control step.
@@ -249,7 +257,8 @@ impl Controller {
             saved.nominal.clone_from(&self.nominal);
             saved.reference.clone_from(&self.reference_slice);
         }
-        let kept = weights.all_nonfinite(self.samples);
+        let kept = weights.all_nonfinite(self.samples)
+            || self.update.iter().flatten().any(|v| !v.is_finite());
         if !kept {
             for (u, du) in self.nominal.iter_mut().zip(&self.update) {
                 for c in 0..4 {
@@ -260,7 +269,11 @@ impl Controller {
         let pid_thrust = self.pid.update(reference.sample(i).p.z, measured.p.z);
         let mut u0 = self.nominal[0];
         u0[0] += pid_thrust as f32;
-        let u = clip_control(&u0, self.previous_thrust, &self.dynamics);
+        let mut u = clip_control(&u0, self.previous_thrust, &self.dynamics);
+        let safe_action = u.iter().any(|v| !v.is_finite());
+        if safe_action {
+            u = [self.cost.hover[0], 0.0, 0.0, 0.0];
+        }
         self.previous_thrust = u[0];
         self.nominal.rotate_left(1);
         let last = self.horizon - 1;
@@ -274,6 +287,7 @@ impl Controller {
                 effective_sample_size: weights.effective_sample_size,
                 nonfinite_samples: weights.nonfinite_samples,
                 kept_previous_nominal: kept,
+                safe_action,
             },
         })
     }

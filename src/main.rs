@@ -339,6 +339,10 @@ fn control_failure(e: quadmppi::controller::ControlError) -> Failure {
     match e {
         ControlError::Backend(BackendError::TooLarge(m)) => usage(format!("--samples: {m}")),
         ControlError::Config(c) => usage(c.to_string()),
+        ControlError::Interrupted => Failure {
+            code: 130,
+            message: "interrupted; no output was written".to_string(),
+        },
         other => runtime(other.to_string()),
     }
 }
@@ -380,6 +384,8 @@ fn main() -> ExitCode {
             return ExitCode::from(2);
         }
     };
+    // Ctrl-C stops the flight at its next step; partial output files are then removed.
+    let _ = ctrlc::set_handler(quadmppi::sim::interrupt);
     let result = match cli.command {
         Command::Fly(args) => run_fly(args),
         Command::Reproduce(args) => run_reproduce(args),

@@ -61,7 +61,16 @@ pub fn parse(text: &str, file: &str) -> Result<Scenario, ScenarioError> {
     let scenario: Scenario = toml::from_str(text).map_err(|e| ScenarioError {
         file: file.to_string(),
         line: e.span().map(|s| line_of(text, s.start)),
-        message: e.message().trim().replace('\n', " "),
+        message: match e.message().trim() {
+            "" => e
+                .to_string()
+                .lines()
+                .find(|l| !l.trim().is_empty())
+                .unwrap_or("invalid TOML")
+                .trim()
+                .to_string(),
+            m => m.replace('\n', " "),
+        },
     })?;
     scenario.validate().map_err(|e| ScenarioError {
         file: file.to_string(),

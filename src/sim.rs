@@ -118,6 +118,20 @@ impl Plant {
     }
 }
 
+static INTERRUPTED: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
+
+/// Asks every running flight to stop at its next step with [`ControlError::Interrupted`].
+/// Safe to call from a signal handler; the CLI calls it on Ctrl-C so output files are
+/// dropped whole rather than left half-written.
+pub fn interrupt() {
+    INTERRUPTED.store(true, std::sync::atomic::Ordering::SeqCst);
+}
+
+/// True once [`interrupt`] has been called.
+pub fn interrupted() -> bool {
+    INTERRUPTED.load(std::sync::atomic::Ordering::SeqCst)
+}
+
 /// One plant step of a flight, as observers see it.
 #[derive(Clone, Copy, Debug)]
 pub struct StepRecord {
@@ -184,6 +198,8 @@ pub struct FlightSummary {
     pub nonfinite_samples: u64,
     /// Steps where every rollout was non-finite and the nominal was kept.
     pub kept_nominal_steps: u64,
+    /// Steps where the safe action (hover thrust, zero rates) replaced a non-finite control.
+    pub safe_action_steps: u64,
     /// Plant steps that went non-finite and kept the previous state.
     pub plant_nonfinite_steps: u64,
     /// Noise seed.
@@ -249,10 +265,13 @@ pub fn fly_with_snapshots(
     let (mut sum_sq, mut max_err, mut n) = (0.0f64, 0.0f64, 0usize);
     let (mut sum_sq_late, mut max_late, mut n_late) = (0.0f64, 0.0f64, 0usize);
     let (mut speed_sum, mut ess_sum) = (0.0f64, 0.0f64);
-    let (mut nonfinite_samples, mut kept_nominal_steps) = (0u64, 0u64);
+    let (mut nonfinite_samples, mut kept_nominal_steps, mut safe_action_steps) = (0u64, 0u64, 0u64);
     let mut diverged = false;
     let started = Instant::now();
     for i in 0..steps {
+        if interrupted() {
+            return Err(ControlError::Interrupted);
+        }
         let wanted = top_n(i);
         controller.record_batches(wanted.is_some());
         let t0 = Instant::now();
@@ -284,6 +303,7 @@ pub fn fly_with_snapshots(
         ess_sum += out.stats.effective_sample_size as f64;
         nonfinite_samples += out.stats.nonfinite_samples as u64;
         kept_nominal_steps += u64::from(out.stats.kept_previous_nominal);
+        safe_action_steps += u64::from(out.stats.safe_action);
         observe(&StepRecord {
             step: i,
             t,
@@ -335,6 +355,7 @@ pub fn fly_with_snapshots(
         mean_effective_sample_size: if n > 0 { ess_sum / n as f64 } else { 0.0 },
         nonfinite_samples,
         kept_nominal_steps,
+        safe_action_steps,
         plant_nonfinite_steps: plant.nonfinite_steps,
         seed: scenario.mppi.seed,
         time_alignment: scenario.cost.time_alignment,

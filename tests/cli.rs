@@ -182,11 +182,11 @@ fn fly_json_has_the_documented_keys_and_out_writes_log_and_summary() {
     let csv = std::fs::read_to_string(dir.join("flight.csv")).unwrap();
     let mut lines = csv.lines();
     let header: Vec<&str> = lines.next().unwrap().split(',').collect();
-    assert_eq!(header.len(), 38);
+    assert_eq!(header.len(), 39);
     assert_eq!(header[0], "step");
     let rows: Vec<&str> = lines.collect();
     assert_eq!(rows.len(), 120);
-    assert!(rows.iter().all(|r| r.split(',').count() == 38));
+    assert!(rows.iter().all(|r| r.split(',').count() == 39));
     let file: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
     assert_eq!(file["rms_position_error_m"], v["rms_position_error_m"]);
@@ -439,5 +439,44 @@ fn sweep_flies_each_k_and_writes_table_json_and_plot() {
         &["sweep", "--samples", "0"],
         "error: invalid value '0' for '--samples <LIST>'",
     );
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn ctrl_c_stops_the_flight_and_leaves_no_file() {
+    let dir = temp_dir("interrupted");
+    let child = Command::new(env!("CARGO_BIN_EXE_quadmppi"))
+        .args([
+            "fly",
+            "--duration",
+            "3600",
+            "--backend",
+            "cpu",
+            "-q",
+            "--out",
+            dir.to_str().unwrap(),
+        ])
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    // Let it start flying (the CSV log is being written by then).
+    std::thread::sleep(std::time::Duration::from_millis(1500));
+    let status = Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(status.success());
+    let out = child.wait_with_output().unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(130), "{stderr}");
+    assert_eq!(
+        stderr.trim_end(),
+        "error: interrupted; no output was written"
+    );
+    let left: Vec<String> = std::fs::read_dir(&dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    assert!(left.is_empty(), "files left after Ctrl-C: {left:?}");
     std::fs::remove_dir_all(&dir).unwrap();
 }
