@@ -154,22 +154,22 @@ struct SweepArgs {
 
 /// A finite number greater than zero.
 fn positive_number(s: &str) -> Result<f64, String> {
+    number_where(s, |v| v > 0.0, "a positive finite number")
+}
+
+/// Parses `s` as a finite number for which `ok` holds; `what` describes the valid range.
+fn number_where(s: &str, ok: impl Fn(f64) -> bool, what: &str) -> Result<f64, String> {
     let v: f64 = s.parse().map_err(|_| format!("'{s}' is not a number"))?;
-    if v.is_finite() && v > 0.0 {
+    if v.is_finite() && ok(v) {
         Ok(v)
     } else {
-        Err(format!("must be a positive finite number (got {s})"))
+        Err(format!("must be {what} (got {s})"))
     }
 }
 
 /// A finite number.
 fn finite_number(s: &str) -> Result<f64, String> {
-    let v: f64 = s.parse().map_err(|_| format!("'{s}' is not a number"))?;
-    if v.is_finite() {
-        Ok(v)
-    } else {
-        Err(format!("must be a finite number (got {s})"))
-    }
+    number_where(s, |_| true, "a finite number")
 }
 
 #[derive(Args)]
@@ -241,22 +241,12 @@ struct FlyArgs {
 
 /// A fraction in (−0.9, 10].
 fn mass_fraction(s: &str) -> Result<f64, String> {
-    let v: f64 = s.parse().map_err(|_| format!("'{s}' is not a number"))?;
-    if v.is_finite() && v > -0.9 && v <= 10.0 {
-        Ok(v)
-    } else {
-        Err(format!("must be a fraction in (-0.9, 10] (got {s})"))
-    }
+    number_where(s, |v| v > -0.9 && v <= 10.0, "a fraction in (-0.9, 10]")
 }
 
 /// A finite number ≥ 0.
 fn non_negative_number(s: &str) -> Result<f64, String> {
-    let v: f64 = s.parse().map_err(|_| format!("'{s}' is not a number"))?;
-    if v.is_finite() && v >= 0.0 {
-        Ok(v)
-    } else {
-        Err(format!("must be a non-negative finite number (got {s})"))
-    }
+    number_where(s, |v| v >= 0.0, "a non-negative finite number")
 }
 
 /// How the simulated world differs from the controller's model.

@@ -37,6 +37,38 @@ pub struct RolloutBatch<'a> {
     pub lambda: f32,
 }
 
+impl RolloutBatch<'_> {
+    /// Checks that the slices hold what the horizon needs and `update` can take it.
+    pub fn check_lengths(&self, update_len: usize) -> Result<(), BackendError> {
+        let n = self.rollout.horizon as usize;
+        if n > crate::config::MAX_HORIZON
+            || self.nominal.len() < n
+            || self.reference.len() < n + 1
+            || update_len < n
+        {
+            return Err(BackendError::TooLarge(format!(
+                "batch needs a horizon of at most {}, {n} nominal controls, {} reference samples and an update of {n} (got {}, {} and {update_len})",
+                crate::config::MAX_HORIZON,
+                n + 1,
+                self.nominal.len(),
+                self.reference.len()
+            )));
+        }
+        Ok(())
+    }
+}
+
+/// Checks that a costs buffer of `got` matches the last batch's `samples`.
+pub fn check_costs_len(samples: usize, got: usize) -> Result<(), BackendError> {
+    if samples == got {
+        Ok(())
+    } else {
+        Err(BackendError::TooLarge(format!(
+            "last batch had {samples} samples, buffer holds {got}"
+        )))
+    }
+}
+
 /// Which kind of backend ran a batch.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]

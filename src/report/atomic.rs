@@ -53,6 +53,31 @@ impl Drop for AtomicFile {
     }
 }
 
+/// Runs `write` on a hidden `.STEM.partial.EXT` beside `target` (keeping the extension,
+/// which image encoders go by), then renames it into place; on failure removes it. Errors
+/// name `target`.
+pub fn write_via_temporary(
+    target: &Path,
+    write: impl FnOnce(&Path) -> Result<(), String>,
+) -> Result<(), String> {
+    let stem = target
+        .file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    let ext = target
+        .extension()
+        .map(|e| e.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    let tmp = target.with_file_name(format!(".{stem}.partial.{ext}"));
+    match write(&tmp) {
+        Ok(()) => std::fs::rename(&tmp, target).map_err(|e| format!("{}: {e}", target.display())),
+        Err(e) => {
+            let _ = std::fs::remove_file(&tmp);
+            Err(format!("{}: {e}", target.display()))
+        }
+    }
+}
+
 /// Writes `bytes` to `target` atomically.
 pub fn write_atomic(target: &Path, bytes: &[u8]) -> std::io::Result<()> {
     let mut f = AtomicFile::create(target)?;

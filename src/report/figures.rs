@@ -42,24 +42,12 @@ fn render_png(
     draw: impl FnOnce(&Area) -> Result<(), String>,
 ) -> Result<(), String> {
     register_font();
-    let stem = target
-        .file_stem()
-        .map(|s| s.to_string_lossy().into_owned())
-        .unwrap_or_default();
-    let tmp = target.with_file_name(format!(".{stem}.partial.png"));
-    let result = (|| {
-        let root = BitMapBackend::new(&tmp, size).into_drawing_area();
+    super::atomic::write_via_temporary(target, |tmp| {
+        let root = BitMapBackend::new(tmp, size).into_drawing_area();
         root.fill(&WHITE).map_err(err)?;
         draw(&root)?;
         root.present().map_err(err)
-    })();
-    match result {
-        Ok(()) => std::fs::rename(&tmp, target).map_err(|e| format!("{}: {e}", target.display())),
-        Err(e) => {
-            let _ = std::fs::remove_file(&tmp);
-            Err(format!("{}: {e}", target.display()))
-        }
-    }
+    })
 }
 
 fn range(values: impl Iterator<Item = f64>) -> std::ops::Range<f64> {
@@ -419,14 +407,9 @@ pub fn flight_gif(
     reference: &Reference,
 ) -> Result<(), String> {
     register_font();
-    let stem = target
-        .file_stem()
-        .map(|s| s.to_string_lossy().into_owned())
-        .unwrap_or_default();
-    let tmp = target.with_file_name(format!(".{stem}.partial.gif"));
-    let result = (|| {
+    super::atomic::write_via_temporary(target, |tmp| {
         let delay_ms = (STEPS_PER_FRAME as f64 * 50.0) as u32;
-        let root = BitMapBackend::gif(&tmp, GIF_SIZE, delay_ms)
+        let root = BitMapBackend::gif(tmp, GIF_SIZE, delay_ms)
             .map_err(err)?
             .into_drawing_area();
         let refs: Vec<(f64, f64)> = reference
@@ -515,15 +498,8 @@ pub fn flight_gif(
             .map_err(err)?;
             root.present().map_err(err)?;
         }
-        Ok::<(), String>(())
-    })();
-    match result {
-        Ok(()) => std::fs::rename(&tmp, target).map_err(|e| format!("{}: {e}", target.display())),
-        Err(e) => {
-            let _ = std::fs::remove_file(&tmp);
-            Err(format!("{}: {e}", target.display()))
-        }
-    }
+        Ok(())
+    })
 }
 
 /// Number of frames `flight_gif` draws for `steps` records.

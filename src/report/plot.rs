@@ -3,7 +3,7 @@
 //! a temporary name and renamed into place.
 
 use plotters::prelude::*;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 static FONT: &[u8] = include_bytes!("../../assets/fonts/DejaVuSans.ttf");
 
@@ -65,14 +65,6 @@ fn tick(v: f64) -> String {
     }
 }
 
-fn temporary_png(target: &Path) -> PathBuf {
-    let stem = target
-        .file_stem()
-        .map(|s| s.to_string_lossy().into_owned())
-        .unwrap_or_default();
-    target.with_file_name(format!(".{stem}.partial.png"))
-}
-
 fn bounds(series: &[Series], f: impl Fn(&(f64, f64)) -> f64, axis: Axis) -> (f64, f64) {
     let vals = series
         .iter()
@@ -104,15 +96,9 @@ pub fn line_chart(
     series: &[Series],
 ) -> Result<(), String> {
     register_font();
-    let tmp = temporary_png(target);
-    let result = draw(&tmp, title, x_label, y_label, x_axis, y_axis, series);
-    match result {
-        Ok(()) => std::fs::rename(&tmp, target).map_err(|e| format!("{}: {e}", target.display())),
-        Err(e) => {
-            let _ = std::fs::remove_file(&tmp);
-            Err(format!("{}: {e}", target.display()))
-        }
-    }
+    super::atomic::write_via_temporary(target, |tmp| {
+        draw(tmp, title, x_label, y_label, x_axis, y_axis, series)
+    })
 }
 
 fn draw(

@@ -158,18 +158,7 @@ impl RolloutBackend for CpuBackend {
     ) -> Result<WeightStats, BackendError> {
         let k = batch.rollout.samples as usize;
         let n = batch.rollout.horizon as usize;
-        if batch.nominal.len() < n
-            || batch.reference.len() < n + 1
-            || update.len() < n
-            || n > MAX_HORIZON
-        {
-            return Err(BackendError::TooLarge(format!(
-                "batch needs {n} ≤ {MAX_HORIZON} nominal controls and {} reference samples (got {} and {})",
-                n + 1,
-                batch.nominal.len(),
-                batch.reference.len()
-            )));
-        }
+        batch.check_lengths(update.len())?;
         if self.costs.len() != k {
             self.costs.resize(k, 0.0);
             self.weights.resize(k, 0.0);
@@ -257,13 +246,7 @@ impl RolloutBackend for CpuBackend {
     }
 
     fn last_costs(&mut self, out: &mut [f32]) -> Result<(), BackendError> {
-        if out.len() != self.costs.len() {
-            return Err(BackendError::TooLarge(format!(
-                "last batch had {} samples, buffer holds {}",
-                self.costs.len(),
-                out.len()
-            )));
-        }
+        super::check_costs_len(self.costs.len(), out.len())?;
         out.copy_from_slice(&self.costs);
         Ok(())
     }

@@ -613,14 +613,7 @@ impl RolloutBackend for GpuBackend {
     ) -> Result<WeightStats, BackendError> {
         let k = batch.rollout.samples as usize;
         let n = batch.rollout.horizon as usize;
-        if batch.nominal.len() < n || batch.reference.len() < n + 1 || update.len() < n {
-            return Err(BackendError::TooLarge(format!(
-                "batch needs {n} nominal controls and {} reference samples (got {} and {})",
-                n + 1,
-                batch.nominal.len(),
-                batch.reference.len()
-            )));
-        }
+        batch.check_lengths(update.len())?;
         self.take_device_error()?;
         self.ensure_buffers(k, n)?;
         let groups = k.div_ceil(self.workgroup_size as usize) as u32;
@@ -695,13 +688,7 @@ impl RolloutBackend for GpuBackend {
     }
 
     fn last_costs(&mut self, out: &mut [f32]) -> Result<(), BackendError> {
-        if out.len() != self.last_samples {
-            return Err(BackendError::TooLarge(format!(
-                "last batch had {} samples, buffer holds {}",
-                self.last_samples,
-                out.len()
-            )));
-        }
+        super::check_costs_len(self.last_samples, out.len())?;
         let b = self
             .buffers
             .as_ref()
