@@ -31,6 +31,9 @@ pub struct BenchRow {
     pub ms_per_iter_p90: f64,
     /// K·N / median step time.
     pub sample_steps_per_s: f64,
+    /// Median device time of the compute pass (ms) from timestamp queries, beside the wall
+    /// times above; absent where the backend or adapter cannot measure it.
+    pub kernel_ms_median: Option<f64>,
     /// Peak resident memory of the process so far (MiB), from /proc/self/status.
     pub peak_rss_mib: Option<f64>,
 }
@@ -64,6 +67,7 @@ pub fn time_controller_steps(
         scenario.model.dt_s,
     );
     let mut times = Vec::with_capacity(iters as usize);
+    let mut kernel = Vec::with_capacity(iters as usize);
     for i in 0..iters as usize + 2 {
         if crate::sim::interrupted() {
             return Err(ControlError::Interrupted);
@@ -73,6 +77,7 @@ pub fn time_controller_steps(
         controller.step(&state, &reference, i)?;
         if i >= 2 {
             times.push(t0.elapsed().as_secs_f64() * 1e3);
+            kernel.extend(controller.last_kernel_ms());
         }
     }
     let info = controller.backend_info().clone();
@@ -88,6 +93,7 @@ pub fn time_controller_steps(
         ms_per_iter_median: median,
         ms_per_iter_p90: quantile(&mut times, 0.9),
         sample_steps_per_s: (samples * horizon) as f64 / (median * 1e-3),
+        kernel_ms_median: (!kernel.is_empty()).then(|| quantile(&mut kernel, 0.5)),
         peak_rss_mib: peak_rss_mib(),
     };
     Ok((row, controller.into_backend()))

@@ -204,6 +204,12 @@ impl Controller {
         self.backend
     }
 
+    /// Device time of the last step's rollouts and reduction (ms), where the backend
+    /// measures it (timestamp queries on the GPU).
+    pub fn last_kernel_ms(&self) -> Option<f64> {
+        self.backend.last_kernel_ms()
+    }
+
     /// What the rollouts run on.
     pub fn backend_info(&self) -> &BackendInfo {
         self.backend.info()

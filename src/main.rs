@@ -739,10 +739,10 @@ fn check_output_file(flag: &str, file: &Path, extension: Option<&str>) -> Result
 }
 
 fn bench_csv(rows: &[quadmppi::bench::BenchRow]) -> String {
-    let mut s = String::from("backend,path,adapter,device_type,samples,horizon,iters,ms_per_iter_median,ms_per_iter_p90,sample_steps_per_s,peak_rss_mib\n");
+    let mut s = String::from("backend,path,adapter,device_type,samples,horizon,iters,ms_per_iter_median,ms_per_iter_p90,kernel_ms_median,sample_steps_per_s,peak_rss_mib\n");
     for r in rows {
         s.push_str(&format!(
-            "{},{},\"{}\",{},{},{},{},{},{},{},{}\n",
+            "{},{},\"{}\",{},{},{},{},{},{},{},{},{}\n",
             r.backend,
             r.path,
             r.adapter.replace('"', "'"),
@@ -752,6 +752,7 @@ fn bench_csv(rows: &[quadmppi::bench::BenchRow]) -> String {
             r.iters,
             r.ms_per_iter_median,
             r.ms_per_iter_p90,
+            r.kernel_ms_median.map_or(String::new(), |m| format!("{m}")),
             r.sample_steps_per_s,
             r.peak_rss_mib.map_or(String::new(), |m| format!("{m:.1}"))
         ));
@@ -842,12 +843,12 @@ fn run_bench(args: BenchArgs) -> Result<(), Failure> {
         return Ok(());
     }
     println!(
-        "| backend | path | adapter | K | N | median ms | p90 ms | sample-steps/s | peak RSS |"
+        "| backend | path | adapter | K | N | median ms | p90 ms | kernel ms | sample-steps/s | peak RSS |"
     );
-    println!("|---|---|---|---|---|---|---|---|---|");
+    println!("|---|---|---|---|---|---|---|---|---|---|");
     for r in &rows {
         println!(
-            "| {} | {} | {} | {} | {} | {:.3} | {:.3} | {:.3e} | {} |",
+            "| {} | {} | {} | {} | {} | {:.3} | {:.3} | {} | {:.3e} | {} |",
             r.backend,
             r.path,
             r.adapter,
@@ -855,6 +856,8 @@ fn run_bench(args: BenchArgs) -> Result<(), Failure> {
             r.horizon,
             r.ms_per_iter_median,
             r.ms_per_iter_p90,
+            r.kernel_ms_median
+                .map_or("-".to_string(), |m| format!("{m:.3}")),
             r.sample_steps_per_s,
             r.peak_rss_mib
                 .map_or("-".to_string(), |m| format!("{m:.0} MiB"))

@@ -94,6 +94,15 @@ fn a_sample_count_beyond_the_binding_limit_is_refused_before_any_work() {
     // The backend is still usable afterwards.
     let small = batch_for(&scenario, &state, &nominal, &reference, 64);
     gpu.run_batch(&small, &mut update).unwrap();
+    // Where the adapter has timestamp queries, the pass's device time comes with it.
+    if gpu.adapter_report().timestamp_query {
+        let ms = gpu
+            .last_kernel_ms()
+            .expect("timestamp queries are supported");
+        assert!(ms > 0.0 && ms < 60_000.0, "kernel time {ms} ms");
+    } else {
+        assert_eq!(gpu.last_kernel_ms(), None);
+    }
 }
 
 fn first_adapter() -> Option<wgpu::Adapter> {

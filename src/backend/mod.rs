@@ -130,6 +130,12 @@ pub trait RolloutBackend {
 
     /// Copies the costs of the last batch into `out` (length K); for tests and diagnostics.
     fn last_costs(&mut self, out: &mut [f32]) -> Result<(), BackendError>;
+
+    /// Device time of the last batch's compute pass (ms), from timestamp queries, where the
+    /// backend and adapter have them.
+    fn last_kernel_ms(&self) -> Option<f64> {
+        None
+    }
 }
 
 /// Which backend to use.

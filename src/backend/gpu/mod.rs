@@ -83,7 +83,20 @@ pub struct GpuBackend {
     errors: Arc<Mutex<ErrorSink>>,
     inputs_scratch: Vec<f32>,
     last_samples: usize,
+    timestamps: Option<Timestamps>,
+    last_kernel_ms: Option<f64>,
 }
+
+/// Timestamp queries around the batch's compute pass, where the adapter has them.
+struct Timestamps {
+    set: wgpu::QuerySet,
+    resolve: wgpu::Buffer,
+    /// Nanoseconds per tick.
+    period_ns: f64,
+}
+
+/// Floats at the end of the result staging buffer that carry the two u64 timestamps.
+const TIMESTAMP_FLOATS: usize = 4;
 
 fn device_error(context: &str, e: impl std::fmt::Display) -> BackendError {
     BackendError::Device(format!("{context}: {e}"))
@@ -137,9 +150,14 @@ impl GpuBackend {
                 MAX_WORKGROUP_SIZE, limits.max_compute_invocations_per_workgroup
             )));
         }
+        let has_timestamps = adapter.features().contains(wgpu::Features::TIMESTAMP_QUERY);
         let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
             label: Some("quadmppi"),
-            required_features: wgpu::Features::empty(),
+            required_features: if has_timestamps {
+                wgpu::Features::TIMESTAMP_QUERY
+            } else {
+                wgpu::Features::empty()
+            },
             required_limits: limits.clone(),
             experimental_features: wgpu::ExperimentalFeatures::disabled(),
             memory_hints: wgpu::MemoryHints::Performance,
@@ -204,6 +222,20 @@ impl GpuBackend {
         if let Some(e) = pollster::block_on(scope.pop()) {
             return Err(device_error("building the WGSL pipelines", e));
         }
+        let timestamps = has_timestamps.then(|| Timestamps {
+            set: device.create_query_set(&wgpu::QuerySetDescriptor {
+                label: Some("batch pass"),
+                ty: wgpu::QueryType::Timestamp,
+                count: 2,
+            }),
+            resolve: device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some("timestamp resolve"),
+                size: 16,
+                usage: wgpu::BufferUsages::QUERY_RESOLVE | wgpu::BufferUsages::COPY_SRC,
+                mapped_at_creation: false,
+            }),
+            period_ns: queue.get_timestamp_period() as f64,
+        });
         let info = BackendInfo {
             kind: BackendKind::Gpu,
             adapter: report.name.clone(),
@@ -222,6 +254,8 @@ impl GpuBackend {
             errors,
             inputs_scratch: Vec::new(),
             last_samples: 0,
+            timestamps,
+            last_kernel_ms: None,
         })
     }
 
@@ -315,7 +349,7 @@ impl GpuBackend {
         let result = buffer("result", result_len, storage | copy);
         let result_staging = buffer(
             "result staging",
-            result_len,
+            result_len + TIMESTAMP_FLOATS,
             wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
         );
         let bind_group = self.bind_group(&params, &inputs, &costs, &weights, &partials, &result);
@@ -645,7 +679,13 @@ impl RolloutBackend for GpuBackend {
         {
             let mut pass = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor {
                 label: Some("batch"),
-                timestamp_writes: None,
+                timestamp_writes: self.timestamps.as_ref().map(|t| {
+                    wgpu::ComputePassTimestampWrites {
+                        query_set: &t.set,
+                        beginning_of_pass_write_index: Some(0),
+                        end_of_pass_write_index: Some(1),
+                    }
+                }),
             });
             pass.set_bind_group(0, &b.bind_group, &[]);
             let p = &self.pipelines;
@@ -661,9 +701,30 @@ impl RolloutBackend for GpuBackend {
         }
         let result_len = RESULT_UPDATE_OFFSET + 4 * n;
         encoder.copy_buffer_to_buffer(&b.result, 0, &b.result_staging, 0, (result_len * 4) as u64);
-        let mut result = [0.0f32; RESULT_UPDATE_OFFSET + 4 * crate::config::MAX_HORIZON];
-        self.submit_and_read(encoder, &b.result_staging, result_len, &mut result)?;
+        let read_len = match &self.timestamps {
+            Some(t) => {
+                encoder.resolve_query_set(&t.set, 0..2, &t.resolve, 0);
+                encoder.copy_buffer_to_buffer(
+                    &t.resolve,
+                    0,
+                    &b.result_staging,
+                    (result_len * 4) as u64,
+                    16,
+                );
+                result_len + TIMESTAMP_FLOATS
+            }
+            None => result_len,
+        };
+        let mut result =
+            [0.0f32; RESULT_UPDATE_OFFSET + 4 * crate::config::MAX_HORIZON + TIMESTAMP_FLOATS];
+        self.submit_and_read(encoder, &b.result_staging, read_len, &mut result)?;
         self.last_samples = k;
+        self.last_kernel_ms = self.timestamps.as_ref().map(|t| {
+            let ticks: [u64; 2] = bytemuck::cast(
+                <[f32; 4]>::try_from(&result[result_len..result_len + 4]).expect("4 floats"),
+            );
+            ticks[1].saturating_sub(ticks[0]) as f64 * t.period_ns * 1e-6
+        });
         let nonfinite = result[3].to_bits();
         let (sum_w, sum_w2) = (result[4] as f64, result[5] as f64);
         let all_nonfinite = nonfinite as usize >= k;
@@ -685,6 +746,10 @@ impl RolloutBackend for GpuBackend {
             },
             nonfinite_samples: nonfinite,
         })
+    }
+
+    fn last_kernel_ms(&self) -> Option<f64> {
+        self.last_kernel_ms
     }
 
     fn last_costs(&mut self, out: &mut [f32]) -> Result<(), BackendError> {
