@@ -1,6 +1,8 @@
 //! The command line: bad input gives one clear line and exit code 2; good input gives the
 //! documented JSON and files.
 
+mod common;
+
 use std::path::PathBuf;
 use std::process::{Command, Output};
 
@@ -334,25 +336,6 @@ fn bench_json_has_one_object_per_backend_and_k() {
     );
 }
 
-/// Decodes a PNG and checks its size and that it is not blank.
-fn assert_real_png(path: &std::path::Path, width: u32, height: u32) {
-    let img = image::open(path)
-        .unwrap_or_else(|e| panic!("{}: {e}", path.display()))
-        .to_rgb8();
-    assert_eq!(img.dimensions(), (width, height), "{}", path.display());
-    let lum: Vec<f64> = img
-        .pixels()
-        .map(|p| (p[0] as f64 + p[1] as f64 + p[2] as f64) / 3.0)
-        .collect();
-    let mean = lum.iter().sum::<f64>() / lum.len() as f64;
-    let var = lum.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / lum.len() as f64;
-    assert!(
-        var > 50.0,
-        "{} looks blank (luminance variance {var})",
-        path.display()
-    );
-}
-
 #[test]
 fn bench_writes_csv_and_a_throughput_plot() {
     let dir = temp_dir("bench-files");
@@ -388,7 +371,7 @@ fn bench_writes_csv_and_a_throughput_plot() {
         .next()
         .unwrap()
         .starts_with("backend,path,adapter,device_type,samples"));
-    assert_real_png(&png, 1000, 640);
+    common::assert_image(&png, (1000, 640), 50.0);
     assert_bad_input(
         &["bench", "--plot", "/tmp/x.jpg"],
         "error: --plot /tmp/x.jpg: must end in .png",
@@ -434,7 +417,7 @@ fn sweep_flies_each_k_and_writes_table_json_and_plot() {
     assert!(std::fs::read_to_string(dir.join("sweep.md"))
         .unwrap()
         .contains("| 256 |"));
-    assert_real_png(&dir.join("sweep.png"), 1000, 640);
+    common::assert_image(&dir.join("sweep.png"), (1000, 640), 50.0);
     assert_bad_input(
         &["sweep", "--samples", "0"],
         "error: invalid value '0' for '--samples <LIST>'",

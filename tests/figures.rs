@@ -1,6 +1,8 @@
 //! The flight's pictures: every file exists, decodes, has its size, is not blank; the
 //! animation has one frame per two steps; nothing half-written is left behind.
 
+mod common;
+
 use image::AnimationDecoder;
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -29,27 +31,8 @@ fn fly_out(name: &str, extra: &[&str]) -> PathBuf {
     dir
 }
 
-/// Luminance variance of an image: a blank (single-colour) picture has none.
-fn variance(img: &image::RgbImage) -> f64 {
-    let lum: Vec<f64> = img
-        .pixels()
-        .map(|p| (p[0] as f64 + p[1] as f64 + p[2] as f64) / 3.0)
-        .collect();
-    let mean = lum.iter().sum::<f64>() / lum.len() as f64;
-    lum.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / lum.len() as f64
-}
-
 fn assert_png(path: &Path, size: (u32, u32)) {
-    let img = image::open(path)
-        .unwrap_or_else(|e| panic!("{}: {e}", path.display()))
-        .to_rgb8();
-    assert_eq!(img.dimensions(), size, "{}", path.display());
-    let v = variance(&img);
-    assert!(
-        v > 100.0,
-        "{} looks blank: luminance variance {v}",
-        path.display()
-    );
+    common::assert_image(path, size, 100.0);
 }
 
 fn gif_frames(path: &Path) -> Vec<image::RgbaImage> {
@@ -82,7 +65,7 @@ fn a_short_flight_writes_every_figure_and_the_animation() {
     for (i, f) in frames.iter().enumerate().step_by(33) {
         assert_eq!(f.dimensions(), (640, 640));
         let rgb = image::DynamicImage::ImageRgba8(f.clone()).to_rgb8();
-        assert!(variance(&rgb) > 50.0, "frame {i} blank");
+        assert!(common::luminance_variance(&rgb) > 50.0, "frame {i} blank");
     }
     // Frames differ: the vehicle moves.
     assert_ne!(frames[10].as_raw(), frames[60].as_raw());

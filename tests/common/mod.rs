@@ -37,3 +37,27 @@ pub fn assert_all_close(what: &str, actual: &[f32], expected: &[f32], rel: f64, 
     }
     worst
 }
+
+/// Luminance variance of an image: a blank (single-colour) picture has none.
+pub fn luminance_variance(img: &image::RgbImage) -> f64 {
+    let lum: Vec<f64> = img
+        .pixels()
+        .map(|p| (p[0] as f64 + p[1] as f64 + p[2] as f64) / 3.0)
+        .collect();
+    let mean = lum.iter().sum::<f64>() / lum.len() as f64;
+    lum.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / lum.len() as f64
+}
+
+/// Asserts `path` decodes as an image of `size` whose luminance variance exceeds `floor`.
+pub fn assert_image(path: &std::path::Path, size: (u32, u32), floor: f64) {
+    let img = image::open(path)
+        .unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+        .to_rgb8();
+    assert_eq!(img.dimensions(), size, "{}", path.display());
+    let v = luminance_variance(&img);
+    assert!(
+        v > floor,
+        "{} looks blank: luminance variance {v}",
+        path.display()
+    );
+}
