@@ -16,6 +16,7 @@ fn rollout(sample: u32) -> f32 {
     let reference_offset = input_reference_offset(rp.horizon);
     var x = load_state(INPUT_STATE_OFFSET);
     var total = 0.0;
+    var collided = false;
     var previous = Control(0.0, 0.0, 0.0, 0.0);
     var applied_thrust = rp.previous_thrust;
     for (var step = 0u; step < rp.horizon; step++) {
@@ -30,9 +31,14 @@ fn rollout(sample: u32) -> f32 {
         if (step > 0u) {
             total += smoothness_cost(u, previous, cp);
         }
+        if (cp.obstacle_count > 0u) {
+            let oc = obstacle_cost(vec3<f32>(x[P], x[P + 1u], x[P + 2u]), f32(step + 1u) * dp.dt, rp.horizon, cp);
+            total += oc.x;
+            collided = collided || oc.y > 0.0;
+        }
         previous = u;
     }
-    var finite = is_finite_f32(total);
+    var finite = is_finite_f32(total) && !collided;
     for (var i = 0u; i < NX; i++) {
         finite = finite && is_finite_f32(x[i]);
     }

@@ -215,6 +215,12 @@ pub struct CostConfig {
     pub heading_min_speed_m_s: f64,
     /// Which reference sample each state is compared with. Default `aligned`.
     pub time_alignment: TimeAlignment,
+    /// The vehicle's radius for obstacle clearance (m): arms of 0.15 m plus props. Default 0.25.
+    pub vehicle_radius_m: f64,
+    /// Safety margin around obstacles (m) inside which the clearance penalty grows. Default 0.5.
+    pub obstacle_margin_m: f64,
+    /// Weight of the clearance penalty `w·(1 − d/margin)²` per step. Default 1000.
+    pub obstacle_weight: f64,
 }
 
 impl Default for CostConfig {
@@ -266,6 +272,9 @@ impl CostConfig {
         non_negative("cost.time_decay", self.time_decay)?;
         finite("cost.stage_floor", self.stage_floor)?;
         non_negative("cost.heading_min_speed_m_s", self.heading_min_speed_m_s)?;
+        non_negative("cost.vehicle_radius_m", self.vehicle_radius_m)?;
+        positive("cost.obstacle_margin_m", self.obstacle_margin_m)?;
+        non_negative("cost.obstacle_weight", self.obstacle_weight)?;
         Ok(())
     }
 
@@ -302,7 +311,13 @@ impl CostConfig {
             time_decay: self.time_decay as f32,
             stage_floor: self.stage_floor as f32,
             heading_min_speed: self.heading_min_speed_m_s as f32,
-            pad: 0.0,
+            obstacle_count: 0,
+            obstacle: [
+                self.vehicle_radius_m as f32,
+                self.obstacle_margin_m as f32,
+                self.obstacle_weight as f32,
+                0.0,
+            ],
         }
     }
 }
@@ -452,6 +467,70 @@ impl ReferenceConfig {
     }
 }
 
+/// The shape of an obstacle.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum ObstacleKind {
+    /// A ball around `position_m`.
+    Sphere,
+    /// A vertical cylinder standing on `position_m` (its base centre), `height_m` tall.
+    Cylinder,
+}
+
+/// One obstacle, static or moving at constant velocity.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ObstacleConfig {
+    /// Sphere or cylinder.
+    pub kind: ObstacleKind,
+    /// Centre (sphere) or base centre (cylinder) at t = 0 (m, world).
+    pub position_m: [f64; 3],
+    /// Velocity (m/s, world). Default still.
+    #[serde(default)]
+    pub velocity_m_s: [f64; 3],
+    /// Radius (m).
+    pub radius_m: f64,
+    /// Height of a cylinder (m); ignored for spheres. Default 0.
+    #[serde(default)]
+    pub height_m: f64,
+}
+
+impl ObstacleConfig {
+    /// The obstacle at time `t` (s), as the kernels read it.
+    pub fn at(&self, t: f64) -> crate::kernels::obstacles::Obstacle {
+        use crate::kernels::obstacles::{Obstacle, CYLINDER, SPHERE};
+        let p = |i: usize| (self.position_m[i] + self.velocity_m_s[i] * t) as f32;
+        let v = |i: usize| self.velocity_m_s[i] as f32;
+        let kind = match self.kind {
+            ObstacleKind::Sphere => SPHERE,
+            ObstacleKind::Cylinder => CYLINDER,
+        };
+        Obstacle {
+            position: [p(0), p(1), p(2), kind],
+            velocity: [v(0), v(1), v(2), self.radius_m as f32],
+            size: [self.height_m as f32, 0.0, 0.0, 0.0],
+        }
+    }
+
+    fn validate(&self, i: usize) -> Result<(), ConfigError> {
+        for k in 0..3 {
+            finite(
+                &format!("obstacles[{i}].position_m[{k}]"),
+                self.position_m[k],
+            )?;
+            finite(
+                &format!("obstacles[{i}].velocity_m_s[{k}]"),
+                self.velocity_m_s[k],
+            )?;
+        }
+        positive(&format!("obstacles[{i}].radius_m"), self.radius_m)?;
+        if self.kind == ObstacleKind::Cylinder {
+            positive(&format!("obstacles[{i}].height_m"), self.height_m)?;
+        }
+        Ok(())
+    }
+}
+
 /// How the simulated world differs from the controller's model. All zero (the default) is
 /// the paper's setting: the plant is the model, with no wind, noise or delay.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -570,6 +649,9 @@ pub struct Scenario {
     pub reference: ReferenceConfig,
     /// How the simulated world differs from the model (none by default).
     pub disturbance: DisturbanceConfig,
+    /// Obstacles, at most 64 (none by default); `[[obstacles]]` tables in TOML.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub obstacles: Vec<ObstacleConfig>,
 }
 
 impl Default for Scenario {
@@ -589,6 +671,19 @@ impl Scenario {
         self.pid.validate()?;
         self.reference.validate()?;
         self.disturbance.validate()?;
+        if self.obstacles.len() > crate::kernels::obstacles::MAX_OBSTACLES {
+            return Err(bad(
+                "obstacles",
+                format!(
+                    "holds at most {} obstacles (got {})",
+                    crate::kernels::obstacles::MAX_OBSTACLES,
+                    self.obstacles.len()
+                ),
+            ));
+        }
+        for (i, o) in self.obstacles.iter().enumerate() {
+            o.validate(i)?;
+        }
         if self.steps() == 0 {
             return Err(bad(
                 "duration_s",
@@ -606,9 +701,12 @@ impl Scenario {
         (self.duration_s / self.model.dt_s).round() as usize
     }
 
-    /// The cost as the kernels read it.
+    /// The cost as the kernels read it, counting this scenario's obstacles.
     pub fn cost_params(&self) -> CostParams {
-        self.cost.to_kernel(self.model.hover_thrust_n())
+        CostParams {
+            obstacle_count: self.obstacles.len() as u32,
+            ..self.cost.to_kernel(self.model.hover_thrust_n())
+        }
     }
 }
 

@@ -75,6 +75,10 @@ pub struct Controller {
     reference_slice: Vec<StateF32>,
     previous_thrust: f32,
     pid: AltitudePid,
+    /// The scenario's obstacles, and their positions at the current step.
+    obstacle_configs: Vec<crate::config::ObstacleConfig>,
+    obstacles: Vec<crate::kernels::obstacles::Obstacle>,
+    dt: f64,
     /// The last batch's inputs, kept only while [`Controller::record_batches`] is on.
     last_batch: Option<SavedBatch>,
     record: bool,
@@ -86,6 +90,7 @@ struct SavedBatch {
     state: StateF32,
     nominal: Vec<ControlF32>,
     reference: Vec<StateF32>,
+    obstacles: Vec<crate::kernels::obstacles::Obstacle>,
     rollout: RolloutParams,
 }
 
@@ -138,6 +143,9 @@ impl Controller {
             previous_thrust: hover,
             pid: AltitudePid::new(scenario.pid.clone(), scenario.model.dt_s),
             last_batch: None,
+            obstacle_configs: scenario.obstacles.clone(),
+            obstacles: scenario.obstacles.iter().map(|o| o.at(0.0)).collect(),
+            dt: scenario.model.dt_s,
             record: false,
         })
     }
@@ -170,10 +178,11 @@ impl Controller {
                 &b.state,
                 &b.nominal,
                 &b.reference,
+                &b.obstacles,
                 rp,
                 &self.dynamics,
                 &self.cost,
-                |_, x| positions.push([x[0], x[1], x[2]]),
+                |_, x: &StateF32| positions.push([x[0], x[1], x[2]]),
             );
             RolloutTrace {
                 sample,
@@ -240,10 +249,15 @@ impl Controller {
         }
         let x = measured.to_f32();
         reference.slice_into(i, &mut self.reference_slice);
+        let now = i as f64 * self.dt;
+        for (o, c) in self.obstacles.iter_mut().zip(&self.obstacle_configs) {
+            *o = c.at(now);
+        }
         let batch = RolloutBatch {
             state: &x,
             nominal: &self.nominal,
             reference: &self.reference_slice,
+            obstacles: &self.obstacles,
             rollout: self.rollout_params(),
             dynamics: self.dynamics,
             cost: self.cost,
@@ -256,12 +270,14 @@ impl Controller {
                 state: x,
                 nominal: Vec::new(),
                 reference: Vec::new(),
+                obstacles: Vec::new(),
                 rollout: batch.rollout,
             });
             saved.state = x;
             saved.rollout = batch.rollout;
             saved.nominal.clone_from(&self.nominal);
             saved.reference.clone_from(&self.reference_slice);
+            saved.obstacles.clone_from(&self.obstacles);
         }
         let kept = weights.all_nonfinite(self.samples)
             || self.update.iter().flatten().any(|v| !v.is_finite());

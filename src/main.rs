@@ -197,6 +197,10 @@ struct FlyArgs {
     /// --config, only the reference shape. Default: circle.
     #[arg(long, value_enum)]
     trajectory: Option<Preset>,
+    /// A TOML file of `[[obstacles]]` tables (spheres and cylinders, static or moving) that
+    /// replaces the scenario's obstacles.
+    #[arg(long, value_name = "FILE")]
+    obstacles: Option<PathBuf>,
     /// Flight length in seconds. Default: the scenario's (400 for the presets).
     #[arg(long, value_name = "S", allow_negative_numbers = true, value_parser = positive_number)]
     duration: Option<f64>,
@@ -491,7 +495,13 @@ fn fly_scenario(
             scenario.model.dt_s,
         );
         figures::tracking(&dir.join("tracking.png"), &records).map_err(runtime)?;
-        figures::path(&dir.join("path.png"), &records, &reference).map_err(runtime)?;
+        figures::path(
+            &dir.join("path.png"),
+            &records,
+            &reference,
+            &scenario.obstacles,
+        )
+        .map_err(runtime)?;
         figures::controls(&dir.join("controls.png"), &records, &scenario.model).map_err(runtime)?;
         let still_snaps: Vec<_> = snapshots
             .iter()
@@ -500,8 +510,14 @@ fn fly_scenario(
             .collect();
         figures::rollouts(&dir.join("rollouts.png"), &still_snaps, &records).map_err(runtime)?;
         if animate {
-            figures::flight_gif(&dir.join("flight.gif"), &records, &snapshots, &reference)
-                .map_err(runtime)?;
+            figures::flight_gif(
+                &dir.join("flight.gif"),
+                &records,
+                &snapshots,
+                &reference,
+                &scenario.obstacles,
+            )
+            .map_err(runtime)?;
         }
     }
     Ok(summary)
@@ -518,6 +534,10 @@ fn run_fly(args: FlyArgs) -> Result<(), Failure> {
         }
         None => args.trajectory.unwrap_or(Preset::Circle).scenario(),
     };
+    if let Some(file) = &args.obstacles {
+        scenario.obstacles = quadmppi::scenario_file::load_obstacles(file)
+            .map_err(|e| usage(format!("--obstacles: {e}")))?;
+    }
     if let Some(d) = args.duration {
         scenario.duration_s = d;
     }

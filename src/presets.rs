@@ -105,6 +105,9 @@ impl Preset {
                 stage_floor: 0.1,
                 heading_min_speed_m_s: 0.1,
                 time_alignment: TimeAlignment::Aligned,
+                vehicle_radius_m: 0.25,
+                obstacle_margin_m: 0.5,
+                obstacle_weight: 1000.0,
             },
             mppi: MppiConfig {
                 samples: 500,
@@ -120,6 +123,7 @@ impl Preset {
                 ..ReferenceConfig::default()
             },
             disturbance: crate::config::DisturbanceConfig::default(),
+            obstacles: Vec::new(),
         }
     }
 }

@@ -91,6 +91,29 @@ pub fn load(path: &Path) -> Result<Scenario, ScenarioError> {
     parse(&text, &file)
 }
 
+/// A file of obstacles alone: `[[obstacles]]` tables, as in a scenario file.
+#[derive(serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+struct ObstacleFile {
+    obstacles: Vec<crate::config::ObstacleConfig>,
+}
+
+/// Reads the `[[obstacles]]` tables of the file at `path` (for `fly --obstacles FILE`).
+pub fn load_obstacles(path: &Path) -> Result<Vec<crate::config::ObstacleConfig>, ScenarioError> {
+    let file = path.display().to_string();
+    let text = std::fs::read_to_string(path).map_err(|e| ScenarioError {
+        file: file.clone(),
+        line: None,
+        message: format!("cannot read: {e}"),
+    })?;
+    let parsed: ObstacleFile = toml::from_str(&text).map_err(|e| ScenarioError {
+        file: file.clone(),
+        line: e.span().map(|s| line_of(&text, s.start)),
+        message: e.message().trim().replace('\n', " "),
+    })?;
+    Ok(parsed.obstacles)
+}
+
 /// The scenario as TOML, every field written out.
 pub fn to_toml(s: &Scenario) -> String {
     toml::to_string(s).expect("a Scenario always serialises")

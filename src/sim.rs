@@ -202,6 +202,15 @@ pub struct FlightSummary {
     pub safe_action_steps: u64,
     /// Plant steps that went non-finite and kept the previous state.
     pub plant_nonfinite_steps: u64,
+    /// Plant steps inside any obstacle grown by the vehicle radius.
+    pub collisions: u64,
+    /// Least clearance between the vehicle (its radius included) and any obstacle (m);
+    /// absent without obstacles.
+    pub min_clearance_m: Option<f64>,
+    /// RMS position error after loop 1 over the steps whose reference point is clear of
+    /// every obstacle zone (obstacle + vehicle radius + margin + 0.5 m); absent without
+    /// obstacles or when no step is clear.
+    pub rms_position_error_outside_obstacle_zones_m: Option<f64>,
     /// Noise seed.
     pub seed: u64,
     /// `aligned` or `lagged`.
@@ -266,6 +275,9 @@ pub fn fly_with_snapshots(
     let (mut sum_sq_late, mut max_late, mut n_late) = (0.0f64, 0.0f64, 0usize);
     let (mut speed_sum, mut ess_sum) = (0.0f64, 0.0f64);
     let (mut nonfinite_samples, mut kept_nominal_steps, mut safe_action_steps) = (0u64, 0u64, 0u64);
+    let (mut collisions, mut min_clearance, mut clear_sq, mut clear_n) =
+        (0u64, f64::INFINITY, 0.0f64, 0usize);
+    let zone = scenario.cost.vehicle_radius_m + scenario.cost.obstacle_margin_m + 0.5;
     let mut diverged = false;
     let started = Instant::now();
     for i in 0..steps {
@@ -298,6 +310,29 @@ pub fn fly_with_snapshots(
             sum_sq_late += err * err;
             max_late = max_late.max(err);
             n_late += 1;
+        }
+        if !scenario.obstacles.is_empty() {
+            let p = plant.state.p;
+            let (pv, rv) = (
+                [p.x as f32, p.y as f32, p.z as f32],
+                [r.p.x as f32, r.p.y as f32, r.p.z as f32],
+            );
+            let (mut vehicle, mut reference_clear) = (f64::INFINITY, true);
+            for o in &scenario.obstacles {
+                let k = o.at(t);
+                vehicle = vehicle.min(
+                    crate::kernels::obstacles::obstacle_distance(pv, 0.0, &k) as f64
+                        - scenario.cost.vehicle_radius_m,
+                );
+                reference_clear &=
+                    crate::kernels::obstacles::obstacle_distance(rv, 0.0, &k) as f64 > zone;
+            }
+            collisions += u64::from(vehicle < 0.0);
+            min_clearance = min_clearance.min(vehicle);
+            if reference_clear && t > period + 1e-9 {
+                clear_sq += err * err;
+                clear_n += 1;
+            }
         }
         speed_sum += plant.state.v.norm();
         ess_sum += out.stats.effective_sample_size as f64;
@@ -357,6 +392,10 @@ pub fn fly_with_snapshots(
         kept_nominal_steps,
         safe_action_steps,
         plant_nonfinite_steps: plant.nonfinite_steps,
+        collisions,
+        min_clearance_m: min_clearance.is_finite().then_some(min_clearance),
+        rms_position_error_outside_obstacle_zones_m: (clear_n > 0)
+            .then(|| (clear_sq / clear_n as f64).sqrt()),
         seed: scenario.mppi.seed,
         time_alignment: scenario.cost.time_alignment,
         weighting: scenario.mppi.weighting,

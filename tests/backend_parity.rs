@@ -25,6 +25,7 @@ struct Fixture {
     nominal: Vec<ControlF32>,
     reference: Vec<StateF32>,
     scenario: quadmppi::config::Scenario,
+    obstacles: Vec<quadmppi::kernels::obstacles::Obstacle>,
 }
 
 impl Fixture {
@@ -57,7 +58,41 @@ impl Fixture {
             nominal,
             reference,
             scenario,
+            obstacles: Vec::new(),
         }
+    }
+
+    /// Puts a sphere on the reference 0.5 s ahead, a cylinder beside it 0.8 s ahead and a
+    /// sphere crossing the path, so some rollouts collide and some pass inside the margin.
+    fn with_obstacles(mut self) -> Self {
+        use quadmppi::config::{ObstacleConfig, ObstacleKind};
+        let at = |j: usize| self.reference[j];
+        let (a, b, c) = (at(10), at(16), at(6));
+        self.scenario.obstacles = vec![
+            ObstacleConfig {
+                kind: ObstacleKind::Sphere,
+                position_m: [a[0] as f64, a[1] as f64, a[2] as f64],
+                velocity_m_s: [0.0; 3],
+                radius_m: 0.3,
+                height_m: 0.0,
+            },
+            ObstacleConfig {
+                kind: ObstacleKind::Cylinder,
+                position_m: [b[0] as f64 + 0.6, b[1] as f64, 0.0],
+                velocity_m_s: [0.0; 3],
+                radius_m: 0.25,
+                height_m: 5.0,
+            },
+            ObstacleConfig {
+                kind: ObstacleKind::Sphere,
+                position_m: [c[0] as f64 - 1.0, c[1] as f64, c[2] as f64],
+                velocity_m_s: [2.0, 0.0, 0.0],
+                radius_m: 0.2,
+                height_m: 0.0,
+            },
+        ];
+        self.obstacles = self.scenario.obstacles.iter().map(|o| o.at(0.0)).collect();
+        self
     }
 
     fn batch(&self, iteration: u64) -> RolloutBatch<'_> {
@@ -66,6 +101,7 @@ impl Fixture {
             state: &self.state,
             nominal: &self.nominal,
             reference: &self.reference,
+            obstacles: &self.obstacles,
             rollout: RolloutParams {
                 samples: m.samples as u32,
                 horizon: m.horizon as u32,
@@ -206,8 +242,11 @@ fn stage_cost_matches_on_random_cases() {
 
 /// Every sample's cost against the scalar kernel, and the update against the CPU reduction
 /// of the backend's own costs; then the update against the CPU backend's.
-fn check_batch(backend: &mut dyn RolloutBackend, weighting: Weighting) {
+fn check_batch(backend: &mut dyn RolloutBackend, weighting: Weighting, obstacles: bool) {
     let mut f = Fixture::new(Preset::Figure8, 3000, 6);
+    if obstacles {
+        f = f.with_obstacles();
+    }
     f.scenario.mppi.weighting = weighting;
     if weighting == Weighting::Plain {
         f.scenario.mppi.lambda = 40.0;
@@ -226,6 +265,7 @@ fn check_batch(backend: &mut dyn RolloutBackend, weighting: Weighting) {
                 batch.state,
                 batch.nominal,
                 batch.reference,
+                batch.obstacles,
                 &batch.rollout,
                 &batch.dynamics,
                 &batch.cost,
@@ -291,11 +331,47 @@ fn check_batch(backend: &mut dyn RolloutBackend, weighting: Weighting) {
 #[test]
 fn batch_costs_and_update_match_on_every_backend() {
     for weighting in [Weighting::Normalized, Weighting::Plain] {
-        check_batch(&mut CpuBackend::new(), weighting);
+        check_batch(&mut CpuBackend::new(), weighting, false);
         if let Some(mut gpu) = gpu_backend() {
-            check_batch(&mut gpu, weighting);
+            check_batch(&mut gpu, weighting, false);
         }
     }
+}
+
+#[test]
+fn obstacle_costs_match_on_every_backend() {
+    // Lanes and WGSL against the scalar twin, with rollouts that collide and that pass
+    // inside the margin.
+    check_batch(&mut CpuBackend::new(), Weighting::Normalized, true);
+    check_batch(
+        &mut CpuBackend::with_path(quadmppi::backend::cpu::CpuPath::Scalar, 1),
+        Weighting::Normalized,
+        true,
+    );
+    if let Some(mut gpu) = gpu_backend() {
+        check_batch(&mut gpu, Weighting::Normalized, true);
+    }
+    // The obstacles are really in play: some rollouts collide, the rest pay the margin.
+    let f = Fixture::new(Preset::Figure8, 3000, 6).with_obstacles();
+    let batch = f.batch(9);
+    let mut b = CpuBackend::new();
+    let mut update = vec![[0.0f32; 4]; 20];
+    let stats = b.run_batch(&batch, &mut update).unwrap();
+    let free = Fixture::new(Preset::Figure8, 3000, 6);
+    let stats_free = CpuBackend::new()
+        .run_batch(&free.batch(9), &mut update)
+        .unwrap();
+    println!(
+        "obstacles: {} of 3000 rollouts collide; min cost {} (free {})",
+        stats.nonfinite_samples, stats.min_cost, stats_free.min_cost
+    );
+    assert!(
+        stats.nonfinite_samples > 0 && stats.nonfinite_samples < 3000,
+        "{}",
+        stats.nonfinite_samples
+    );
+    assert_eq!(stats_free.nonfinite_samples, 0);
+    assert!(stats.min_cost > stats_free.min_cost);
 }
 
 /// A 60 s circle on `backend`: (RMS, max) position error.

@@ -23,6 +23,7 @@ fn batch_for<'a>(
         state,
         nominal,
         reference,
+        obstacles: &[],
         rollout: RolloutParams {
             samples: samples as u32,
             horizon: 20,

@@ -12,11 +12,12 @@ use std::mem::{offset_of, size_of};
 use wgpu::naga;
 
 /// The shared files, in the order they are concatenated in front of each stage.
-const SHARED: [&str; 4] = [
+const SHARED: [&str; 5] = [
     "shaders/shared/rng.wgsl",
     "shaders/shared/dynamics.wgsl",
     "shaders/shared/cost.wgsl",
     "shaders/shared/batch.wgsl",
+    "shaders/shared/obstacles.wgsl",
 ];
 
 fn source(stage: &str) -> String {
@@ -131,7 +132,8 @@ fn check_shared_layouts(module: &naga::Module) {
             time_decay,
             stage_floor,
             heading_min_speed,
-            pad,
+            obstacle_count,
+            obstacle,
         ]
     );
     assert_same_layout!(
@@ -163,7 +165,7 @@ fn check_shared_layouts(module: &naga::Module) {
 
     // The contract's numbers, independent of the Rust structs.
     assert_eq!(struct_layout(module, "DynamicsParams").0, 48);
-    assert_eq!(struct_layout(module, "CostParams").0, 160);
+    assert_eq!(struct_layout(module, "CostParams").0, 176);
     assert_eq!(
         offset_of_member(module, "CostParams", "progress_thresholds"),
         64
@@ -176,10 +178,10 @@ fn check_shared_layouts(module: &naga::Module) {
     assert_eq!(struct_layout(module, "RolloutParams").0, 48);
     assert_eq!(offset_of_member(module, "RolloutParams", "sigma"), 32);
     assert_eq!(struct_layout(module, "ReduceParams").0, 16);
-    assert_eq!(struct_layout(module, "BatchParams").0, 272);
+    assert_eq!(struct_layout(module, "BatchParams").0, 288);
     assert_eq!(offset_of_member(module, "BatchParams", "dynamics"), 48);
     assert_eq!(offset_of_member(module, "BatchParams", "cost"), 96);
-    assert_eq!(offset_of_member(module, "BatchParams", "reduce"), 256);
+    assert_eq!(offset_of_member(module, "BatchParams", "reduce"), 272);
 }
 
 /// Every binding of group 0 has the kind the one explicit bind group layout gives it:

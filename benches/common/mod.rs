@@ -41,6 +41,7 @@ impl Inputs {
             state: &self.state,
             nominal: &self.nominal,
             reference: &self.reference,
+            obstacles: &[],
             rollout: RolloutParams {
                 samples: samples as u32,
                 horizon: self.nominal.len() as u32,

@@ -4,10 +4,11 @@
 // Concatenated after `shaders/shared/cost.wgsl` (uses DynamicsParams, CostParams,
 // normal4, State, Control). Every entry point of both modules uses this one bind group:
 //
-//   binding 0  uniform             BatchParams (272 bytes)
+//   binding 0  uniform             BatchParams (288 bytes)
 //   binding 1  storage, read       inputs:   [0, 13) start state, [13, 16) unused,
 //                                  [16, 16 + 4N) nominal controls (4 per step),
-//                                  [16 + 4N, 16 + 4N + 13(N + 1)) reference samples
+//                                  [16 + 4N, 16 + 4N + 13(N + 1)) reference samples,
+//                                  then 12 floats per obstacle (shared/obstacles.wgsl)
 //   binding 2  storage, read_write costs:    K rollout costs
 //   binding 3  storage, read_write weights:  K unnormalised weights
 //   binding 4  storage, read_write partials: per-workgroup partial results, G = groups:
@@ -53,7 +54,7 @@ struct ReduceParams {
     pad: u32,
 }
 
-// Everything one batch reads (272 bytes).
+// Everything one batch reads (288 bytes).
 struct BatchParams {
     rollout: RolloutParams,
     dynamics: DynamicsParams,

@@ -43,8 +43,10 @@ struct CostParams {
     stage_floor: f32,
     // Least speed (m/s) of both the state and the reference for the heading reward.
     heading_min_speed: f32,
-    // Padding to a 16-byte multiple.
-    pad: f32,
+    // Number of obstacles in use (shaders/shared/obstacles.wgsl).
+    obstacle_count: u32,
+    // Obstacle terms: vehicle radius (m), safety margin (m), clearance-penalty weight, unused.
+    obstacle: vec4<f32>,
 }
 
 // Threshold of progressive level `i` (Rust: `CostParams::threshold`).

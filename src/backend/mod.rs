@@ -25,6 +25,8 @@ pub struct RolloutBatch<'a> {
     pub nominal: &'a [ControlF32],
     /// The reference slice, N + 1 samples from the current time on.
     pub reference: &'a [StateF32],
+    /// Obstacles at the current time (`cost.obstacle_count` of them are used).
+    pub obstacles: &'a [crate::kernels::obstacles::Obstacle],
     /// Sample count, horizon, seed, iteration, noise σ, previous thrust.
     pub rollout: RolloutParams,
     /// The model.
@@ -41,6 +43,16 @@ impl RolloutBatch<'_> {
     /// Checks that the slices hold what the horizon needs and `update` can take it.
     pub fn check_lengths(&self, update_len: usize) -> Result<(), BackendError> {
         let n = self.rollout.horizon as usize;
+        let max_obstacles = crate::kernels::obstacles::MAX_OBSTACLES;
+        if self.obstacles.len() < self.cost.obstacle_count as usize
+            || self.obstacles.len() > max_obstacles
+        {
+            return Err(BackendError::TooLarge(format!(
+                "batch counts {} obstacles but holds {} (at most {max_obstacles})",
+                self.cost.obstacle_count,
+                self.obstacles.len()
+            )));
+        }
         if n > crate::config::MAX_HORIZON
             || self.nominal.len() < n
             || self.reference.len() < n + 1

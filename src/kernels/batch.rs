@@ -50,10 +50,10 @@ pub struct BatchParams {
     pub reduce: ReduceParams,
 }
 
-const _: () = assert!(core::mem::size_of::<BatchParams>() == 272);
+const _: () = assert!(core::mem::size_of::<BatchParams>() == 288);
 const _: () = assert!(core::mem::offset_of!(BatchParams, dynamics) == 48);
 const _: () = assert!(core::mem::offset_of!(BatchParams, cost) == 96);
-const _: () = assert!(core::mem::offset_of!(BatchParams, reduce) == 256);
+const _: () = assert!(core::mem::offset_of!(BatchParams, reduce) == 272);
 
 /// Offset (floats) of the start state in the inputs buffer.
 pub const INPUT_STATE_OFFSET: usize = 0;
@@ -65,9 +65,14 @@ pub fn input_reference_offset(n: usize) -> usize {
     INPUT_NOMINAL_OFFSET + 4 * n
 }
 
-/// Length (floats) of the inputs buffer for horizon `n`.
-pub fn input_len(n: usize) -> usize {
+/// Offset (floats) of the obstacles in the inputs buffer for horizon `n`.
+pub fn input_obstacle_offset(n: usize) -> usize {
     input_reference_offset(n) + 13 * (n + 1)
+}
+
+/// Length (floats) of the inputs buffer for horizon `n` and `obstacles` obstacles.
+pub fn input_len(n: usize, obstacles: usize) -> usize {
+    input_obstacle_offset(n) + super::obstacles::OBSTACLE_FLOATS * obstacles
 }
 
 /// Offset (floats) of the update in the result buffer.

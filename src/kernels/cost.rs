@@ -43,11 +43,13 @@ pub struct CostParams {
     pub stage_floor: f32,
     /// Least speed (m/s) of both the state and the reference for the heading reward.
     pub heading_min_speed: f32,
-    /// Padding to a 16-byte multiple.
-    pub pad: f32,
+    /// Number of obstacles in use (`kernels::obstacles`).
+    pub obstacle_count: u32,
+    /// Obstacle terms: vehicle radius (m), safety margin (m), clearance-penalty weight, unused.
+    pub obstacle: [f32; 4],
 }
 
-const _: () = assert!(core::mem::size_of::<CostParams>() == 160);
+const _: () = assert!(core::mem::size_of::<CostParams>() == 176);
 
 impl CostParams {
     /// Threshold of progressive level `i`.

@@ -8,6 +8,7 @@
 //! | `rollout.rs` | `shaders/rollout.wgsl` |
 //! | `reduce.rs` | `shaders/reduce.wgsl` |
 //! | `batch.rs` | `shaders/shared/batch.wgsl` (layout only) |
+//! | `obstacles.rs` | `shaders/shared/obstacles.wgsl` |
 
 // Index loops and long argument lists mirror the WGSL twins line for line, which is the point.
 #![allow(clippy::needless_range_loop)]
@@ -16,6 +17,7 @@
 pub mod batch;
 pub mod cost;
 pub mod dynamics;
+pub mod obstacles;
 pub mod reduce;
 pub mod rng;
 pub mod rollout;

@@ -4,6 +4,7 @@
 
 use super::cost::{reference_index, smoothness_cost, stage_cost, CostParams};
 use super::dynamics::{clip_control, rk4_step, DynamicsParams};
+use super::obstacles::{obstacle_cost, Obstacle};
 use super::rng::normal4;
 use crate::state::{ControlF32, StateF32};
 use bytemuck::{Pod, Zeroable};
@@ -52,9 +53,11 @@ pub fn sample_noise(rp: &RolloutParams, sample: u32, step: u32) -> ControlF32 {
     ]
 }
 
-/// The total cost of one rollout; `f32::INFINITY` when any part of it is not finite.
+/// The total cost of one rollout; `f32::INFINITY` when any part of it is not finite or it
+/// collides with an obstacle.
 ///
-/// `nominal` holds N controls and `reference` N + 1 samples (the current one first).
+/// `nominal` holds N controls and `reference` N + 1 samples (the current one first);
+/// `obstacles` are at the batch's time, the first `cp.obstacle_count` of them in use.
 /// `visit` sees every state reached, with its step, so callers can record trajectories
 /// without a second integration; pass `|_, _| {}` when they need none.
 #[inline(always)]
@@ -63,6 +66,7 @@ pub fn rollout(
     x0: &StateF32,
     nominal: &[ControlF32],
     reference: &[StateF32],
+    obstacles: &[Obstacle],
     rp: &RolloutParams,
     dp: &DynamicsParams,
     cp: &CostParams,
@@ -70,6 +74,7 @@ pub fn rollout(
 ) -> f32 {
     let mut x = *x0;
     let mut total = 0.0f32;
+    let mut collided = false;
     let mut previous = [0.0f32; 4];
     let mut applied_thrust = rp.previous_thrust;
     for step in 0..rp.horizon {
@@ -91,9 +96,15 @@ pub fn rollout(
         if step > 0 {
             total += smoothness_cost(&u, &previous, cp);
         }
+        if cp.obstacle_count > 0 {
+            let (c, hit) =
+                obstacle_cost([x[0], x[1], x[2]], (step + 1) as f32 * dp.dt, obstacles, cp);
+            total += c;
+            collided |= hit;
+        }
         previous = u;
     }
-    if total.is_finite() && x.iter().all(|v| v.is_finite()) {
+    if !collided && total.is_finite() && x.iter().all(|v| v.is_finite()) {
         total
     } else {
         f32::INFINITY

@@ -4,7 +4,7 @@
 //! file under a temporary name renamed into place.
 
 use super::plot::{register_font, COLORS};
-use crate::config::ModelConfig;
+use crate::config::{ModelConfig, ObstacleConfig, ObstacleKind};
 use crate::controller::BatchSnapshot;
 use crate::reference::Reference;
 use crate::sim::StepRecord;
@@ -239,11 +239,14 @@ fn plane_panel(
         .map_err(err)?;
     for (label, color, pts) in paths {
         let c = *color;
-        chart
+        let s = chart
             .draw_series(LineSeries::new(pts.iter().copied(), c.stroke_width(2)))
-            .map_err(err)?
-            .label(*label)
-            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2)));
+            .map_err(err)?;
+        if !label.is_empty() {
+            s.label(*label).legend(move |(x, y)| {
+                PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2))
+            });
+        }
     }
     chart
         .configure_series_labels()
@@ -256,7 +259,42 @@ fn plane_panel(
 }
 
 /// `path.png`: the flown path over the reference, from above (x–y) and from the side (x–z).
-pub fn path(target: &Path, records: &[StepRecord], reference: &Reference) -> Result<(), String> {
+/// Outline of an obstacle at time `t`: from above (x–y), or from the side (x–z) with `side`.
+fn obstacle_outline(o: &ObstacleConfig, t: f64, side: bool) -> Vec<(f64, f64)> {
+    let c = [0, 1, 2].map(|i| o.position_m[i] + o.velocity_m_s[i] * t);
+    let r = o.radius_m;
+    let ring = |cx: f64, cy: f64| {
+        (0..=32)
+            .map(|k| {
+                let a = std::f64::consts::TAU * k as f64 / 32.0;
+                (cx + r * a.cos(), cy + r * a.sin())
+            })
+            .collect()
+    };
+    match (side, o.kind) {
+        (false, _) => ring(c[0], c[1]),
+        (true, ObstacleKind::Sphere) => ring(c[0], c[2]),
+        (true, ObstacleKind::Cylinder) => {
+            let (z0, z1) = (c[2], c[2] + o.height_m);
+            vec![
+                (c[0] - r, z0),
+                (c[0] + r, z0),
+                (c[0] + r, z1),
+                (c[0] - r, z1),
+                (c[0] - r, z0),
+            ]
+        }
+    }
+}
+
+/// `path.png`: the flown path over the reference, from above (x–y) and from the side (x–z),
+/// with the obstacles where they stand at t = 0 (red).
+pub fn path(
+    target: &Path,
+    records: &[StepRecord],
+    reference: &Reference,
+    obstacles: &[ObstacleConfig],
+) -> Result<(), String> {
     render_png(target, (1200, 600), |root| {
         let panels = root.split_evenly((1, 2));
         let flown =
@@ -274,20 +312,43 @@ pub fn path(target: &Path, records: &[StepRecord], reference: &Reference) -> Res
             "top view",
             ("x (m)", "y (m)"),
             &[
-                ("flown", COLORS[0], flown(&|r| (r.state.p.x, r.state.p.y))),
-                ("reference", BLACK, refp(&|s| (s.p.x, s.p.y))),
-            ],
+                vec![
+                    ("flown", COLORS[0], flown(&|r| (r.state.p.x, r.state.p.y))),
+                    ("reference", BLACK, refp(&|s| (s.p.x, s.p.y))),
+                ],
+                outlines(obstacles, false),
+            ]
+            .concat(),
         )?;
         plane_panel(
             &panels[1],
             "side view",
             ("x (m)", "z (m)"),
             &[
-                ("flown", COLORS[0], flown(&|r| (r.state.p.x, r.state.p.z))),
-                ("reference", BLACK, refp(&|s| (s.p.x, s.p.z))),
-            ],
+                vec![
+                    ("flown", COLORS[0], flown(&|r| (r.state.p.x, r.state.p.z))),
+                    ("reference", BLACK, refp(&|s| (s.p.x, s.p.z))),
+                ],
+                outlines(obstacles, true),
+            ]
+            .concat(),
         )
     })
+}
+
+/// The obstacles' outlines at t = 0 as red paths, the first one labelled.
+fn outlines(obstacles: &[ObstacleConfig], side: bool) -> Vec<PlanePath<'static>> {
+    obstacles
+        .iter()
+        .enumerate()
+        .map(|(i, o)| {
+            (
+                if i == 0 { "obstacles" } else { "" },
+                RED,
+                obstacle_outline(o, 0.0, side),
+            )
+        })
+        .collect()
 }
 
 /// Colour of the i-th best of n rollouts: green (best) to red (worst shown).
@@ -405,6 +466,7 @@ pub fn flight_gif(
     records: &[StepRecord],
     snapshots: &[(usize, BatchSnapshot)],
     reference: &Reference,
+    obstacles: &[ObstacleConfig],
 ) -> Result<(), String> {
     register_font();
     super::atomic::write_via_temporary(target, |tmp| {
@@ -461,6 +523,14 @@ pub fn flight_gif(
             let snap = snaps.peek().filter(|(s, _)| *s == r.step).map(|(_, s)| s);
             if let Some(snap) = snap {
                 draw_snapshot(&mut chart, snap)?;
+            }
+            for o in obstacles {
+                chart
+                    .draw_series(LineSeries::new(
+                        obstacle_outline(o, r.t, false),
+                        RED.stroke_width(2),
+                    ))
+                    .map_err(err)?;
             }
             let trail: Vec<(f64, f64)> = records[i.saturating_sub(TRAIL)..=i]
                 .iter()

@@ -10,9 +10,10 @@
 
 use crate::kernels::cost::{reference_index, CostParams};
 use crate::kernels::dynamics::DynamicsParams;
+use crate::kernels::obstacles::{Obstacle, SPHERE};
 use crate::kernels::rollout::RolloutParams;
 use crate::state::{ControlF32, StateF32, NX, P, Q, V, W};
-use wide::{f32x8, i32x8, u32x8, CmpEq, CmpGt, CmpLt};
+use wide::{f32x8, i32x8, u32x8, CmpEq, CmpGt, CmpLe, CmpLt};
 
 /// Samples per lane group.
 pub const LANES: usize = 8;
@@ -357,6 +358,49 @@ pub fn smoothness_cost_x8(u: &ControlX8, u_prev: &ControlX8, c: &CostParams) -> 
     s
 }
 
+/// `obstacle_distance` on eight lanes.
+#[inline(always)]
+fn obstacle_distance_x8(p: [f32x8; 3], t: f32, o: &Obstacle) -> f32x8 {
+    let s = f32x8::splat;
+    let cx = o.position[0] + o.velocity[0] * t;
+    let cy = o.position[1] + o.velocity[1] * t;
+    let cz = o.position[2] + o.velocity[2] * t;
+    let r = s(o.velocity[3]);
+    let (dx, dy, dz) = (p[0] - s(cx), p[1] - s(cy), p[2] - s(cz));
+    if o.position[3] == SPHERE {
+        return (dx * dx + dy * dy + dz * dz).sqrt() - r;
+    }
+    let radial = (dx * dx + dy * dy).sqrt() - r;
+    let vertical = (-dz).max(dz - s(o.size[0]));
+    let inside = radial.cmp_le(f32x8::ZERO) & vertical.cmp_le(f32x8::ZERO);
+    let a = radial.max(f32x8::ZERO);
+    let b = vertical.max(f32x8::ZERO);
+    inside.blend(radial.max(vertical), (a * a + b * b).sqrt())
+}
+
+/// `obstacle_cost` on eight lanes: the cost and the lanes that collide (a mask).
+#[inline(always)]
+pub fn obstacle_cost_x8(
+    p: [f32x8; 3],
+    t: f32,
+    obstacles: &[Obstacle],
+    c: &CostParams,
+) -> (f32x8, f32x8) {
+    let s = f32x8::splat;
+    let (vehicle_radius, margin, weight) = (s(c.obstacle[0]), s(c.obstacle[1]), s(c.obstacle[2]));
+    let mut cost = f32x8::ZERO;
+    let mut collided = f32x8::ZERO;
+    for o in obstacles.iter().take(c.obstacle_count as usize) {
+        let d = obstacle_distance_x8(p, t, o) - vehicle_radius;
+        let hit = d.cmp_lt(f32x8::ZERO);
+        let near = !hit & d.cmp_lt(margin);
+        let x = s(1.0) - d / margin;
+        cost += near.blend(weight * x * x, f32x8::ZERO);
+        collided |= hit;
+    }
+    (cost, collided)
+}
+
 /// Per-step constants of a batch, computed once per batch instead of once per lane group.
 pub struct StepConstants {
     /// exp(−decay·j) per horizon step.
@@ -379,6 +423,7 @@ pub fn rollout_x8(
     x0: &StateF32,
     nominal: &[ControlF32],
     reference: &[StateF32],
+    obstacles: &[Obstacle],
     rp: &RolloutParams,
     dp: &DynamicsParams,
     cp: &CostParams,
@@ -386,6 +431,7 @@ pub fn rollout_x8(
 ) -> [f32; LANES] {
     let mut x: StateX8 = core::array::from_fn(|i| f32x8::splat(x0[i]));
     let mut total = f32x8::ZERO;
+    let mut collided = f32x8::ZERO;
     let mut previous = [f32x8::ZERO; 4];
     let mut applied_thrust = f32x8::splat(rp.previous_thrust);
     let iteration = rp.iteration();
@@ -410,9 +456,19 @@ pub fn rollout_x8(
         if step > 0 {
             total += smoothness_cost_x8(&u, &previous, cp);
         }
+        if cp.obstacle_count > 0 {
+            let (c, hit) = obstacle_cost_x8(
+                [x[P], x[P + 1], x[P + 2]],
+                (step + 1) as f32 * dp.dt,
+                obstacles,
+                cp,
+            );
+            total += c;
+            collided |= hit;
+        }
         previous = u;
     }
-    let mut finite = total.is_finite();
+    let mut finite = total.is_finite() & !collided;
     for xi in &x {
         finite &= xi.is_finite();
     }

@@ -11,8 +11,8 @@ pub mod shaders;
 
 use super::{BackendError, BackendInfo, BackendKind, RolloutBackend, RolloutBatch};
 use crate::kernels::batch::{
-    input_len, input_reference_offset, partials_len, BatchParams, ReduceParams,
-    INPUT_NOMINAL_OFFSET, RESULT_UPDATE_OFFSET,
+    input_len, input_obstacle_offset, input_reference_offset, partials_len, BatchParams,
+    ReduceParams, INPUT_NOMINAL_OFFSET, RESULT_UPDATE_OFFSET,
 };
 use crate::kernels::reduce::WeightStats;
 use crate::state::{ControlF32, NX};
@@ -342,7 +342,11 @@ impl GpuBackend {
             mapped_at_creation: false,
         });
         let result_len = RESULT_UPDATE_OFFSET + 4 * horizon;
-        let inputs = buffer("inputs", input_len(horizon).max(17 * 4), storage | copy);
+        let inputs = buffer(
+            "inputs",
+            input_len(horizon, crate::kernels::obstacles::MAX_OBSTACLES).max(17 * 4),
+            storage | copy,
+        );
         let costs = buffer("costs", samples, storage | copy);
         let weights = buffer("weights", samples, storage | copy);
         let partials = buffer("partials", partials_len(dispatched, horizon), storage);
@@ -654,7 +658,7 @@ impl RolloutBackend for GpuBackend {
         let grid = dispatch_grid(groups, self.limits.max_compute_workgroups_per_dimension);
         let params = batch_params(batch, grid.0 * grid.1);
         // The inputs: state, nominal, reference at their offsets.
-        let len = input_len(n);
+        let len = input_len(n, batch.obstacles.len());
         self.inputs_scratch.clear();
         self.inputs_scratch.resize(len, 0.0);
         self.inputs_scratch[..NX].copy_from_slice(batch.state);
@@ -666,6 +670,9 @@ impl RolloutBackend for GpuBackend {
         for (j, r) in batch.reference[..n + 1].iter().enumerate() {
             self.inputs_scratch[r0 + NX * j..r0 + NX * (j + 1)].copy_from_slice(r);
         }
+        let o0 = input_obstacle_offset(n);
+        let floats: &[f32] = bytemuck::cast_slice(batch.obstacles);
+        self.inputs_scratch[o0..o0 + floats.len()].copy_from_slice(floats);
         let b = self.buffers.as_ref().expect("ensured above");
         self.queue
             .write_buffer(&b.params, 0, bytemuck::bytes_of(&params));

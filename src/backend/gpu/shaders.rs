@@ -2,7 +2,7 @@
 //! followed by its entry points, in dependency order.
 
 /// `shaders/shared/*.wgsl`, in the order the modules need them.
-pub const SHARED: [(&str, &str); 4] = [
+pub const SHARED: [(&str, &str); 5] = [
     (
         "shaders/shared/rng.wgsl",
         include_str!("../../../shaders/shared/rng.wgsl"),
@@ -18,6 +18,10 @@ pub const SHARED: [(&str, &str); 4] = [
     (
         "shaders/shared/batch.wgsl",
         include_str!("../../../shaders/shared/batch.wgsl"),
+    ),
+    (
+        "shaders/shared/obstacles.wgsl",
+        include_str!("../../../shaders/shared/obstacles.wgsl"),
     ),
 ];
 
