@@ -182,6 +182,10 @@ pub struct FlightSummary {
     pub max_position_error_after_first_loop_m: f64,
     /// Mean speed |v| (km/h).
     pub mean_speed_kmh: f64,
+    /// Highest speed |v| (km/h).
+    pub max_speed_kmh: f64,
+    /// Largest acceleration |Δv|/dt between plant steps (m/s²), gravity not included.
+    pub max_acceleration_m_s2: f64,
     /// Whole reference loops flown: ⌊flown time / period⌋.
     pub loops_completed: u64,
     /// True when the error exceeded the divergence threshold and the flight was stopped.
@@ -274,6 +278,7 @@ pub fn fly_with_snapshots(
     let (mut sum_sq, mut max_err, mut n) = (0.0f64, 0.0f64, 0usize);
     let (mut sum_sq_late, mut max_late, mut n_late) = (0.0f64, 0.0f64, 0usize);
     let (mut speed_sum, mut ess_sum) = (0.0f64, 0.0f64);
+    let (mut max_speed, mut max_accel) = (0.0f64, 0.0f64);
     let (mut nonfinite_samples, mut kept_nominal_steps, mut safe_action_steps) = (0u64, 0u64, 0u64);
     let (mut collisions, mut min_clearance, mut clear_sq, mut clear_n) =
         (0u64, f64::INFINITY, 0.0f64, 0usize);
@@ -287,6 +292,7 @@ pub fn fly_with_snapshots(
         let wanted = top_n(i);
         controller.record_batches(wanted.is_some());
         let t0 = Instant::now();
+        let v_before = plant.state.v;
         let measured = world.measure(&plant.state);
         let out = controller.step(&measured, &reference, i)?;
         let ms = t0.elapsed().as_secs_f64() * 1e3;
@@ -335,6 +341,8 @@ pub fn fly_with_snapshots(
             }
         }
         speed_sum += plant.state.v.norm();
+        max_speed = max_speed.max(plant.state.v.norm());
+        max_accel = max_accel.max((plant.state.v - v_before).norm() / dt);
         ess_sum += out.stats.effective_sample_size as f64;
         nonfinite_samples += out.stats.nonfinite_samples as u64;
         kept_nominal_steps += u64::from(out.stats.kept_previous_nominal);
@@ -377,6 +385,8 @@ pub fn fly_with_snapshots(
         max_position_error_m: max_err,
         rms_position_error_after_first_loop_m: rms(sum_sq_late, n_late),
         max_position_error_after_first_loop_m: if n_late > 0 { max_late } else { f64::NAN },
+        max_speed_kmh: max_speed * 3.6,
+        max_acceleration_m_s2: max_accel,
         mean_speed_kmh: if n > 0 {
             speed_sum / n as f64 * 3.6
         } else {
