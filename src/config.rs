@@ -715,6 +715,33 @@ mod tests {
     use super::*;
 
     #[test]
+    fn up_to_64_obstacles_are_accepted() {
+        let o = ObstacleConfig {
+            kind: ObstacleKind::Sphere,
+            position_m: [0.0, 0.0, 9.0],
+            velocity_m_s: [0.0; 3],
+            radius_m: 0.1,
+            height_m: 0.0,
+        };
+        let mut s = Scenario {
+            obstacles: vec![o.clone(); 64],
+            ..Scenario::default()
+        };
+        s.validate().unwrap();
+        s.obstacles.push(o);
+        assert_eq!(
+            s.validate().unwrap_err().to_string(),
+            "obstacles holds at most 64 obstacles (got 65)"
+        );
+        s.obstacles.truncate(1);
+        s.obstacles[0].kind = ObstacleKind::Cylinder;
+        assert_eq!(
+            s.validate().unwrap_err().to_string(),
+            "obstacles[0].height_m must be a positive finite number (got 0)"
+        );
+    }
+
+    #[test]
     fn defaults_are_valid() {
         Scenario::default().validate().unwrap();
     }

@@ -27,6 +27,9 @@ pub enum Shape {
     Figure8,
     /// (s cos ω₀t, s sin ω₀t, h + 0.3 s sin ω₀t).
     TiltedCircle,
+    /// A straight line from (−s, 0, h) to (s, 0, h) flown once in one period, then held at
+    /// its end (for obstacle courses between two waypoints).
+    Line,
 }
 
 impl Shape {
@@ -36,6 +39,7 @@ impl Shape {
             Shape::Circle => "circle",
             Shape::Figure8 => "figure8",
             Shape::TiltedCircle => "tilted-circle",
+            Shape::Line => "line",
         }
     }
 
@@ -61,6 +65,18 @@ impl Shape {
                 Vector3::new(s * cs, s * sn, h + TILT_RATIO * s * sn),
                 Vector3::new(-s * w * sn, s * w * cs, TILT_RATIO * s * w * cs),
             ),
+            Shape::Line => {
+                let f = (t / cfg.period_s).clamp(0.0, 1.0);
+                let speed = if t < cfg.period_s {
+                    2.0 * s / cfg.period_s
+                } else {
+                    0.0
+                };
+                (
+                    Vector3::new(-s + 2.0 * s * f, 0.0, h),
+                    Vector3::new(speed, 0.0, 0.0),
+                )
+            }
         }
     }
 }
@@ -226,6 +242,26 @@ mod tests {
         assert!((r.samples[0].p - Vector3::new(4.0, 0.0, 4.0)).norm() < 1e-12);
         // 80 whole loops: back where it started.
         assert!((r.samples[8000].p - r.samples[0].p).norm() < 1e-9);
+    }
+
+    #[test]
+    fn the_line_runs_between_its_waypoints_once_then_holds() {
+        let c = ReferenceConfig {
+            shape: Shape::Line,
+            scale_m: 12.0,
+            altitude_m: 4.0,
+            period_s: 12.0,
+        };
+        let r = Reference::generate(&c, 15.0, 0.05);
+        assert!((r.samples[0].p - Vector3::new(-12.0, 0.0, 4.0)).norm() < 1e-12);
+        assert!((r.samples[120].p - Vector3::new(0.0, 0.0, 4.0)).norm() < 1e-9);
+        assert!((r.samples[240].p - Vector3::new(12.0, 0.0, 4.0)).norm() < 1e-9);
+        assert!((r.samples[300].p - Vector3::new(12.0, 0.0, 4.0)).norm() < 1e-9);
+        assert!((r.samples[100].v.x - 2.0).abs() < 1e-12 && r.samples[280].v.norm() == 0.0);
+        assert!(
+            r.samples.iter().all(|s| s.w.norm() < 1e-12),
+            "no turning on a line"
+        );
     }
 
     #[test]

@@ -211,9 +211,9 @@ pub struct FlightSummary {
     /// Least clearance between the vehicle (its radius included) and any obstacle (m);
     /// absent without obstacles.
     pub min_clearance_m: Option<f64>,
-    /// RMS position error after loop 1 over the steps whose reference point is clear of
-    /// every obstacle zone (obstacle + vehicle radius + margin + 0.5 m); absent without
-    /// obstacles or when no step is clear.
+    /// RMS position error over the steps whose reference point is clear of every obstacle
+    /// zone (obstacle + vehicle radius + margin + 0.5 m), the first loop included; absent
+    /// without obstacles or when no step is clear.
     pub rms_position_error_outside_obstacle_zones_m: Option<f64>,
     /// Noise seed.
     pub seed: u64,
@@ -335,7 +335,7 @@ pub fn fly_with_snapshots(
             }
             collisions += u64::from(vehicle < 0.0);
             min_clearance = min_clearance.min(vehicle);
-            if reference_clear && t > period + 1e-9 {
+            if reference_clear {
                 clear_sq += err * err;
                 clear_n += 1;
             }

@@ -9,7 +9,11 @@ use quadmppi::scenario_file::load;
 use quadmppi::sim::fly;
 use std::path::Path;
 
-const SHIPPED: [&str; 2] = ["obstacles-circle-ring", "obstacles-figure8-moving"];
+const SHIPPED: [&str; 3] = [
+    "obstacles-circle-ring",
+    "obstacles-figure8-moving",
+    "obstacles-forest",
+];
 
 fn shipped(name: &str) -> quadmppi::config::Scenario {
     load(&Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("scenarios/{name}.toml"))).unwrap()

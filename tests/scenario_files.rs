@@ -64,7 +64,7 @@ fn malformed_files_each_give_their_error_and_write_nothing() {
         ("[mppi]\nsamples = \"many\"\n", ":2: invalid type: string \"many\", expected usize"),
         ("name = \"x\"\n[mppi]\nhorizon = 20\nsamples = 0\n", ":4: mppi.samples must be in 1..=67108864 (got 0)"),
         ("[mppi]\nlambda = -1.0\n", ":2: mppi.lambda must be a positive finite number (got -1)"),
-        ("[reference]\nshape = \"square\"\n", ":2: unknown variant `square`, expected one of `circle`, `figure8`, `tilted-circle`"),
+        ("[reference]\nshape = \"square\"\n", ":2: unknown variant `square`, expected one of `circle`, `figure8`, `tilted-circle`, `line`"),
         ("[mppi\nsamples = 3\n", ":1: invalid table header expected `.`, `]`"),
         ("duration_s = nan\n", ":1: duration_s must be a positive finite number (got NaN)"),
         ("[cost]\nprogress_thresholds_m = [0.2, 0.5]\nprogress_bonuses = [1.0]\n", ":3: cost.progress_bonuses must have one bonus per threshold (1 bonuses, 2 thresholds)"),
