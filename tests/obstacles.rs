@@ -1,7 +1,9 @@
 //! Obstacles: each shipped obstacle scenario flies without a collision, and its obstacles
 //! are really in the way of the reference.
 
-use quadmppi::backend::{create_backend, BackendChoice};
+mod common;
+
+use quadmppi::backend::{create_backend, BackendChoice, RolloutBackend};
 use quadmppi::controller::Controller;
 use quadmppi::kernels::obstacles::obstacle_distance;
 use quadmppi::reference::Reference;
@@ -43,14 +45,15 @@ fn the_obstacles_are_in_the_way_of_the_reference() {
     }
 }
 
-#[test]
-fn shipped_obstacle_scenarios_fly_without_a_collision() {
+fn fly_all(backend: impl Fn() -> Option<Box<dyn RolloutBackend>>) {
     for name in SHIPPED {
         let s = shipped(name);
-        let mut c = Controller::new(&s, create_backend(BackendChoice::Cpu).unwrap()).unwrap();
+        let Some(b) = backend() else { return };
+        let kind = b.info().kind.name();
+        let mut c = Controller::new(&s, b).unwrap();
         let f = fly(&s, &mut c, |_| {}).unwrap();
         println!(
-            "{name}: {} collisions, min clearance {:.3} m, RMS {:.3} m after loop 1 ({:.3} m outside obstacle zones), {:.1} km/h",
+            "{name} on {kind}: {} collisions, min clearance {:.3} m, RMS {:.3} m after loop 1 ({:.3} m outside obstacle zones), {:.1} km/h",
             f.collisions,
             f.min_clearance_m.unwrap(),
             f.rms_position_error_after_first_loop_m,
@@ -66,4 +69,14 @@ fn shipped_obstacle_scenarios_fly_without_a_collision() {
             "{name}: some rollouts must have hit an obstacle and got no weight"
         );
     }
+}
+
+#[test]
+fn shipped_obstacle_scenarios_fly_without_a_collision_on_the_cpu() {
+    fly_all(|| Some(create_backend(BackendChoice::Cpu).unwrap()));
+}
+
+#[test]
+fn shipped_obstacle_scenarios_fly_without_a_collision_on_the_gpu() {
+    fly_all(|| common::gpu_backend().map(|g| Box::new(g) as Box<dyn RolloutBackend>));
 }
