@@ -1,7 +1,9 @@
 //! The agile presets: the circle at 90 % of the lateral acceleration the thrust allows, and a
 //! large figure-8 peaking at 44 km/h, fly without diverging and under documented bounds.
 
-use quadmppi::backend::{create_backend, BackendChoice};
+mod common;
+
+use quadmppi::backend::{create_backend, BackendChoice, RolloutBackend};
 use quadmppi::controller::Controller;
 use quadmppi::scenario_file::load;
 use quadmppi::sim::fly;
@@ -43,14 +45,15 @@ fn the_agile_presets_are_as_hard_as_documented() {
     assert!(2.0 * f.reference.scale_m * w * w < lateral_limit(&f));
 }
 
-#[test]
-fn the_agile_presets_fly_under_their_bounds() {
+fn fly_both(backend: impl Fn() -> Option<Box<dyn RolloutBackend>>) {
     for name in ["agile-circle", "agile-figure8"] {
         let s = preset(name);
-        let mut c = Controller::new(&s, create_backend(BackendChoice::Cpu).unwrap()).unwrap();
+        let Some(b) = backend() else { return };
+        let kind = b.info().kind.name();
+        let mut c = Controller::new(&s, b).unwrap();
         let f = fly(&s, &mut c, |_| {}).unwrap();
         println!(
-            "{name}: RMS {:.3} m, max {:.3} m after loop 1; mean {:.1} km/h, peak {:.1} km/h; peak acceleration {:.1} m/s²",
+            "{name} on {kind}: RMS {:.3} m, max {:.3} m after loop 1; mean {:.1} km/h, peak {:.1} km/h; peak acceleration {:.1} m/s²",
             f.rms_position_error_after_first_loop_m,
             f.max_position_error_after_first_loop_m,
             f.mean_speed_kmh,
@@ -67,11 +70,21 @@ fn the_agile_presets_fly_under_their_bounds() {
             f.max_position_error_after_first_loop_m < MAX_BOUND_M,
             "{name}"
         );
+        if name == "agile-figure8" {
+            assert!(
+                f.max_speed_kmh > 42.0,
+                "the figure-8 reaches its 44 km/h peak"
+            );
+        }
     }
-    let s = preset("agile-figure8");
-    let mut c = Controller::new(&s, create_backend(BackendChoice::Cpu).unwrap()).unwrap();
-    assert!(
-        fly(&s, &mut c, |_| {}).unwrap().max_speed_kmh > 42.0,
-        "the figure-8 reaches its 44 km/h peak"
-    );
+}
+
+#[test]
+fn the_agile_presets_fly_under_their_bounds_on_the_cpu() {
+    fly_both(|| Some(create_backend(BackendChoice::Cpu).unwrap()));
+}
+
+#[test]
+fn the_agile_presets_fly_under_their_bounds_on_the_gpu() {
+    fly_both(|| common::gpu_backend().map(|g| Box::new(g) as Box<dyn RolloutBackend>));
 }
