@@ -26,10 +26,8 @@ pub const TOP_ROLLOUTS: usize = 50;
 pub const ARM_LENGTH_M: f64 = 0.15;
 
 type Area<'a> = DrawingArea<BitMapBackend<'a>, Shift>;
-/// A line of a time panel: label, colour, dashed, (t, value) points.
-type TimeLine<'a> = (&'a str, RGBColor, bool, Vec<(f64, f64)>);
-/// A path of a plane panel: label, colour, (a, b) points.
-type PlanePath<'a> = (&'a str, RGBColor, Vec<(f64, f64)>);
+/// A line of a panel: label, colour, dashed, (x, y) points.
+type Line<'a> = (&'a str, RGBColor, bool, Vec<(f64, f64)>);
 
 fn err(e: impl std::fmt::Display) -> String {
     e.to_string()
@@ -63,13 +61,9 @@ fn range(values: impl Iterator<Item = f64>) -> std::ops::Range<f64> {
     (lo - pad)..(hi + pad)
 }
 
-/// One time-series panel: `lines` of (label, colour, dashed, points).
-fn time_panel(
-    area: &Area,
-    title: &str,
-    y_label: &str,
-    lines: &[TimeLine<'_>],
-) -> Result<(), String> {
+/// One panel of `lines`, each (label, colour, dashed, points); an empty label stays out
+/// of the legend.
+fn panel(area: &Area, title: &str, axes: (&str, &str), lines: &[Line<'_>]) -> Result<(), String> {
     let t = range(lines.iter().flat_map(|l| l.3.iter().map(|p| p.0)));
     let y = range(lines.iter().flat_map(|l| l.3.iter().map(|p| p.1)));
     let mut chart = ChartBuilder::on(area)
@@ -81,8 +75,8 @@ fn time_panel(
         .map_err(err)?;
     chart
         .configure_mesh()
-        .x_desc("time (s)")
-        .y_desc(y_label)
+        .x_desc(axes.0)
+        .y_desc(axes.1)
         .label_style(("sans-serif", 14))
         .draw()
         .map_err(err)?;
@@ -112,6 +106,11 @@ fn time_panel(
         .position(SeriesLabelPosition::UpperRight)
         .draw()
         .map_err(err)
+}
+
+/// A panel against time.
+fn time_panel(area: &Area, title: &str, y_label: &str, lines: &[Line<'_>]) -> Result<(), String> {
+    panel(area, title, ("time (s)", y_label), lines)
 }
 
 fn series(records: &[StepRecord], f: impl Fn(&StepRecord) -> f64) -> Vec<(f64, f64)> {
@@ -214,51 +213,6 @@ pub fn controls(target: &Path, records: &[StepRecord], model: &ModelConfig) -> R
     })
 }
 
-/// A square-ish plane panel with equal scales: `paths` of (label, colour, points).
-fn plane_panel(
-    area: &Area,
-    title: &str,
-    labels: (&str, &str),
-    paths: &[PlanePath<'_>],
-) -> Result<(), String> {
-    let x = range(paths.iter().flat_map(|p| p.2.iter().map(|q| q.0)));
-    let y = range(paths.iter().flat_map(|p| p.2.iter().map(|q| q.1)));
-    let mut chart = ChartBuilder::on(area)
-        .caption(title, ("sans-serif", 20))
-        .margin(15)
-        .x_label_area_size(35)
-        .y_label_area_size(50)
-        .build_cartesian_2d(x, y)
-        .map_err(err)?;
-    chart
-        .configure_mesh()
-        .x_desc(labels.0)
-        .y_desc(labels.1)
-        .label_style(("sans-serif", 14))
-        .draw()
-        .map_err(err)?;
-    for (label, color, pts) in paths {
-        let c = *color;
-        let s = chart
-            .draw_series(LineSeries::new(pts.iter().copied(), c.stroke_width(2)))
-            .map_err(err)?;
-        if !label.is_empty() {
-            s.label(*label).legend(move |(x, y)| {
-                PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2))
-            });
-        }
-    }
-    chart
-        .configure_series_labels()
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .label_font(("sans-serif", 13))
-        .position(SeriesLabelPosition::UpperRight)
-        .draw()
-        .map_err(err)
-}
-
-/// `path.png`: the flown path over the reference, from above (x–y) and from the side (x–z).
 /// Outline of an obstacle at time `t`: from above (x–y), or from the side (x–z) with `side`.
 fn obstacle_outline(o: &ObstacleConfig, t: f64, side: bool) -> Vec<(f64, f64)> {
     let c = [0, 1, 2].map(|i| o.position_m[i] + o.velocity_m_s[i] * t);
@@ -307,27 +261,37 @@ pub fn path(
                 .map(f)
                 .collect::<Vec<_>>()
         };
-        plane_panel(
+        panel(
             &panels[0],
             "top view",
             ("x (m)", "y (m)"),
             &[
                 vec![
-                    ("flown", COLORS[0], flown(&|r| (r.state.p.x, r.state.p.y))),
-                    ("reference", BLACK, refp(&|s| (s.p.x, s.p.y))),
+                    (
+                        "flown",
+                        COLORS[0],
+                        false,
+                        flown(&|r| (r.state.p.x, r.state.p.y)),
+                    ),
+                    ("reference", BLACK, false, refp(&|s| (s.p.x, s.p.y))),
                 ],
                 outlines(obstacles, false),
             ]
             .concat(),
         )?;
-        plane_panel(
+        panel(
             &panels[1],
             "side view",
             ("x (m)", "z (m)"),
             &[
                 vec![
-                    ("flown", COLORS[0], flown(&|r| (r.state.p.x, r.state.p.z))),
-                    ("reference", BLACK, refp(&|s| (s.p.x, s.p.z))),
+                    (
+                        "flown",
+                        COLORS[0],
+                        false,
+                        flown(&|r| (r.state.p.x, r.state.p.z)),
+                    ),
+                    ("reference", BLACK, false, refp(&|s| (s.p.x, s.p.z))),
                 ],
                 outlines(obstacles, true),
             ]
@@ -337,7 +301,7 @@ pub fn path(
 }
 
 /// The obstacles' outlines at t = 0 as red paths, the first one labelled.
-fn outlines(obstacles: &[ObstacleConfig], side: bool) -> Vec<PlanePath<'static>> {
+fn outlines(obstacles: &[ObstacleConfig], side: bool) -> Vec<Line<'static>> {
     obstacles
         .iter()
         .enumerate()
@@ -345,6 +309,7 @@ fn outlines(obstacles: &[ObstacleConfig], side: bool) -> Vec<PlanePath<'static>>
             (
                 if i == 0 { "obstacles" } else { "" },
                 RED,
+                false,
                 obstacle_outline(o, 0.0, side),
             )
         })
