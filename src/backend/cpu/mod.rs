@@ -164,49 +164,41 @@ impl RolloutBackend for CpuBackend {
             self.costs.resize(k, 0.0);
             self.weights.resize(k, 0.0);
         }
-        if self.path == CpuPath::Scalar {
-            for (sample, cost) in self.costs.iter_mut().enumerate() {
-                *cost = rollout(
-                    sample as u32,
-                    batch.state,
-                    batch.nominal,
-                    batch.reference,
-                    batch.obstacles,
-                    &batch.rollout,
-                    &batch.dynamics,
-                    &batch.cost,
-                    |_, _| {},
-                );
-            }
-            let stats = softmax_weights(
-                &self.costs,
-                batch.weighting,
-                batch.lambda,
-                &mut self.weights,
-            );
-            if stats.all_nonfinite(k) {
-                update[..n].fill([0.0; 4]);
-            } else {
-                weighted_noise_sum(&self.weights, &batch.rollout, &mut update[..n]);
-            }
-            return Ok(stats);
-        }
-        self.constants.fill(n, &batch.cost);
-        self.block_sums.resize(k.div_ceil(BLOCK) * n, [0.0; 4]);
         let parallel = self.parallel(k);
-        let constants = &self.constants;
-        let cost_block =
-            |(b, costs): (usize, &mut [f32])| lane_costs(b * BLOCK, costs, batch, constants);
-        if parallel {
-            self.costs
-                .par_chunks_mut(BLOCK)
-                .enumerate()
-                .for_each(cost_block);
-        } else {
-            self.costs
-                .chunks_mut(BLOCK)
-                .enumerate()
-                .for_each(cost_block);
+        match self.path {
+            CpuPath::Scalar => {
+                for (sample, cost) in self.costs.iter_mut().enumerate() {
+                    *cost = rollout(
+                        sample as u32,
+                        batch.state,
+                        batch.nominal,
+                        batch.reference,
+                        batch.obstacles,
+                        &batch.rollout,
+                        &batch.dynamics,
+                        &batch.cost,
+                        |_, _| {},
+                    );
+                }
+            }
+            CpuPath::Lanes => {
+                self.constants.fill(n, &batch.cost);
+                let constants = &self.constants;
+                let cost_block = |(b, costs): (usize, &mut [f32])| {
+                    lane_costs(b * BLOCK, costs, batch, constants)
+                };
+                if parallel {
+                    self.costs
+                        .par_chunks_mut(BLOCK)
+                        .enumerate()
+                        .for_each(cost_block);
+                } else {
+                    self.costs
+                        .chunks_mut(BLOCK)
+                        .enumerate()
+                        .for_each(cost_block);
+                }
+            }
         }
         let stats = softmax_weights(
             &self.costs,
@@ -218,6 +210,11 @@ impl RolloutBackend for CpuBackend {
             update[..n].fill([0.0; 4]);
             return Ok(stats);
         }
+        if self.path == CpuPath::Scalar {
+            weighted_noise_sum(&self.weights, &batch.rollout, &mut update[..n]);
+            return Ok(stats);
+        }
+        self.block_sums.resize(k.div_ceil(BLOCK) * n, [0.0; 4]);
         let rp = &batch.rollout;
         let weights = &self.weights;
         let sum_block = |(b, out): (usize, &mut [[f64; 4]])| {
