@@ -11,6 +11,9 @@
 // 2-D when G > 65535; workgroups past G write nothing):
 //   1. minmax_partial_main   G groups      costs            → partials[0, 4G)
 //   2. minmax_final_main     1 workgroup   partials         → result[0, 4)
+//   3a. temperature_partial_main  ceil(K / TEMPERATURE_CHUNK) groups (lambda = "auto" only)
+//                                 costs, result → partials[T0, T0 + 2C·ceil(K / CHUNK))
+//   3b. temperature_final_main    1 workgroup (auto only)  partials → result[6]
 //   3. weights_partial_main  G groups      costs, result    → weights, partials[4G, 6G)
 //   4. weights_final_main    1 workgroup   partials         → result[4, 6)
 //   5. noise_partial_main    G groups      weights          → partials[6G, 6G + 4NG)
@@ -37,6 +40,29 @@ var<workgroup> wg_count: array<u32, MAX_WG>;
 var<workgroup> wg_sum: array<f32, MAX_WG>;
 var<workgroup> wg_sum_sq: array<f32, MAX_WG>;
 var<workgroup> wg_noise: array<vec4<f32>, MAX_WG>;
+var<workgroup> wg_pair: array<vec2<f32>, MAX_WG>;
+
+// The adaptive temperature's candidates (Rust: `kernels::reduce`, same names): C of them,
+// evenly in log from 10^LO to 10^HI times the batch's cost spread.
+const TEMPERATURE_CANDIDATES: u32 = 32u;
+const TEMPERATURE_LOG10_LO: f32 = -6.0;
+const TEMPERATURE_LOG10_HI: f32 = 1.0;
+// Samples per workgroup of temperature_partial_main (Rust: kernels::batch::TEMPERATURE_CHUNK).
+const TEMPERATURE_CHUNK: u32 = 2048u;
+const LN_10: f32 = 2.302585093;
+
+fn partial_temperature_offset() -> u32 {
+    return batch.reduce.groups * (6u + 4u * batch.rollout.horizon);
+}
+
+fn candidate_log10(c: u32) -> f32 {
+    return TEMPERATURE_LOG10_LO
+        + (TEMPERATURE_LOG10_HI - TEMPERATURE_LOG10_LO) * f32(c) / f32(TEMPERATURE_CANDIDATES - 1u);
+}
+
+fn candidate_inverse_temperature(spread: f32, c: u32) -> f32 {
+    return 1.0 / (spread * exp(candidate_log10(c) * LN_10));
+}
 
 // Tree reductions over the first WORKGROUP_SIZE entries into entry 0. Every invocation of
 // the workgroup must call them (they hold barriers); they start with a barrier, so the
@@ -136,8 +162,107 @@ fn minmax_final_main(@builtin(local_invocation_index) lid: u32) {
     }
 }
 
+// 3a. Per chunk g of TEMPERATURE_CHUNK samples and candidate c: Σe and Σe² with
+// e = exp(−(S − S_min)/T_c) over the chunk's finite costs → partials[T0 + 2(gC + c), + 2).
+// Invocation lid sums candidate lid mod C over every (WORKGROUP_SIZE / C)-th sample of the
+// chunk, so each cost is read once per candidate and only one barrier is needed.
+@compute @workgroup_size(WORKGROUP_SIZE)
+fn temperature_partial_main(
+    @builtin(local_invocation_index) lid: u32,
+    @builtin(workgroup_id) wg: vec3<u32>,
+) {
+    let g = wg.x;
+    let min_cost = result[0];
+    let spread = result[1] - result[0];
+    let lanes = max(WORKGROUP_SIZE / TEMPERATURE_CANDIDATES, 1u);
+    let lane = lid / TEMPERATURE_CANDIDATES;
+    let first = g * TEMPERATURE_CHUNK;
+    let end = min(first + TEMPERATURE_CHUNK, batch.rollout.samples);
+    for (var c = lid % TEMPERATURE_CANDIDATES; c < TEMPERATURE_CANDIDATES; c += WORKGROUP_SIZE) {
+        let inv = candidate_inverse_temperature(spread, c);
+        var acc = vec2<f32>(0.0);
+        for (var k = first + lane; k < end; k += lanes) {
+            let s = costs[k];
+            if (is_finite_f32(s)) {
+                let e = exp(-(s - min_cost) * inv);
+                acc += vec2<f32>(e, e * e);
+            }
+        }
+        wg_pair[c * lanes + lane] = acc;
+    }
+    workgroupBarrier();
+    for (var c = lid; c < TEMPERATURE_CANDIDATES; c += WORKGROUP_SIZE) {
+        var acc = vec2<f32>(0.0);
+        for (var l = 0u; l < lanes; l++) {
+            acc += wg_pair[c * lanes + l];
+        }
+        let o = partial_temperature_offset() + 2u * (g * TEMPERATURE_CANDIDATES + c);
+        partials[o] = acc.x;
+        partials[o + 1u] = acc.y;
+    }
+}
+
+// The effective sample size of candidate c from its sums in wg_pair[c].
+fn candidate_ess(c: u32) -> f32 {
+    let p = wg_pair[c];
+    return p.x * p.x / p.y;
+}
+
+// The temperature whose weights have an effective sample size of `target` (Rust:
+// `pick_temperature`): the first candidate pair that brackets it, log T interpolated
+// against log ESS; 1 when the spread is zero.
+fn pick_temperature(spread: f32, target: f32) -> f32 {
+    if (!(spread > 0.0) || !is_finite_f32(spread)) {
+        return 1.0;
+    }
+    let ln_spread = log(spread);
+    var found = TEMPERATURE_CANDIDATES;
+    for (var c = 0u; c < TEMPERATURE_CANDIDATES; c++) {
+        if (candidate_ess(c) >= target) {
+            found = c;
+            break;
+        }
+    }
+    if (found == TEMPERATURE_CANDIDATES) {
+        return exp(candidate_log10(TEMPERATURE_CANDIDATES - 1u) * LN_10 + ln_spread);
+    }
+    if (found == 0u) {
+        return exp(candidate_log10(0u) * LN_10 + ln_spread);
+    }
+    let lo = log(candidate_ess(found - 1u));
+    let hi = log(candidate_ess(found));
+    var f = 1.0;
+    if (hi > lo) {
+        f = clamp((log(target) - lo) / (hi - lo), 0.0, 1.0);
+    }
+    let t_lo = candidate_log10(found - 1u) * LN_10 + ln_spread;
+    let t_hi = candidate_log10(found) * LN_10 + ln_spread;
+    return exp(t_lo + f * (t_hi - t_lo));
+}
+
+// 3b. One workgroup: each candidate's sums over the chunks, then result[6] = the chosen
+// temperature.
+@compute @workgroup_size(WORKGROUP_SIZE)
+fn temperature_final_main(@builtin(local_invocation_index) lid: u32) {
+    let chunks = (batch.rollout.samples + TEMPERATURE_CHUNK - 1u) / TEMPERATURE_CHUNK;
+    let base = partial_temperature_offset();
+    for (var c = lid; c < TEMPERATURE_CANDIDATES; c += WORKGROUP_SIZE) {
+        var acc = vec2<f32>(0.0);
+        for (var g = 0u; g < chunks; g++) {
+            let o = base + 2u * (g * TEMPERATURE_CANDIDATES + c);
+            acc += vec2<f32>(partials[o], partials[o + 1u]);
+        }
+        wg_pair[c] = acc;
+    }
+    workgroupBarrier();
+    if (lid == 0u) {
+        result[RESULT_TEMPERATURE_OFFSET] = pick_temperature(result[1] - result[0], batch.reduce.ess_target);
+    }
+}
+
 // 3. Per sample: weights[k] = exp(−(S_k − S_min) / T), 0 for a non-finite cost, with
-// T = λ·(S_max − S_min) + ε (weighting 0) or λ (weighting 1); per workgroup g:
+// T = result[6] under lambda = "auto", else λ·(S_max − S_min) + ε (weighting 0) or λ
+// (weighting 1); per workgroup g:
 // partials[4G + 2g] = Σw, [4G + 2g + 1] = Σw².
 @compute @workgroup_size(WORKGROUP_SIZE)
 fn weights_partial_main(
@@ -151,7 +276,9 @@ fn weights_partial_main(
     let max_cost = result[1];
     let lambda = batch.reduce.lambda;
     var temperature = lambda;
-    if (batch.reduce.weighting == 0u) {
+    if (batch.reduce.ess_target > 0.0) {
+        temperature = result[RESULT_TEMPERATURE_OFFSET];
+    } else if (batch.reduce.weighting == 0u) {
         temperature = lambda * (max_cost - min_cost) + TEMPERATURE_EPSILON;
     }
     let inv_t = 1.0 / temperature;
@@ -210,10 +337,12 @@ fn noise_partial_main(
     if (k < batch.rollout.samples) {
         w = weights[k];
     }
+    var du = vec4<f32>(0.0);
     for (var j = 0u; j < horizon; j++) {
         var v = vec4<f32>(0.0);
         if (w != 0.0) {
-            v = w * sample_noise(k, j);
+            du = correlated_noise(k, j, du);
+            v = w * du;
         }
         // Safe to overwrite: since the last barrier only invocation 0 reads, and only entry 0.
         wg_noise[lid] = v;

@@ -19,9 +19,10 @@ fn rollout(sample: u32) -> f32 {
     var collided = false;
     var previous = Control(0.0, 0.0, 0.0, 0.0);
     var applied_thrust = rp.previous_thrust;
+    var du = Control(0.0, 0.0, 0.0, 0.0);
     for (var step = 0u; step < rp.horizon; step++) {
         let n = load_control(INPUT_NOMINAL_OFFSET + 4u * step);
-        let du = sample_noise(sample, step);
+        du = correlated_noise(sample, step, du);
         let raw = Control(n[0] + du[0], n[1] + du[1], n[2] + du[2], n[3] + du[3]);
         let u = clip_control(raw, applied_thrust, dp);
         applied_thrust = u[0];

@@ -322,6 +322,79 @@ impl CostConfig {
     }
 }
 
+/// The temperature λ of the weighting: fixed, or found each step from that step's costs.
+///
+/// In TOML and on the command line a number is a fixed λ and `"auto"` the adaptive one.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Lambda {
+    /// A fixed λ (dimensionless for `normalized` weighting, cost units for `plain`).
+    Fixed(f64),
+    /// Each step, the plain temperature (cost units) whose weights have an effective
+    /// sample size of [`MppiConfig::ess_target_samples`]; the weighting mode is then moot.
+    Auto,
+}
+
+impl Lambda {
+    /// Parses `auto` or a positive finite number (the CLI's and the TOML string form).
+    pub fn parse(s: &str) -> Result<Self, String> {
+        if s.trim().eq_ignore_ascii_case("auto") {
+            return Ok(Lambda::Auto);
+        }
+        match s.trim().parse::<f64>() {
+            Ok(v) if v.is_finite() && v > 0.0 => Ok(Lambda::Fixed(v)),
+            Ok(v) => Err(format!("must be a positive finite number or \"auto\" (got {v})")),
+            Err(_) => Err(format!("must be a positive number or \"auto\" (got \"{s}\")")),
+        }
+    }
+}
+
+impl std::fmt::Display for Lambda {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Lambda::Fixed(v) => write!(f, "{v}"),
+            Lambda::Auto => f.write_str("auto"),
+        }
+    }
+}
+
+impl Serialize for Lambda {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        match self {
+            Lambda::Fixed(v) => s.serialize_f64(*v),
+            Lambda::Auto => s.serialize_str("auto"),
+        }
+    }
+}
+
+impl<'de> Deserialize<'de> for Lambda {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        struct V;
+        impl serde::de::Visitor<'_> for V {
+            type Value = Lambda;
+            fn expecting(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+                f.write_str("a positive number or \"auto\"")
+            }
+            fn visit_f64<E: serde::de::Error>(self, v: f64) -> Result<Lambda, E> {
+                Ok(Lambda::Fixed(v))
+            }
+            fn visit_i64<E: serde::de::Error>(self, v: i64) -> Result<Lambda, E> {
+                Ok(Lambda::Fixed(v as f64))
+            }
+            fn visit_u64<E: serde::de::Error>(self, v: u64) -> Result<Lambda, E> {
+                Ok(Lambda::Fixed(v as f64))
+            }
+            fn visit_str<E: serde::de::Error>(self, v: &str) -> Result<Lambda, E> {
+                if v == "auto" {
+                    Ok(Lambda::Auto)
+                } else {
+                    Err(E::invalid_value(serde::de::Unexpected::Str(v), &self))
+                }
+            }
+        }
+        d.deserialize_any(V)
+    }
+}
+
 /// Sampling and weighting.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -330,13 +403,29 @@ pub struct MppiConfig {
     pub samples: usize,
     /// Horizon N (steps of `model.dt_s`). Default 20 (1 s).
     pub horizon: usize,
-    /// Temperature λ (dimensionless for `normalized`, cost units for `plain`). Default 0.05.
-    pub lambda: f64,
+    /// Temperature λ: a number (dimensionless for `normalized`, cost units for `plain`) or
+    /// `"auto"`. Default 0.05.
+    pub lambda: Lambda,
+    /// With `lambda = "auto"`: the effective sample size to aim for, as a fraction of K.
+    /// Default 0.02.
+    pub ess_target: f64,
+    /// With `lambda = "auto"`: the least effective sample size aimed for (samples), so a
+    /// small K still averages enough rollouts. Default 32.
+    pub ess_min_samples: f64,
     /// How costs become weights. Default `normalized` (the paper's code).
     pub weighting: Weighting,
     /// Noise standard deviation per channel: thrust (N), body rates (rad/s). Circle:
     /// 2.8 0.7 0.7 0.5.
     pub noise_sigma: [f64; 4],
+    /// Correlation α ∈ [0, 1) of the noise between consecutive horizon steps: smooth
+    /// exploration, `α·previous + √(1 − α²)·fresh` per step (σ is kept). Default 0 (white,
+    /// the paper's).
+    pub noise_correlation: f64,
+    /// What a step does when its update is unusable (every rollout non-finite or colliding,
+    /// or a non-finite update): `false` keeps the previous nominal (the paper's safety net);
+    /// `true` hands the plant the recovery controller's command (a level-attitude PD on the
+    /// reference) and restarts the nominal from it. Default false.
+    pub recovery: bool,
     /// Noise seed; the same seed gives a bit-identical run. Default 0.
     pub seed: u64,
 }
@@ -362,11 +451,34 @@ impl MppiConfig {
                 format!("must be in 1..={MAX_HORIZON} (got {})", self.horizon),
             ));
         }
-        positive("mppi.lambda", self.lambda)?;
-        if self.lambda > MAX_KERNEL_VALUE {
+        if let Lambda::Fixed(lambda) = self.lambda {
+            positive("mppi.lambda", lambda)?;
+            if lambda > MAX_KERNEL_VALUE {
+                return Err(bad(
+                    "mppi.lambda",
+                    format!("must be at most {MAX_KERNEL_VALUE:e} (got {lambda})"),
+                ));
+            }
+        }
+        let t = self.ess_target;
+        if !(t.is_finite() && t > 0.0 && t <= 1.0) {
             return Err(bad(
-                "mppi.lambda",
-                format!("must be at most {MAX_KERNEL_VALUE:e} (got {})", self.lambda),
+                "mppi.ess_target",
+                format!("must be a fraction of K in (0, 1] (got {t})"),
+            ));
+        }
+        let f = self.ess_min_samples;
+        if !(f.is_finite() && f >= 1.0) {
+            return Err(bad(
+                "mppi.ess_min_samples",
+                format!("must be a finite number of samples, at least 1 (got {f})"),
+            ));
+        }
+        let a = self.noise_correlation;
+        if !(a.is_finite() && (0.0..1.0).contains(&a)) {
+            return Err(bad(
+                "mppi.noise_correlation",
+                format!("must be in [0, 1) (got {a})"),
             ));
         }
         for (i, v) in self.noise_sigma.iter().enumerate() {
@@ -380,6 +492,23 @@ impl MppiConfig {
             }
         }
         Ok(())
+    }
+
+    /// The effective sample size `lambda = "auto"` aims for: `ess_target · K`, at least
+    /// `ess_min_samples`, at most K (samples).
+    pub fn ess_target_samples(&self) -> f64 {
+        (self.ess_target * self.samples as f64)
+            .max(self.ess_min_samples)
+            .min(self.samples as f64)
+    }
+
+    /// The (λ, ESS target) pair the kernels read: a fixed λ with target 0, or λ 0 with the
+    /// target in samples under `auto`.
+    pub fn kernel_temperature(&self) -> (f32, f32) {
+        match self.lambda {
+            Lambda::Fixed(l) => (l as f32, 0.0),
+            Lambda::Auto => (0.0, self.ess_target_samples() as f32),
+        }
     }
 }
 
@@ -444,6 +573,20 @@ pub struct ReferenceConfig {
     pub altitude_m: f64,
     /// Period T (s) of one loop. Default 5.
     pub period_s: f64,
+    /// What the horizon sees past the flight's end. Default `continue`.
+    pub after_end: ReferenceEnd,
+}
+
+/// What the controller's horizon sees past the end of a flight.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum ReferenceEnd {
+    /// The shape goes on (a periodic shape keeps looping; a line holds its end at rest),
+    /// so the last second is flown like any other. Default.
+    Continue,
+    /// The paper code's padding: the final sample repeated, so in the last second the
+    /// vehicle is told to stop dead where the flight ends. For exact reproduction only.
+    Hold,
 }
 
 impl Default for ReferenceConfig {
@@ -453,6 +596,7 @@ impl Default for ReferenceConfig {
             scale_m: 4.0,
             altitude_m: 4.0,
             period_s: 5.0,
+            after_end: ReferenceEnd::Continue,
         }
     }
 }
@@ -763,7 +907,7 @@ mod tests {
             "duration_s must be a positive finite number (got NaN)"
         );
         let mut s = Scenario::default();
-        s.mppi.lambda = -1.0;
+        s.mppi.lambda = Lambda::Fixed(-1.0);
         assert_eq!(s.validate().unwrap_err().field, "mppi.lambda");
         let mut s = Scenario::default();
         s.cost.progress_bonuses.pop();

@@ -41,6 +41,12 @@ pub struct StepStats {
     /// True when every rollout was non-finite, or the update was, and the previous
     /// nominal was kept unchanged.
     pub kept_previous_nominal: bool,
+    /// True when the update was unusable (every rollout non-finite or colliding, or a
+    /// non-finite update) and, with `mppi.recovery` on, the recovery controller's command
+    /// was applied and the nominal restarted from it.
+    pub recovered: bool,
+    /// The temperature the weights used (cost units; see `WeightStats::temperature`).
+    pub temperature: f32,
     /// True when the control came out non-finite and the documented safe action (hover
     /// thrust m·g, zero body rates) was applied instead. Never true for a valid scenario
     /// in practice; it guards the plant against any NaN.
@@ -65,6 +71,10 @@ pub struct Controller {
     cost: CostParams,
     weighting: Weighting,
     lambda: f32,
+    ess_target: f32,
+    noise_correlation: f32,
+    recovery: bool,
+    model: crate::config::ModelConfig,
     sigma: [f32; 4],
     seed: [u32; 2],
     samples: usize,
@@ -126,12 +136,17 @@ impl Controller {
         let m = &scenario.mppi;
         let hover = scenario.model.hover_thrust_n() as f32;
         let f4 = |a: [f64; 4]| [a[0] as f32, a[1] as f32, a[2] as f32, a[3] as f32];
+        let (lambda, ess_target) = m.kernel_temperature();
         Ok(Self {
             backend,
             dynamics: scenario.model.to_kernel(),
             cost: scenario.cost_params(),
             weighting: m.weighting,
-            lambda: m.lambda as f32,
+            lambda,
+            ess_target,
+            noise_correlation: m.noise_correlation as f32,
+            recovery: m.recovery,
+            model: scenario.model.clone(),
             sigma: f4(m.noise_sigma),
             seed: seed_key(m.seed),
             samples: m.samples,
@@ -197,6 +212,7 @@ impl Controller {
             .collect();
         let noiseless = RolloutParams {
             sigma: [0.0; 4],
+            noise_correlation: 0.0,
             ..b.rollout
         };
         let nominal = replay(0, &noiseless).positions;
@@ -263,6 +279,7 @@ impl Controller {
             cost: self.cost,
             weighting: self.weighting,
             lambda: self.lambda,
+            ess_target: self.ess_target,
         };
         let weights: WeightStats = self.backend.run_batch(&batch, &mut self.update)?;
         if self.record {
@@ -279,9 +296,11 @@ impl Controller {
             saved.reference.clone_from(&self.reference_slice);
             saved.obstacles.clone_from(&self.obstacles);
         }
-        let kept = weights.all_nonfinite(self.samples)
+        let unusable = weights.all_nonfinite(self.samples)
             || self.update.iter().flatten().any(|v| !v.is_finite());
-        if !kept {
+        let recovered = unusable && self.recovery;
+        let kept = unusable && !self.recovery;
+        if !unusable {
             for (u, du) in self.nominal.iter_mut().zip(&self.update) {
                 for c in 0..4 {
                     u[c] += du[c];
@@ -289,9 +308,18 @@ impl Controller {
             }
         }
         let pid_thrust = self.pid.update(reference.sample(i).p.z, measured.p.z);
-        let mut u0 = self.nominal[0];
-        u0[0] += pid_thrust as f32;
-        let mut u = clip_control(&u0, self.previous_thrust, &self.dynamics);
+        let mut u = if recovered {
+            let r = crate::recovery::recovery_control(measured, reference.sample(i), &self.model);
+            let r = [r[0] as f32, r[1] as f32, r[2] as f32, r[3] as f32];
+            // Restart the nominal from the recovery command, so the next step samples
+            // around a sane control instead of the one that failed.
+            self.nominal.fill(r);
+            clip_control(&r, self.previous_thrust, &self.dynamics)
+        } else {
+            let mut u0 = self.nominal[0];
+            u0[0] += pid_thrust as f32;
+            clip_control(&u0, self.previous_thrust, &self.dynamics)
+        };
         let safe_action = u.iter().any(|v| !v.is_finite());
         if safe_action {
             u = [self.cost.hover[0], 0.0, 0.0, 0.0];
@@ -309,6 +337,8 @@ impl Controller {
                 effective_sample_size: weights.effective_sample_size,
                 nonfinite_samples: weights.nonfinite_samples,
                 kept_previous_nominal: kept,
+                recovered,
+                temperature: weights.temperature,
                 safe_action,
             },
         })
@@ -322,7 +352,7 @@ impl Controller {
             seed: self.seed,
             iteration: [self.iteration as u32, (self.iteration >> 32) as u32],
             previous_thrust: self.previous_thrust,
-            pad: 0.0,
+            noise_correlation: self.noise_correlation,
             sigma: self.sigma,
         }
     }

@@ -41,6 +41,7 @@ pub mod disturbance;
 pub mod kernels;
 pub mod pid;
 pub mod presets;
+pub mod recovery;
 pub mod reference;
 pub mod report;
 pub mod robustness;

@@ -167,6 +167,16 @@ fn number_where(s: &str, ok: impl Fn(f64) -> bool, what: &str) -> Result<f64, St
     }
 }
 
+/// A fraction in (0, 1].
+fn fraction(s: &str) -> Result<f64, String> {
+    number_where(s, |v| v > 0.0 && v <= 1.0, "a fraction in (0, 1]")
+}
+
+/// A correlation in [0, 1).
+fn correlation(s: &str) -> Result<f64, String> {
+    number_where(s, |v| (0.0..1.0).contains(&v), "a number in [0, 1)")
+}
+
 /// A finite number.
 fn finite_number(s: &str) -> Result<f64, String> {
     number_where(s, |_| true, "a finite number")
@@ -225,9 +235,18 @@ struct FlyArgs {
     /// Reference period in seconds (one loop).
     #[arg(long, value_name = "S", allow_negative_numbers = true, value_parser = positive_number)]
     period: Option<f64>,
-    /// MPPI temperature λ.
-    #[arg(long, value_name = "L", allow_negative_numbers = true, value_parser = positive_number)]
-    lambda: Option<f64>,
+    /// MPPI temperature λ: a positive number, or `auto` to choose it each step for the
+    /// effective sample size --ess-target.
+    #[arg(long, value_name = "L|auto", allow_negative_numbers = true, value_parser = quadmppi::config::Lambda::parse)]
+    lambda: Option<quadmppi::config::Lambda>,
+    /// With --lambda auto: the effective sample size to aim for, as a fraction of K (at
+    /// least mppi.ess_min_samples).
+    #[arg(long, value_name = "F", allow_negative_numbers = true, value_parser = fraction)]
+    ess_target: Option<f64>,
+    /// Correlation of the exploration noise between horizon steps, in [0, 1): 0 is white
+    /// (the paper's), higher is smoother.
+    #[arg(long, value_name = "A", allow_negative_numbers = true, value_parser = correlation)]
+    noise_correlation: Option<f64>,
     /// How costs become weights.
     #[arg(long, value_enum)]
     weighting: Option<WeightingArg>,
@@ -564,6 +583,12 @@ fn run_fly(args: FlyArgs) -> Result<(), Failure> {
     }
     if let Some(l) = args.lambda {
         scenario.mppi.lambda = l;
+    }
+    if let Some(f) = args.ess_target {
+        scenario.mppi.ess_target = f;
+    }
+    if let Some(a) = args.noise_correlation {
+        scenario.mppi.noise_correlation = a;
     }
     if let Some(w) = args.weighting {
         scenario.mppi.weighting = match w {

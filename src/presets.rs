@@ -1,12 +1,14 @@
-//! The paper's three parameter sets (its Table V), as complete scenarios.
+//! The built-in scenarios: the paper's three parameter sets (its Table V), flown as
+//! published, and our precise mode over the same shapes and vehicle.
 
 use crate::config::{
-    CostConfig, ModelConfig, MppiConfig, PidConfig, ReferenceConfig, Scenario, TimeAlignment,
+    CostConfig, Lambda, ModelConfig, MppiConfig, PidConfig, ReferenceConfig, Scenario,
+    TimeAlignment,
 };
 use crate::kernels::reduce::Weighting;
 use crate::reference::Shape;
 
-/// A named paper preset.
+/// A named preset: the paper's three (faithful, for reproduction) and their precise twins.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
 pub enum Preset {
     /// The circle: σ 2.8/0.7/0.7/0.5, c_p 250, exponential time weight.
@@ -16,28 +18,96 @@ pub enum Preset {
     Figure8,
     /// The tilted circle: σ 2.5/0.6/0.6/0.4, c_p 150, uniform time weight.
     TiltedCircle,
+    /// The circle, precise: plain quadratic cost, adaptive λ, smooth noise, K = 4096.
+    PreciseCircle,
+    /// The figure-8, precise.
+    #[value(name = "precise-figure8")]
+    PreciseFigure8,
+    /// The tilted circle, precise.
+    PreciseTiltedCircle,
 }
 
 impl Preset {
-    /// All three, in the paper's order.
+    /// The paper's three, in its order, as it published them.
     pub const ALL: [Preset; 3] = [Preset::Circle, Preset::Figure8, Preset::TiltedCircle];
+    /// Our precise three, in the same order.
+    pub const PRECISE: [Preset; 3] = [
+        Preset::PreciseCircle,
+        Preset::PreciseFigure8,
+        Preset::PreciseTiltedCircle,
+    ];
+    /// Every built-in preset, faithful first.
+    pub const EVERY: [Preset; 6] = [
+        Preset::Circle,
+        Preset::Figure8,
+        Preset::TiltedCircle,
+        Preset::PreciseCircle,
+        Preset::PreciseFigure8,
+        Preset::PreciseTiltedCircle,
+    ];
 
-    /// The preset's name, which is also its shape's.
+    /// The preset's name: its shape's for the paper's, `precise-` and the shape for ours.
     pub fn name(self) -> &'static str {
-        self.shape().name()
+        match self {
+            Preset::Circle => "circle",
+            Preset::Figure8 => "figure8",
+            Preset::TiltedCircle => "tilted-circle",
+            Preset::PreciseCircle => "precise-circle",
+            Preset::PreciseFigure8 => "precise-figure8",
+            Preset::PreciseTiltedCircle => "precise-tilted-circle",
+        }
     }
 
     /// The reference shape the preset flies.
     pub fn shape(self) -> Shape {
+        self.faithful().paper_shape()
+    }
+
+    /// True for the precise presets.
+    pub fn is_precise(self) -> bool {
+        self != self.faithful()
+    }
+
+    /// The paper's preset over the same shape (itself for a paper preset).
+    pub fn faithful(self) -> Preset {
         match self {
-            Preset::Circle => Shape::Circle,
-            Preset::Figure8 => Shape::Figure8,
-            Preset::TiltedCircle => Shape::TiltedCircle,
+            Preset::PreciseCircle => Preset::Circle,
+            Preset::PreciseFigure8 => Preset::Figure8,
+            Preset::PreciseTiltedCircle => Preset::TiltedCircle,
+            p => p,
         }
     }
 
-    /// The full scenario: the paper's model, this preset's cost and noise, 400 s.
+    /// The precise preset over the same shape (itself for a precise preset).
+    pub fn precise(self) -> Preset {
+        match self {
+            Preset::Circle => Preset::PreciseCircle,
+            Preset::Figure8 => Preset::PreciseFigure8,
+            Preset::TiltedCircle => Preset::PreciseTiltedCircle,
+            p => p,
+        }
+    }
+
+    fn paper_shape(self) -> Shape {
+        match self {
+            Preset::Figure8 => Shape::Figure8,
+            Preset::TiltedCircle => Shape::TiltedCircle,
+            _ => Shape::Circle,
+        }
+    }
+
+    /// The full scenario, 400 s: the paper's model with this preset's cost and sampling.
     pub fn scenario(self) -> Scenario {
+        let paper = self.faithful().paper_scenario();
+        if self.is_precise() {
+            precise(paper, self.name())
+        } else {
+            paper
+        }
+    }
+
+    /// A paper preset as its Table V gives it.
+    fn paper_scenario(self) -> Scenario {
         #[allow(clippy::type_complexity)] // One row of Table V, kept in the table's order.
         let (sigma, tracking, control, smooth, terminal, thresholds, bonuses, heading, decay): (
             [f64; 4],
@@ -50,7 +120,7 @@ impl Preset {
             f64,
             f64,
         ) = match self {
-            Preset::Circle => (
+            Preset::Circle | Preset::PreciseCircle => (
                 [2.8, 0.7, 0.7, 0.5],
                 [250.0, 10.0, 25.0, 4.0],
                 [0.003, 0.04, 0.04, 0.08],
@@ -61,7 +131,7 @@ impl Preset {
                 15.0,
                 0.05,
             ),
-            Preset::Figure8 => (
+            Preset::Figure8 | Preset::PreciseFigure8 => (
                 [2.5, 0.6, 0.6, 0.4],
                 [200.0, 8.0, 30.0, 3.0],
                 [0.002, 0.03, 0.03, 0.06],
@@ -72,7 +142,7 @@ impl Preset {
                 20.0,
                 0.05,
             ),
-            Preset::TiltedCircle => (
+            Preset::TiltedCircle | Preset::PreciseTiltedCircle => (
                 [2.5, 0.6, 0.6, 0.4],
                 [150.0, 15.0, 30.0, 5.0],
                 [0.005, 0.05, 0.05, 0.10],
@@ -112,9 +182,13 @@ impl Preset {
             mppi: MppiConfig {
                 samples: 500,
                 horizon: 20,
-                lambda: 0.05,
+                lambda: Lambda::Fixed(0.05),
+                ess_target: 0.02,
+                ess_min_samples: 32.0,
                 weighting: Weighting::Normalized,
                 noise_sigma: sigma,
+                noise_correlation: 0.0,
+                recovery: false,
                 seed: 0,
             },
             pid: PidConfig::default(),
@@ -126,4 +200,26 @@ impl Preset {
             obstacles: Vec::new(),
         }
     }
+}
+
+/// Our precise mode over a paper scenario: the same vehicle, shape and tracking weights,
+/// without the stage floor and the progressive and heading rewards (which flatten the cost
+/// within about 0.4 m of the reference), weighted with the adaptive temperature, explored
+/// with smooth noise, and recovering from an unusable step instead of keeping a stale
+/// nominal.
+fn precise(paper: Scenario, name: &str) -> Scenario {
+    let mut s = paper;
+    s.name = name.to_string();
+    s.cost.stage_floor = 0.0;
+    s.cost.progress_thresholds_m.clear();
+    s.cost.progress_bonuses.clear();
+    s.cost.heading_weight = 0.0;
+    s.mppi.samples = 4096;
+    s.mppi.lambda = Lambda::Auto;
+    s.mppi.weighting = Weighting::Plain;
+    s.mppi.ess_target = 0.02;
+    s.mppi.ess_min_samples = 32.0;
+    s.mppi.noise_correlation = 0.6;
+    s.mppi.recovery = true;
+    s
 }

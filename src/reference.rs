@@ -153,6 +153,19 @@ impl Reference {
         }
     }
 
+    /// The reference a flight of `duration_s` with horizon `horizon` reads: with
+    /// `after_end = continue`, sampled `horizon + 1` steps past the end so every slice is
+    /// the shape itself; with `hold`, to the end only, so slices are padded with the final
+    /// sample (the paper code's behaviour).
+    pub fn for_flight(cfg: &ReferenceConfig, duration_s: f64, dt: f64, horizon: usize) -> Self {
+        let steps = (duration_s / dt).round();
+        let extra = match cfg.after_end {
+            crate::config::ReferenceEnd::Continue => horizon as f64 + 1.0,
+            crate::config::ReferenceEnd::Hold => 0.0,
+        };
+        Self::generate(cfg, (steps + extra) * dt, dt)
+    }
+
     /// Number of samples.
     pub fn len(&self) -> usize {
         self.samples.len()
@@ -251,6 +264,7 @@ mod tests {
             scale_m: 12.0,
             altitude_m: 4.0,
             period_s: 12.0,
+            ..ReferenceConfig::default()
         };
         let r = Reference::generate(&c, 15.0, 0.05);
         assert!((r.samples[0].p - Vector3::new(-12.0, 0.0, 4.0)).norm() < 1e-12);
@@ -262,6 +276,51 @@ mod tests {
             r.samples.iter().all(|s| s.w.norm() < 1e-12),
             "no turning on a line"
         );
+    }
+
+    #[test]
+    fn past_the_end_a_flights_reference_continues_the_shape() {
+        for shape in [Shape::Circle, Shape::Figure8, Shape::TiltedCircle] {
+            let c = cfg(shape);
+            let r = Reference::for_flight(&c, 10.0, 0.05, 20);
+            let mut out = [[0.0f32; 13]; 21];
+            // The last control step of a 10 s flight reads samples 199 ..= 219.
+            r.slice_into(199, &mut out);
+            for (j, o) in out.iter().enumerate() {
+                let t = (199 + j) as f64 * 0.05;
+                let (p, v) = shape.position_velocity(&c, t);
+                let got = Vector3::new(o[0] as f64, o[1] as f64, o[2] as f64);
+                let vel = Vector3::new(o[7] as f64, o[8] as f64, o[9] as f64);
+                assert!((got - p).norm() < 1e-5, "{shape} t={t}: {got:?} vs {p:?}");
+                assert!((vel - v).norm() < 1e-5, "{shape} t={t}: {vel:?} vs {v:?}");
+            }
+            // The same slice of the periodic shape one loop earlier: the end is not special
+            // (the attitude may have changed sign over a loop's full turn, so p, v, ω only).
+            let mut earlier = [[0.0f32; 13]; 21];
+            r.slice_into(99, &mut earlier);
+            for (a, b) in out.iter().zip(&earlier) {
+                for i in (0..3).chain(7..13) {
+                    assert!((a[i] - b[i]).abs() < 1e-4, "{shape}: {a:?} vs {b:?}");
+                }
+            }
+        }
+        // A line ends at rest on its last waypoint.
+        let line = ReferenceConfig {
+            shape: Shape::Line,
+            period_s: 5.0,
+            ..ReferenceConfig::default()
+        };
+        let r = Reference::for_flight(&line, 5.0, 0.05, 20);
+        let mut out = [[0.0f32; 13]; 21];
+        r.slice_into(100, &mut out);
+        for o in &out {
+            assert_eq!([o[0], o[1], o[7]], [4.0, 0.0, 0.0]);
+        }
+        let held = ReferenceConfig {
+            after_end: crate::config::ReferenceEnd::Hold,
+            ..cfg(Shape::Circle)
+        };
+        assert_eq!(Reference::for_flight(&held, 10.0, 0.05, 20).len(), 201);
     }
 
     #[test]

@@ -10,7 +10,10 @@ use quadmppi::backend::{RolloutBackend, RolloutBatch};
 use quadmppi::controller::Controller;
 use quadmppi::kernels::cost::stage_cost;
 use quadmppi::kernels::dynamics::{clip_control, rk4_step};
-use quadmppi::kernels::reduce::{softmax_weights, weighted_noise_sum, Weighting};
+use quadmppi::config::Lambda;
+use quadmppi::kernels::reduce::{
+    auto_softmax_weights, softmax_weights, weighted_noise_sum, Weighting,
+};
 use quadmppi::kernels::rng::{normal4, seed_key};
 use quadmppi::kernels::rollout::{rollout, RolloutParams};
 use quadmppi::presets::Preset;
@@ -108,13 +111,14 @@ impl Fixture {
                 seed: seed_key(m.seed ^ 0xABCD_EF01_2345),
                 iteration: [iteration as u32, (iteration >> 32) as u32],
                 previous_thrust: 12.0,
-                pad: 0.0,
+                noise_correlation: m.noise_correlation as f32,
                 sigma: m.noise_sigma.map(|s| s as f32),
             },
             dynamics: self.scenario.model.to_kernel(),
             cost: self.scenario.cost_params(),
             weighting: m.weighting,
-            lambda: m.lambda as f32,
+            lambda: m.kernel_temperature().0,
+            ess_target: m.kernel_temperature().1,
         }
     }
 }
@@ -243,14 +247,25 @@ fn stage_cost_matches_on_random_cases() {
 /// Every sample's cost against the scalar kernel, and the update against the CPU reduction
 /// of the backend's own costs; then the update against the CPU backend's.
 fn check_batch(backend: &mut dyn RolloutBackend, weighting: Weighting, obstacles: bool) {
+    check_batch_with(backend, weighting, obstacles, |_| {});
+}
+
+/// [`check_batch`] after `tune` has changed the fixture's MPPI settings.
+fn check_batch_with(
+    backend: &mut dyn RolloutBackend,
+    weighting: Weighting,
+    obstacles: bool,
+    tune: impl Fn(&mut quadmppi::config::MppiConfig),
+) {
     let mut f = Fixture::new(Preset::Figure8, 3000, 6);
     if obstacles {
         f = f.with_obstacles();
     }
     f.scenario.mppi.weighting = weighting;
     if weighting == Weighting::Plain {
-        f.scenario.mppi.lambda = 40.0;
+        f.scenario.mppi.lambda = Lambda::Fixed(40.0);
     }
+    tune(&mut f.scenario.mppi);
     let batch = f.batch(9);
     let n = batch.rollout.horizon as usize;
     let k = batch.rollout.samples as usize;
@@ -278,7 +293,22 @@ fn check_batch(backend: &mut dyn RolloutBackend, weighting: Weighting, obstacles
     println!("{name} {weighting:?}: costs worst relative difference {worst:e}");
     // The reduction alone: the CPU softmax and noise sum over this backend's costs.
     let mut w = vec![0.0f32; k];
-    let cpu_stats = softmax_weights(&costs, batch.weighting, batch.lambda, &mut w);
+    let cpu_stats = if batch.ess_target > 0.0 {
+        auto_softmax_weights(&costs, batch.ess_target, &mut w)
+    } else {
+        softmax_weights(&costs, batch.weighting, batch.lambda, &mut w)
+    };
+    let worst = assert_all_close(
+        &format!("{name} temperature"),
+        &[stats.temperature],
+        &[cpu_stats.temperature],
+        2e-4,
+        1e-30,
+    );
+    println!(
+        "{name} {weighting:?}: temperature {} (scalar twin {}), relative difference {worst:e}",
+        stats.temperature, cpu_stats.temperature
+    );
     let mut cpu_update = vec![[0.0f32; 4]; n];
     weighted_noise_sum(&w, &batch.rollout, &mut cpu_update);
     assert_all_close(
@@ -336,6 +366,100 @@ fn batch_costs_and_update_match_on_every_backend() {
             check_batch(&mut gpu, weighting, false);
         }
     }
+}
+
+#[test]
+fn smooth_noise_costs_and_update_match_on_every_backend() {
+    let smooth = |m: &mut quadmppi::config::MppiConfig| m.noise_correlation = 0.8;
+    check_batch_with(&mut CpuBackend::new(), Weighting::Plain, false, smooth);
+    check_batch_with(
+        &mut CpuBackend::with_path(quadmppi::backend::cpu::CpuPath::Scalar, 1),
+        Weighting::Plain,
+        false,
+        smooth,
+    );
+    if let Some(mut gpu) = gpu_backend() {
+        check_batch_with(&mut gpu, Weighting::Plain, false, smooth);
+    }
+}
+
+#[test]
+fn auto_temperature_matches_on_every_backend_and_hits_its_target() {
+    for target in [0.02, 0.2] {
+        let auto = |m: &mut quadmppi::config::MppiConfig| {
+            m.lambda = Lambda::Auto;
+            m.ess_target = target;
+            m.noise_correlation = 0.6;
+        };
+        let mut backends: Vec<Box<dyn RolloutBackend>> = vec![
+            Box::new(CpuBackend::new()),
+            Box::new(CpuBackend::with_path(
+                quadmppi::backend::cpu::CpuPath::Scalar,
+                1,
+            )),
+        ];
+        if let Some(gpu) = gpu_backend() {
+            backends.push(Box::new(gpu));
+        }
+        for b in backends.iter_mut() {
+            check_batch_with(b.as_mut(), Weighting::Plain, false, auto);
+            // The ESS the backend reports is within 5 % of what was asked for.
+            let mut f = Fixture::new(Preset::Figure8, 3000, 6);
+            auto(&mut f.scenario.mppi);
+            let batch = f.batch(9);
+            let mut update = vec![[0.0f32; 4]; 20];
+            let stats = b.run_batch(&batch, &mut update).unwrap();
+            let ratio = stats.effective_sample_size as f64 / (target * 3000.0);
+            println!(
+                "{}: ESS {} for a target of {}",
+                b.info().kind.name(),
+                stats.effective_sample_size,
+                target * 3000.0
+            );
+            assert!(
+                (0.95..1.05).contains(&ratio),
+                "{}: ESS {} for a target of {}",
+                b.info().kind.name(),
+                stats.effective_sample_size,
+                target * 3000.0
+            );
+        }
+    }
+}
+
+#[test]
+fn smooth_noise_is_correlated_along_the_horizon_and_keeps_sigma() {
+    // Lag-1 correlation of the filtered noise over many samples ≈ α, and its spread ≈ σ,
+    // on the scalar twin, the lanes and the device (which agree to rounding).
+    let f = {
+        let mut f = Fixture::new(Preset::Circle, 8192, 1);
+        f.scenario.mppi.noise_correlation = 0.75;
+        f
+    };
+    let rp = f.batch(4).rollout;
+    let (mut c01, mut v0, mut v1, mut n) = (0.0f64, 0.0f64, 0.0f64, 0.0f64);
+    for k in 0..8192u32 {
+        let mut du = [0.0f32; 4];
+        let mut prev = [0.0f32; 4];
+        for j in 0..20u32 {
+            du = quadmppi::kernels::rollout::correlated_noise(&rp, k, j, &du);
+            if j >= 10 {
+                for c in 0..4 {
+                    let (a, b) = (prev[c] as f64 / rp.sigma[c] as f64, du[c] as f64 / rp.sigma[c] as f64);
+                    c01 += a * b;
+                    v0 += a * a;
+                    v1 += b * b;
+                    n += 1.0;
+                }
+            }
+            prev = du;
+        }
+    }
+    let corr = c01 / (v0 * v1).sqrt();
+    let sd = (v1 / n).sqrt();
+    println!("lag-1 correlation {corr:.4}, standard deviation / σ {sd:.4}");
+    assert!((corr - 0.75).abs() < 0.01, "lag-1 correlation {corr}");
+    assert!((sd - 1.0).abs() < 0.01, "standard deviation / σ {sd}");
 }
 
 #[test]

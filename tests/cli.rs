@@ -85,7 +85,7 @@ fn bad_flags_name_the_flag_and_exit_2() {
     );
     assert_bad_input(
         &["fly", "--lambda", "0"],
-        "'--lambda <L>': must be a positive finite number (got 0)",
+        "'--lambda <L|auto>': must be a positive finite number or \"auto\" (got 0)",
     );
     assert_bad_input(
         &["fly", "--seed", "-1"],

@@ -66,7 +66,7 @@ proptest! {
         s.duration_s = 0.5;
         s.mppi.samples = samples;
         s.mppi.horizon = horizon;
-        s.mppi.lambda = lambda;
+        s.mppi.lambda = quadmppi::config::Lambda::Fixed(lambda);
         s.mppi.noise_sigma = sigma;
         s.model.mass_kg = mass;
         s.model.thrust_max_n = thrust_max;

@@ -30,13 +30,14 @@ fn batch_for<'a>(
             seed: seed_key(1),
             iteration: [0, 0],
             previous_thrust: 11.87,
-            pad: 0.0,
+            noise_correlation: 0.0,
             sigma: scenario.mppi.noise_sigma.map(|s| s as f32),
         },
         dynamics: scenario.model.to_kernel(),
         cost: scenario.cost_params(),
         weighting: scenario.mppi.weighting,
-        lambda: scenario.mppi.lambda as f32,
+        lambda: scenario.mppi.kernel_temperature().0,
+        ess_target: scenario.mppi.kernel_temperature().1,
     }
 }
 

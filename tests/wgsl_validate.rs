@@ -146,7 +146,7 @@ fn check_shared_layouts(module: &naga::Module) {
             seed,
             iteration,
             previous_thrust,
-            pad,
+            noise_correlation,
             sigma
         ]
     );
@@ -154,7 +154,7 @@ fn check_shared_layouts(module: &naga::Module) {
         module,
         "ReduceParams",
         ReduceParams,
-        [weighting, lambda, groups, pad]
+        [weighting, lambda, groups, ess_target]
     );
     assert_same_layout!(
         module,

@@ -48,13 +48,14 @@ impl Inputs {
                 seed: seed_key(m.seed),
                 iteration: [iteration as u32, 0],
                 previous_thrust: self.nominal[0][0],
-                pad: 0.0,
+                noise_correlation: 0.0,
                 sigma: m.noise_sigma.map(|s| s as f32),
             },
             dynamics: self.scenario.model.to_kernel(),
             cost: self.scenario.cost_params(),
             weighting: m.weighting,
-            lambda: m.lambda as f32,
+            lambda: m.kernel_temperature().0,
+            ess_target: m.kernel_temperature().1,
         }
     }
 }

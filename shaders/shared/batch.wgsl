@@ -36,7 +36,8 @@ struct RolloutParams {
     // The thrust applied at the previous plant step (N), for the thrust-rate limit.
     previous_thrust: f32,
     // Padding to a 16-byte multiple.
-    pad: f32,
+    // Correlation α of the noise between consecutive horizon steps (0: white).
+    noise_correlation: f32,
     // Noise standard deviation per channel (thrust N, body rates rad/s).
     sigma: vec4<f32>,
 }
@@ -50,8 +51,9 @@ struct ReduceParams {
     // Number of per-workgroup partial groups G = ceil(K / WORKGROUP_SIZE) of the partial
     // passes; the partials' regions are placed by it.
     groups: u32,
-    // Padding to a 16-byte multiple.
-    pad: u32,
+    // With lambda = "auto", the effective sample size (samples) the temperature search
+    // aims for; 0 for a fixed λ.
+    ess_target: f32,
 }
 
 // Everything one batch reads (288 bytes).
@@ -81,6 +83,8 @@ fn input_reference_offset(horizon: u32) -> u32 {
     return INPUT_NOMINAL_OFFSET + 4u * horizon;
 }
 
+// Where the adaptive temperature's choice lies in `result`.
+const RESULT_TEMPERATURE_OFFSET: u32 = 6u;
 // Where the update starts in `result`.
 const RESULT_UPDATE_OFFSET: u32 = 8u;
 
@@ -114,6 +118,19 @@ fn group_index(wg: vec3<u32>, nwg: vec3<u32>) -> u32 {
 // (Rust: `sample_noise` in `src/kernels/rollout.rs`.)
 fn sample_noise(sample: u32, step: u32) -> Control {
     return normal4(batch.rollout.seed, batch.rollout.iteration, sample, step) * batch.rollout.sigma;
+}
+
+// The noise of `sample` at horizon `step` given the step before's (ignored at step 0): the
+// white noise filtered as α·previous + √(1 − α²)·fresh, α = batch.rollout.noise_correlation.
+// (Rust: `correlated_noise` in `src/kernels/rollout.rs`.)
+fn correlated_noise(sample: u32, step: u32, previous: Control) -> Control {
+    let fresh = sample_noise(sample, step);
+    let a = batch.rollout.noise_correlation;
+    if (a == 0.0 || step == 0u) {
+        return fresh;
+    }
+    let b = sqrt(1.0 - a * a);
+    return a * previous + b * fresh;
 }
 
 // A state of 13 floats from `inputs[offset ..]`.

@@ -35,8 +35,12 @@ pub struct RolloutBatch<'a> {
     pub cost: CostParams,
     /// How costs become weights.
     pub weighting: Weighting,
-    /// Temperature λ.
+    /// Temperature λ (unused when `ess_target` is positive).
     pub lambda: f32,
+    /// When positive, `lambda = "auto"`: the temperature is found from this batch's costs
+    /// so the weights' effective sample size is this many samples (the weighting is then
+    /// plain). 0 uses the fixed `lambda`.
+    pub ess_target: f32,
 }
 
 impl RolloutBatch<'_> {

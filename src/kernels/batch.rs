@@ -20,8 +20,9 @@ pub struct ReduceParams {
     pub lambda: f32,
     /// Workgroups G dispatched by the per-sample passes; places the partials' regions.
     pub groups: u32,
-    /// Padding to a 16-byte multiple.
-    pub pad: u32,
+    /// With `lambda = "auto"`, the effective sample size (samples) the temperature search
+    /// aims for; 0 for a fixed λ.
+    pub ess_target: f32,
 }
 
 impl ReduceParams {
@@ -78,7 +79,23 @@ pub fn input_len(n: usize, obstacles: usize) -> usize {
 /// Offset (floats) of the update in the result buffer.
 pub const RESULT_UPDATE_OFFSET: usize = 8;
 
-/// Length (floats) of the partials buffer for `groups` workgroups and horizon `n`.
-pub fn partials_len(groups: usize, n: usize) -> usize {
+/// Samples per workgroup of the adaptive temperature's partial pass.
+///
+/// Keep in sync with `TEMPERATURE_CHUNK` in `shaders/reduce.wgsl`.
+pub const TEMPERATURE_CHUNK: usize = 2048;
+
+/// Offset (floats) of the adaptive temperature's partial sums in the partials buffer.
+pub fn partial_temperature_offset(groups: usize, n: usize) -> usize {
     groups * (6 + 4 * n)
 }
+
+/// Length (floats) of the partials buffer for `groups` workgroups, horizon `n` and
+/// `samples` samples: min/max/count, weight sums, noise sums, then two sums per
+/// temperature candidate per [`TEMPERATURE_CHUNK`] samples.
+pub fn partials_len(groups: usize, n: usize, samples: usize) -> usize {
+    partial_temperature_offset(groups, n)
+        + 2 * super::reduce::TEMPERATURE_CANDIDATES * samples.div_ceil(TEMPERATURE_CHUNK)
+}
+
+/// Where the chosen temperature lies in the result buffer.
+pub const RESULT_TEMPERATURE_OFFSET: usize = 6;

@@ -4,7 +4,7 @@
 //! CPU twin of `shaders/reduce.wgsl`. The noise is regenerated from its counters instead
 //! of stored, so memory stays O(K).
 
-use super::rollout::{sample_noise, RolloutParams};
+use super::rollout::{correlated_noise, RolloutParams};
 use crate::state::ControlF32;
 
 /// How costs become weights.
@@ -32,6 +32,9 @@ pub struct WeightStats {
     pub effective_sample_size: f32,
     /// Samples whose cost was not finite; they get zero weight.
     pub nonfinite_samples: u32,
+    /// The temperature the weights used, in cost units: λ for `plain`, λ·(S_max − S_min) + ε
+    /// for `normalized`, the chosen one under `lambda = "auto"` (NaN when none is finite).
+    pub temperature: f32,
 }
 
 impl WeightStats {
@@ -41,14 +44,32 @@ impl WeightStats {
     }
 }
 
-/// Fills `weights` (normalised to sum 1) from `costs`; non-finite costs get weight 0.
-pub fn softmax_weights(
-    costs: &[f32],
-    mode: Weighting,
-    lambda: f32,
-    weights: &mut [f32],
-) -> WeightStats {
-    debug_assert_eq!(costs.len(), weights.len());
+/// Candidate temperatures the adaptive λ evaluates per batch, in one pass over the costs.
+pub const TEMPERATURE_CANDIDATES: usize = 32;
+/// The candidates run from 10^LO to 10^HI times the batch's cost spread, evenly in log.
+pub const TEMPERATURE_LOG10_LO: f32 = -6.0;
+/// See [`TEMPERATURE_LOG10_LO`]: at 10× the spread the weights are nearly uniform.
+pub const TEMPERATURE_LOG10_HI: f32 = 1.0;
+
+/// Per candidate c, `[Σ_k e_k, Σ_k e_k²]` with `e_k = exp(−(S_k − S_min)/T_c)`.
+pub type TemperatureSums = [[f64; 2]; TEMPERATURE_CANDIDATES];
+
+/// The log10 of candidate `c`'s temperature relative to the cost spread.
+#[inline(always)]
+pub fn candidate_log10(c: usize) -> f32 {
+    TEMPERATURE_LOG10_LO
+        + (TEMPERATURE_LOG10_HI - TEMPERATURE_LOG10_LO) * c as f32
+            / (TEMPERATURE_CANDIDATES - 1) as f32
+}
+
+/// 1 / T_c for a batch whose finite costs span `spread` (> 0).
+#[inline(always)]
+pub fn candidate_inverse_temperature(spread: f32, c: usize) -> f32 {
+    1.0 / (spread * (candidate_log10(c) * core::f32::consts::LN_10).exp())
+}
+
+/// The smallest and largest finite cost and the count of non-finite ones.
+pub fn cost_range(costs: &[f32]) -> (f32, f32, u32) {
     let (mut min, mut max, mut nonfinite) = (f32::INFINITY, f32::NEG_INFINITY, 0u32);
     for &s in costs {
         if s.is_finite() {
@@ -58,6 +79,88 @@ pub fn softmax_weights(
             nonfinite += 1;
         }
     }
+    (min, max, nonfinite)
+}
+
+/// Adds `costs`' terms to each candidate's sums (`min` and `spread` of the whole batch);
+/// non-finite costs add nothing. The exponentials are f32, as on the device.
+pub fn temperature_sums(costs: &[f32], min: f32, spread: f32, sums: &mut TemperatureSums) {
+    let inv: [f32; TEMPERATURE_CANDIDATES] =
+        core::array::from_fn(|c| candidate_inverse_temperature(spread, c));
+    for &s in costs {
+        if !s.is_finite() {
+            continue;
+        }
+        let d = s - min;
+        for (sum, &i) in sums.iter_mut().zip(&inv) {
+            let e = (-d * i).exp() as f64;
+            sum[0] += e;
+            sum[1] += e * e;
+        }
+    }
+}
+
+/// The temperature whose weights have an effective sample size of `target` samples: the
+/// candidates' ESS `(Σe)²/Σe²` grows with T, so take the first candidate pair that brackets
+/// the target and interpolate log T against log ESS between them. A zero spread (all
+/// finite costs equal) makes every temperature give uniform weights; it returns 1.
+pub fn pick_temperature(sums: &TemperatureSums, spread: f32, target: f32) -> f32 {
+    if !(spread > 0.0 && spread.is_finite()) {
+        return 1.0;
+    }
+    let ess = |c: usize| (sums[c][0] * sums[c][0] / sums[c][1]) as f32;
+    let log_t = |c: usize| candidate_log10(c) * core::f32::consts::LN_10 + spread.ln();
+    let Some(c) = (0..TEMPERATURE_CANDIDATES).find(|&c| ess(c) >= target) else {
+        return log_t(TEMPERATURE_CANDIDATES - 1).exp();
+    };
+    if c == 0 {
+        return log_t(0).exp();
+    }
+    let (lo, hi) = (ess(c - 1).ln(), ess(c).ln());
+    let f = if hi > lo {
+        ((target.ln() - lo) / (hi - lo)).clamp(0.0, 1.0)
+    } else {
+        1.0
+    };
+    (log_t(c - 1) + f * (log_t(c) - log_t(c - 1))).exp()
+}
+
+/// Fills `weights` (normalised to sum 1) from `costs`; non-finite costs get weight 0.
+pub fn softmax_weights(
+    costs: &[f32],
+    mode: Weighting,
+    lambda: f32,
+    weights: &mut [f32],
+) -> WeightStats {
+    let (min, max, nonfinite) = cost_range(costs);
+    let temperature = match mode {
+        Weighting::Normalized => lambda as f64 * (max as f64 - min as f64) + TEMPERATURE_EPSILON,
+        Weighting::Plain => lambda as f64,
+    };
+    weights_at_temperature(costs, (min, max, nonfinite), temperature, weights)
+}
+
+/// [`softmax_weights`] with the temperature chosen for an effective sample size of
+/// `ess_target` samples (`lambda = "auto"`), the scalar twin of the device's search.
+pub fn auto_softmax_weights(costs: &[f32], ess_target: f32, weights: &mut [f32]) -> WeightStats {
+    let range = cost_range(costs);
+    let spread = range.1 - range.0;
+    let mut sums = [[0.0f64; 2]; TEMPERATURE_CANDIDATES];
+    temperature_sums(costs, range.0, spread, &mut sums);
+    let t = pick_temperature(&sums, spread, ess_target);
+    weights_at_temperature(costs, range, t as f64, weights)
+}
+
+/// Min-subtracted softmax at `temperature` (cost units) over costs whose finite range and
+/// non-finite count are `range`.
+pub fn weights_at_temperature(
+    costs: &[f32],
+    range: (f32, f32, u32),
+    temperature: f64,
+    weights: &mut [f32],
+) -> WeightStats {
+    debug_assert_eq!(costs.len(), weights.len());
+    let (min, max, nonfinite) = range;
     if nonfinite as usize == costs.len() {
         weights.fill(0.0);
         return WeightStats {
@@ -65,12 +168,9 @@ pub fn softmax_weights(
             max_cost: f32::NAN,
             effective_sample_size: 0.0,
             nonfinite_samples: nonfinite,
+            temperature: f32::NAN,
         };
     }
-    let temperature = match mode {
-        Weighting::Normalized => lambda as f64 * (max as f64 - min as f64) + TEMPERATURE_EPSILON,
-        Weighting::Plain => lambda as f64,
-    };
     let inv_t = 1.0 / temperature;
     let mut sum = 0.0f64;
     for (w, &s) in weights.iter_mut().zip(costs) {
@@ -95,6 +195,7 @@ pub fn softmax_weights(
         max_cost: max,
         effective_sample_size: (1.0 / sum_sq) as f32,
         nonfinite_samples: nonfinite,
+        temperature: temperature as f32,
     }
 }
 
@@ -106,8 +207,9 @@ pub fn weighted_noise_sum(weights: &[f32], rp: &RolloutParams, update: &mut [Con
         if w == 0.0 {
             continue;
         }
+        let mut du = [0.0f32; 4];
         for (j, a) in acc.iter_mut().enumerate().take(horizon) {
-            let du = sample_noise(rp, k as u32, j as u32);
+            du = correlated_noise(rp, k as u32, j as u32, &du);
             for c in 0..4 {
                 a[c] += w as f64 * du[c] as f64;
             }
@@ -182,6 +284,59 @@ mod tests {
         assert_eq!(&w[..3], &[0.0; 3]);
     }
 
+    /// Costs shaped like a rollout batch's: a hard floor near the best sample and a long
+    /// right tail, over several magnitudes of spread.
+    fn synthetic_costs(k: usize, scale: f32, seed: u32) -> Vec<f32> {
+        (0..k)
+            .map(|i| {
+                let u = ((i as u32).wrapping_mul(2_654_435_761) ^ seed) as f32 / u32::MAX as f32;
+                let z = crate::kernels::rng::normal4([seed, 1], 0, i as u32, 0)[0];
+                scale * (1.0 + 3.0 * u * u + 0.5 * z.abs())
+            })
+            .collect()
+    }
+
+    #[test]
+    fn auto_temperature_hits_its_effective_sample_size() {
+        for (k, scale) in [(500usize, 1.0f32), (4096, 30.0), (65_536, 2000.0)] {
+            for target in [32.0f32, 0.02 * k as f32, 0.1 * k as f32, 0.5 * k as f32] {
+                let target = target.max(32.0);
+                let costs = synthetic_costs(k, scale, 7);
+                let mut w = vec![0.0f32; k];
+                let stats = auto_softmax_weights(&costs, target, &mut w);
+                let ratio = stats.effective_sample_size / target;
+                assert!(
+                    (0.95..1.05).contains(&ratio),
+                    "K {k}, spread ×{scale}: ESS {} for target {target}",
+                    stats.effective_sample_size
+                );
+                assert!(stats.temperature > 0.0 && stats.temperature.is_finite());
+            }
+        }
+        // Equal costs: uniform weights whatever the target.
+        let mut w = vec![0.0f32; 100];
+        let stats = auto_softmax_weights(&[5.0; 100], 10.0, &mut w);
+        assert!((stats.effective_sample_size - 100.0).abs() < 1e-3);
+        // A target of K gets the nearly uniform end of the candidates.
+        let costs = synthetic_costs(1000, 1.0, 3);
+        let mut w = vec![0.0f32; 1000];
+        let stats = auto_softmax_weights(&costs, 1000.0, &mut w);
+        assert!(stats.effective_sample_size > 950.0, "{stats:?}");
+    }
+
+    #[test]
+    fn auto_temperature_ignores_nonfinite_costs() {
+        let mut costs = synthetic_costs(4096, 10.0, 11);
+        for c in costs.iter_mut().step_by(3) {
+            *c = f32::INFINITY;
+        }
+        let mut w = vec![0.0f32; costs.len()];
+        let stats = auto_softmax_weights(&costs, 100.0, &mut w);
+        assert_eq!(stats.nonfinite_samples, 1366);
+        assert!((stats.effective_sample_size / 100.0 - 1.0).abs() < 0.05, "{stats:?}");
+        assert!(w.iter().step_by(3).all(|&v| v == 0.0));
+    }
+
     #[test]
     fn a_single_weight_reproduces_that_samples_noise() {
         let rp = RolloutParams {
@@ -190,13 +345,24 @@ mod tests {
             seed: [7, 0],
             iteration: [2, 0],
             previous_thrust: 0.0,
-            pad: 0.0,
+            noise_correlation: 0.0,
             sigma: [1.0, 0.5, 0.5, 0.25],
         };
         let mut update = [[0.0f32; 4]; 5];
         weighted_noise_sum(&[0.0, 1.0, 0.0], &rp, &mut update);
         for (j, u) in update.iter().enumerate() {
-            assert_eq!(*u, sample_noise(&rp, 1, j as u32));
+            assert_eq!(*u, crate::kernels::rollout::sample_noise(&rp, 1, j as u32));
+        }
+        // Smooth noise: the same sample's filtered sequence.
+        let rp = RolloutParams {
+            noise_correlation: 0.7,
+            ..rp
+        };
+        weighted_noise_sum(&[0.0, 1.0, 0.0], &rp, &mut update);
+        let mut du = [0.0f32; 4];
+        for (j, u) in update.iter().enumerate() {
+            du = correlated_noise(&rp, 1, j as u32, &du);
+            assert_eq!(*u, du);
         }
     }
 }

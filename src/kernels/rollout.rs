@@ -25,8 +25,11 @@ pub struct RolloutParams {
     pub iteration: [u32; 2],
     /// The thrust applied at the previous plant step (N), for the thrust-rate limit.
     pub previous_thrust: f32,
-    /// Padding to a 16-byte multiple.
-    pub pad: f32,
+    /// Correlation α ∈ [0, 1) of the noise between consecutive horizon steps: each step's
+    /// noise is `α·previous + √(1 − α²)·fresh`, an AR(1) low-pass filter of the counter
+    /// normals that keeps the per-step standard deviation at σ. 0 is white noise (the
+    /// paper's).
+    pub noise_correlation: f32,
     /// Noise standard deviation per channel (thrust N, body rates rad/s).
     pub sigma: [f32; 4],
 }
@@ -50,6 +53,30 @@ pub fn sample_noise(rp: &RolloutParams, sample: u32, step: u32) -> ControlF32 {
         z[1] * rp.sigma[1],
         z[2] * rp.sigma[2],
         z[3] * rp.sigma[3],
+    ]
+}
+
+/// The noise of `sample` at horizon `step` given the step before's (`previous`, ignored at
+/// step 0): white [`sample_noise`] filtered by `rp.noise_correlation` (see there). Each
+/// value is still a pure function of the counters, replayed in order along the horizon.
+#[inline(always)]
+pub fn correlated_noise(
+    rp: &RolloutParams,
+    sample: u32,
+    step: u32,
+    previous: &ControlF32,
+) -> ControlF32 {
+    let fresh = sample_noise(rp, sample, step);
+    let a = rp.noise_correlation;
+    if a == 0.0 || step == 0 {
+        return fresh;
+    }
+    let b = (1.0 - a * a).sqrt();
+    [
+        a * previous[0] + b * fresh[0],
+        a * previous[1] + b * fresh[1],
+        a * previous[2] + b * fresh[2],
+        a * previous[3] + b * fresh[3],
     ]
 }
 
@@ -77,9 +104,10 @@ pub fn rollout(
     let mut collided = false;
     let mut previous = [0.0f32; 4];
     let mut applied_thrust = rp.previous_thrust;
+    let mut du = [0.0f32; 4];
     for step in 0..rp.horizon {
         let n = nominal[step as usize];
-        let du = sample_noise(rp, sample, step);
+        du = correlated_noise(rp, sample, step, &du);
         let raw = [n[0] + du[0], n[1] + du[1], n[2] + du[2], n[3] + du[3]];
         let u = clip_control(&raw, applied_thrust, dp);
         applied_thrust = u[0];

@@ -11,6 +11,7 @@
 use crate::kernels::cost::{reference_index, CostParams};
 use crate::kernels::dynamics::DynamicsParams;
 use crate::kernels::obstacles::{Obstacle, SPHERE};
+use crate::kernels::reduce::{candidate_inverse_temperature, TemperatureSums, TEMPERATURE_CANDIDATES};
 use crate::kernels::rollout::RolloutParams;
 use crate::state::{ControlF32, StateF32, NX, P, Q, V, W};
 use wide::{f32x8, i32x8, u32x8, CmpEq, CmpGt, CmpLe, CmpLt};
@@ -172,6 +173,26 @@ pub fn normal4_x8(key: [u32; 2], iteration: u64, first_sample: u32, step: u32) -
         out[2 * pair + 1] = r * sin;
     }
     out
+}
+
+/// `kernels::rollout::correlated_noise` for samples `first .. first + 8`: σ-scaled normals,
+/// AR(1)-filtered along the horizon by `rp.noise_correlation` (`previous` is ignored at
+/// step 0).
+#[inline(always)]
+pub fn correlated_noise_x8(
+    rp: &RolloutParams,
+    first: u32,
+    step: u32,
+    previous: &ControlX8,
+) -> ControlX8 {
+    let z = normal4_x8(rp.seed, rp.iteration(), first, step);
+    let fresh: ControlX8 = core::array::from_fn(|c| z[c] * f32x8::splat(rp.sigma[c]));
+    let a = rp.noise_correlation;
+    if a == 0.0 || step == 0 {
+        return fresh;
+    }
+    let (a, b) = (f32x8::splat(a), f32x8::splat((1.0 - a * a).sqrt()));
+    core::array::from_fn(|c| a * previous[c] + b * fresh[c])
 }
 
 /// A NaN-preserving clamp, as `f32::clamp`.
@@ -434,12 +455,11 @@ pub fn rollout_x8(
     let mut collided = f32x8::ZERO;
     let mut previous = [f32x8::ZERO; 4];
     let mut applied_thrust = f32x8::splat(rp.previous_thrust);
-    let iteration = rp.iteration();
+    let mut du = [f32x8::ZERO; 4];
     for step in 0..rp.horizon {
         let n = nominal[step as usize];
-        let z = normal4_x8(rp.seed, iteration, first, step);
-        let raw: ControlX8 =
-            core::array::from_fn(|c| f32x8::splat(n[c]) + z[c] * f32x8::splat(rp.sigma[c]));
+        du = correlated_noise_x8(rp, first, step, &du);
+        let raw: ControlX8 = core::array::from_fn(|c| f32x8::splat(n[c]) + du[c]);
         let u = clip_control_x8(&raw, applied_thrust, dp);
         applied_thrust = u[0];
         x = rk4_step_x8(&x, &u, dp);
@@ -473,4 +493,31 @@ pub fn rollout_x8(
         finite &= xi.is_finite();
     }
     finite.blend(total, f32x8::splat(f32::INFINITY)).to_array()
+}
+
+/// `kernels::reduce::temperature_sums` eight costs at a time: each candidate's
+/// `[Σe, Σe²]` over `costs` (f32 lanes within the call, added to `sums` in f64).
+pub fn temperature_sums_x8(costs: &[f32], min: f32, spread: f32, sums: &mut TemperatureSums) {
+    let inv: [f32x8; TEMPERATURE_CANDIDATES] =
+        core::array::from_fn(|c| f32x8::splat(candidate_inverse_temperature(spread, c)));
+    let mut acc = [[f32x8::ZERO; 2]; TEMPERATURE_CANDIDATES];
+    let min = f32x8::splat(min);
+    for chunk in costs.chunks(LANES) {
+        let mut s = [f32::INFINITY; LANES];
+        s[..chunk.len()].copy_from_slice(chunk);
+        let s = f32x8::from(s);
+        let finite = s.is_finite();
+        // Non-finite lanes get d = +∞, so e = exp(−∞) = 0.
+        let d = finite.blend(s - min, f32x8::splat(f32::INFINITY));
+        for (a, &i) in acc.iter_mut().zip(&inv) {
+            let e = (-d * i).exp();
+            a[0] += e;
+            a[1] += e * e;
+        }
+    }
+    for (sum, a) in sums.iter_mut().zip(&acc) {
+        for k in 0..2 {
+            sum[k] += a[k].to_array().iter().map(|&v| v as f64).sum::<f64>();
+        }
+    }
 }

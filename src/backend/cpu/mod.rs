@@ -9,10 +9,13 @@ pub mod lanes;
 
 use super::{BackendError, BackendInfo, BackendKind, RolloutBackend, RolloutBatch};
 use crate::config::MAX_HORIZON;
-use crate::kernels::reduce::{softmax_weights, weighted_noise_sum, WeightStats};
+use crate::kernels::reduce::{
+    cost_range, pick_temperature, softmax_weights, temperature_sums, weighted_noise_sum,
+    weights_at_temperature, TemperatureSums, WeightStats, TEMPERATURE_CANDIDATES,
+};
 use crate::kernels::rollout::{rollout, RolloutParams};
 use crate::state::ControlF32;
-use lanes::{normal4_x8, rollout_x8, StepConstants, LANES};
+use lanes::{correlated_noise_x8, rollout_x8, temperature_sums_x8, StepConstants, LANES};
 use rayon::prelude::*;
 use wide::f32x8;
 
@@ -38,6 +41,8 @@ pub struct CpuBackend {
     weights: Vec<f32>,
     /// Per block and step, `Σ w δu` of the block's samples: `blocks × N` entries.
     block_sums: Vec<[f64; 4]>,
+    /// Per block, the adaptive temperature's candidate sums.
+    temperature_sums: Vec<TemperatureSums>,
     constants: StepConstants,
 }
 
@@ -68,6 +73,7 @@ impl CpuBackend {
             costs: Vec::new(),
             weights: Vec::new(),
             block_sums: Vec::new(),
+            temperature_sums: Vec::new(),
             constants: StepConstants {
                 time_weight: Vec::with_capacity(MAX_HORIZON),
             },
@@ -126,8 +132,6 @@ fn lane_costs(
 fn lane_block_sum(first: usize, weights: &[f32], rp: &RolloutParams, out: &mut [[f64; 4]]) {
     let n = rp.horizon as usize;
     let mut acc = [[f32x8::ZERO; 4]; MAX_HORIZON];
-    let iteration = rp.iteration();
-    let sigma: [f32x8; 4] = core::array::from_fn(|c| f32x8::splat(rp.sigma[c]));
     for (g, chunk) in weights.chunks(LANES).enumerate() {
         let mut w = [0.0f32; LANES];
         w[..chunk.len()].copy_from_slice(chunk);
@@ -135,15 +139,60 @@ fn lane_block_sum(first: usize, weights: &[f32], rp: &RolloutParams, out: &mut [
             continue;
         }
         let w = f32x8::from(w);
+        let mut du = [f32x8::ZERO; 4];
         for (j, a) in acc.iter_mut().enumerate().take(n) {
-            let z = normal4_x8(rp.seed, iteration, (first + g * LANES) as u32, j as u32);
+            du = correlated_noise_x8(rp, (first + g * LANES) as u32, j as u32, &du);
             for c in 0..4 {
-                a[c] += w * (z[c] * sigma[c]);
+                a[c] += w * du[c];
             }
         }
     }
     for (o, a) in out.iter_mut().zip(&acc).take(n) {
         *o = core::array::from_fn(|c| a[c].to_array().iter().map(|&v| v as f64).sum());
+    }
+}
+
+impl CpuBackend {
+    /// The weights at the temperature whose effective sample size is `ess_target`: the
+    /// candidates' sums per block (scalar or lanes, as the path), combined in block order,
+    /// so the choice is the same for any thread count.
+    fn auto_weights(&mut self, ess_target: f32, parallel: bool) -> WeightStats {
+        let range = cost_range(&self.costs);
+        let (min, spread) = (range.0, range.1 - range.0);
+        let blocks = self.costs.len().div_ceil(BLOCK);
+        self.temperature_sums.clear();
+        self.temperature_sums
+            .resize(blocks, [[0.0; 2]; TEMPERATURE_CANDIDATES]);
+        let lanes = self.path == CpuPath::Lanes;
+        let costs = &self.costs;
+        let sum_block = |(b, sums): (usize, &mut TemperatureSums)| {
+            let block = &costs[b * BLOCK..((b + 1) * BLOCK).min(costs.len())];
+            if lanes {
+                temperature_sums_x8(block, min, spread, sums);
+            } else {
+                temperature_sums(block, min, spread, sums);
+            }
+        };
+        if parallel {
+            self.temperature_sums
+                .par_iter_mut()
+                .enumerate()
+                .for_each(sum_block);
+        } else {
+            self.temperature_sums
+                .iter_mut()
+                .enumerate()
+                .for_each(sum_block);
+        }
+        let mut sums = [[0.0f64; 2]; TEMPERATURE_CANDIDATES];
+        for block in &self.temperature_sums {
+            for (s, b) in sums.iter_mut().zip(block) {
+                s[0] += b[0];
+                s[1] += b[1];
+            }
+        }
+        let t = pick_temperature(&sums, spread, ess_target);
+        weights_at_temperature(&self.costs, range, t as f64, &mut self.weights)
     }
 }
 
@@ -200,12 +249,16 @@ impl RolloutBackend for CpuBackend {
                 }
             }
         }
-        let stats = softmax_weights(
-            &self.costs,
-            batch.weighting,
-            batch.lambda,
-            &mut self.weights,
-        );
+        let stats = if batch.ess_target > 0.0 {
+            self.auto_weights(batch.ess_target, parallel)
+        } else {
+            softmax_weights(
+                &self.costs,
+                batch.weighting,
+                batch.lambda,
+                &mut self.weights,
+            )
+        };
         if stats.all_nonfinite(k) {
             update[..n].fill([0.0; 4]);
             return Ok(stats);

@@ -2,8 +2,8 @@
 //!
 //! Built once per backend: adapter, device, pipelines, bind-group layout. Buffers are
 //! sized for the largest (K, N) seen and regrown only when a batch exceeds them. One
-//! control step is two small uploads, one submission of seven dispatches, and one
-//! readback of `8 + 4N` floats. Device memory is O(K): costs and weights, plus per-workgroup
+//! control step is two small uploads, one submission of seven dispatches (nine with the
+//! adaptive temperature), and one readback of `8 + 4N` floats. Device memory is O(K): costs and weights, plus per-workgroup
 //! partial sums; the noise is regenerated from its counters instead of stored.
 
 pub mod adapters;
@@ -12,9 +12,10 @@ pub mod shaders;
 use super::{BackendError, BackendInfo, BackendKind, RolloutBackend, RolloutBatch};
 use crate::kernels::batch::{
     input_len, input_obstacle_offset, input_reference_offset, partials_len, BatchParams,
-    ReduceParams, INPUT_NOMINAL_OFFSET, RESULT_UPDATE_OFFSET,
+    ReduceParams, INPUT_NOMINAL_OFFSET, RESULT_TEMPERATURE_OFFSET, RESULT_UPDATE_OFFSET,
+    TEMPERATURE_CHUNK,
 };
-use crate::kernels::reduce::WeightStats;
+use crate::kernels::reduce::{WeightStats, Weighting, TEMPERATURE_EPSILON};
 use crate::state::{ControlF32, NX};
 use std::sync::{Arc, Mutex};
 
@@ -42,6 +43,8 @@ struct Pipelines {
     rollout: wgpu::ComputePipeline,
     minmax_partial: wgpu::ComputePipeline,
     minmax_final: wgpu::ComputePipeline,
+    temperature_partial: wgpu::ComputePipeline,
+    temperature_final: wgpu::ComputePipeline,
     weights_partial: wgpu::ComputePipeline,
     weights_final: wgpu::ComputePipeline,
     noise_partial: wgpu::ComputePipeline,
@@ -211,6 +214,8 @@ impl GpuBackend {
             rollout: pipeline(&rollout_module, "rollout_main"),
             minmax_partial: pipeline(&reduce_module, "minmax_partial_main"),
             minmax_final: pipeline(&reduce_module, "minmax_final_main"),
+            temperature_partial: pipeline(&reduce_module, "temperature_partial_main"),
+            temperature_final: pipeline(&reduce_module, "temperature_final_main"),
             weights_partial: pipeline(&reduce_module, "weights_partial_main"),
             weights_final: pipeline(&reduce_module, "weights_final_main"),
             noise_partial: pipeline(&reduce_module, "noise_partial_main"),
@@ -285,7 +290,7 @@ impl GpuBackend {
             ("the cost buffer", samples as u64 * 4),
             (
                 "the partial-sum buffer",
-                partials_len(groups.max(1), horizon) as u64 * 4,
+                partials_len(groups.max(1), horizon, samples) as u64 * 4,
             ),
         ];
         for (what, bytes) in need {
@@ -349,7 +354,11 @@ impl GpuBackend {
         );
         let costs = buffer("costs", samples, storage | copy);
         let weights = buffer("weights", samples, storage | copy);
-        let partials = buffer("partials", partials_len(dispatched, horizon), storage);
+        let partials = buffer(
+            "partials",
+            partials_len(dispatched, horizon, samples),
+            storage,
+        );
         let result = buffer("result", result_len, storage | copy);
         let result_staging = buffer(
             "result staging",
@@ -634,7 +643,7 @@ pub fn batch_params(batch: &RolloutBatch<'_>, groups: u32) -> BatchParams {
             weighting: ReduceParams::weighting_code(batch.weighting),
             lambda: batch.lambda,
             groups,
-            pad: 0,
+            ess_target: batch.ess_target,
         },
     }
 }
@@ -701,6 +710,11 @@ impl RolloutBackend for GpuBackend {
             Self::dispatch(&mut pass, &p.rollout, grid);
             Self::dispatch(&mut pass, &p.minmax_partial, grid);
             Self::dispatch(&mut pass, &p.minmax_final, one);
+            if batch.ess_target > 0.0 {
+                let chunks = k.div_ceil(TEMPERATURE_CHUNK) as u32;
+                Self::dispatch(&mut pass, &p.temperature_partial, (chunks, 1));
+                Self::dispatch(&mut pass, &p.temperature_final, one);
+            }
             Self::dispatch(&mut pass, &p.weights_partial, grid);
             Self::dispatch(&mut pass, &p.weights_final, one);
             Self::dispatch(&mut pass, &p.noise_partial, grid);
@@ -752,6 +766,19 @@ impl RolloutBackend for GpuBackend {
                 (sum_w * sum_w / sum_w2) as f32
             },
             nonfinite_samples: nonfinite,
+            temperature: if all_nonfinite {
+                f32::NAN
+            } else if batch.ess_target > 0.0 {
+                result[RESULT_TEMPERATURE_OFFSET]
+            } else {
+                match batch.weighting {
+                    Weighting::Plain => batch.lambda,
+                    Weighting::Normalized => {
+                        (batch.lambda as f64 * (result[1] as f64 - result[0] as f64)
+                            + TEMPERATURE_EPSILON) as f32
+                    }
+                }
+            },
         })
     }
 
