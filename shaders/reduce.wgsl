@@ -11,9 +11,11 @@
 // 2-D when G > 65535; workgroups past G write nothing):
 //   1. minmax_partial_main   G groups      costs            → partials[0, 4G)
 //   2. minmax_final_main     1 workgroup   partials         → result[0, 4)
-//   3a. temperature_partial_main  ceil(K / TEMPERATURE_CHUNK) groups (lambda = "auto" only)
-//                                 costs, result → partials[T0, T0 + 2C·ceil(K / CHUNK))
-//   3b. temperature_final_main    1 workgroup (auto only)  partials → result[6]
+//   with lambda = "auto" only, the temperature search (T0 = G·(6 + 4N), H = ceil(K / CHUNK)):
+//   3a. temperature_partial_main  H groups      costs, result → partials[T0, T0 + 2CH)
+//   3b. temperature_bracket_main  1 workgroup   partials      → result[6, 8)
+//   3c. temperature_refine_main   H groups      costs, result → partials[T0, T0 + 2CH)
+//   3d. temperature_final_main    1 workgroup   partials      → result[6]
 //   3. weights_partial_main  G groups      costs, result    → weights, partials[4G, 6G)
 //   4. weights_final_main    1 workgroup   partials         → result[4, 6)
 //   5. noise_partial_main    G groups      weights          → partials[6G, 6G + 4NG)
@@ -41,28 +43,6 @@ var<workgroup> wg_sum: array<f32, MAX_WG>;
 var<workgroup> wg_sum_sq: array<f32, MAX_WG>;
 var<workgroup> wg_noise: array<vec4<f32>, MAX_WG>;
 var<workgroup> wg_pair: array<vec2<f32>, MAX_WG>;
-
-// The adaptive temperature's candidates (Rust: `kernels::reduce`, same names): C of them,
-// evenly in log from 10^LO to 10^HI times the batch's cost spread.
-const TEMPERATURE_CANDIDATES: u32 = 32u;
-const TEMPERATURE_LOG10_LO: f32 = -6.0;
-const TEMPERATURE_LOG10_HI: f32 = 1.0;
-// Samples per workgroup of temperature_partial_main (Rust: kernels::batch::TEMPERATURE_CHUNK).
-const TEMPERATURE_CHUNK: u32 = 2048u;
-const LN_10: f32 = 2.302585093;
-
-fn partial_temperature_offset() -> u32 {
-    return batch.reduce.groups * (6u + 4u * batch.rollout.horizon);
-}
-
-fn candidate_log10(c: u32) -> f32 {
-    return TEMPERATURE_LOG10_LO
-        + (TEMPERATURE_LOG10_HI - TEMPERATURE_LOG10_LO) * f32(c) / f32(TEMPERATURE_CANDIDATES - 1u);
-}
-
-fn candidate_inverse_temperature(spread: f32, c: u32) -> f32 {
-    return 1.0 / (spread * exp(candidate_log10(c) * LN_10));
-}
 
 // Tree reductions over the first WORKGROUP_SIZE entries into entry 0. Every invocation of
 // the workgroup must call them (they hold barriers); they start with a barrier, so the
@@ -162,16 +142,43 @@ fn minmax_final_main(@builtin(local_invocation_index) lid: u32) {
     }
 }
 
-// 3a. Per chunk g of TEMPERATURE_CHUNK samples and candidate c: Σe and Σe² with
-// e = exp(−(S − S_min)/T_c) over the chunk's finite costs → partials[T0 + 2(gC + c), + 2).
-// Invocation lid sums candidate lid mod C over every (WORKGROUP_SIZE / C)-th sample of the
-// chunk, so each cost is read once per candidate and only one barrier is needed.
-@compute @workgroup_size(WORKGROUP_SIZE)
-fn temperature_partial_main(
-    @builtin(local_invocation_index) lid: u32,
-    @builtin(workgroup_id) wg: vec3<u32>,
-) {
-    let g = wg.x;
+// The adaptive temperature (Rust: `kernels::reduce`, same names): two rounds of C
+// candidates, each evenly in log between a range's ends (log10 of T over the cost spread):
+// the first over [LO, HI], the second over the pair of first-round candidates that brackets
+// the target, its ends kept in result[6] and result[7] in between.
+const TEMPERATURE_CANDIDATES: u32 = 16u;
+const TEMPERATURE_LOG10_LO: f32 = -6.0;
+const TEMPERATURE_LOG10_HI: f32 = 1.0;
+// Samples per workgroup of the partial passes (Rust: kernels::batch::TEMPERATURE_CHUNK).
+const TEMPERATURE_CHUNK: u32 = 2048u;
+const LN_10: f32 = 2.302585093;
+
+fn partial_temperature_offset() -> u32 {
+    return batch.reduce.groups * (6u + 4u * batch.rollout.horizon);
+}
+
+fn candidate_log10(range: vec2<f32>, c: u32) -> f32 {
+    return range.x + (range.y - range.x) * f32(c) / f32(TEMPERATURE_CANDIDATES - 1u);
+}
+
+fn candidate_inverse_temperature(spread: f32, range: vec2<f32>, c: u32) -> f32 {
+    return 1.0 / (spread * exp(candidate_log10(range, c) * LN_10));
+}
+
+fn first_temperature_range() -> vec2<f32> {
+    return vec2<f32>(TEMPERATURE_LOG10_LO, TEMPERATURE_LOG10_HI);
+}
+
+fn second_temperature_range() -> vec2<f32> {
+    return vec2<f32>(result[RESULT_TEMPERATURE_OFFSET], result[RESULT_TEMPERATURE_OFFSET + 1u]);
+}
+
+// Per chunk g of TEMPERATURE_CHUNK samples and candidate c of the round over `range`: Σe
+// and Σe² with e = exp(−(S − S_min)/T_c) over the chunk's finite costs →
+// partials[T0 + 2(gC + c), + 2). Invocation lid sums candidate lid mod C over every
+// (WORKGROUP_SIZE / C)-th sample of the chunk: each cost is read once per candidate, and
+// one barrier suffices.
+fn temperature_partial(lid: u32, g: u32, range: vec2<f32>) {
     let min_cost = result[0];
     let spread = result[1] - result[0];
     let lanes = max(WORKGROUP_SIZE / TEMPERATURE_CANDIDATES, 1u);
@@ -179,7 +186,7 @@ fn temperature_partial_main(
     let first = g * TEMPERATURE_CHUNK;
     let end = min(first + TEMPERATURE_CHUNK, batch.rollout.samples);
     for (var c = lid % TEMPERATURE_CANDIDATES; c < TEMPERATURE_CANDIDATES; c += WORKGROUP_SIZE) {
-        let inv = candidate_inverse_temperature(spread, c);
+        let inv = candidate_inverse_temperature(spread, range, c);
         var acc = vec2<f32>(0.0);
         for (var k = first + lane; k < end; k += lanes) {
             let s = costs[k];
@@ -202,48 +209,8 @@ fn temperature_partial_main(
     }
 }
 
-// The effective sample size of candidate c from its sums in wg_pair[c].
-fn candidate_ess(c: u32) -> f32 {
-    let p = wg_pair[c];
-    return p.x * p.x / p.y;
-}
-
-// The temperature whose weights have an effective sample size of `target` (Rust:
-// `pick_temperature`): the first candidate pair that brackets it, log T interpolated
-// against log ESS; 1 when the spread is zero.
-fn pick_temperature(spread: f32, target: f32) -> f32 {
-    if (!(spread > 0.0) || !is_finite_f32(spread)) {
-        return 1.0;
-    }
-    let ln_spread = log(spread);
-    var found = TEMPERATURE_CANDIDATES;
-    for (var c = 0u; c < TEMPERATURE_CANDIDATES; c++) {
-        if (candidate_ess(c) >= target) {
-            found = c;
-            break;
-        }
-    }
-    if (found == TEMPERATURE_CANDIDATES) {
-        return exp(candidate_log10(TEMPERATURE_CANDIDATES - 1u) * LN_10 + ln_spread);
-    }
-    if (found == 0u) {
-        return exp(candidate_log10(0u) * LN_10 + ln_spread);
-    }
-    let lo = log(candidate_ess(found - 1u));
-    let hi = log(candidate_ess(found));
-    var f = 1.0;
-    if (hi > lo) {
-        f = clamp((log(target) - lo) / (hi - lo), 0.0, 1.0);
-    }
-    let t_lo = candidate_log10(found - 1u) * LN_10 + ln_spread;
-    let t_hi = candidate_log10(found) * LN_10 + ln_spread;
-    return exp(t_lo + f * (t_hi - t_lo));
-}
-
-// 3b. One workgroup: each candidate's sums over the chunks, then result[6] = the chosen
-// temperature.
-@compute @workgroup_size(WORKGROUP_SIZE)
-fn temperature_final_main(@builtin(local_invocation_index) lid: u32) {
+// Each candidate's sums over the chunks into wg_pair[c]; every invocation must call it.
+fn temperature_total(lid: u32) {
     let chunks = (batch.rollout.samples + TEMPERATURE_CHUNK - 1u) / TEMPERATURE_CHUNK;
     let base = partial_temperature_offset();
     for (var c = lid; c < TEMPERATURE_CANDIDATES; c += WORKGROUP_SIZE) {
@@ -255,8 +222,92 @@ fn temperature_final_main(@builtin(local_invocation_index) lid: u32) {
         wg_pair[c] = acc;
     }
     workgroupBarrier();
+}
+
+// The effective sample size of candidate c from its sums in wg_pair[c].
+fn candidate_ess(c: u32) -> f32 {
+    let p = wg_pair[c];
+    return p.x * p.x / p.y;
+}
+
+// The first candidate whose ESS reaches `ess_target`, or C when none does.
+fn first_reaching(ess_target: f32) -> u32 {
+    for (var c = 0u; c < TEMPERATURE_CANDIDATES; c++) {
+        if (candidate_ess(c) >= ess_target) {
+            return c;
+        }
+    }
+    return TEMPERATURE_CANDIDATES;
+}
+
+// 3a. First round, per chunk.
+@compute @workgroup_size(WORKGROUP_SIZE)
+fn temperature_partial_main(
+    @builtin(local_invocation_index) lid: u32,
+    @builtin(workgroup_id) wg: vec3<u32>,
+) {
+    temperature_partial(lid, wg.x, first_temperature_range());
+}
+
+// 3b. One workgroup: the range of the first-round pair that brackets the target (Rust:
+// `bracket_temperature`) → result[6], result[7].
+@compute @workgroup_size(WORKGROUP_SIZE)
+fn temperature_bracket_main(@builtin(local_invocation_index) lid: u32) {
+    temperature_total(lid);
     if (lid == 0u) {
-        result[RESULT_TEMPERATURE_OFFSET] = pick_temperature(result[1] - result[0], batch.reduce.ess_target);
+        let range = first_temperature_range();
+        let c = first_reaching(batch.reduce.ess_target);
+        var bracket = vec2<f32>(range.x, range.x);
+        if (c == TEMPERATURE_CANDIDATES) {
+            bracket = vec2<f32>(range.y, range.y);
+        } else if (c > 0u) {
+            bracket = vec2<f32>(candidate_log10(range, c - 1u), candidate_log10(range, c));
+        }
+        result[RESULT_TEMPERATURE_OFFSET] = bracket.x;
+        result[RESULT_TEMPERATURE_OFFSET + 1u] = bracket.y;
+    }
+}
+
+// 3c. Second round, per chunk, over the bracket.
+@compute @workgroup_size(WORKGROUP_SIZE)
+fn temperature_refine_main(
+    @builtin(local_invocation_index) lid: u32,
+    @builtin(workgroup_id) wg: vec3<u32>,
+) {
+    temperature_partial(lid, wg.x, second_temperature_range());
+}
+
+// 3d. One workgroup: result[6] = the temperature whose ESS is the target, log T
+// interpolated against log ESS within the bracket (Rust: `pick_temperature`); 1 when the
+// spread is zero.
+@compute @workgroup_size(WORKGROUP_SIZE)
+fn temperature_final_main(@builtin(local_invocation_index) lid: u32) {
+    let range = second_temperature_range();
+    temperature_total(lid);
+    if (lid == 0u) {
+        let spread = result[1] - result[0];
+        let ess_target = batch.reduce.ess_target;
+        var t = 1.0;
+        if (spread > 0.0 && is_finite_f32(spread)) {
+            let ln_spread = log(spread);
+            let c = first_reaching(ess_target);
+            if (c == 0u) {
+                t = exp(candidate_log10(range, 0u) * LN_10 + ln_spread);
+            } else if (c == TEMPERATURE_CANDIDATES) {
+                t = exp(candidate_log10(range, TEMPERATURE_CANDIDATES - 1u) * LN_10 + ln_spread);
+            } else {
+                let lo = log(candidate_ess(c - 1u));
+                let hi = log(candidate_ess(c));
+                var f = 1.0;
+                if (hi > lo) {
+                    f = clamp((log(ess_target) - lo) / (hi - lo), 0.0, 1.0);
+                }
+                let t_lo = candidate_log10(range, c - 1u) * LN_10 + ln_spread;
+                let t_hi = candidate_log10(range, c) * LN_10 + ln_spread;
+                t = exp(t_lo + f * (t_hi - t_lo));
+            }
+        }
+        result[RESULT_TEMPERATURE_OFFSET] = t;
     }
 }
 

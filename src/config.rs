@@ -342,8 +342,12 @@ impl Lambda {
         }
         match s.trim().parse::<f64>() {
             Ok(v) if v.is_finite() && v > 0.0 => Ok(Lambda::Fixed(v)),
-            Ok(v) => Err(format!("must be a positive finite number or \"auto\" (got {v})")),
-            Err(_) => Err(format!("must be a positive number or \"auto\" (got \"{s}\")")),
+            Ok(v) => Err(format!(
+                "must be a positive finite number or \"auto\" (got {v})"
+            )),
+            Err(_) => Err(format!(
+                "must be a positive number or \"auto\" (got \"{s}\")"
+            )),
         }
     }
 }

@@ -265,8 +265,12 @@ pub fn fly_with_snapshots(
     scenario.validate()?;
     let dt = scenario.model.dt_s;
     let steps = scenario.steps();
-    let reference =
-        Reference::for_flight(&scenario.reference, scenario.duration_s, dt, scenario.mppi.horizon);
+    let reference = Reference::for_flight(
+        &scenario.reference,
+        scenario.duration_s,
+        dt,
+        scenario.mppi.horizon,
+    );
     let hover = [scenario.model.hover_thrust_n(), 0.0, 0.0, 0.0];
     let mut world =
         crate::disturbance::World::new(&scenario.disturbance, dt, scenario.mppi.seed, hover);

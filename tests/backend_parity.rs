@@ -7,10 +7,10 @@ use common::{assert_all_close, gpu_backend};
 use quadmppi::backend::cpu::CpuBackend;
 use quadmppi::backend::gpu::batch_params;
 use quadmppi::backend::{RolloutBackend, RolloutBatch};
+use quadmppi::config::Lambda;
 use quadmppi::controller::Controller;
 use quadmppi::kernels::cost::stage_cost;
 use quadmppi::kernels::dynamics::{clip_control, rk4_step};
-use quadmppi::config::Lambda;
 use quadmppi::kernels::reduce::{
     auto_softmax_weights, softmax_weights, weighted_noise_sum, Weighting,
 };
@@ -445,7 +445,10 @@ fn smooth_noise_is_correlated_along_the_horizon_and_keeps_sigma() {
             du = quadmppi::kernels::rollout::correlated_noise(&rp, k, j, &du);
             if j >= 10 {
                 for c in 0..4 {
-                    let (a, b) = (prev[c] as f64 / rp.sigma[c] as f64, du[c] as f64 / rp.sigma[c] as f64);
+                    let (a, b) = (
+                        prev[c] as f64 / rp.sigma[c] as f64,
+                        du[c] as f64 / rp.sigma[c] as f64,
+                    );
                     c01 += a * b;
                     v0 += a * a;
                     v1 += b * b;

@@ -44,9 +44,11 @@ impl WeightStats {
     }
 }
 
-/// Candidate temperatures the adaptive λ evaluates per batch, in one pass over the costs.
-pub const TEMPERATURE_CANDIDATES: usize = 32;
-/// The candidates run from 10^LO to 10^HI times the batch's cost spread, evenly in log.
+/// Candidate temperatures the adaptive λ evaluates per round (two rounds per batch, each
+/// one pass over the costs).
+pub const TEMPERATURE_CANDIDATES: usize = 16;
+/// The first round's candidates run from 10^LO to 10^HI times the batch's cost spread,
+/// evenly in log; the second round spans the pair that brackets the target.
 pub const TEMPERATURE_LOG10_LO: f32 = -6.0;
 /// See [`TEMPERATURE_LOG10_LO`]: at 10× the spread the weights are nearly uniform.
 pub const TEMPERATURE_LOG10_HI: f32 = 1.0;
@@ -54,18 +56,78 @@ pub const TEMPERATURE_LOG10_HI: f32 = 1.0;
 /// Per candidate c, `[Σ_k e_k, Σ_k e_k²]` with `e_k = exp(−(S_k − S_min)/T_c)`.
 pub type TemperatureSums = [[f64; 2]; TEMPERATURE_CANDIDATES];
 
+/// A round's candidate range: log10 of the first and last temperature over the spread.
+pub type TemperatureRange = [f32; 2];
+
+/// The first round's range.
+pub const FIRST_TEMPERATURE_RANGE: TemperatureRange = [TEMPERATURE_LOG10_LO, TEMPERATURE_LOG10_HI];
+
 /// The log10 of candidate `c`'s temperature relative to the cost spread.
 #[inline(always)]
-pub fn candidate_log10(c: usize) -> f32 {
-    TEMPERATURE_LOG10_LO
-        + (TEMPERATURE_LOG10_HI - TEMPERATURE_LOG10_LO) * c as f32
-            / (TEMPERATURE_CANDIDATES - 1) as f32
+pub fn candidate_log10(range: TemperatureRange, c: usize) -> f32 {
+    range[0] + (range[1] - range[0]) * c as f32 / (TEMPERATURE_CANDIDATES - 1) as f32
 }
 
 /// 1 / T_c for a batch whose finite costs span `spread` (> 0).
 #[inline(always)]
-pub fn candidate_inverse_temperature(spread: f32, c: usize) -> f32 {
-    1.0 / (spread * (candidate_log10(c) * core::f32::consts::LN_10).exp())
+pub fn candidate_inverse_temperature(spread: f32, range: TemperatureRange, c: usize) -> f32 {
+    1.0 / (spread * (candidate_log10(range, c) * core::f32::consts::LN_10).exp())
+}
+
+/// The first candidate whose effective sample size `(Σe)²/Σe²` reaches `target` (the ESS
+/// grows with T), or `TEMPERATURE_CANDIDATES` when none does.
+fn first_reaching(sums: &TemperatureSums, target: f32) -> usize {
+    (0..TEMPERATURE_CANDIDATES)
+        .find(|&c| candidate_ess(sums, c) >= target)
+        .unwrap_or(TEMPERATURE_CANDIDATES)
+}
+
+fn candidate_ess(sums: &TemperatureSums, c: usize) -> f32 {
+    (sums[c][0] * sums[c][0] / sums[c][1]) as f32
+}
+
+/// After the first round: the range of the candidate pair that brackets `target` (a
+/// single point at either end when no pair does).
+pub fn bracket_temperature(
+    sums: &TemperatureSums,
+    range: TemperatureRange,
+    target: f32,
+) -> TemperatureRange {
+    match first_reaching(sums, target) {
+        0 => [range[0], range[0]],
+        TEMPERATURE_CANDIDATES => [range[1], range[1]],
+        c => [candidate_log10(range, c - 1), candidate_log10(range, c)],
+    }
+}
+
+/// After the second round: the temperature (cost units) with an effective sample size of
+/// `target`, log T interpolated against log ESS between the bracketing candidates. A zero
+/// spread (all finite costs equal) makes every temperature give uniform weights; it
+/// returns 1.
+pub fn pick_temperature(
+    sums: &TemperatureSums,
+    range: TemperatureRange,
+    spread: f32,
+    target: f32,
+) -> f32 {
+    if !(spread > 0.0 && spread.is_finite()) {
+        return 1.0;
+    }
+    let log_t = |c: usize| candidate_log10(range, c) * core::f32::consts::LN_10 + spread.ln();
+    let c = first_reaching(sums, target);
+    if c == 0 {
+        return log_t(0).exp();
+    }
+    if c == TEMPERATURE_CANDIDATES {
+        return log_t(TEMPERATURE_CANDIDATES - 1).exp();
+    }
+    let (lo, hi) = (candidate_ess(sums, c - 1).ln(), candidate_ess(sums, c).ln());
+    let f = if hi > lo {
+        ((target.ln() - lo) / (hi - lo)).clamp(0.0, 1.0)
+    } else {
+        1.0
+    };
+    (log_t(c - 1) + f * (log_t(c) - log_t(c - 1))).exp()
 }
 
 /// The smallest and largest finite cost and the count of non-finite ones.
@@ -82,11 +144,18 @@ pub fn cost_range(costs: &[f32]) -> (f32, f32, u32) {
     (min, max, nonfinite)
 }
 
-/// Adds `costs`' terms to each candidate's sums (`min` and `spread` of the whole batch);
-/// non-finite costs add nothing. The exponentials are f32, as on the device.
-pub fn temperature_sums(costs: &[f32], min: f32, spread: f32, sums: &mut TemperatureSums) {
+/// Adds `costs`' terms to each candidate's sums of the round over `range` (`min` and
+/// `spread` of the whole batch); non-finite costs add nothing. The exponentials are f32,
+/// as on the device.
+pub fn temperature_sums(
+    costs: &[f32],
+    min: f32,
+    spread: f32,
+    range: TemperatureRange,
+    sums: &mut TemperatureSums,
+) {
     let inv: [f32; TEMPERATURE_CANDIDATES] =
-        core::array::from_fn(|c| candidate_inverse_temperature(spread, c));
+        core::array::from_fn(|c| candidate_inverse_temperature(spread, range, c));
     for &s in costs {
         if !s.is_finite() {
             continue;
@@ -98,31 +167,6 @@ pub fn temperature_sums(costs: &[f32], min: f32, spread: f32, sums: &mut Tempera
             sum[1] += e * e;
         }
     }
-}
-
-/// The temperature whose weights have an effective sample size of `target` samples: the
-/// candidates' ESS `(Σe)²/Σe²` grows with T, so take the first candidate pair that brackets
-/// the target and interpolate log T against log ESS between them. A zero spread (all
-/// finite costs equal) makes every temperature give uniform weights; it returns 1.
-pub fn pick_temperature(sums: &TemperatureSums, spread: f32, target: f32) -> f32 {
-    if !(spread > 0.0 && spread.is_finite()) {
-        return 1.0;
-    }
-    let ess = |c: usize| (sums[c][0] * sums[c][0] / sums[c][1]) as f32;
-    let log_t = |c: usize| candidate_log10(c) * core::f32::consts::LN_10 + spread.ln();
-    let Some(c) = (0..TEMPERATURE_CANDIDATES).find(|&c| ess(c) >= target) else {
-        return log_t(TEMPERATURE_CANDIDATES - 1).exp();
-    };
-    if c == 0 {
-        return log_t(0).exp();
-    }
-    let (lo, hi) = (ess(c - 1).ln(), ess(c).ln());
-    let f = if hi > lo {
-        ((target.ln() - lo) / (hi - lo)).clamp(0.0, 1.0)
-    } else {
-        1.0
-    };
-    (log_t(c - 1) + f * (log_t(c) - log_t(c - 1))).exp()
 }
 
 /// Fills `weights` (normalised to sum 1) from `costs`; non-finite costs get weight 0.
@@ -145,9 +189,17 @@ pub fn softmax_weights(
 pub fn auto_softmax_weights(costs: &[f32], ess_target: f32, weights: &mut [f32]) -> WeightStats {
     let range = cost_range(costs);
     let spread = range.1 - range.0;
-    let mut sums = [[0.0f64; 2]; TEMPERATURE_CANDIDATES];
-    temperature_sums(costs, range.0, spread, &mut sums);
-    let t = pick_temperature(&sums, spread, ess_target);
+    let round = |r: TemperatureRange| {
+        let mut sums = [[0.0f64; 2]; TEMPERATURE_CANDIDATES];
+        temperature_sums(costs, range.0, spread, r, &mut sums);
+        sums
+    };
+    let bracket = bracket_temperature(
+        &round(FIRST_TEMPERATURE_RANGE),
+        FIRST_TEMPERATURE_RANGE,
+        ess_target,
+    );
+    let t = pick_temperature(&round(bracket), bracket, spread, ess_target);
     weights_at_temperature(costs, range, t as f64, weights)
 }
 
@@ -306,7 +358,7 @@ mod tests {
                 let stats = auto_softmax_weights(&costs, target, &mut w);
                 let ratio = stats.effective_sample_size / target;
                 assert!(
-                    (0.95..1.05).contains(&ratio),
+                    (0.99..1.01).contains(&ratio),
                     "K {k}, spread ×{scale}: ESS {} for target {target}",
                     stats.effective_sample_size
                 );
@@ -333,7 +385,10 @@ mod tests {
         let mut w = vec![0.0f32; costs.len()];
         let stats = auto_softmax_weights(&costs, 100.0, &mut w);
         assert_eq!(stats.nonfinite_samples, 1366);
-        assert!((stats.effective_sample_size / 100.0 - 1.0).abs() < 0.05, "{stats:?}");
+        assert!(
+            (stats.effective_sample_size / 100.0 - 1.0).abs() < 0.01,
+            "{stats:?}"
+        );
         assert!(w.iter().step_by(3).all(|&v| v == 0.0));
     }
 

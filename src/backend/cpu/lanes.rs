@@ -11,7 +11,9 @@
 use crate::kernels::cost::{reference_index, CostParams};
 use crate::kernels::dynamics::DynamicsParams;
 use crate::kernels::obstacles::{Obstacle, SPHERE};
-use crate::kernels::reduce::{candidate_inverse_temperature, TemperatureSums, TEMPERATURE_CANDIDATES};
+use crate::kernels::reduce::{
+    candidate_inverse_temperature, TemperatureRange, TemperatureSums, TEMPERATURE_CANDIDATES,
+};
 use crate::kernels::rollout::RolloutParams;
 use crate::state::{ControlF32, StateF32, NX, P, Q, V, W};
 use wide::{f32x8, i32x8, u32x8, CmpEq, CmpGt, CmpLe, CmpLt};
@@ -497,9 +499,15 @@ pub fn rollout_x8(
 
 /// `kernels::reduce::temperature_sums` eight costs at a time: each candidate's
 /// `[Σe, Σe²]` over `costs` (f32 lanes within the call, added to `sums` in f64).
-pub fn temperature_sums_x8(costs: &[f32], min: f32, spread: f32, sums: &mut TemperatureSums) {
+pub fn temperature_sums_x8(
+    costs: &[f32],
+    min: f32,
+    spread: f32,
+    range: TemperatureRange,
+    sums: &mut TemperatureSums,
+) {
     let inv: [f32x8; TEMPERATURE_CANDIDATES] =
-        core::array::from_fn(|c| f32x8::splat(candidate_inverse_temperature(spread, c)));
+        core::array::from_fn(|c| f32x8::splat(candidate_inverse_temperature(spread, range, c)));
     let mut acc = [[f32x8::ZERO; 2]; TEMPERATURE_CANDIDATES];
     let min = f32x8::splat(min);
     for chunk in costs.chunks(LANES) {

@@ -10,8 +10,9 @@ pub mod lanes;
 use super::{BackendError, BackendInfo, BackendKind, RolloutBackend, RolloutBatch};
 use crate::config::MAX_HORIZON;
 use crate::kernels::reduce::{
-    cost_range, pick_temperature, softmax_weights, temperature_sums, weighted_noise_sum,
-    weights_at_temperature, TemperatureSums, WeightStats, TEMPERATURE_CANDIDATES,
+    bracket_temperature, cost_range, pick_temperature, softmax_weights, temperature_sums,
+    weighted_noise_sum, weights_at_temperature, TemperatureRange, TemperatureSums, WeightStats,
+    FIRST_TEMPERATURE_RANGE, TEMPERATURE_CANDIDATES,
 };
 use crate::kernels::rollout::{rollout, RolloutParams};
 use crate::state::ControlF32;
@@ -159,6 +160,21 @@ impl CpuBackend {
     fn auto_weights(&mut self, ess_target: f32, parallel: bool) -> WeightStats {
         let range = cost_range(&self.costs);
         let (min, spread) = (range.0, range.1 - range.0);
+        let first = self.temperature_round(min, spread, FIRST_TEMPERATURE_RANGE, parallel);
+        let bracket = bracket_temperature(&first, FIRST_TEMPERATURE_RANGE, ess_target);
+        let second = self.temperature_round(min, spread, bracket, parallel);
+        let t = pick_temperature(&second, bracket, spread, ess_target);
+        weights_at_temperature(&self.costs, range, t as f64, &mut self.weights)
+    }
+
+    /// One round of the temperature search: every candidate's sums over the costs.
+    fn temperature_round(
+        &mut self,
+        min: f32,
+        spread: f32,
+        range: TemperatureRange,
+        parallel: bool,
+    ) -> TemperatureSums {
         let blocks = self.costs.len().div_ceil(BLOCK);
         self.temperature_sums.clear();
         self.temperature_sums
@@ -168,9 +184,9 @@ impl CpuBackend {
         let sum_block = |(b, sums): (usize, &mut TemperatureSums)| {
             let block = &costs[b * BLOCK..((b + 1) * BLOCK).min(costs.len())];
             if lanes {
-                temperature_sums_x8(block, min, spread, sums);
+                temperature_sums_x8(block, min, spread, range, sums);
             } else {
-                temperature_sums(block, min, spread, sums);
+                temperature_sums(block, min, spread, range, sums);
             }
         };
         if parallel {
@@ -191,8 +207,7 @@ impl CpuBackend {
                 s[1] += b[1];
             }
         }
-        let t = pick_temperature(&sums, spread, ess_target);
-        weights_at_temperature(&self.costs, range, t as f64, &mut self.weights)
+        sums
     }
 }
 

@@ -2,7 +2,7 @@
 //!
 //! Built once per backend: adapter, device, pipelines, bind-group layout. Buffers are
 //! sized for the largest (K, N) seen and regrown only when a batch exceeds them. One
-//! control step is two small uploads, one submission of seven dispatches (nine with the
+//! control step is two small uploads, one submission of seven dispatches (eleven with the
 //! adaptive temperature), and one readback of `8 + 4N` floats. Device memory is O(K): costs and weights, plus per-workgroup
 //! partial sums; the noise is regenerated from its counters instead of stored.
 
@@ -44,6 +44,8 @@ struct Pipelines {
     minmax_partial: wgpu::ComputePipeline,
     minmax_final: wgpu::ComputePipeline,
     temperature_partial: wgpu::ComputePipeline,
+    temperature_bracket: wgpu::ComputePipeline,
+    temperature_refine: wgpu::ComputePipeline,
     temperature_final: wgpu::ComputePipeline,
     weights_partial: wgpu::ComputePipeline,
     weights_final: wgpu::ComputePipeline,
@@ -215,6 +217,8 @@ impl GpuBackend {
             minmax_partial: pipeline(&reduce_module, "minmax_partial_main"),
             minmax_final: pipeline(&reduce_module, "minmax_final_main"),
             temperature_partial: pipeline(&reduce_module, "temperature_partial_main"),
+            temperature_bracket: pipeline(&reduce_module, "temperature_bracket_main"),
+            temperature_refine: pipeline(&reduce_module, "temperature_refine_main"),
             temperature_final: pipeline(&reduce_module, "temperature_final_main"),
             weights_partial: pipeline(&reduce_module, "weights_partial_main"),
             weights_final: pipeline(&reduce_module, "weights_final_main"),
@@ -713,6 +717,8 @@ impl RolloutBackend for GpuBackend {
             if batch.ess_target > 0.0 {
                 let chunks = k.div_ceil(TEMPERATURE_CHUNK) as u32;
                 Self::dispatch(&mut pass, &p.temperature_partial, (chunks, 1));
+                Self::dispatch(&mut pass, &p.temperature_bracket, one);
+                Self::dispatch(&mut pass, &p.temperature_refine, (chunks, 1));
                 Self::dispatch(&mut pass, &p.temperature_final, one);
             }
             Self::dispatch(&mut pass, &p.weights_partial, grid);
