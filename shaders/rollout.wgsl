@@ -18,7 +18,7 @@ fn rollout(sample: u32) -> f32 {
     var total = 0.0;
     var collided = false;
     var previous = Control(0.0, 0.0, 0.0, 0.0);
-    var applied_thrust = rp.previous_thrust;
+    var applied_thrust = rp.previous_control[0];
     var du = Control(0.0, 0.0, 0.0, 0.0);
     for (var step = 0u; step < rp.horizon; step++) {
         let n = load_control(INPUT_NOMINAL_OFFSET + 4u * step);
@@ -31,6 +31,8 @@ fn rollout(sample: u32) -> f32 {
         total += stage_cost(x, u, r, step, rp.horizon, cp);
         if (step > 0u) {
             total += smoothness_cost(u, previous, cp);
+        } else if (rp.first_step_smoothness > 0.0) {
+            total += rp.first_step_smoothness * smoothness_cost(u, rp.previous_control, cp);
         }
         if (cp.obstacle_count > 0u) {
             let oc = obstacle_cost(vec3<f32>(x[P], x[P + 1u], x[P + 2u]), f32(step + 1u) * dp.dt, rp.horizon, cp);
@@ -62,7 +64,7 @@ fn rollout_main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_work
 
 // Parity probe for clip_control + rk4_step: invocation k < samples reads a state from
 // inputs[17k, 17k + 13) and a raw control from inputs[17k + 13, 17k + 17), clips it with
-// batch.rollout.previous_thrust, steps once and writes the state to weights[13k, 13k + 13).
+// batch.rollout.previous_control's thrust, steps once and writes the state to weights[13k, 13k + 13).
 @compute @workgroup_size(WORKGROUP_SIZE)
 fn rk4_probe_main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
     let k = sample_index(gid, nwg);
@@ -70,7 +72,7 @@ fn rk4_probe_main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_wo
         return;
     }
     let x = load_state(17u * k);
-    let u = clip_control(load_control(17u * k + 13u), batch.rollout.previous_thrust, batch.dynamics);
+    let u = clip_control(load_control(17u * k + 13u), batch.rollout.previous_control[0], batch.dynamics);
     let y = rk4_step(x, u, batch.dynamics);
     for (var i = 0u; i < NX; i++) {
         weights[NX * k + i] = y[i];

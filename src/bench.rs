@@ -109,20 +109,64 @@ pub struct SweepRow {
     pub flight: FlightSummary,
 }
 
-/// Flies `scenario` once per K in `samples` on backends from `make_backend`.
+/// Flies `scenario` once per K in `samples` and seed in `seeds` (K-major) on backends from
+/// `make_backend`; `progress` sees the flight's index and each step.
 pub fn sweep(
     scenario: &Scenario,
     samples: &[usize],
+    seeds: &[u64],
     mut make_backend: impl FnMut() -> Result<Box<dyn RolloutBackend>, BackendError>,
     mut progress: impl FnMut(usize, &crate::sim::StepRecord),
 ) -> Result<Vec<SweepRow>, ControlError> {
-    let mut rows = Vec::with_capacity(samples.len());
-    for (i, &k) in samples.iter().enumerate() {
-        let mut s = scenario.clone();
-        s.mppi.samples = k;
-        let mut controller = Controller::new(&s, make_backend()?)?;
-        let flight = fly(&s, &mut controller, |r| progress(i, r))?;
-        rows.push(SweepRow { samples: k, flight });
+    let mut rows = Vec::with_capacity(samples.len() * seeds.len());
+    for &k in samples {
+        for &seed in seeds {
+            let mut s = scenario.clone();
+            s.mppi.samples = k;
+            s.mppi.seed = seed;
+            let mut controller = Controller::new(&s, make_backend()?)?;
+            let i = rows.len();
+            let flight = fly(&s, &mut controller, |r| progress(i, r))?;
+            rows.push(SweepRow { samples: k, flight });
+        }
     }
     Ok(rows)
+}
+
+/// Median and range of one measure over a sweep's seeds at one K.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct Spread {
+    /// Median over the seeds (the mean of the middle two for an even count).
+    pub median: f64,
+    /// Smallest.
+    pub min: f64,
+    /// Largest.
+    pub max: f64,
+}
+
+impl Spread {
+    /// The spread of `values` (NaN entries, from flights under one loop, are ignored; all
+    /// NaN gives NaN).
+    pub fn of(values: impl IntoIterator<Item = f64>) -> Self {
+        let mut v: Vec<f64> = values.into_iter().filter(|x| !x.is_nan()).collect();
+        if v.is_empty() {
+            return Self {
+                median: f64::NAN,
+                min: f64::NAN,
+                max: f64::NAN,
+            };
+        }
+        v.sort_by(f64::total_cmp);
+        let n = v.len();
+        let median = if n % 2 == 1 {
+            v[n / 2]
+        } else {
+            0.5 * (v[n / 2 - 1] + v[n / 2])
+        };
+        Self {
+            median,
+            min: v[0],
+            max: v[n - 1],
+        }
+    }
 }

@@ -199,6 +199,10 @@ pub struct CostConfig {
     pub smoothness_weight: [f64; 4],
     /// Multiplier on the last step's tracking and control cost. Circle: 2.
     pub terminal_multiplier: f64,
+    /// Multiplier of R_Δ on the first control's change from the control applied last: 0
+    /// leaves the first control free (the paper's, default), so each step's fresh noise
+    /// average reaches the plant unfiltered; 1 costs that change like any later step's.
+    pub first_step_smoothness: f64,
     /// Progressive-reward thresholds (m), tightest first, at most 8. Circle: .2 .5 1 1.5 2.
     pub progress_thresholds_m: Vec<f64>,
     /// Bonus subtracted for the first threshold the position error is under. Circle:
@@ -243,6 +247,7 @@ impl CostConfig {
             non_negative(&format!("cost.smoothness_weight[{i}]"), *v)?;
         }
         non_negative("cost.terminal_multiplier", self.terminal_multiplier)?;
+        non_negative("cost.first_step_smoothness", self.first_step_smoothness)?;
         if self.progress_thresholds_m.len() > MAX_PROGRESS_LEVELS {
             return Err(bad(
                 "cost.progress_thresholds_m",
@@ -425,6 +430,9 @@ pub struct MppiConfig {
     /// exploration, `α·previous + √(1 − α²)·fresh` per step (σ is kept). Default 0 (white,
     /// the paper's).
     pub noise_correlation: f64,
+    /// Scale of the noise at the first horizon step, in (0, 1]: below 1 the applied control
+    /// explores less (less chatter) while later steps explore fully. Default 1 (the paper's).
+    pub first_step_noise: f64,
     /// What a step does when its update is unusable (every rollout non-finite or colliding,
     /// or a non-finite update): `false` keeps the previous nominal (the paper's safety net);
     /// `true` hands the plant the recovery controller's command (a level-attitude PD on the
@@ -476,6 +484,13 @@ impl MppiConfig {
             return Err(bad(
                 "mppi.ess_min_samples",
                 format!("must be a finite number of samples, at least 1 (got {f})"),
+            ));
+        }
+        let f = self.first_step_noise;
+        if !(f.is_finite() && f > 0.0 && f <= 1.0) {
+            return Err(bad(
+                "mppi.first_step_noise",
+                format!("must be in (0, 1] (got {f})"),
             ));
         }
         let a = self.noise_correlation;

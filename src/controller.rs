@@ -5,7 +5,6 @@ use crate::config::{ConfigError, Scenario};
 use crate::kernels::cost::CostParams;
 use crate::kernels::dynamics::{clip_control, DynamicsParams};
 use crate::kernels::reduce::{WeightStats, Weighting};
-use crate::kernels::rng::seed_key;
 use crate::kernels::rollout::RolloutParams;
 use crate::pid::AltitudePid;
 use crate::reference::Reference;
@@ -72,18 +71,19 @@ pub struct Controller {
     weighting: Weighting,
     lambda: f32,
     ess_target: f32,
-    noise_correlation: f32,
     recovery: bool,
     model: crate::config::ModelConfig,
-    sigma: [f32; 4],
-    seed: [u32; 2],
     samples: usize,
     horizon: usize,
     iteration: u64,
     nominal: Vec<ControlF32>,
     update: Vec<ControlF32>,
     reference_slice: Vec<StateF32>,
-    previous_thrust: f32,
+    /// The control applied at the last step.
+    previous_control: ControlF32,
+    /// The MPPI and cost settings the batches' sampling parameters come from.
+    mppi: crate::config::MppiConfig,
+    cost_config: crate::config::CostConfig,
     pid: AltitudePid,
     /// The scenario's obstacles, and their positions at the current step.
     obstacle_configs: Vec<crate::config::ObstacleConfig>,
@@ -135,7 +135,6 @@ impl Controller {
         scenario.validate()?;
         let m = &scenario.mppi;
         let hover = scenario.model.hover_thrust_n() as f32;
-        let f4 = |a: [f64; 4]| [a[0] as f32, a[1] as f32, a[2] as f32, a[3] as f32];
         let (lambda, ess_target) = m.kernel_temperature();
         Ok(Self {
             backend,
@@ -144,18 +143,17 @@ impl Controller {
             weighting: m.weighting,
             lambda,
             ess_target,
-            noise_correlation: m.noise_correlation as f32,
             recovery: m.recovery,
             model: scenario.model.clone(),
-            sigma: f4(m.noise_sigma),
-            seed: seed_key(m.seed),
             samples: m.samples,
             horizon: m.horizon,
             iteration: 0,
             nominal: vec![[hover, 0.0, 0.0, 0.0]; m.horizon],
             update: vec![[0.0; 4]; m.horizon],
             reference_slice: vec![[0.0; crate::state::NX]; m.horizon + 1],
-            previous_thrust: hover,
+            previous_control: [hover, 0.0, 0.0, 0.0],
+            mppi: m.clone(),
+            cost_config: scenario.cost.clone(),
             pid: AltitudePid::new(scenario.pid.clone(), scenario.model.dt_s),
             last_batch: None,
             obstacle_configs: scenario.obstacles.clone(),
@@ -314,17 +312,17 @@ impl Controller {
             // Restart the nominal from the recovery command, so the next step samples
             // around a sane control instead of the one that failed.
             self.nominal.fill(r);
-            clip_control(&r, self.previous_thrust, &self.dynamics)
+            clip_control(&r, self.previous_control[0], &self.dynamics)
         } else {
             let mut u0 = self.nominal[0];
             u0[0] += pid_thrust as f32;
-            clip_control(&u0, self.previous_thrust, &self.dynamics)
+            clip_control(&u0, self.previous_control[0], &self.dynamics)
         };
         let safe_action = u.iter().any(|v| !v.is_finite());
         if safe_action {
             u = [self.cost.hover[0], 0.0, 0.0, 0.0];
         }
-        self.previous_thrust = u[0];
+        self.previous_control = u;
         self.nominal.rotate_left(1);
         let last = self.horizon - 1;
         self.nominal[last] = self.nominal[last.saturating_sub(1)];
@@ -346,14 +344,11 @@ impl Controller {
 
     /// The packed sampling parameters of the next batch.
     pub fn rollout_params(&self) -> RolloutParams {
-        RolloutParams {
-            samples: self.samples as u32,
-            horizon: self.horizon as u32,
-            seed: self.seed,
-            iteration: [self.iteration as u32, (self.iteration >> 32) as u32],
-            previous_thrust: self.previous_thrust,
-            noise_correlation: self.noise_correlation,
-            sigma: self.sigma,
-        }
+        RolloutParams::from_config(
+            &self.mppi,
+            &self.cost_config,
+            self.iteration,
+            self.previous_control,
+        )
     }
 }

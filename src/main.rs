@@ -137,7 +137,7 @@ struct SweepArgs {
     /// Flight length in seconds per K.
     #[arg(long, value_name = "S", allow_negative_numbers = true, value_parser = positive_number, default_value = "60")]
     duration: f64,
-    /// Noise seed.
+    /// Noise seed of the first flight at each K.
     #[arg(
         long,
         value_name = "N",
@@ -145,6 +145,9 @@ struct SweepArgs {
         allow_negative_numbers = true
     )]
     seed: u64,
+    /// Seeds flown at each K (seed, seed + 1, …); the table gives their median and range.
+    #[arg(long, value_name = "N", default_value = "1", value_parser = clap::value_parser!(u32).range(1..=1000))]
+    seeds: u32,
     /// Where the rollouts run.
     #[arg(long, value_enum, default_value = "auto")]
     backend: BackendChoice,
@@ -937,6 +940,7 @@ fn run_bench(args: BenchArgs) -> Result<(), Failure> {
 }
 
 fn run_sweep(args: SweepArgs) -> Result<(), Failure> {
+    use quadmppi::bench::Spread;
     use quadmppi::report::plot::{line_chart, Axis, Series};
     if let Some(dir) = &args.output.out {
         prepare_out_dir(dir)?;
@@ -946,17 +950,22 @@ fn run_sweep(args: SweepArgs) -> Result<(), Failure> {
     scenario.mppi.seed = args.seed;
     scenario.validate().map_err(|e| usage(e.to_string()))?;
     let samples: Vec<usize> = args.samples.iter().map(|&k| k as usize).collect();
+    let seeds: Vec<u64> = (0..args.seeds as u64)
+        .map(|i| args.seed.wrapping_add(i))
+        .collect();
     let steps = scenario.steps();
-    let bar = progress_bar(steps * samples.len(), args.output.quiet, "sweep");
+    let flights = samples.len() * seeds.len();
+    let bar = progress_bar(steps * flights, args.output.quiet, "sweep");
     let mut backend_error = None;
     let rows = quadmppi::bench::sweep(
         &scenario,
         &samples,
+        &seeds,
         || create_backend(args.backend).inspect_err(|e| backend_error = Some(e.to_string())),
         |i, r| {
             if r.step % 20 == 0 {
                 bar.set_position((i * steps + r.step) as u64);
-                bar.set_message(format!("K = {}", samples[i]));
+                bar.set_message(format!("K = {}", samples[i / seeds.len()]));
             }
         },
     );
@@ -965,24 +974,41 @@ fn run_sweep(args: SweepArgs) -> Result<(), Failure> {
         (_, Some(e)) => return Err(usage(format!("--backend: {e}"))),
         (r, None) => r.map_err(control_failure)?,
     };
+    let per_k: Vec<(usize, &[quadmppi::bench::SweepRow])> = samples
+        .iter()
+        .zip(rows.chunks(seeds.len()))
+        .map(|(&k, r)| (k, r))
+        .collect();
+    let spread = |r: &[quadmppi::bench::SweepRow], f: fn(&FlightSummary) -> f64| {
+        Spread::of(r.iter().map(|x| f(&x.flight)))
+    };
+    let range = |s: Spread| {
+        if seeds.len() == 1 {
+            format!("{:.3} m", s.median)
+        } else {
+            format!("{:.3} m ({:.3}–{:.3})", s.median, s.min, s.max)
+        }
+    };
     let mut table = format!(
-        "{} s of {}, seed {}, backend {} ({})\n\n| K | RMS after loop 1 | max after loop 1 | mean ESS | median step | diverged |\n|---|---|---|---|---|---|\n",
+        "{} s of {}, seeds {}..={}, backend {} ({}); median (range) over the seeds\n\n| K | RMS after loop 1 | max after loop 1 | mean ESS | mean λ | median step | diverged |\n|---|---|---|---|---|---|---|\n",
         args.duration,
         args.trajectory.name(),
-        args.seed,
+        seeds[0],
+        seeds[seeds.len() - 1],
         rows[0].flight.backend,
         rows[0].flight.adapter
     );
-    for r in &rows {
-        let f = &r.flight;
+    for (k, r) in &per_k {
         table.push_str(&format!(
-            "| {} | {:.3} m | {:.3} m | {:.0} | {:.2} ms | {} |\n",
-            r.samples,
-            f.rms_position_error_after_first_loop_m,
-            f.max_position_error_after_first_loop_m,
-            f.mean_effective_sample_size,
-            f.ms_per_step_median,
-            if f.diverged { "yes" } else { "no" }
+            "| {} | {} | {} | {:.0} | {:.3} | {:.2} ms | {}/{} |\n",
+            k,
+            range(spread(r, |f| f.rms_position_error_after_first_loop_m)),
+            range(spread(r, |f| f.max_position_error_after_first_loop_m)),
+            spread(r, |f| f.mean_effective_sample_size).median,
+            spread(r, |f| f.mean_lambda).median,
+            spread(r, |f| f.ms_per_step_median).median,
+            r.iter().filter(|x| x.flight.diverged).count(),
+            r.len()
         ));
     }
     if let Some(dir) = &args.output.out {
@@ -991,21 +1017,30 @@ fn run_sweep(args: SweepArgs) -> Result<(), Failure> {
             .map_err(|e| runtime(format!("{}: {e}", dir.display())))?;
         write_atomic(&dir.join("sweep.md"), table.as_bytes())
             .map_err(|e| runtime(format!("{}: {e}", dir.display())))?;
-        let pick = |f: fn(&FlightSummary) -> f64| {
-            rows.iter()
-                .map(|r| (r.samples as f64, f(&r.flight)))
+        let pick = |f: fn(&FlightSummary) -> f64, which: fn(Spread) -> f64| {
+            per_k
+                .iter()
+                .map(|(k, r)| (*k as f64, which(spread(r, f))))
                 .collect::<Vec<_>>()
         };
-        let series = [
+        let rms = |f: &FlightSummary| f.rms_position_error_after_first_loop_m;
+        let max = |f: &FlightSummary| f.max_position_error_after_first_loop_m;
+        let mut series = vec![
             Series {
-                label: "RMS error after loop 1".into(),
-                points: pick(|f| f.rms_position_error_after_first_loop_m),
+                label: "RMS error after loop 1 (median)".into(),
+                points: pick(rms, |s| s.median),
             },
             Series {
-                label: "max error after loop 1".into(),
-                points: pick(|f| f.max_position_error_after_first_loop_m),
+                label: "max error after loop 1 (median)".into(),
+                points: pick(max, |s| s.median),
             },
         ];
+        if seeds.len() > 1 {
+            series.push(Series {
+                label: "RMS error after loop 1 (worst seed)".into(),
+                points: pick(rms, |s| s.max),
+            });
+        }
         line_chart(
             &dir.join("sweep.png"),
             &format!("{}: tracking error against samples", args.trajectory.name()),
@@ -1024,7 +1059,6 @@ fn run_sweep(args: SweepArgs) -> Result<(), Failure> {
     }
     Ok(())
 }
-
 fn run_presets(args: PresetsArgs) -> Result<(), Failure> {
     match args.toml {
         Some(p) => print!("{}", quadmppi::scenario_file::to_toml(&p.scenario())),

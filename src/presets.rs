@@ -168,6 +168,7 @@ impl Preset {
                 control_weight: control,
                 smoothness_weight: smooth,
                 terminal_multiplier: terminal,
+                first_step_smoothness: 0.0,
                 progress_thresholds_m: thresholds.to_vec(),
                 progress_bonuses: bonuses.to_vec(),
                 heading_weight: heading,
@@ -188,6 +189,7 @@ impl Preset {
                 weighting: Weighting::Normalized,
                 noise_sigma: sigma,
                 noise_correlation: 0.0,
+                first_step_noise: 1.0,
                 recovery: false,
                 seed: 0,
             },
@@ -221,5 +223,23 @@ fn precise(paper: Scenario, name: &str) -> Scenario {
     s.mppi.ess_min_samples = 32.0;
     s.mppi.noise_correlation = 0.6;
     s.mppi.recovery = true;
+    // Measured per shape (README, "Precise mode"): the circles need little exploration,
+    // and a third of the paper's σ halves the chatter with better tracking; the tighter
+    // position weights pull the last centimetres in. The figure-8's lobes ask for the
+    // thrust limit, which takes more exploration and a sharper average.
+    match s.reference.shape {
+        Shape::Figure8 => {
+            s.mppi.noise_sigma = [1.75, 0.42, 0.42, 0.28];
+            s.mppi.ess_target = 0.01;
+        }
+        Shape::TiltedCircle => {
+            s.mppi.noise_sigma = [0.9, 0.22, 0.22, 0.15];
+            s.cost.position_weight = 600.0;
+        }
+        Shape::Circle | Shape::Line => {
+            s.mppi.noise_sigma = [0.9, 0.22, 0.22, 0.15];
+            s.cost.position_weight = 400.0;
+        }
+    }
     s
 }

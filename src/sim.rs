@@ -204,6 +204,17 @@ pub struct FlightSummary {
     pub kept_nominal_steps: u64,
     /// Steps where the safe action (hover thrust, zero rates) replaced a non-finite control.
     pub safe_action_steps: u64,
+    /// Steps whose update was unusable and the recovery controller flew instead
+    /// (`mppi.recovery`).
+    pub recovery_steps: u64,
+    /// Mean temperature λ the weights used (cost units; under `lambda = "auto"` the chosen
+    /// one, for `normalized` weighting λ·(S_max − S_min)); over steps with a finite one.
+    pub mean_lambda: f64,
+    /// Mean change of the body-rate command between consecutive steps, |Δω_d| (rad/s per
+    /// step): how much the controller chatters.
+    pub mean_rate_command_change_rad_s: f64,
+    /// Mean change of the thrust command between consecutive steps, |ΔF| (N per step).
+    pub mean_thrust_change_n: f64,
     /// Plant steps that went non-finite and kept the previous state.
     pub plant_nonfinite_steps: u64,
     /// Plant steps inside any obstacle grown by the vehicle radius.
@@ -285,6 +296,10 @@ pub fn fly_with_snapshots(
     let (mut speed_sum, mut ess_sum) = (0.0f64, 0.0f64);
     let (mut max_speed, mut max_accel) = (0.0f64, 0.0f64);
     let (mut nonfinite_samples, mut kept_nominal_steps, mut safe_action_steps) = (0u64, 0u64, 0u64);
+    let mut recovery_steps = 0u64;
+    let (mut lambda_sum, mut lambda_n) = (0.0f64, 0usize);
+    let (mut rate_change_sum, mut thrust_change_sum) = (0.0f64, 0.0f64);
+    let mut previous_command: Option<[f64; 4]> = None;
     let (mut collisions, mut min_clearance, mut clear_sq, mut clear_n) =
         (0u64, f64::INFINITY, 0.0f64, 0usize);
     let zone = scenario.cost.vehicle_radius_m + scenario.cost.obstacle_margin_m + 0.5;
@@ -352,6 +367,18 @@ pub fn fly_with_snapshots(
         nonfinite_samples += out.stats.nonfinite_samples as u64;
         kept_nominal_steps += u64::from(out.stats.kept_previous_nominal);
         safe_action_steps += u64::from(out.stats.safe_action);
+        recovery_steps += u64::from(out.stats.recovered);
+        if out.stats.temperature.is_finite() {
+            lambda_sum += out.stats.temperature as f64;
+            lambda_n += 1;
+        }
+        if let Some(p) = previous_command {
+            let u = &out.control;
+            thrust_change_sum += (u[0] - p[0]).abs();
+            rate_change_sum +=
+                ((u[1] - p[1]).powi(2) + (u[2] - p[2]).powi(2) + (u[3] - p[3]).powi(2)).sqrt();
+        }
+        previous_command = Some(out.control);
         observe(&StepRecord {
             step: i,
             t,
@@ -406,6 +433,22 @@ pub fn fly_with_snapshots(
         nonfinite_samples,
         kept_nominal_steps,
         safe_action_steps,
+        recovery_steps,
+        mean_lambda: if lambda_n > 0 {
+            lambda_sum / lambda_n as f64
+        } else {
+            f64::NAN
+        },
+        mean_rate_command_change_rad_s: if n > 1 {
+            rate_change_sum / (n - 1) as f64
+        } else {
+            0.0
+        },
+        mean_thrust_change_n: if n > 1 {
+            thrust_change_sum / (n - 1) as f64
+        } else {
+            0.0
+        },
         plant_nonfinite_steps: plant.nonfinite_steps,
         collisions,
         min_clearance_m: min_clearance.is_finite().then_some(min_clearance),

@@ -106,13 +106,13 @@ impl Fixture {
             reference: &self.reference,
             obstacles: &self.obstacles,
             rollout: RolloutParams {
-                samples: m.samples as u32,
-                horizon: m.horizon as u32,
                 seed: seed_key(m.seed ^ 0xABCD_EF01_2345),
-                iteration: [iteration as u32, (iteration >> 32) as u32],
-                previous_thrust: 12.0,
-                noise_correlation: m.noise_correlation as f32,
-                sigma: m.noise_sigma.map(|s| s as f32),
+                ..RolloutParams::from_config(
+                    m,
+                    &self.scenario.cost,
+                    iteration,
+                    [12.0, 0.0, 0.0, 0.0],
+                )
             },
             dynamics: self.scenario.model.to_kernel(),
             cost: self.scenario.cost_params(),
@@ -186,7 +186,7 @@ fn one_rk4_step_matches_from_random_states() {
         .flat_map(|(x, u)| {
             rk4_step(
                 x,
-                &clip_control(u, p.rollout.previous_thrust, &p.dynamics),
+                &clip_control(u, p.rollout.previous_control[0], &p.dynamics),
                 &p.dynamics,
             )
         })

@@ -26,12 +26,8 @@ fn batch_for<'a>(
         obstacles: &[],
         rollout: RolloutParams {
             samples: samples as u32,
-            horizon: 20,
             seed: seed_key(1),
-            iteration: [0, 0],
-            previous_thrust: 11.87,
-            noise_correlation: 0.0,
-            sigma: scenario.mppi.noise_sigma.map(|s| s as f32),
+            ..RolloutParams::from_config(&scenario.mppi, &scenario.cost, 0, [11.87, 0.0, 0.0, 0.0])
         },
         dynamics: scenario.model.to_kernel(),
         cost: scenario.cost_params(),

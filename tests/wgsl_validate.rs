@@ -145,9 +145,11 @@ fn check_shared_layouts(module: &naga::Module) {
             horizon,
             seed,
             iteration,
-            previous_thrust,
+            first_step_smoothness,
             noise_correlation,
-            sigma
+            sigma,
+            previous_control,
+            first_step_noise
         ]
     );
     assert_same_layout!(
@@ -175,13 +177,17 @@ fn check_shared_layouts(module: &naga::Module) {
         128
     );
     assert_eq!(offset_of_member(module, "CostParams", "time_decay"), 144);
-    assert_eq!(struct_layout(module, "RolloutParams").0, 48);
+    assert_eq!(struct_layout(module, "RolloutParams").0, 80);
     assert_eq!(offset_of_member(module, "RolloutParams", "sigma"), 32);
+    assert_eq!(
+        offset_of_member(module, "RolloutParams", "previous_control"),
+        48
+    );
     assert_eq!(struct_layout(module, "ReduceParams").0, 16);
-    assert_eq!(struct_layout(module, "BatchParams").0, 288);
-    assert_eq!(offset_of_member(module, "BatchParams", "dynamics"), 48);
-    assert_eq!(offset_of_member(module, "BatchParams", "cost"), 96);
-    assert_eq!(offset_of_member(module, "BatchParams", "reduce"), 272);
+    assert_eq!(struct_layout(module, "BatchParams").0, 320);
+    assert_eq!(offset_of_member(module, "BatchParams", "dynamics"), 80);
+    assert_eq!(offset_of_member(module, "BatchParams", "cost"), 128);
+    assert_eq!(offset_of_member(module, "BatchParams", "reduce"), 304);
 }
 
 /// Every binding of group 0 has the kind the one explicit bind group layout gives it:

@@ -5,7 +5,6 @@
 use quadmppi::backend::cpu::{CpuBackend, CpuPath};
 use quadmppi::backend::gpu::{GpuBackend, GpuOptions};
 use quadmppi::backend::{RolloutBackend, RolloutBatch};
-use quadmppi::kernels::rng::seed_key;
 use quadmppi::kernels::rollout::RolloutParams;
 use quadmppi::presets::Preset;
 use quadmppi::reference::Reference;
@@ -45,11 +44,7 @@ impl Inputs {
             rollout: RolloutParams {
                 samples: samples as u32,
                 horizon: self.nominal.len() as u32,
-                seed: seed_key(m.seed),
-                iteration: [iteration as u32, 0],
-                previous_thrust: self.nominal[0][0],
-                noise_correlation: 0.0,
-                sigma: m.noise_sigma.map(|s| s as f32),
+                ..RolloutParams::from_config(m, &self.scenario.cost, iteration, self.nominal[0])
             },
             dynamics: self.scenario.model.to_kernel(),
             cost: self.scenario.cost_params(),

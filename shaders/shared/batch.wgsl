@@ -33,13 +33,22 @@ struct RolloutParams {
     seed: vec2<u32>,
     // Low and high words of the iteration counter (one per control step).
     iteration: vec2<u32>,
-    // The thrust applied at the previous plant step (N), for the thrust-rate limit.
-    previous_thrust: f32,
+    // Multiplier of the first step's smoothness cost against previous_control (0: off).
+    first_step_smoothness: f32,
     // Padding to a 16-byte multiple.
     // Correlation α of the noise between consecutive horizon steps (0: white).
     noise_correlation: f32,
     // Noise standard deviation per channel (thrust N, body rates rad/s).
     sigma: vec4<f32>,
+    // The control applied at the previous plant step: its thrust bounds the thrust-rate
+    // limit, and the first step's smoothness is costed against it.
+    previous_control: vec4<f32>,
+    // Scale of the noise at the first horizon step (1: σ as at every step).
+    first_step_noise: f32,
+    // Padding to a 16-byte multiple.
+    pad0: f32,
+    pad1: f32,
+    pad2: f32,
 }
 
 // Weighting parameters (16 bytes).
@@ -56,7 +65,7 @@ struct ReduceParams {
     ess_target: f32,
 }
 
-// Everything one batch reads (288 bytes).
+// Everything one batch reads (320 bytes).
 struct BatchParams {
     rollout: RolloutParams,
     dynamics: DynamicsParams,
@@ -121,12 +130,18 @@ fn sample_noise(sample: u32, step: u32) -> Control {
 }
 
 // The noise of `sample` at horizon `step` given the step before's (ignored at step 0): the
-// white noise filtered as α·previous + √(1 − α²)·fresh, α = batch.rollout.noise_correlation.
+// white noise scaled by batch.rollout.first_step_noise at step 0, after it filtered as α·previous + √(1 − α²)·fresh, α = batch.rollout.noise_correlation.
 // (Rust: `correlated_noise` in `src/kernels/rollout.rs`.)
 fn correlated_noise(sample: u32, step: u32, previous: Control) -> Control {
     let fresh = sample_noise(sample, step);
+    if (step == 0u) {
+        if (batch.rollout.first_step_noise == 1.0) {
+            return fresh;
+        }
+        return fresh * batch.rollout.first_step_noise;
+    }
     let a = batch.rollout.noise_correlation;
-    if (a == 0.0 || step == 0u) {
+    if (a == 0.0) {
         return fresh;
     }
     let b = sqrt(1.0 - a * a);

@@ -51,10 +51,10 @@ pub struct BatchParams {
     pub reduce: ReduceParams,
 }
 
-const _: () = assert!(core::mem::size_of::<BatchParams>() == 288);
-const _: () = assert!(core::mem::offset_of!(BatchParams, dynamics) == 48);
-const _: () = assert!(core::mem::offset_of!(BatchParams, cost) == 96);
-const _: () = assert!(core::mem::offset_of!(BatchParams, reduce) == 272);
+const _: () = assert!(core::mem::size_of::<BatchParams>() == 320);
+const _: () = assert!(core::mem::offset_of!(BatchParams, dynamics) == 80);
+const _: () = assert!(core::mem::offset_of!(BatchParams, cost) == 128);
+const _: () = assert!(core::mem::offset_of!(BatchParams, reduce) == 304);
 
 /// Offset (floats) of the start state in the inputs buffer.
 pub const INPUT_STATE_OFFSET: usize = 0;

@@ -399,9 +399,12 @@ mod tests {
             horizon: 5,
             seed: [7, 0],
             iteration: [2, 0],
-            previous_thrust: 0.0,
+            first_step_smoothness: 0.0,
             noise_correlation: 0.0,
             sigma: [1.0, 0.5, 0.5, 0.25],
+            previous_control: [0.0; 4],
+            first_step_noise: 1.0,
+            pad: [0.0; 3],
         };
         let mut update = [[0.0f32; 4]; 5];
         weighted_noise_sum(&[0.0, 1.0, 0.0], &rp, &mut update);

@@ -23,8 +23,10 @@ pub struct RolloutParams {
     pub seed: [u32; 2],
     /// Low and high words of the iteration counter (one per control step).
     pub iteration: [u32; 2],
-    /// The thrust applied at the previous plant step (N), for the thrust-rate limit.
-    pub previous_thrust: f32,
+    /// Multiplier of the first step's smoothness cost against `previous_control`: 0 leaves
+    /// the first control free (the paper's), 1 costs its change from the applied one like
+    /// any other step's.
+    pub first_step_smoothness: f32,
     /// Correlation α ∈ [0, 1) of the noise between consecutive horizon steps: each step's
     /// noise is `α·previous + √(1 − α²)·fresh`, an AR(1) low-pass filter of the counter
     /// normals that keeps the per-step standard deviation at σ. 0 is white noise (the
@@ -32,11 +34,42 @@ pub struct RolloutParams {
     pub noise_correlation: f32,
     /// Noise standard deviation per channel (thrust N, body rates rad/s).
     pub sigma: [f32; 4],
+    /// The control applied at the previous plant step: its thrust bounds the thrust-rate
+    /// limit, and the first step's smoothness is costed against it.
+    pub previous_control: [f32; 4],
+    /// Scale of the noise at the first horizon step (1: σ as at every step, the paper's).
+    /// Below 1 the applied control explores less, so a step's fresh noise average moves it
+    /// less, while later steps (reached by the shift one control step on) explore fully.
+    pub first_step_noise: f32,
+    /// Padding to a 16-byte multiple.
+    pub pad: [f32; 3],
 }
 
-const _: () = assert!(core::mem::size_of::<RolloutParams>() == 48);
+const _: () = assert!(core::mem::size_of::<RolloutParams>() == 80);
 
 impl RolloutParams {
+    /// The sampling parameters `mppi` and `cost` give for control step `iteration`, after
+    /// `previous_control` was applied: the one place they are packed.
+    pub fn from_config(
+        mppi: &crate::config::MppiConfig,
+        cost: &crate::config::CostConfig,
+        iteration: u64,
+        previous_control: ControlF32,
+    ) -> Self {
+        Self {
+            samples: mppi.samples as u32,
+            horizon: mppi.horizon as u32,
+            seed: super::rng::seed_key(mppi.seed),
+            iteration: [iteration as u32, (iteration >> 32) as u32],
+            first_step_smoothness: cost.first_step_smoothness as f32,
+            noise_correlation: mppi.noise_correlation as f32,
+            sigma: mppi.noise_sigma.map(|s| s as f32),
+            previous_control,
+            first_step_noise: mppi.first_step_noise as f32,
+            pad: [0.0; 3],
+        }
+    }
+
     /// The iteration counter as one number.
     #[inline(always)]
     pub fn iteration(&self) -> u64 {
@@ -57,7 +90,8 @@ pub fn sample_noise(rp: &RolloutParams, sample: u32, step: u32) -> ControlF32 {
 }
 
 /// The noise of `sample` at horizon `step` given the step before's (`previous`, ignored at
-/// step 0): white [`sample_noise`] filtered by `rp.noise_correlation` (see there). Each
+/// step 0): white [`sample_noise`] scaled by `rp.first_step_noise` at step 0 and filtered
+/// by `rp.noise_correlation` after it (see there). Each
 /// value is still a pure function of the counters, replayed in order along the horizon.
 #[inline(always)]
 pub fn correlated_noise(
@@ -67,8 +101,15 @@ pub fn correlated_noise(
     previous: &ControlF32,
 ) -> ControlF32 {
     let fresh = sample_noise(rp, sample, step);
+    if step == 0 {
+        if rp.first_step_noise == 1.0 {
+            return fresh;
+        }
+        let s = rp.first_step_noise;
+        return [fresh[0] * s, fresh[1] * s, fresh[2] * s, fresh[3] * s];
+    }
     let a = rp.noise_correlation;
-    if a == 0.0 || step == 0 {
+    if a == 0.0 {
         return fresh;
     }
     let b = (1.0 - a * a).sqrt();
@@ -103,7 +144,7 @@ pub fn rollout(
     let mut total = 0.0f32;
     let mut collided = false;
     let mut previous = [0.0f32; 4];
-    let mut applied_thrust = rp.previous_thrust;
+    let mut applied_thrust = rp.previous_control[0];
     let mut du = [0.0f32; 4];
     for step in 0..rp.horizon {
         let n = nominal[step as usize];
@@ -123,6 +164,8 @@ pub fn rollout(
         );
         if step > 0 {
             total += smoothness_cost(&u, &previous, cp);
+        } else if rp.first_step_smoothness > 0.0 {
+            total += rp.first_step_smoothness * smoothness_cost(&u, &rp.previous_control, cp);
         }
         if cp.obstacle_count > 0 {
             let (c, hit) =

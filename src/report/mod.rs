@@ -19,6 +19,8 @@ pub fn summary_text(s: &FlightSummary) -> String {
          mean speed        {:.1} km/h\n\
          control step      median {:.3} ms, p99 {:.3} ms\n\
          effective samples mean {:.1}; non-finite rollouts {}; kept-nominal steps {}\n\
+         temperature       mean λ {:.4}; recovery steps {}\n\
+         smoothness        |Δ rate command| {:.3} rad/s, |Δ thrust| {:.3} N per step\n\
          wall time         {:.2} s\n",
         s.trajectory,
         s.backend,
@@ -40,6 +42,10 @@ pub fn summary_text(s: &FlightSummary) -> String {
         s.mean_effective_sample_size,
         s.nonfinite_samples,
         s.kept_nominal_steps,
+        s.mean_lambda,
+        s.recovery_steps,
+        s.mean_rate_command_change_rad_s,
+        s.mean_thrust_change_n,
         s.wall_time_s,
     )
 }

@@ -178,8 +178,8 @@ pub fn normal4_x8(key: [u32; 2], iteration: u64, first_sample: u32, step: u32) -
 }
 
 /// `kernels::rollout::correlated_noise` for samples `first .. first + 8`: σ-scaled normals,
-/// AR(1)-filtered along the horizon by `rp.noise_correlation` (`previous` is ignored at
-/// step 0).
+/// scaled by `rp.first_step_noise` at step 0 and AR(1)-filtered along the horizon by
+/// `rp.noise_correlation` after it (`previous` is ignored at step 0).
 #[inline(always)]
 pub fn correlated_noise_x8(
     rp: &RolloutParams,
@@ -189,8 +189,15 @@ pub fn correlated_noise_x8(
 ) -> ControlX8 {
     let z = normal4_x8(rp.seed, rp.iteration(), first, step);
     let fresh: ControlX8 = core::array::from_fn(|c| z[c] * f32x8::splat(rp.sigma[c]));
+    if step == 0 {
+        if rp.first_step_noise == 1.0 {
+            return fresh;
+        }
+        let s = f32x8::splat(rp.first_step_noise);
+        return core::array::from_fn(|c| fresh[c] * s);
+    }
     let a = rp.noise_correlation;
-    if a == 0.0 || step == 0 {
+    if a == 0.0 {
         return fresh;
     }
     let (a, b) = (f32x8::splat(a), f32x8::splat((1.0 - a * a).sqrt()));
@@ -456,7 +463,7 @@ pub fn rollout_x8(
     let mut total = f32x8::ZERO;
     let mut collided = f32x8::ZERO;
     let mut previous = [f32x8::ZERO; 4];
-    let mut applied_thrust = f32x8::splat(rp.previous_thrust);
+    let mut applied_thrust = f32x8::splat(rp.previous_control[0]);
     let mut du = [f32x8::ZERO; 4];
     for step in 0..rp.horizon {
         let n = nominal[step as usize];
@@ -477,6 +484,9 @@ pub fn rollout_x8(
         );
         if step > 0 {
             total += smoothness_cost_x8(&u, &previous, cp);
+        } else if rp.first_step_smoothness > 0.0 {
+            let applied: ControlX8 = core::array::from_fn(|c| f32x8::splat(rp.previous_control[c]));
+            total += f32x8::splat(rp.first_step_smoothness) * smoothness_cost_x8(&u, &applied, cp);
         }
         if cp.obstacle_count > 0 {
             let (c, hit) = obstacle_cost_x8(
