@@ -635,8 +635,9 @@ fn run_reproduce(args: ReproduceArgs) -> Result<(), Failure> {
     if let Some(dir) = &args.output.out {
         prepare_out_dir(dir)?;
     }
+    // Faithful then precise for each shape, so the two modes sit side by side.
     let mut rows = Vec::new();
-    for preset in Preset::ALL {
+    for preset in Preset::ALL.iter().flat_map(|p| [*p, p.precise()]) {
         let mut scenario = preset.scenario();
         scenario.duration_s = args.duration;
         scenario.mppi.seed = args.seed;
@@ -678,23 +679,54 @@ fn run_reproduce(args: ReproduceArgs) -> Result<(), Failure> {
     Ok(())
 }
 
+/// An error in metres, or `n/a (under one loop)` for a flight too short to have one.
+fn metres_or_na(v: f64) -> String {
+    if v.is_nan() {
+        "n/a (under one loop)".to_string()
+    } else {
+        format!("{v:.3} m")
+    }
+}
+
+/// The faithful and precise flights of each shape side by side (`rows` holds them in
+/// pairs, faithful first).
 fn reproduce_table(rows: &[FlightSummary], meets: impl Fn(&FlightSummary) -> bool) -> String {
     let mut t = String::new();
     t.push_str(&format!(
-        "{} s per preset, K = {}, N = {}, backend {} ({})\n\n",
-        rows[0].duration_s, rows[0].samples, rows[0].horizon, rows[0].backend, rows[0].adapter
+        "{} s per preset, seed {}, N = {}, backend {} ({}); faithful K = {}, precise K = {}\n\n",
+        rows[0].duration_s,
+        rows[0].seed,
+        rows[0].horizon,
+        rows[0].backend,
+        rows[0].adapter,
+        rows[0].samples,
+        rows.get(1).map_or(0, |r| r.samples)
     ));
-    t.push_str("| preset | RMS error after loop 1 | max error after loop 1 | mean speed | diverged | paper claim (< 0.5 m, 10–20 km/h) |\n");
-    t.push_str("|---|---|---|---|---|---|\n");
-    for s in rows {
+    t.push_str("| shape | faithful RMS after loop 1 | faithful max | paper claim (< 0.5 m, 10–20 km/h) | precise RMS after loop 1 | precise max | precise \u{394}ω_d / \u{394}F per step | mean speed | diverged (faithful / precise) |\n");
+    t.push_str("|---|---|---|---|---|---|---|---|---|\n");
+    for pair in rows.chunks(2) {
+        let (f, p) = (&pair[0], pair.get(1).unwrap_or(&pair[0]));
+        let verdict = if f.rms_position_error_after_first_loop_m.is_nan() {
+            "n/a"
+        } else if meets(f) {
+            "met"
+        } else {
+            "not met"
+        };
+        let yes = |d: bool| if d { "yes" } else { "no" };
         t.push_str(&format!(
-            "| {} | {:.3} m | {:.3} m | {:.1} km/h | {} | {} |\n",
-            s.trajectory,
-            s.rms_position_error_after_first_loop_m,
-            s.max_position_error_after_first_loop_m,
-            s.mean_speed_kmh,
-            if s.diverged { "yes" } else { "no" },
-            if meets(s) { "met" } else { "not met" }
+            "| {} | {} | {} | {} | {} | {} | {:.3} rad/s / {:.3} N | {:.1} km/h | {} / {} |\n",
+            f.trajectory,
+            metres_or_na(f.rms_position_error_after_first_loop_m),
+            metres_or_na(f.max_position_error_after_first_loop_m),
+            verdict,
+            metres_or_na(p.rms_position_error_after_first_loop_m),
+            metres_or_na(p.max_position_error_after_first_loop_m),
+            p.mean_rate_command_change_rad_s,
+            p.mean_thrust_change_n,
+            f.mean_speed_kmh,
+            yes(f.diverged),
+            yes(p.diverged),
         ));
     }
     t.push_str(&format!(
@@ -1063,14 +1095,18 @@ fn run_presets(args: PresetsArgs) -> Result<(), Failure> {
     match args.toml {
         Some(p) => print!("{}", quadmppi::scenario_file::to_toml(&p.scenario())),
         None => {
-            for p in Preset::ALL {
+            for p in Preset::EVERY {
                 let s = p.scenario();
                 println!(
-                    "{:14} σ = {:?}, c_p = {}, heading weight {}, time decay {}, {} s",
+                    "{:22} K = {}, λ = {}, σ = {:?}, α = {}, c_p = {}, heading weight {}, floor {}, time decay {}, {} s",
                     p.name(),
+                    s.mppi.samples,
+                    s.mppi.lambda,
                     s.mppi.noise_sigma,
+                    s.mppi.noise_correlation,
                     s.cost.position_weight,
                     s.cost.heading_weight,
+                    s.cost.stage_floor,
                     s.cost.time_decay,
                     s.duration_s
                 );

@@ -126,7 +126,7 @@ mod tests {
 
     #[test]
     fn every_preset_round_trips() {
-        for p in Preset::ALL {
+        for p in Preset::EVERY {
             let s = p.scenario();
             assert_eq!(parse(&to_toml(&s), "x").unwrap(), s, "{}", p.name());
         }

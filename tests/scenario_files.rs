@@ -12,7 +12,7 @@ fn scenarios_dir() -> PathBuf {
 
 #[test]
 fn shipped_preset_files_equal_the_built_in_presets() {
-    for p in Preset::ALL {
+    for p in Preset::EVERY {
         let file = scenarios_dir().join(format!("{}.toml", p.name()));
         assert_eq!(load(&file).unwrap(), p.scenario(), "{}", file.display());
         assert_eq!(
