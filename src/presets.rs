@@ -225,8 +225,9 @@ fn precise(paper: Scenario, name: &str) -> Scenario {
     s.mppi.recovery = true;
     // Measured per shape (README, "Precise mode"): the circles need little exploration,
     // and a third of the paper's σ halves the chatter with better tracking; the tighter
-    // position weights pull the last centimetres in. The figure-8's lobes ask for the
-    // thrust limit, which takes more exploration and a sharper average.
+    // position weights pull the last centimetres in (the tilted circle, whose paper preset
+    // weighs the horizon uniformly, also takes the others' time decay). The figure-8's
+    // lobes ask for the thrust limit, which takes more exploration and a sharper average.
     match s.reference.shape {
         Shape::Figure8 => {
             s.mppi.noise_sigma = [1.75, 0.42, 0.42, 0.28];
@@ -234,7 +235,8 @@ fn precise(paper: Scenario, name: &str) -> Scenario {
         }
         Shape::TiltedCircle => {
             s.mppi.noise_sigma = [0.9, 0.22, 0.22, 0.15];
-            s.cost.position_weight = 600.0;
+            s.cost.position_weight = 900.0;
+            s.cost.time_decay = 0.05;
         }
         Shape::Circle | Shape::Line => {
             s.mppi.noise_sigma = [0.9, 0.22, 0.22, 0.15];

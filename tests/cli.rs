@@ -184,11 +184,12 @@ fn fly_json_has_the_documented_keys_and_out_writes_log_and_summary() {
     let csv = std::fs::read_to_string(dir.join("flight.csv")).unwrap();
     let mut lines = csv.lines();
     let header: Vec<&str> = lines.next().unwrap().split(',').collect();
-    assert_eq!(header.len(), 39);
+    assert_eq!(header.len(), 41);
     assert_eq!(header[0], "step");
+    assert_eq!(&header[38..41], ["lambda", "recovered", "control_ms"]);
     let rows: Vec<&str> = lines.collect();
     assert_eq!(rows.len(), 120);
-    assert!(rows.iter().all(|r| r.split(',').count() == 39));
+    assert!(rows.iter().all(|r| r.split(',').count() == 41));
     let file: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
     assert_eq!(file["rms_position_error_m"], v["rms_position_error_m"]);

@@ -149,7 +149,10 @@ fn check_shared_layouts(module: &naga::Module) {
             noise_correlation,
             sigma,
             previous_control,
-            first_step_noise
+            first_step_noise,
+            pad0,
+            pad1,
+            pad2
         ]
     );
     assert_same_layout!(

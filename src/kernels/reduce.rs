@@ -404,7 +404,9 @@ mod tests {
             sigma: [1.0, 0.5, 0.5, 0.25],
             previous_control: [0.0; 4],
             first_step_noise: 1.0,
-            pad: [0.0; 3],
+            pad0: 0.0,
+            pad1: 0.0,
+            pad2: 0.0,
         };
         let mut update = [[0.0f32; 4]; 5];
         weighted_noise_sum(&[0.0, 1.0, 0.0], &rp, &mut update);

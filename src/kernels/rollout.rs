@@ -41,8 +41,13 @@ pub struct RolloutParams {
     /// Below 1 the applied control explores less, so a step's fresh noise average moves it
     /// less, while later steps (reached by the shift one control step on) explore fully.
     pub first_step_noise: f32,
-    /// Padding to a 16-byte multiple.
-    pub pad: [f32; 3],
+    /// Padding to a 16-byte multiple (three scalars, as WGSL uniforms cannot hold a
+    /// tightly packed array).
+    pub pad0: f32,
+    /// Padding.
+    pub pad1: f32,
+    /// Padding.
+    pub pad2: f32,
 }
 
 const _: () = assert!(core::mem::size_of::<RolloutParams>() == 80);
@@ -66,7 +71,9 @@ impl RolloutParams {
             sigma: mppi.noise_sigma.map(|s| s as f32),
             previous_control,
             first_step_noise: mppi.first_step_noise as f32,
-            pad: [0.0; 3],
+            pad0: 0.0,
+            pad1: 0.0,
+            pad2: 0.0,
         }
     }
 
