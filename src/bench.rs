@@ -34,16 +34,89 @@ pub struct BenchRow {
     /// Median device time of the compute pass (ms) from timestamp queries, beside the wall
     /// times above; absent where the backend or adapter cannot measure it.
     pub kernel_ms_median: Option<f64>,
-    /// Peak resident memory of the process so far (MiB), from /proc/self/status.
+    /// Peak resident memory of this row (MiB): what the process held before any backend
+    /// was made, plus what this row's backend holds, plus the most its steps added on top.
+    /// Memory that other backends of the same run hold is not counted. Absent where the OS
+    /// cannot reset or report the peak (see `quadmppi bench`).
     pub peak_rss_mib: Option<f64>,
 }
 
-/// Peak resident set size of this process (MiB), where the OS reports it.
-pub fn peak_rss_mib() -> Option<f64> {
+/// One `/proc/self/status` field in MiB, where the OS reports it.
+fn status_mib(field: &str) -> Option<f64> {
     let status = std::fs::read_to_string("/proc/self/status").ok()?;
-    let line = status.lines().find(|l| l.starts_with("VmHWM:"))?;
+    let line = status.lines().find(|l| l.starts_with(field))?;
     let kib: f64 = line.split_whitespace().nth(1)?.parse().ok()?;
     Some(kib / 1024.0)
+}
+
+/// Peak resident set size of this process (MiB) since it started or since the last
+/// [`reset_peak_rss`], where the OS reports it.
+pub fn peak_rss_mib() -> Option<f64> {
+    status_mib("VmHWM:")
+}
+
+/// Resident set size of this process now (MiB), where the OS reports it.
+pub fn rss_mib() -> Option<f64> {
+    status_mib("VmRSS:")
+}
+
+/// Resets the peak resident set size to the current one (Linux ≥ 4.0), so that the next
+/// [`peak_rss_mib`] covers only what follows; false where that is not possible.
+pub fn reset_peak_rss() -> bool {
+    std::fs::write("/proc/self/clear_refs", "5").is_ok()
+}
+
+/// Attributes a process's resident memory to the backends of one `bench` run, so that
+/// each row reports its own peak rather than the process's maximum so far.
+///
+/// Each backend is charged what the process grew by while it was made and while its rows
+/// ran and kept memory (buffers a backend holds for the next K). A row's peak is the
+/// memory from before any backend, plus its backend's charge, plus the most its steps
+/// added on top.
+#[derive(Debug)]
+pub struct RssLedger {
+    base: f64,
+    held: Vec<f64>,
+    row_start: f64,
+}
+
+impl RssLedger {
+    /// Starts the ledger before any backend is made; `None` where the OS cannot report or
+    /// reset the peak.
+    pub fn start() -> Option<Self> {
+        reset_peak_rss().then_some(())?;
+        Some(Self {
+            base: rss_mib()?,
+            held: Vec::new(),
+            row_start: 0.0,
+        })
+    }
+
+    /// Charges a backend being made by `make` (the next backend index) with the memory it
+    /// adds.
+    pub fn made<T>(&mut self, make: impl FnOnce() -> T) -> T {
+        let before = rss_mib().unwrap_or(self.base);
+        let made = make();
+        let after = rss_mib().unwrap_or(before);
+        self.held.push((after - before).max(0.0));
+        made
+    }
+
+    /// Call just before a row starts.
+    pub fn row_starts(&mut self) {
+        reset_peak_rss();
+        self.row_start = rss_mib().unwrap_or(self.base);
+    }
+
+    /// Call just after a row of backend `index` (in the order they were made) ended;
+    /// returns the row's peak (MiB).
+    pub fn row_ended(&mut self, index: usize) -> f64 {
+        let peak = peak_rss_mib().unwrap_or(self.row_start);
+        let end = rss_mib().unwrap_or(self.row_start);
+        let row = self.base + self.held[index] + (peak - self.row_start).max(0.0);
+        self.held[index] = (self.held[index] + end - self.row_start).max(0.0);
+        row
+    }
 }
 
 /// Times `iters` controller steps (after two warm-up steps) of the circle scenario with
@@ -94,7 +167,8 @@ pub fn time_controller_steps(
         ms_per_iter_p90: quantile(&mut times, 0.9),
         sample_steps_per_s: (samples * horizon) as f64 / (median * 1e-3),
         kernel_ms_median: (!kernel.is_empty()).then(|| quantile(&mut kernel, 0.5)),
-        peak_rss_mib: peak_rss_mib(),
+        // Only the caller knows what else the process holds; see `RssLedger`.
+        peak_rss_mib: None,
     };
     Ok((row, controller.into_backend()))
 }

@@ -9,7 +9,7 @@ use quadmppi::kernels::reduce::Weighting;
 use quadmppi::presets::Preset;
 use quadmppi::report::atomic::write_atomic;
 use quadmppi::report::csv_log::CsvLog;
-use quadmppi::report::summary_text;
+use quadmppi::report::{metres_after_loop_1, plural, summary_text};
 use quadmppi::sim::FlightSummary;
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
@@ -26,20 +26,34 @@ struct Cli {
 #[derive(Subcommand)]
 enum Command {
     /// Fly one trajectory and report its tracking error.
+    #[command(after_help = AFTER_LOOP_1)]
     Fly(FlyArgs),
     /// Fly the paper's three presets and compare with its claims.
+    #[command(after_help = AFTER_LOOP_1)]
     Reproduce(ReproduceArgs),
     /// List every wgpu adapter and say which one `--backend auto` picks, and why.
     Adapters(AdaptersArgs),
     /// Time full controller steps per backend and sample count.
     Bench(BenchArgs),
     /// Fly one preset at several sample counts: what scale buys in tracking error.
+    #[command(after_help = AFTER_LOOP_1, mut_arg("out", |a| a.help(SWEEP_OUT_HELP)))]
     Sweep(SweepArgs),
     /// List the paper presets, or print one as a scenario file.
     Presets(PresetsArgs),
     /// Fly one preset over a grid of mass error, wind, sensor noise and delay, several seeds each.
     Robustness(RobustnessArgs),
 }
+
+/// The definition of the "after loop 1" errors, shown under `--help`.
+const AFTER_LOOP_1: &str =
+    "\"After loop 1\": errors measured only over the plant steps after the first \
+reference period (one loop: 5 s for the paper presets), once the vehicle has settled onto \
+the path. A flight shorter than one loop has none and shows n/a (under one loop).";
+
+/// What `sweep --out DIR` writes.
+const SWEEP_OUT_HELP: &str =
+    "Write sweep.md (the table), sweep.json (one flight summary per K) and \
+sweep.png (RMS and max error after loop 1 against K) into this directory";
 
 #[derive(Args)]
 struct RobustnessArgs {
@@ -174,7 +188,8 @@ fn finite_number(s: &str) -> Result<f64, String> {
 
 #[derive(Args)]
 struct OutputArgs {
-    /// Write the per-step CSV log and the JSON summary into this directory.
+    /// Write the per-step CSV log, the JSON summary and the pictures into this directory
+    /// (reproduce: one folder per preset, and reproduce.json). [default: none, nothing is written]
     #[arg(long, value_name = "DIR")]
     out: Option<PathBuf>,
     /// Print one JSON document on stdout instead of the readable summary.
@@ -183,7 +198,8 @@ struct OutputArgs {
     /// Hide the progress bar.
     #[arg(long, short)]
     quiet: bool,
-    /// With --out, also write flight.gif (always written for flights up to 20 s).
+    /// With --out, also write flight.gif for flights over 20 s (shorter ones always get
+    /// one). Needs --out.
     #[arg(long)]
     animate: bool,
 }
@@ -191,44 +207,47 @@ struct OutputArgs {
 #[derive(Args)]
 struct FlyArgs {
     /// A scenario file (TOML) with every parameter of the run; the flags below override it.
+    /// [default: none, the --trajectory preset]
     #[arg(long, value_name = "FILE")]
     config: Option<PathBuf>,
     /// The paper preset to fly (its shape and its cost, noise and PID parameters); with
-    /// --config, only the reference shape. Default: circle.
+    /// --config, only the reference shape. [default: circle, or the file's shape]
     #[arg(long, value_enum)]
     trajectory: Option<Preset>,
     /// A TOML file of `[[obstacles]]` tables (spheres and cylinders, static or moving) that
-    /// replaces the scenario's obstacles.
+    /// replaces the scenario's obstacles. [default: the scenario's; none for the presets]
     #[arg(long, value_name = "FILE")]
     obstacles: Option<PathBuf>,
-    /// Flight length in seconds. Default: the scenario's (400 for the presets).
+    /// Flight length in seconds. [default: the scenario's; 400 for the presets]
     #[arg(long, value_name = "S", allow_negative_numbers = true, value_parser = positive_number)]
     duration: Option<f64>,
-    /// Rollouts per control step K.
+    /// Rollouts per control step K. [default: the scenario's; 500 for the presets]
     #[arg(long, value_name = "K", allow_negative_numbers = true, value_parser = clap::value_parser!(u32).range(1..=quadmppi::config::MAX_SAMPLES as i64))]
     samples: Option<u32>,
-    /// Horizon N in steps of 0.05 s.
+    /// Horizon N in steps of 0.05 s. [default: the scenario's; 20 for the presets]
     #[arg(long, value_name = "N", allow_negative_numbers = true, value_parser = clap::value_parser!(u32).range(1..=quadmppi::config::MAX_HORIZON as i64))]
     horizon: Option<u32>,
-    /// Noise seed; the same seed gives a bit-identical flight.
+    /// Noise seed; the same seed gives a bit-identical flight. [default: the scenario's; 0
+    /// for the presets]
     #[arg(long, value_name = "N", allow_negative_numbers = true)]
     seed: Option<u64>,
-    /// Where the rollouts run. Default: the scenario's (auto).
+    /// Where the rollouts run. [default: the scenario's; auto for the presets]
     #[arg(long, value_enum)]
     backend: Option<BackendChoice>,
-    /// Reference scale in metres (the circle's radius).
+    /// Reference scale in metres (the circle's radius). [default: the scenario's; 4 for the
+    /// presets]
     #[arg(long, value_name = "M", allow_negative_numbers = true, value_parser = positive_number)]
     scale: Option<f64>,
-    /// Reference altitude in metres.
+    /// Reference altitude in metres. [default: the scenario's; 4 for the presets]
     #[arg(long, value_name = "M", allow_negative_numbers = true, value_parser = finite_number)]
     altitude: Option<f64>,
-    /// Reference period in seconds (one loop).
+    /// Reference period in seconds (one loop). [default: the scenario's; 5 for the presets]
     #[arg(long, value_name = "S", allow_negative_numbers = true, value_parser = positive_number)]
     period: Option<f64>,
-    /// MPPI temperature λ.
+    /// MPPI temperature λ. [default: the scenario's; 0.05 for the presets]
     #[arg(long, value_name = "L", allow_negative_numbers = true, value_parser = positive_number)]
     lambda: Option<f64>,
-    /// How costs become weights.
+    /// How costs become weights. [default: the scenario's; normalized for the presets]
     #[arg(long, value_enum)]
     weighting: Option<WeightingArg>,
     /// Cost each rollout state against the reference one step earlier (the paper code's lag).
@@ -256,19 +275,23 @@ fn non_negative_number(s: &str) -> Result<f64, String> {
 /// How the simulated world differs from the controller's model.
 #[derive(Args)]
 struct WorldArgs {
-    /// Plant mass relative to the model: 0.2 flies a plant 20 % heavier than the controller believes.
+    /// Plant mass relative to the model: 0.2 flies a plant 20 % heavier than the controller
+    /// believes. [default: the scenario's; 0 for the presets]
     #[arg(long, value_name = "FRACTION", allow_negative_numbers = true, value_parser = mass_fraction)]
     mass_error: Option<f64>,
     /// Mean wind speed in m/s (blowing towards +x unless the scenario says otherwise).
+    /// [default: the scenario's; 0 for the presets]
     #[arg(long, value_name = "M_S", allow_negative_numbers = true, value_parser = non_negative_number)]
     wind: Option<f64>,
-    /// Gust standard deviation per horizontal axis in m/s (Ornstein–Uhlenbeck, 2 s correlation).
+    /// Gust standard deviation per horizontal axis in m/s (Ornstein–Uhlenbeck, 2 s
+    /// correlation). [default: the scenario's; 0 for the presets]
     #[arg(long, value_name = "M_S", allow_negative_numbers = true, value_parser = non_negative_number)]
     gust: Option<f64>,
-    /// Position measurement noise std in metres (velocity 5×/s, attitude 0.5 rad/m, rates 2×/s).
+    /// Position measurement noise std in metres (velocity 5×/s, attitude 0.5 rad/m, rates
+    /// 2×/s). [default: the scenario's; 0 for the presets]
     #[arg(long, value_name = "M", allow_negative_numbers = true, value_parser = non_negative_number)]
     sensor_noise: Option<f64>,
-    /// Control delay in steps of 0.05 s.
+    /// Control delay in steps of 0.05 s. [default: the scenario's; 0 for the presets]
     #[arg(long, value_name = "STEPS", allow_negative_numbers = true,
           value_parser = clap::value_parser!(u32).range(0..=quadmppi::config::MAX_DELAY_STEPS as i64))]
     delay: Option<u32>,
@@ -368,13 +391,11 @@ fn main() -> ExitCode {
                 eprint!("{e}");
                 return ExitCode::from(2);
             }
-            // One line: clap's first line names the flag and the problem.
-            let text = e.to_string();
-            let first = text
-                .lines()
-                .find(|l| !l.trim().is_empty())
-                .unwrap_or("error: invalid arguments");
-            eprintln!("{first}");
+            let mut line = clap_error_line(&e.to_string());
+            if let Some(tip) = subcommand_tip(&e) {
+                line.push_str(&tip);
+            }
+            eprintln!("{line}");
             return ExitCode::from(2);
         }
     };
@@ -398,6 +419,68 @@ fn main() -> ExitCode {
     }
 }
 
+/// clap's error on one line: its first line (the flag and the problem), then the values it
+/// lists and its suggestions ("tip: a similar subcommand exists: 'fly'"), without the usage
+/// block, so a mistyped name still gets clap's help.
+fn clap_error_line(text: &str) -> String {
+    let mut lines = text.lines().map(str::trim).filter(|l| !l.is_empty());
+    let mut line = lines
+        .next()
+        .unwrap_or("error: invalid arguments")
+        .to_string();
+    for extra in lines.take_while(|l| !l.starts_with("Usage:") && !l.starts_with("For more")) {
+        line.push_str(if extra.starts_with('[') { " " } else { "; " });
+        line.push_str(extra);
+    }
+    line
+}
+
+/// A suggestion for a mistyped subcommand that clap's own similarity test misses: it
+/// compares letters in place, so a swap of two letters (`fyl`) gets no tip. Any
+/// subcommand within two edits, transpositions counted as one, is suggested.
+fn subcommand_tip(e: &clap::Error) -> Option<String> {
+    use clap::error::{ContextKind, ContextValue, ErrorKind};
+    if e.kind() != ErrorKind::InvalidSubcommand || e.get(ContextKind::SuggestedSubcommand).is_some()
+    {
+        return None;
+    }
+    let Some(ContextValue::String(typed)) = e.get(ContextKind::InvalidSubcommand) else {
+        return None;
+    };
+    let cli = <Cli as clap::CommandFactory>::command();
+    let best = cli
+        .get_subcommands()
+        .map(|c| (edit_distance(typed, c.get_name()), c.get_name().to_string()))
+        .filter(|(d, name)| *d <= 2 && *d < name.len().max(typed.len()) / 2 + 1)
+        .min()?;
+    Some(format!("; tip: a similar subcommand exists: '{}'", best.1))
+}
+
+/// Edits (insert, delete, substitute, swap two neighbours) between `a` and `b`: the
+/// optimal string alignment distance.
+fn edit_distance(a: &str, b: &str) -> usize {
+    let (a, b): (Vec<char>, Vec<char>) = (a.chars().collect(), b.chars().collect());
+    let mut d = vec![vec![0usize; b.len() + 1]; a.len() + 1];
+    for (i, row) in d.iter_mut().enumerate() {
+        row[0] = i;
+    }
+    for j in 0..=b.len() {
+        d[0][j] = j;
+    }
+    for i in 1..=a.len() {
+        for j in 1..=b.len() {
+            let cost = usize::from(a[i - 1] != b[j - 1]);
+            d[i][j] = (d[i - 1][j] + 1)
+                .min(d[i][j - 1] + 1)
+                .min(d[i - 1][j - 1] + cost);
+            if i > 1 && j > 1 && a[i - 1] == b[j - 2] && a[i - 2] == b[j - 1] {
+                d[i][j] = d[i][j].min(d[i - 2][j - 2] + 1);
+            }
+        }
+    }
+    d[a.len()][b.len()]
+}
+
 /// Creates `dir` and proves it writable, before any flying.
 fn prepare_out_dir(dir: &Path) -> Result<(), Failure> {
     std::fs::create_dir_all(dir).map_err(|e| {
@@ -415,6 +498,74 @@ fn prepare_out_dir(dir: &Path) -> Result<(), Failure> {
     })?;
     let _ = std::fs::remove_file(&probe);
     Ok(())
+}
+
+/// Every file a quadmppi command writes into an `--out` directory. A preset's name is also a
+/// folder that `reproduce` fills with the first seven.
+const OUTPUT_FILES: &[&str] = &[
+    "flight.csv",
+    "summary.json",
+    "tracking.png",
+    "path.png",
+    "controls.png",
+    "rollouts.png",
+    "flight.gif",
+    "reproduce.json",
+    "sweep.json",
+    "sweep.md",
+    "sweep.png",
+    "robustness.csv",
+    "robustness.json",
+];
+
+/// Removes what an earlier run left in `dir`: the files named in [`OUTPUT_FILES`], also
+/// inside the preset folders, and those folders once empty. Without this an old
+/// `flight.gif` would survive beside a new run that writes none. Says on stderr which files
+/// went; files quadmppi does not write are left alone. Called only once the run's input is
+/// known to be good, so bad input never costs the earlier run.
+fn clear_earlier_run(dir: &Path) -> Result<(), Failure> {
+    let mut removed = Vec::new();
+    let mut folders = vec![(dir.to_path_buf(), String::new())];
+    folders.extend(
+        Preset::ALL
+            .iter()
+            .map(|p| (dir.join(p.name()), format!("{}/", p.name()))),
+    );
+    for (folder, prefix) in &folders {
+        for name in OUTPUT_FILES {
+            let file = folder.join(name);
+            if file.is_file() {
+                std::fs::remove_file(&file).map_err(|e| {
+                    usage(format!(
+                        "--out {}: cannot remove the earlier run's {}: {e}",
+                        dir.display(),
+                        file.display()
+                    ))
+                })?;
+                removed.push(format!("{prefix}{name}"));
+            }
+        }
+        if !prefix.is_empty() {
+            // Fails, and keeps the folder, when it holds anything else.
+            let _ = std::fs::remove_dir(folder);
+        }
+    }
+    if !removed.is_empty() {
+        eprintln!(
+            "removed {} of an earlier run from {}: {}",
+            plural(removed.len() as u64, "file"),
+            dir.display(),
+            removed.join(", ")
+        );
+    }
+    Ok(())
+}
+
+/// Lists the files a run wrote on stderr, one line each.
+fn report_written(files: &[PathBuf]) {
+    for f in files {
+        eprintln!("wrote {}", f.display());
+    }
 }
 
 fn progress_bar(steps: usize, quiet: bool, label: &str) -> ProgressBar {
@@ -438,17 +589,28 @@ fn progress_bar(steps: usize, quiet: bool, label: &str) -> ProgressBar {
 /// `--animate`.
 const ALWAYS_ANIMATE_S: f64 = 20.0;
 
+/// `clear`, when given, is the `--out` directory whose earlier run is removed once the
+/// controller is ready (see [`clear_earlier_run`]); `out` is created after that. Every file
+/// written is appended to `written`.
 fn fly_scenario(
     scenario: &Scenario,
     backend: BackendChoice,
     out: Option<&Path>,
+    clear: Option<&Path>,
     quiet: bool,
     animate: bool,
+    written: &mut Vec<PathBuf>,
 ) -> Result<FlightSummary, Failure> {
     use quadmppi::report::figures;
     scenario.validate().map_err(|e| usage(e.to_string()))?;
     let backend = create_backend(backend).map_err(|e| usage(format!("--backend: {e}")))?;
     let mut controller = Controller::new(scenario, backend).map_err(|e| usage(e.to_string()))?;
+    if let Some(dir) = clear {
+        clear_earlier_run(dir)?;
+    }
+    if let Some(dir) = out {
+        prepare_out_dir(dir)?;
+    }
     let in_dir = |name: &str| out.map(|d| d.join(name));
     let file_error = |name: &str, e: &dyn std::fmt::Display| {
         runtime(format!(
@@ -486,9 +648,11 @@ fn fly_scenario(
     bar.finish_and_clear();
     if let (Some(dir), Some(log)) = (out, log) {
         log.commit().map_err(|e| file_error("flight.csv", &e))?;
+        written.push(dir.join("flight.csv"));
         let json = serde_json::to_string_pretty(&summary).expect("summary serialises");
         write_atomic(&dir.join("summary.json"), json.as_bytes())
             .map_err(|e| file_error("summary.json", &e))?;
+        written.push(dir.join("summary.json"));
         let reference = quadmppi::reference::Reference::generate(
             &scenario.reference,
             scenario.duration_s,
@@ -508,16 +672,36 @@ fn fly_scenario(
             .filter(|(i, _)| stills.contains(i))
             .cloned()
             .collect();
-        figures::rollouts(&dir.join("rollouts.png"), &still_snaps, &records).map_err(runtime)?;
+        figures::rollouts(
+            &dir.join("rollouts.png"),
+            &still_snaps,
+            &records,
+            &scenario.obstacles,
+        )
+        .map_err(runtime)?;
+        for name in ["tracking.png", "path.png", "controls.png", "rollouts.png"] {
+            written.push(dir.join(name));
+        }
         if animate {
+            // Encoding takes seconds for a long flight; the bar says it is under way.
+            let frames = figures::gif_frames(records.len());
+            let bar = progress_bar(frames, quiet, "flight.gif");
+            bar.set_style(
+                ProgressStyle::with_template("{prefix:>14} [{bar:40}] {pos}/{len} frames ({eta})")
+                    .expect("static template")
+                    .progress_chars("=> "),
+            );
             figures::flight_gif(
                 &dir.join("flight.gif"),
                 &records,
                 &snapshots,
                 &reference,
                 &scenario.obstacles,
+                |done| bar.set_position(done as u64),
             )
             .map_err(runtime)?;
+            bar.finish_and_clear();
+            written.push(dir.join("flight.gif"));
         }
     }
     Ok(summary)
@@ -578,15 +762,19 @@ fn run_fly(args: FlyArgs) -> Result<(), Failure> {
         scenario.pid.sign = PidSign::Code;
     }
     args.world.apply(&mut scenario.disturbance);
+    check_animate(&args.output)?;
     if let Some(dir) = &args.output.out {
         prepare_out_dir(dir)?;
     }
+    let mut written = Vec::new();
     let summary = fly_scenario(
         &scenario,
         scenario.backend,
         args.output.out.as_deref(),
+        args.output.out.as_deref(),
         args.output.quiet,
         args.output.animate,
+        &mut written,
     )?;
     if args.output.json {
         println!(
@@ -594,7 +782,19 @@ fn run_fly(args: FlyArgs) -> Result<(), Failure> {
             serde_json::to_string(&summary).expect("summary serialises")
         );
     } else {
-        print!("{}", summary_text(&summary));
+        print!("{}", summary_text(&summary, scenario.obstacles.len()));
+    }
+    report_written(&written);
+    Ok(())
+}
+
+/// `--animate` writes into `--out`; without it there is nowhere to write, so it is refused
+/// rather than silently ignored.
+fn check_animate(output: &OutputArgs) -> Result<(), Failure> {
+    if output.animate && output.out.is_none() {
+        return Err(usage(
+            "--animate needs --out DIR: the animation is written there as flight.gif",
+        ));
     }
     Ok(())
 }
@@ -604,37 +804,43 @@ const CLAIM_MAX_ERROR_M: f64 = 0.5;
 const CLAIM_SPEED_KMH: (f64, f64) = (10.0, 20.0);
 
 fn run_reproduce(args: ReproduceArgs) -> Result<(), Failure> {
+    check_animate(&args.output)?;
     if let Some(dir) = &args.output.out {
         prepare_out_dir(dir)?;
     }
     let mut rows = Vec::new();
-    for preset in Preset::ALL {
+    let mut written = Vec::new();
+    for (i, preset) in Preset::ALL.into_iter().enumerate() {
         let mut scenario = preset.scenario();
         scenario.duration_s = args.duration;
         scenario.mppi.seed = args.seed;
         let sub = args.output.out.as_ref().map(|d| d.join(preset.name()));
-        if let Some(dir) = &sub {
-            prepare_out_dir(dir)?;
-        }
+        // The earlier run goes once the first flight is ready to start.
+        let clear = args.output.out.as_deref().filter(|_| i == 0);
         rows.push(fly_scenario(
             &scenario,
             args.backend,
             sub.as_deref(),
+            clear,
             args.output.quiet,
             args.output.animate,
+            &mut written,
         )?);
     }
-    let meets = |s: &FlightSummary| {
-        !s.diverged
-            && s.max_position_error_after_first_loop_m < CLAIM_MAX_ERROR_M
-            && (CLAIM_SPEED_KMH.0..=CLAIM_SPEED_KMH.1).contains(&s.mean_speed_kmh)
+    // No verdict without an error after loop 1 to judge (a flight under one loop).
+    let meets = |s: &FlightSummary| -> Option<bool> {
+        (!s.max_position_error_after_first_loop_m.is_nan()).then(|| {
+            !s.diverged
+                && s.max_position_error_after_first_loop_m < CLAIM_MAX_ERROR_M
+                && (CLAIM_SPEED_KMH.0..=CLAIM_SPEED_KMH.1).contains(&s.mean_speed_kmh)
+        })
     };
     if args.output.json {
         let v: Vec<serde_json::Value> = rows
             .iter()
             .map(|s| {
                 let mut j = serde_json::to_value(s).expect("summary serialises");
-                j["meets_paper_claim"] = serde_json::Value::Bool(meets(s));
+                j["meets_paper_claim"] = meets(s).map_or(serde_json::Value::Null, Into::into);
                 j
             })
             .collect();
@@ -646,11 +852,16 @@ fn run_reproduce(args: ReproduceArgs) -> Result<(), Failure> {
         let json = serde_json::to_string_pretty(&rows).expect("rows serialise");
         write_atomic(&dir.join("reproduce.json"), json.as_bytes())
             .map_err(|e| runtime(format!("{}: {e}", dir.join("reproduce.json").display())))?;
+        written.push(dir.join("reproduce.json"));
     }
+    report_written(&written);
     Ok(())
 }
 
-fn reproduce_table(rows: &[FlightSummary], meets: impl Fn(&FlightSummary) -> bool) -> String {
+fn reproduce_table(
+    rows: &[FlightSummary],
+    meets: impl Fn(&FlightSummary) -> Option<bool>,
+) -> String {
     let mut t = String::new();
     t.push_str(&format!(
         "{} s per preset, K = {}, N = {}, backend {} ({})\n\n",
@@ -660,19 +871,23 @@ fn reproduce_table(rows: &[FlightSummary], meets: impl Fn(&FlightSummary) -> boo
     t.push_str("|---|---|---|---|---|---|\n");
     for s in rows {
         t.push_str(&format!(
-            "| {} | {:.3} m | {:.3} m | {:.1} km/h | {} | {} |\n",
-            s.trajectory,
-            s.rms_position_error_after_first_loop_m,
-            s.max_position_error_after_first_loop_m,
+            "| {} | {} | {} | {:.1} km/h | {} | {} |\n",
+            s.scenario,
+            metres_after_loop_1(s.rms_position_error_after_first_loop_m),
+            metres_after_loop_1(s.max_position_error_after_first_loop_m),
             s.mean_speed_kmh,
             if s.diverged { "yes" } else { "no" },
-            if meets(s) { "met" } else { "not met" }
+            match meets(s) {
+                Some(true) => "met",
+                Some(false) => "not met",
+                None => "—",
+            }
         ));
     }
     t.push_str(&format!(
         "\nmedian control step: {}\n",
         rows.iter()
-            .map(|s| format!("{} {:.3} ms", s.trajectory, s.ms_per_step_median))
+            .map(|s| format!("{} {:.3} ms", s.scenario, s.ms_per_step_median))
             .collect::<Vec<_>>()
             .join(", ")
     ));
@@ -791,23 +1006,27 @@ fn run_bench(args: BenchArgs) -> Result<(), Failure> {
         check_output_file("--plot", f, Some("png"))?;
     }
     let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
+    // Peak memory per row, not the process's maximum so far (see `RssLedger`).
+    let mut ledger = quadmppi::bench::RssLedger::start();
+    let mut make =
+        |f: &mut dyn FnMut() -> Result<Box<dyn RolloutBackend>, Failure>| match &mut ledger {
+            Some(l) => l.made(f),
+            None => f(),
+        };
     // Each backend is made once and reused for every K, as the benches do.
     let mut backends: Vec<(&str, Option<Box<dyn RolloutBackend>>)> = Vec::new();
     if matches!(args.backend, BenchBackend::Cpu | BenchBackend::All) {
-        backends.push((
-            "lanes",
-            Some(Box::new(CpuBackend::with_path(CpuPath::Lanes, threads))),
-        ));
+        let lanes = make(&mut || Ok(Box::new(CpuBackend::with_path(CpuPath::Lanes, threads))))?;
+        backends.push(("lanes", Some(lanes)));
     }
     if args.with_scalar {
-        backends.push((
-            "scalar",
-            Some(Box::new(CpuBackend::with_path(CpuPath::Scalar, 1))),
-        ));
+        let scalar = make(&mut || Ok(Box::new(CpuBackend::with_path(CpuPath::Scalar, 1))))?;
+        backends.push(("scalar", Some(scalar)));
     }
     if matches!(args.backend, BenchBackend::Gpu | BenchBackend::All) {
-        let gpu =
-            create_backend(BackendChoice::Gpu).map_err(|e| usage(format!("--backend: {e}")))?;
+        let gpu = make(&mut || {
+            create_backend(BackendChoice::Gpu).map_err(|e| usage(format!("--backend: {e}")))
+        })?;
         backends.push(("wgsl", Some(gpu)));
     }
     let bar = progress_bar(args.samples.len() * backends.len(), args.quiet, "bench");
@@ -818,21 +1037,27 @@ fn run_bench(args: BenchArgs) -> Result<(), Failure> {
     );
     let mut rows = Vec::new();
     for &k in &args.samples {
-        for (path, slot) in backends.iter_mut() {
+        for (index, (path, slot)) in backends.iter_mut().enumerate() {
             bar.set_message(format!("{path} K = {k}"));
             let backend = slot.take().expect("each backend comes back after its run");
-            let (row, backend) =
+            if let Some(l) = &mut ledger {
+                l.row_starts();
+            }
+            let (mut row, backend) =
                 time_controller_steps(backend, path, k as usize, args.horizon as usize, args.iters)
                     .map_err(control_failure)?;
+            row.peak_rss_mib = ledger.as_mut().map(|l| l.row_ended(index));
             *slot = Some(backend);
             rows.push(row);
             bar.inc(1);
         }
     }
     bar.finish_and_clear();
+    let mut written = Vec::new();
     if let Some(f) = &args.csv {
         write_atomic(f, bench_csv(&rows).as_bytes())
             .map_err(|e| runtime(format!("--csv {}: {e}", f.display())))?;
+        written.push(f.clone());
     }
     if let Some(f) = &args.plot {
         use quadmppi::report::plot::{line_chart, Axis, Series};
@@ -857,9 +1082,11 @@ fn run_bench(args: BenchArgs) -> Result<(), Failure> {
             &series,
         )
         .map_err(|e| runtime(format!("--plot {e}")))?;
+        written.push(f.clone());
     }
     if args.json {
         println!("{}", serde_json::to_string(&rows).expect("rows serialise"));
+        report_written(&written);
         return Ok(());
     }
     println!(
@@ -908,11 +1135,17 @@ fn run_bench(args: BenchArgs) -> Result<(), Failure> {
     if !lines.is_empty() {
         println!("\nthroughput ratios: {}", lines.join("; "));
     }
+    report_written(&written);
     Ok(())
 }
 
 fn run_sweep(args: SweepArgs) -> Result<(), Failure> {
     use quadmppi::report::plot::{line_chart, Axis, Series};
+    if args.output.animate {
+        return Err(usage(
+            "--animate: sweep writes no animation; for one K use `quadmppi fly --samples K --out DIR --animate`",
+        ));
+    }
     if let Some(dir) = &args.output.out {
         prepare_out_dir(dir)?;
     }
@@ -920,6 +1153,9 @@ fn run_sweep(args: SweepArgs) -> Result<(), Failure> {
     scenario.duration_s = args.duration;
     scenario.mppi.seed = args.seed;
     scenario.validate().map_err(|e| usage(e.to_string()))?;
+    if let Some(dir) = &args.output.out {
+        clear_earlier_run(dir)?;
+    }
     let samples: Vec<usize> = args.samples.iter().map(|&k| k as usize).collect();
     let steps = scenario.steps();
     let bar = progress_bar(steps * samples.len(), args.output.quiet, "sweep");
@@ -951,10 +1187,10 @@ fn run_sweep(args: SweepArgs) -> Result<(), Failure> {
     for r in &rows {
         let f = &r.flight;
         table.push_str(&format!(
-            "| {} | {:.3} m | {:.3} m | {:.0} | {:.2} ms | {} |\n",
+            "| {} | {} | {} | {:.0} | {:.2} ms | {} |\n",
             r.samples,
-            f.rms_position_error_after_first_loop_m,
-            f.max_position_error_after_first_loop_m,
+            metres_after_loop_1(f.rms_position_error_after_first_loop_m),
+            metres_after_loop_1(f.max_position_error_after_first_loop_m),
             f.mean_effective_sample_size,
             f.ms_per_step_median,
             if f.diverged { "yes" } else { "no" }
@@ -997,6 +1233,9 @@ fn run_sweep(args: SweepArgs) -> Result<(), Failure> {
     } else {
         print!("{table}");
     }
+    if let Some(dir) = &args.output.out {
+        report_written(&["sweep.json", "sweep.md", "sweep.png"].map(|n| dir.join(n)));
+    }
     Ok(())
 }
 
@@ -1029,6 +1268,9 @@ fn run_robustness(args: RobustnessArgs) -> Result<(), Failure> {
     let mut scenario = args.trajectory.scenario();
     scenario.duration_s = args.duration;
     scenario.validate().map_err(|e| usage(e.to_string()))?;
+    if let Some(dir) = &args.out {
+        clear_earlier_run(dir)?;
+    }
     let cases = grid(args.axes);
     let seeds = args.seeds as usize;
     let bar = progress_bar(cases.len() * seeds, args.quiet, "robustness");
@@ -1052,10 +1294,10 @@ fn run_robustness(args: RobustnessArgs) -> Result<(), Failure> {
     };
     let mut csv = String::from("mass_error,wind_m_s,gust_m_s,sensor_noise_m,delay_steps,seeds,rms_position_error_after_first_loop_m,max_position_error_after_first_loop_m,diverged,mean_speed_kmh\n");
     let mut table = format!(
-        "{} s of {}, {} seeds per setting\n\n| mass | wind (gust) | sensor noise | delay | RMS after loop 1 | max after loop 1 | diverged | mean speed |\n|---|---|---|---|---|---|---|---|\n",
+        "{} s of {}, {} per setting\n\n| mass | wind (gust) | sensor noise | delay | RMS after loop 1 | max after loop 1 | diverged | mean speed |\n|---|---|---|---|---|---|---|---|\n",
         args.duration,
         args.trajectory.name(),
-        seeds
+        plural(seeds as u64, "seed")
     );
     for r in &rows {
         let c = &r.case;
@@ -1073,14 +1315,14 @@ fn run_robustness(args: RobustnessArgs) -> Result<(), Failure> {
             r.mean_speed_kmh
         ));
         table.push_str(&format!(
-            "| {:+.0} % | {:.0} ({:.0}) m/s | {:.0} cm | {} | {:.3} m | {:.3} m | {}/{} | {:.1} km/h |\n",
+            "| {:+.0} % | {:.0} ({:.0}) m/s | {:.0} cm | {} | {} | {} | {}/{} | {:.1} km/h |\n",
             c.mass_error * 100.0,
             c.wind_m_s,
             c.gust_m_s,
             c.sensor_noise_m * 100.0,
             c.delay_steps,
-            r.rms_position_error_after_first_loop_m,
-            r.max_position_error_after_first_loop_m,
+            metres_after_loop_1(r.rms_position_error_after_first_loop_m),
+            metres_after_loop_1(r.max_position_error_after_first_loop_m),
             r.diverged,
             r.seeds,
             r.mean_speed_kmh
@@ -1097,6 +1339,9 @@ fn run_robustness(args: RobustnessArgs) -> Result<(), Failure> {
         println!("{}", serde_json::to_string(&rows).expect("rows serialise"));
     } else {
         print!("{table}");
+    }
+    if let Some(dir) = &args.out {
+        report_written(&["robustness.csv", "robustness.json"].map(|n| dir.join(n)));
     }
     Ok(())
 }

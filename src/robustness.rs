@@ -126,7 +126,12 @@ pub fn run(
             let mut controller = Controller::new(&s, make_backend()?)?;
             let f = fly(&s, &mut controller, |_| {})?;
             rms += f.rms_position_error_after_first_loop_m / seeds as f64;
-            max = max.max(f.max_position_error_after_first_loop_m);
+            // NaN (a flight under one loop) must stay NaN, not read as 0 m.
+            max = if seed == 0 {
+                f.max_position_error_after_first_loop_m
+            } else {
+                max.max(f.max_position_error_after_first_loop_m)
+            };
             diverged += usize::from(f.diverged);
             speed += f.mean_speed_kmh / seeds as f64;
             progress(i * seeds + seed + 1);

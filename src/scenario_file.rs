@@ -56,22 +56,114 @@ pub fn locate_key(text: &str, field: &str) -> Option<usize> {
     None
 }
 
+/// Where byte `offset` of `text` sits: the dotted path of the key whose value holds it
+/// (`mppi.samples`, `obstacles[1].radius_m`), and whether it is an element of an array
+/// value rather than the whole value.
+pub fn key_path_at(text: &str, offset: usize) -> Option<(String, bool)> {
+    let offset = offset.min(text.len());
+    let mut table = String::new();
+    let mut arrays: std::collections::HashMap<String, usize> = Default::default();
+    let mut key: Option<(String, bool)> = None;
+    let mut start = 0;
+    for raw in text.split_inclusive('\n') {
+        if start > offset {
+            break;
+        }
+        let line = raw.trim();
+        if let Some(h) = line.strip_prefix("[[").and_then(|l| l.strip_suffix("]]")) {
+            let n = arrays.entry(h.trim().to_string()).or_insert(0);
+            table = format!("{}[{}]", h.trim(), n);
+            *n += 1;
+            key = None;
+        } else if let Some(h) = line.strip_prefix('[').and_then(|l| l.strip_suffix(']')) {
+            table = h.trim().to_string();
+            key = None;
+        } else if let Some(eq) = raw.find('=') {
+            let k = raw[..eq].trim().trim_matches('"');
+            let value = &raw[eq + 1..];
+            let full = if table.is_empty() {
+                k.to_string()
+            } else {
+                format!("{table}.{k}")
+            };
+            // An offset past the value's opening bracket points into the array.
+            let element = value.trim_start().starts_with('[')
+                && value.find('[').is_some_and(|b| offset > start + eq + 1 + b);
+            key = Some((full, element));
+        }
+        start += raw.len();
+    }
+    key
+}
+
+/// The human name of a serde type in a TOML error: `usize` is "a whole number".
+fn human_type(expected: &str) -> String {
+    match expected {
+        "usize" | "u8" | "u16" | "u32" | "u64" | "isize" | "i8" | "i16" | "i32" | "i64" => {
+            "a whole number".to_string()
+        }
+        "f32" | "f64" => "a number".to_string(),
+        "a boolean" => "true or false".to_string(),
+        "a sequence" => "an array".to_string(),
+        e if e.starts_with("struct ") || e == "a map" => "a table".to_string(),
+        e => e.to_string(),
+    }
+}
+
+/// The human name of the value serde found: `string "500"` is `the string "500"`.
+fn human_value(found: &str) -> String {
+    let quoted = |rest: &str| rest.trim().trim_matches('`').to_string();
+    if let Some(rest) = found.strip_prefix("string ") {
+        format!("the string {rest}")
+    } else if let Some(rest) = found.strip_prefix("integer ") {
+        quoted(rest)
+    } else if let Some(rest) = found.strip_prefix("floating point ") {
+        quoted(rest)
+    } else if let Some(rest) = found.strip_prefix("boolean ") {
+        quoted(rest)
+    } else if found == "sequence" {
+        "an array".to_string()
+    } else if found == "map" {
+        "a table".to_string()
+    } else {
+        found.to_string()
+    }
+}
+
+/// serde's message for a wrong type or value, reworded for the file's reader with the
+/// key it belongs to: `invalid type: string "500", expected usize` at `mppi.samples` is
+/// `mppi.samples must be a whole number (got the string "500")`. Other messages pass
+/// through unchanged.
+fn reword(message: &str, at: Option<(String, bool)>) -> String {
+    let Some((key, element)) = at else {
+        return message.to_string();
+    };
+    if let Some(rest) = message.strip_prefix("invalid length ") {
+        if let Some((n, expected)) = rest.split_once(", expected an array of length ") {
+            return format!("{key} must hold {expected} values (got {n})");
+        }
+    }
+    let rest = message
+        .strip_prefix("invalid type: ")
+        .or_else(|| message.strip_prefix("invalid value: "));
+    let Some((found, expected)) = rest.and_then(|r| r.rsplit_once(", expected ")) else {
+        return message.to_string();
+    };
+    let mut wanted = human_type(expected);
+    if message.starts_with("invalid value: ") && expected.starts_with('u') {
+        wanted.push_str(", 0 or more");
+    }
+    let found = human_value(found);
+    if element {
+        format!("{key}: each value must be {wanted} (got {found})")
+    } else {
+        format!("{key} must be {wanted} (got {found})")
+    }
+}
+
 /// Parses and validates scenario `text`; `file` names it in errors.
 pub fn parse(text: &str, file: &str) -> Result<Scenario, ScenarioError> {
-    let scenario: Scenario = toml::from_str(text).map_err(|e| ScenarioError {
-        file: file.to_string(),
-        line: e.span().map(|s| line_of(text, s.start)),
-        message: match e.message().trim() {
-            "" => e
-                .to_string()
-                .lines()
-                .find(|l| !l.trim().is_empty())
-                .unwrap_or("invalid TOML")
-                .trim()
-                .to_string(),
-            m => m.replace('\n', " "),
-        },
-    })?;
+    let scenario: Scenario = toml::from_str(text).map_err(|e| toml_error(text, file, &e))?;
     scenario.validate().map_err(|e| ScenarioError {
         file: file.to_string(),
         line: locate_key(text, &e.field),
@@ -80,7 +172,9 @@ pub fn parse(text: &str, file: &str) -> Result<Scenario, ScenarioError> {
     Ok(scenario)
 }
 
-/// Reads, parses and validates the scenario file at `path`.
+/// Reads, parses and validates the scenario file at `path`. A file without a top-level
+/// `name` is named after itself (`my-course.toml` is `my-course`) rather than after the
+/// default scenario, so that summaries never call a line course "circle".
 pub fn load(path: &Path) -> Result<Scenario, ScenarioError> {
     let file = path.display().to_string();
     let text = std::fs::read_to_string(path).map_err(|e| ScenarioError {
@@ -88,7 +182,14 @@ pub fn load(path: &Path) -> Result<Scenario, ScenarioError> {
         line: None,
         message: format!("cannot read: {e}"),
     })?;
-    parse(&text, &file)
+    let mut scenario = parse(&text, &file)?;
+    let named = text
+        .parse::<toml::Table>()
+        .is_ok_and(|t| t.contains_key("name"));
+    if let (false, Some(stem)) = (named, path.file_stem()) {
+        scenario.name = stem.to_string_lossy().into_owned();
+    }
+    Ok(scenario)
 }
 
 /// A file of obstacles alone: `[[obstacles]]` tables, as in a scenario file.
@@ -106,12 +207,27 @@ pub fn load_obstacles(path: &Path) -> Result<Vec<crate::config::ObstacleConfig>,
         line: None,
         message: format!("cannot read: {e}"),
     })?;
-    let parsed: ObstacleFile = toml::from_str(&text).map_err(|e| ScenarioError {
-        file: file.clone(),
-        line: e.span().map(|s| line_of(&text, s.start)),
-        message: e.message().trim().replace('\n', " "),
-    })?;
+    let parsed: ObstacleFile = toml::from_str(&text).map_err(|e| toml_error(&text, &file, &e))?;
     Ok(parsed.obstacles)
+}
+
+/// A TOML or type error of `text` as a one-line [`ScenarioError`], reworded by [`reword`].
+fn toml_error(text: &str, file: &str, e: &toml::de::Error) -> ScenarioError {
+    let message = match e.message().trim() {
+        "" => e
+            .to_string()
+            .lines()
+            .find(|l| !l.trim().is_empty())
+            .unwrap_or("invalid TOML")
+            .trim()
+            .to_string(),
+        m => m.replace('\n', " "),
+    };
+    ScenarioError {
+        file: file.to_string(),
+        line: e.span().map(|s| line_of(text, s.start)),
+        message: reword(&message, e.span().and_then(|s| key_path_at(text, s.start))),
+    }
 }
 
 /// The scenario as TOML, every field written out.

@@ -156,8 +156,10 @@ pub struct StepRecord {
 /// How a flight went.
 #[derive(Clone, Debug, Serialize)]
 pub struct FlightSummary {
-    /// Scenario name.
+    /// The reference shape actually flown (`circle`, `figure8`, `tilted-circle`, `line`).
     pub trajectory: String,
+    /// The scenario's name (a preset's name, a file's `name`, or the file's stem).
+    pub scenario: String,
     /// `cpu` or `gpu`.
     pub backend: String,
     /// The adapter (or CPU) the rollouts ran on.
@@ -373,7 +375,8 @@ pub fn fly_with_snapshots(
     let info = controller.backend_info();
     let flown = n as f64 * dt;
     let summary = FlightSummary {
-        trajectory: scenario.name.clone(),
+        trajectory: scenario.reference.shape.name().to_string(),
+        scenario: scenario.name.clone(),
         backend: info.kind.name().to_string(),
         adapter: info.adapter.clone(),
         samples: scenario.mppi.samples,

@@ -463,3 +463,378 @@ fn ctrl_c_stops_the_flight_and_leaves_no_file() {
     assert!(left.is_empty(), "files left after Ctrl-C: {left:?}");
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// Runs `args` and returns (exit code, stdout, stderr), asserting no panic.
+fn run(args: &[&str]) -> (Option<i32>, String, String) {
+    let out = quadmppi(args);
+    let stderr = String::from_utf8_lossy(&out.stderr).into_owned();
+    assert!(!stderr.contains("panicked"), "{args:?} panicked: {stderr}");
+    (
+        out.status.code(),
+        String::from_utf8_lossy(&out.stdout).into_owned(),
+        stderr,
+    )
+}
+
+#[test]
+fn the_summary_names_the_scenario_and_the_shape_actually_flown() {
+    let circle = concat!(env!("CARGO_MANIFEST_DIR"), "/scenarios/circle.toml");
+    let args = [
+        "fly",
+        "--config",
+        circle,
+        "--trajectory",
+        "figure8",
+        "--duration",
+        "1",
+        "--samples",
+        "32",
+    ];
+    let (code, stdout, _) = run(&args);
+    assert_eq!(code, Some(0));
+    assert!(
+        stdout.starts_with("scenario          circle\ntrajectory        figure8\n"),
+        "{stdout}"
+    );
+    let (_, json, _) = run(&[&args[..], &["--json"]].concat());
+    let v: serde_json::Value = serde_json::from_str(&json).unwrap();
+    assert_eq!(
+        (&v["scenario"], &v["trajectory"]),
+        (&"circle".into(), &"figure8".into())
+    );
+    // A file without `name` is named after itself, and reports the shape it sets.
+    let dir = temp_dir("unnamed");
+    std::fs::create_dir_all(&dir).unwrap();
+    let file = dir.join("my-course.toml");
+    std::fs::write(&file, "duration_s = 1.0\n[reference]\nshape = \"line\"\n").unwrap();
+    let (code, stdout, stderr) = run(&["fly", "--config", file.to_str().unwrap(), "--json"]);
+    assert_eq!(code, Some(0), "{stderr}");
+    let v: serde_json::Value = serde_json::from_str(&stdout).unwrap();
+    assert_eq!(v["scenario"], "my-course");
+    assert_eq!(v["trajectory"], "line");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn the_summary_shows_obstacles_and_names_infinite_cost_rollouts() {
+    let dir = temp_dir("summary-obstacles");
+    std::fs::create_dir_all(&dir).unwrap();
+    let file = dir.join("post.toml");
+    std::fs::write(
+        &file,
+        "[[obstacles]]\nkind = \"cylinder\"\nposition_m = [0.0, 0.0, 0.0]\nradius_m = 1.0\nheight_m = 8.0\n",
+    )
+    .unwrap();
+    let (code, stdout, stderr) = run(&[
+        "fly",
+        "--obstacles",
+        file.to_str().unwrap(),
+        "--duration",
+        "1",
+        "--samples",
+        "64",
+    ]);
+    assert_eq!(code, Some(0), "{stderr}");
+    assert!(
+        stdout.contains("\nobstacles         1: 0 collisions, min clearance "),
+        "{stdout}"
+    );
+    assert!(
+        stdout.contains(
+            "\nzero-weight       0 of 1280 rollouts at infinite cost (collided with an obstacle or went non-finite)\n"
+        ),
+        "{stdout}"
+    );
+    assert!(!stdout.contains("non-finite rollouts"), "{stdout}");
+    let (_, stdout, _) = run(&["fly", "--duration", "1", "--samples", "64"]);
+    assert!(!stdout.contains("obstacles"), "{stdout}");
+    assert!(
+        stdout.contains(
+            "\nzero-weight       0 of 1280 rollouts at infinite cost (went non-finite)\n"
+        ),
+        "{stdout}"
+    );
+    assert!(
+        stdout.contains("\nkept nominal      0 steps (every rollout at infinite cost, or the update non-finite)\n"),
+        "{stdout}"
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn flights_under_one_loop_say_so_instead_of_nan() {
+    let (_, stdout, _) = run(&["fly", "--duration", "2", "--samples", "32"]);
+    assert!(stdout.contains("(40 steps, 0 loops)\n"), "{stdout}");
+    assert!(
+        stdout.contains("\nafter loop 1      n/a (under one loop)\n"),
+        "{stdout}"
+    );
+    assert!(!stdout.contains("NaN"), "{stdout}");
+    let (_, stdout, _) = run(&["fly", "--duration", "5", "--samples", "32"]);
+    assert!(stdout.contains("(100 steps, 1 loop)\n"), "{stdout}");
+    let (code, stdout, stderr) = run(&["reproduce", "--duration", "1", "--backend", "cpu"]);
+    assert_eq!(code, Some(0), "{stderr}");
+    assert!(
+        !stdout.contains("NaN") && !stdout.contains("met"),
+        "{stdout}"
+    );
+    assert!(
+        stdout.contains("| circle | n/a (under one loop) | n/a (under one loop) | "),
+        "{stdout}"
+    );
+    assert!(stdout.contains(" | no | — |\n"), "{stdout}");
+    let (_, json, _) = run(&["reproduce", "--duration", "1", "--backend", "cpu", "--json"]);
+    let v: serde_json::Value = serde_json::from_str(&json).unwrap();
+    assert!(v[0]["meets_paper_claim"].is_null(), "{v}");
+    let (_, stdout, _) = run(&[
+        "robustness",
+        "--axes",
+        "--seeds",
+        "1",
+        "--duration",
+        "1",
+        "--backend",
+        "cpu",
+    ]);
+    assert!(
+        stdout.starts_with("1 s of circle, 1 seed per setting\n"),
+        "{stdout}"
+    );
+    assert!(
+        stdout.contains("| n/a (under one loop) | n/a (under one loop) |"),
+        "{stdout}"
+    );
+}
+
+#[test]
+fn after_loop_1_is_defined_in_the_help() {
+    for cmd in ["fly", "reproduce", "sweep"] {
+        let (_, help, _) = run(&[cmd, "--help"]);
+        assert!(
+            help.contains("\"After loop 1\": errors measured only over the plant steps after the first reference period"),
+            "{cmd}: {help}"
+        );
+    }
+}
+
+#[test]
+fn an_earlier_runs_files_do_not_survive_a_new_run() {
+    let dir = temp_dir("rerun");
+    let d = dir.to_str().unwrap();
+    // A 1 s flight writes the animation too.
+    let (code, _, stderr) = run(&[
+        "fly",
+        "--duration",
+        "1",
+        "--samples",
+        "32",
+        "-q",
+        "--out",
+        d,
+    ]);
+    assert_eq!(code, Some(0), "{stderr}");
+    assert!(dir.join("flight.gif").exists());
+    let names = [
+        "flight.csv",
+        "summary.json",
+        "tracking.png",
+        "path.png",
+        "controls.png",
+        "rollouts.png",
+        "flight.gif",
+    ];
+    let wrote = |names: &[&str]| -> Vec<String> {
+        names
+            .iter()
+            .map(|n| format!("wrote {}", dir.join(n).display()))
+            .collect()
+    };
+    assert_eq!(stderr.lines().collect::<Vec<_>>(), wrote(&names));
+    std::fs::write(dir.join("notes.txt"), "mine").unwrap();
+    // A 21 s flight writes no animation: the old one must go, and say so.
+    let (code, _, stderr) = run(&[
+        "fly",
+        "--duration",
+        "21",
+        "--samples",
+        "32",
+        "-q",
+        "--out",
+        d,
+    ]);
+    assert_eq!(code, Some(0), "{stderr}");
+    assert!(
+        !dir.join("flight.gif").exists(),
+        "the old flight.gif survived"
+    );
+    let mut expected = vec![format!(
+        "removed 7 files of an earlier run from {d}: {}",
+        names.join(", ")
+    )];
+    expected.extend(wrote(&names[..6]));
+    assert_eq!(stderr.lines().collect::<Vec<_>>(), expected);
+    assert_eq!(
+        std::fs::read_to_string(dir.join("notes.txt")).unwrap(),
+        "mine"
+    );
+    // A reproduce run there removes the fly run's files too, and its own next time.
+    let (code, _, stderr) = run(&[
+        "reproduce",
+        "--duration",
+        "1",
+        "--backend",
+        "cpu",
+        "-q",
+        "--out",
+        d,
+    ]);
+    assert_eq!(code, Some(0), "{stderr}");
+    assert!(!dir.join("flight.csv").exists());
+    assert!(
+        stderr.starts_with(&format!("removed 6 files of an earlier run from {d}: ")),
+        "{stderr}"
+    );
+    assert!(
+        stderr.ends_with(&format!("wrote {}\n", dir.join("reproduce.json").display())),
+        "{stderr}"
+    );
+    assert_eq!(stderr.lines().count(), 1 + 3 * 7 + 1, "{stderr}");
+    let (_, _, stderr) = run(&[
+        "sweep",
+        "--samples",
+        "32",
+        "--duration",
+        "1",
+        "--backend",
+        "cpu",
+        "-q",
+        "--out",
+        d,
+    ]);
+    assert!(
+        stderr.starts_with(&format!(
+            "removed 22 files of an earlier run from {d}: reproduce.json, circle/flight.csv, "
+        )),
+        "{stderr}"
+    );
+    assert!(
+        !dir.join("circle").exists(),
+        "the emptied preset folder stays"
+    );
+    assert_eq!(
+        stderr.lines().skip(1).collect::<Vec<_>>(),
+        wrote(&["sweep.json", "sweep.md", "sweep.png"])
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn animate_without_somewhere_to_write_is_refused() {
+    assert_bad_input(
+        &["fly", "--animate"],
+        "error: --animate needs --out DIR: the animation is written there as flight.gif",
+    );
+    assert_bad_input(
+        &["reproduce", "--animate"],
+        "error: --animate needs --out DIR: the animation is written there as flight.gif",
+    );
+    let dir = temp_dir("sweep-animate");
+    assert_bad_input(
+        &["sweep", "--animate", "--out", dir.to_str().unwrap()],
+        "error: --animate: sweep writes no animation; for one K use `quadmppi fly --samples K --out DIR --animate`",
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn bench_reports_each_rows_own_peak_memory() {
+    // The scalar row runs after the lanes row at the same K. As the process's maximum so
+    // far it could only be as large or larger; per row it is smaller (one thread, fewer
+    // buffers).
+    let (code, stdout, stderr) = run(&[
+        "bench",
+        "--backend",
+        "cpu",
+        "--with-scalar",
+        "--samples",
+        "262144",
+        "--iters",
+        "1",
+        "--json",
+        "-q",
+    ]);
+    assert_eq!(code, Some(0), "{stderr}");
+    let v: serde_json::Value = serde_json::from_str(&stdout).unwrap();
+    let peak = |i: usize| {
+        v[i]["peak_rss_mib"]
+            .as_f64()
+            .expect("Linux reports the peak")
+    };
+    assert_eq!(v[1]["path"], "scalar");
+    assert!(
+        peak(1) < peak(0),
+        "scalar {} MiB, lanes {} MiB",
+        peak(1),
+        peak(0)
+    );
+}
+
+#[test]
+fn every_fly_option_shows_its_default_and_sweep_says_what_out_writes() {
+    let (_, help, _) = run(&["fly", "--help"]);
+    // Each option block: from its `--name <VALUE>` line to the next option.
+    let mut blocks: Vec<String> = Vec::new();
+    for line in help.lines() {
+        let indent = line.len() - line.trim_start().len();
+        if indent <= 6 && line.trim_start().starts_with('-') {
+            blocks.push(String::new());
+        }
+        if let Some(b) = blocks.last_mut() {
+            b.push_str(line);
+            b.push('\n');
+        }
+    }
+    assert!(blocks.len() > 20, "{help}");
+    for b in &blocks {
+        let takes_value = b.lines().next().unwrap().contains('<');
+        if takes_value {
+            assert!(b.contains("[default: "), "no default shown: {b}");
+        }
+    }
+    for expected in [
+        "[default: circle, or the file's shape]",
+        "[default: the scenario's; 400 for the presets]",
+        "[default: the scenario's; 500 for the presets]",
+        "[default: the scenario's; auto for the presets]",
+        "[default: none, nothing is written]",
+    ] {
+        assert!(help.contains(expected), "fly --help lacks {expected:?}");
+    }
+    let (_, help, _) = run(&["sweep", "--help"]);
+    assert!(
+        help.contains("Write sweep.md (the table), sweep.json (one flight summary per K) and sweep.png (RMS and max error after loop 1 against K) into this directory"),
+        "{help}"
+    );
+    assert!(!help.contains("per-step CSV"), "{help}");
+}
+
+#[test]
+fn mistypes_keep_clap_suggestions_and_value_lists_on_one_line() {
+    assert_bad_input(
+        &["fyl"],
+        "error: unrecognized subcommand 'fyl'; tip: a similar subcommand exists: 'fly'",
+    );
+    assert_bad_input(
+        &["fly", "--trajectory", "circel"],
+        "error: invalid value 'circel' for '--trajectory <TRAJECTORY>' [possible values: circle, figure8, tilted-circle]; tip: a similar value exists: 'circle'",
+    );
+    assert_bad_input(
+        &["fly", "--sampels", "3"],
+        "error: unexpected argument '--sampels' found; tip: a similar argument exists: '--samples'",
+    );
+    // The project's own errors stay one line, with no tip.
+    assert_bad_input(
+        &["fly", "--duration", "-1"],
+        "error: invalid value '-1' for '--duration <S>': must be a positive finite number (got -1)",
+    );
+}

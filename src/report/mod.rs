@@ -7,19 +7,53 @@ pub mod plot;
 
 use crate::sim::FlightSummary;
 
+/// What a table or summary shows for an error "after loop 1" that does not exist: the
+/// flight ended before its first reference period did.
+pub const UNDER_ONE_LOOP: &str = "n/a (under one loop)";
+
+/// `v` metres with three decimals, or [`UNDER_ONE_LOOP`] when `v` is NaN (no step after
+/// the first loop).
+pub fn metres_after_loop_1(v: f64) -> String {
+    if v.is_nan() {
+        UNDER_ONE_LOOP.to_string()
+    } else {
+        format!("{v:.3} m")
+    }
+}
+
+/// `n word`, with an `s` unless `n` is 1: `1 loop`, `2 loops`, `0 seeds`.
+pub fn plural(n: impl Into<u64>, word: &str) -> String {
+    let n = n.into();
+    if n == 1 {
+        format!("{n} {word}")
+    } else {
+        format!("{n} {word}s")
+    }
+}
+
 /// A readable multi-line summary of a flight.
-pub fn summary_text(s: &FlightSummary) -> String {
-    format!(
-        "trajectory        {}\n\
+///
+/// `obstacles` is the number of obstacles the scenario had: with any, the summary shows
+/// collisions and the minimum clearance even when both are unremarkable.
+pub fn summary_text(s: &FlightSummary, obstacles: usize) -> String {
+    let after = if s.rms_position_error_after_first_loop_m.is_nan() {
+        UNDER_ONE_LOOP.to_string()
+    } else {
+        format!(
+            "RMS {:.3} m, max {:.3} m",
+            s.rms_position_error_after_first_loop_m, s.max_position_error_after_first_loop_m
+        )
+    };
+    let mut t = format!(
+        "scenario          {}\n\
+         trajectory        {}\n\
          backend           {} ({})\n\
          samples × horizon {} × {}\n\
-         flown             {:.2} s of {} s ({} steps, {} loops){}\n\
+         flown             {:.2} s of {} s ({}, {}){}\n\
          position error    RMS {:.3} m, max {:.3} m\n\
-         after loop 1      RMS {:.3} m, max {:.3} m\n\
-         mean speed        {:.1} km/h\n\
-         control step      median {:.3} ms, p99 {:.3} ms\n\
-         effective samples mean {:.1}; non-finite rollouts {}; kept-nominal steps {}\n\
-         wall time         {:.2} s\n",
+         after loop 1      {after}\n\
+         mean speed        {:.1} km/h\n",
+        s.scenario,
         s.trajectory,
         s.backend,
         s.adapter,
@@ -27,19 +61,47 @@ pub fn summary_text(s: &FlightSummary) -> String {
         s.horizon,
         s.flown_s,
         s.duration_s,
-        s.steps,
-        s.loops_completed,
+        plural(s.steps as u64, "step"),
+        plural(s.loops_completed, "loop"),
         if s.diverged { "  DIVERGED" } else { "" },
         s.rms_position_error_m,
         s.max_position_error_m,
-        s.rms_position_error_after_first_loop_m,
-        s.max_position_error_after_first_loop_m,
         s.mean_speed_kmh,
+    );
+    if obstacles > 0 {
+        t.push_str(&format!(
+            "obstacles         {}: {}, min clearance {}\n",
+            obstacles,
+            plural(s.collisions, "collision"),
+            s.min_clearance_m
+                .map_or("n/a".to_string(), |c| format!("{c:.3} m")),
+        ));
+        if let Some(r) = s.rms_position_error_outside_obstacle_zones_m {
+            t.push_str(&format!("outside zones     RMS {r:.3} m\n"));
+        }
+    }
+    // A rollout's cost is infinite when it hits an obstacle (grown by the vehicle radius)
+    // or when its state goes non-finite; both get zero weight. Without obstacles only the
+    // second can happen, so the label says which reading applies.
+    let why = if obstacles > 0 {
+        "collided with an obstacle or went non-finite"
+    } else {
+        "went non-finite"
+    };
+    t.push_str(&format!(
+        "control step      median {:.3} ms, p99 {:.3} ms\n\
+         effective samples mean {:.1} of {}\n\
+         zero-weight       {} of {} rollouts at infinite cost ({why})\n\
+         kept nominal      {} (every rollout at infinite cost, or the update non-finite)\n\
+         wall time         {:.2} s\n",
         s.ms_per_step_median,
         s.ms_per_step_p99,
         s.mean_effective_sample_size,
+        s.samples,
         s.nonfinite_samples,
-        s.kept_nominal_steps,
+        s.steps as u64 * s.samples as u64,
+        plural(s.kept_nominal_steps, "step"),
         s.wall_time_s,
-    )
+    ));
+    t
 }
