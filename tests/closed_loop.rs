@@ -2,7 +2,7 @@
 //! determinism, and the API's refusal of a non-finite state.
 //!
 //! The bounds below are what the faithful system (paper Table V parameters, with the two
-//! fixes of PAPER-SYSTEM.md: aligned time and the paper's PID sign) achieves with seed 0,
+//! fixes of docs/paper-system.md: aligned time and the paper's PID sign) achieves with seed 0,
 //! plus a margin; README.md gives the measured numbers. The paper's own claim, a max error
 //! below 0.5 m, is checked by the ignored `paper_claim_*` test: this system does not meet
 //! it on circle and figure-8 (measured max after loop 1: circle 0.70 m, figure-8 1.12 m,

@@ -84,14 +84,14 @@ pub fn linear_tick(v: f64, span: f64) -> String {
     }
 }
 
-/// Ticks for a log axis over `lo..hi` that label its whole range: 1-2-5 per decade over
-/// up to three decades (1-2-3-5 under one), powers of ten beyond.
+/// Ticks for a log axis over `lo..hi` that label its whole range: 1-2-3-5 per decade over
+/// up to two decades, 1-2-5 up to three, powers of ten beyond.
 pub fn log_ticks(lo: f64, hi: f64) -> Vec<f64> {
     if !(lo > 0.0 && hi > lo) {
         return Vec::new();
     }
     let decades = (hi / lo).log10();
-    let mantissas: &[f64] = if decades < 1.0 {
+    let mantissas: &[f64] = if decades <= 2.0 {
         &[1.0, 2.0, 3.0, 5.0]
     } else if decades <= 3.0 {
         &[1.0, 2.0, 5.0]
@@ -340,6 +340,7 @@ fn draw(
     builder
         .caption(title, ("sans-serif", 26))
         .margin(20)
+        .margin_right(50)
         .x_label_area_size(50)
         .y_label_area_size(80);
     let x_fmt = |v: &f64| {
@@ -411,7 +412,11 @@ mod tests {
     fn log_ticks_label_the_whole_range() {
         // bench.png: the GPU line at 2.5–3.3e6, the lanes at 1.6–3.3e7.
         let t = log_ticks(2.5e6 / 1.5, 3.3e7 * 1.5);
-        assert_eq!(t, vec![2e6, 5e6, 1e7, 2e7]);
+        assert_eq!(t, vec![2e6, 3e6, 5e6, 1e7, 2e7, 3e7]);
+        assert_eq!(
+            log_ticks(1.0, 1e3),
+            vec![1.0, 2.0, 5.0, 10.0, 20.0, 50.0, 100.0, 200.0, 500.0, 1e3]
+        );
         assert_eq!(log_ticks(1.0, 5.0), vec![1.0, 2.0, 3.0, 5.0]);
     }
 
