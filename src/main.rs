@@ -36,7 +36,12 @@ enum Command {
     /// Time full controller steps per backend and sample count.
     Bench(BenchArgs),
     /// Fly one preset at several sample counts: what scale buys in tracking error.
-    #[command(after_help = AFTER_LOOP_1, mut_arg("out", |a| a.help(SWEEP_OUT_HELP)))]
+    // sweep refuses --animate with a message, so its help does not offer it.
+    #[command(
+        after_help = AFTER_LOOP_1,
+        mut_arg("out", |a| a.help(SWEEP_OUT_HELP)),
+        mut_arg("animate", |a| a.hide(true))
+    )]
     Sweep(SweepArgs),
     /// List the paper presets, or print one as a scenario file.
     Presets(PresetsArgs),

@@ -816,6 +816,10 @@ fn every_fly_option_shows_its_default_and_sweep_says_what_out_writes() {
         "{help}"
     );
     assert!(!help.contains("per-step CSV"), "{help}");
+    assert!(
+        !help.contains("--animate"),
+        "sweep offers --animate: {help}"
+    );
 }
 
 #[test]
