@@ -194,7 +194,7 @@ fn finite_number(s: &str) -> Result<f64, String> {
 #[derive(Args)]
 struct OutputArgs {
     /// Write the per-step CSV log, the JSON summary and the pictures into this directory
-    /// (reproduce: one folder per preset, and reproduce.json). [default: none, nothing is written]
+    /// (reproduce: one folder per preset, and reproduce.json) [default: none, nothing is written]
     #[arg(long, value_name = "DIR")]
     out: Option<PathBuf>,
     /// Print one JSON document on stdout instead of the readable summary.
@@ -211,48 +211,48 @@ struct OutputArgs {
 
 #[derive(Args)]
 struct FlyArgs {
-    /// A scenario file (TOML) with every parameter of the run; the flags below override it.
+    /// A scenario file (TOML) with every parameter of the run; the flags below override it
     /// [default: none, the --trajectory preset]
     #[arg(long, value_name = "FILE")]
     config: Option<PathBuf>,
     /// The paper preset to fly (its shape and its cost, noise and PID parameters); with
-    /// --config, only the reference shape. [default: circle, or the file's shape]
+    /// --config, only the reference shape [default: circle, or the file's shape]
     #[arg(long, value_enum)]
     trajectory: Option<Preset>,
     /// A TOML file of `[[obstacles]]` tables (spheres and cylinders, static or moving) that
-    /// replaces the scenario's obstacles. [default: the scenario's; none for the presets]
+    /// replaces the scenario's obstacles [default: the scenario's; none for the presets]
     #[arg(long, value_name = "FILE")]
     obstacles: Option<PathBuf>,
-    /// Flight length in seconds. [default: the scenario's; 400 for the presets]
+    /// Flight length in seconds [default: the scenario's; 400 for the presets]
     #[arg(long, value_name = "S", allow_negative_numbers = true, value_parser = positive_number)]
     duration: Option<f64>,
-    /// Rollouts per control step K. [default: the scenario's; 500 for the presets]
+    /// Rollouts per control step K [default: the scenario's; 500 for the presets]
     #[arg(long, value_name = "K", allow_negative_numbers = true, value_parser = clap::value_parser!(u32).range(1..=quadmppi::config::MAX_SAMPLES as i64))]
     samples: Option<u32>,
-    /// Horizon N in steps of 0.05 s. [default: the scenario's; 20 for the presets]
+    /// Horizon N in steps of 0.05 s [default: the scenario's; 20 for the presets]
     #[arg(long, value_name = "N", allow_negative_numbers = true, value_parser = clap::value_parser!(u32).range(1..=quadmppi::config::MAX_HORIZON as i64))]
     horizon: Option<u32>,
-    /// Noise seed; the same seed gives a bit-identical flight. [default: the scenario's; 0
+    /// Noise seed; the same seed gives a bit-identical flight [default: the scenario's; 0
     /// for the presets]
     #[arg(long, value_name = "N", allow_negative_numbers = true)]
     seed: Option<u64>,
-    /// Where the rollouts run. [default: the scenario's; auto for the presets]
+    /// Where the rollouts run [default: the scenario's; auto for the presets]
     #[arg(long, value_enum)]
     backend: Option<BackendChoice>,
-    /// Reference scale in metres (the circle's radius). [default: the scenario's; 4 for the
+    /// Reference scale in metres (the circle's radius) [default: the scenario's; 4 for the
     /// presets]
     #[arg(long, value_name = "M", allow_negative_numbers = true, value_parser = positive_number)]
     scale: Option<f64>,
-    /// Reference altitude in metres. [default: the scenario's; 4 for the presets]
+    /// Reference altitude in metres [default: the scenario's; 4 for the presets]
     #[arg(long, value_name = "M", allow_negative_numbers = true, value_parser = finite_number)]
     altitude: Option<f64>,
-    /// Reference period in seconds (one loop). [default: the scenario's; 5 for the presets]
+    /// Reference period in seconds (one loop) [default: the scenario's; 5 for the presets]
     #[arg(long, value_name = "S", allow_negative_numbers = true, value_parser = positive_number)]
     period: Option<f64>,
-    /// MPPI temperature λ. [default: the scenario's; 0.05 for the presets]
+    /// MPPI temperature λ [default: the scenario's; 0.05 for the presets]
     #[arg(long, value_name = "L", allow_negative_numbers = true, value_parser = positive_number)]
     lambda: Option<f64>,
-    /// How costs become weights. [default: the scenario's; normalized for the presets]
+    /// How costs become weights [default: the scenario's; normalized for the presets]
     #[arg(long, value_enum)]
     weighting: Option<WeightingArg>,
     /// Cost each rollout state against the reference one step earlier (the paper code's lag).
@@ -281,22 +281,22 @@ fn non_negative_number(s: &str) -> Result<f64, String> {
 #[derive(Args)]
 struct WorldArgs {
     /// Plant mass relative to the model: 0.2 flies a plant 20 % heavier than the controller
-    /// believes. [default: the scenario's; 0 for the presets]
+    /// believes [default: the scenario's; 0 for the presets]
     #[arg(long, value_name = "FRACTION", allow_negative_numbers = true, value_parser = mass_fraction)]
     mass_error: Option<f64>,
-    /// Mean wind speed in m/s (blowing towards +x unless the scenario says otherwise).
+    /// Mean wind speed in m/s (blowing towards +x unless the scenario says otherwise)
     /// [default: the scenario's; 0 for the presets]
     #[arg(long, value_name = "M_S", allow_negative_numbers = true, value_parser = non_negative_number)]
     wind: Option<f64>,
     /// Gust standard deviation per horizontal axis in m/s (Ornstein–Uhlenbeck, 2 s
-    /// correlation). [default: the scenario's; 0 for the presets]
+    /// correlation) [default: the scenario's; 0 for the presets]
     #[arg(long, value_name = "M_S", allow_negative_numbers = true, value_parser = non_negative_number)]
     gust: Option<f64>,
     /// Position measurement noise std in metres (velocity 5×/s, attitude 0.5 rad/m, rates
-    /// 2×/s). [default: the scenario's; 0 for the presets]
+    /// 2×/s) [default: the scenario's; 0 for the presets]
     #[arg(long, value_name = "M", allow_negative_numbers = true, value_parser = non_negative_number)]
     sensor_noise: Option<f64>,
-    /// Control delay in steps of 0.05 s. [default: the scenario's; 0 for the presets]
+    /// Control delay in steps of 0.05 s [default: the scenario's; 0 for the presets]
     #[arg(long, value_name = "STEPS", allow_negative_numbers = true,
           value_parser = clap::value_parser!(u32).range(0..=quadmppi::config::MAX_DELAY_STEPS as i64))]
     delay: Option<u32>,
