@@ -27,8 +27,8 @@ struct Cli {
 enum Command {
     /// Fly one trajectory and report its tracking error.
     #[command(after_help = AFTER_LOOP_1)]
-    Fly(FlyArgs),
-    /// Fly the paper's three presets and compare with its claims.
+    Fly(Box<FlyArgs>),
+    /// Fly the paper's three presets and their precise twins, and compare with its claims.
     #[command(after_help = AFTER_LOOP_1)]
     Reproduce(ReproduceArgs),
     /// List every wgpu adapter and say which one `--backend auto` picks, and why.
@@ -43,7 +43,7 @@ enum Command {
         mut_arg("animate", |a| a.hide(true))
     )]
     Sweep(SweepArgs),
-    /// List the paper presets, or print one as a scenario file.
+    /// List the presets (the paper's and the precise ones), or print one as a scenario file.
     Presets(PresetsArgs),
     /// Fly one preset over a grid of mass error, wind, sensor noise and delay, several seeds each.
     Robustness(RobustnessArgs),
@@ -432,7 +432,7 @@ fn main() -> ExitCode {
     // Ctrl-C stops the flight at its next step; partial output files are then removed.
     let _ = ctrlc::set_handler(quadmppi::sim::interrupt);
     let result = match cli.command {
-        Command::Fly(args) => run_fly(args),
+        Command::Fly(args) => run_fly(*args),
         Command::Reproduce(args) => run_reproduce(args),
         Command::Adapters(args) => run_adapters(args),
         Command::Bench(args) => run_bench(args),

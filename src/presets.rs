@@ -223,6 +223,9 @@ fn precise(paper: Scenario, name: &str) -> Scenario {
     s.mppi.ess_min_samples = 32.0;
     s.mppi.noise_correlation = 0.6;
     s.mppi.recovery = true;
+    // The paper's integral gain needs minutes to learn a 20 % mass error (its ±5 m·s bound
+    // caps it at 1 N); five times it cancels one within seconds at no cost undisturbed.
+    s.pid.ki = 1.0;
     // Measured per shape (README, "Precise mode"): the circles need little exploration,
     // and a third of the paper's σ halves the chatter with better tracking; the tighter
     // position weights pull the last centimetres in (the tilted circle, whose paper preset

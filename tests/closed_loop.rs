@@ -4,10 +4,12 @@
 //! The bounds below are what the faithful system (paper Table V parameters, with the two
 //! fixes of docs/paper-system.md: aligned time and the paper's PID sign) achieves with seed 0,
 //! plus a margin; README.md gives the measured numbers. The paper's own claim, a max error
-//! below 0.5 m, is checked by the ignored `paper_claim_*` test: this system does not meet
-//! it on circle and figure-8 (measured max after loop 1: circle 0.70 m, figure-8 1.12 m,
-//! tilted circle 0.49 m). The max is a tail statistic and moves by ~0.1–0.2 m with the
-//! noise stream, hence the margins.
+//! below 0.5 m, is checked by the ignored `paper_claim_*` test: this system meets it on the
+//! circle and the tilted circle but not on the figure-8, whose lobes exceed the thrust
+//! limit (measured max after loop 1: circle 0.48 m, figure-8 1.12 m, tilted circle
+//! 0.35 m). The max is a tail statistic and moves with the noise stream, hence the margins.
+//! Past the flight's end the reference continues its shape (the one change to the paper
+//! presets, docs/paper-system.md), so the last second is no longer the circle's max.
 
 use quadmppi::backend::{create_backend, BackendChoice};
 use quadmppi::controller::{ControlError, Controller};
@@ -69,8 +71,9 @@ fn assert_flight(s: &FlightSummary, rms_bound: f64, max_bound: f64) {
 
 #[test]
 fn circle_flies_400_s() {
-    // Measured: RMS 0.383 m, max 0.696 m after loop 1, 17.2 km/h.
-    assert_flight(&fly_preset(Preset::Circle, 400.0), 0.45, 0.85);
+    // Measured: RMS 0.383 m, max 0.482 m after loop 1, 17.2 km/h (seeds 1–4: 0.37–0.39 m,
+    // 0.48–0.49 m). With the seed code's stop-dead padding the max was 0.696 m.
+    assert_flight(&fly_preset(Preset::Circle, 400.0), 0.45, 0.6);
 }
 
 #[test]
@@ -83,12 +86,13 @@ fn figure8_flies_400_s() {
 
 #[test]
 fn tilted_circle_flies_400_s() {
-    // Measured: RMS 0.258 m, max 0.493 m after loop 1, 17.8 km/h (meets the paper's claim).
-    assert_flight(&fly_preset(Preset::TiltedCircle, 400.0), 0.32, 0.65);
+    // Measured: RMS 0.258 m, max 0.345 m after loop 1, 17.8 km/h (seeds 1–4: 0.25–0.26 m,
+    // 0.35–0.38 m; meets the paper's claim).
+    assert_flight(&fly_preset(Preset::TiltedCircle, 400.0), 0.32, 0.45);
 }
 
 #[test]
-#[ignore = "the paper's claim (max error < 0.5 m on all shapes) is not met by the faithful system; see README"]
+#[ignore = "the paper's claim (max error < 0.5 m on all shapes) is not met by the faithful figure-8 (1.12 m at its thrust-limited lobes); see README"]
 fn paper_claim_max_error_below_half_a_metre() {
     for preset in Preset::ALL {
         let s = fly_preset(preset, 400.0);

@@ -20,13 +20,16 @@ fn cpu() -> Box<dyn RolloutBackend> {
     create_backend(BackendChoice::Cpu).unwrap()
 }
 
-/// Bounds from `quadmppi fly --trajectory P --seed S` over seeds 0–4 (README, "Precise
+/// Bounds from `quadmppi fly --trajectory P --seed S` over seeds 0–19 (README, "Precise
 /// mode"), with a margin: (RMS after loop 1, max after loop 1, mean |Δω_d|, mean |ΔF|).
+/// Measured medians: circle 0.0152 / 0.024 m, 0.129 rad/s, 0.288 N; tilted circle
+/// 0.0175 / 0.028 m, 0.131 rad/s, 0.303 N; figure-8 0.0333 / 0.066 m, 0.454 rad/s,
+/// 0.697 N (its path alone asks 0.27 rad/s and 0.57 N per step).
 fn bounds(p: Preset) -> (f64, f64, f64, f64) {
     match p {
         Preset::PreciseCircle => (0.02, 0.035, 0.16, 0.35),
-        Preset::PreciseTiltedCircle => (0.026, 0.045, 0.17, 0.40),
-        _ => (0.05, 0.12, 0.55, 0.80),
+        Preset::PreciseTiltedCircle => (0.022, 0.04, 0.16, 0.36),
+        _ => (0.045, 0.1, 0.5, 0.75),
     }
 }
 
