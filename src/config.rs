@@ -436,7 +436,9 @@ pub struct MppiConfig {
     /// What a step does when its update is unusable (every rollout non-finite or colliding,
     /// or a non-finite update): `false` keeps the previous nominal (the paper's safety net);
     /// `true` hands the plant the recovery controller's command (a level-attitude PD on the
-    /// reference) and restarts the nominal from it. Default false.
+    /// reference) and restarts the nominal from it. With `true` the recovery controller also
+    /// flies while the vehicle is lost (over 1 m off the reference or tilted over 80°) until
+    /// it is back within 0.5 m and 30° (`crate::recovery`). Default false.
     pub recovery: bool,
     /// Noise seed; the same seed gives a bit-identical run. Default 0.
     pub seed: u64,

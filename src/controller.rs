@@ -40,9 +40,10 @@ pub struct StepStats {
     /// True when every rollout was non-finite, or the update was, and the previous
     /// nominal was kept unchanged.
     pub kept_previous_nominal: bool,
-    /// True when the update was unusable (every rollout non-finite or colliding, or a
-    /// non-finite update) and, with `mppi.recovery` on, the recovery controller's command
-    /// was applied and the nominal restarted from it.
+    /// True when, with `mppi.recovery` on, the recovery controller's command was applied
+    /// and the nominal restarted from it: the update was unusable (every rollout
+    /// non-finite or colliding, or a non-finite update), or the vehicle was lost (see
+    /// `crate::recovery::is_lost`).
     pub recovered: bool,
     /// The temperature the weights used (cost units; see `WeightStats::temperature`).
     pub temperature: f32,
@@ -72,6 +73,8 @@ pub struct Controller {
     lambda: f32,
     ess_target: f32,
     recovery: bool,
+    /// True while the vehicle is lost and the recovery controller flies it.
+    recovering: bool,
     model: crate::config::ModelConfig,
     samples: usize,
     horizon: usize,
@@ -144,6 +147,7 @@ impl Controller {
             lambda,
             ess_target,
             recovery: m.recovery,
+            recovering: false,
             model: scenario.model.clone(),
             samples: m.samples,
             horizon: m.horizon,
@@ -296,7 +300,12 @@ impl Controller {
         }
         let unusable = weights.all_nonfinite(self.samples)
             || self.update.iter().flatten().any(|v| !v.is_finite());
-        let recovered = unusable && self.recovery;
+        let r_now = reference.sample(i);
+        // A vehicle far off its path or nearly inverted is flown back by the recovery
+        // controller too: there, a few hundred rollouts can keep choosing worse.
+        self.recovering =
+            self.recovery && crate::recovery::is_lost(measured, r_now, self.recovering);
+        let recovered = (unusable || self.recovering) && self.recovery;
         let kept = unusable && !self.recovery;
         if !unusable {
             for (u, du) in self.nominal.iter_mut().zip(&self.update) {
@@ -307,7 +316,8 @@ impl Controller {
         }
         let pid_thrust = self.pid.update(reference.sample(i).p.z, measured.p.z);
         let mut u = if recovered {
-            let r = crate::recovery::recovery_control(measured, reference.sample(i), &self.model);
+            let accel = (reference.sample(i + 1).v - r_now.v) / self.dt;
+            let r = crate::recovery::recovery_control(measured, r_now, &accel, &self.model);
             let r = [r[0] as f32, r[1] as f32, r[2] as f32, r[3] as f32];
             // Restart the nominal from the recovery command, so the next step samples
             // around a sane control instead of the one that failed.

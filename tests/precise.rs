@@ -179,3 +179,35 @@ fn the_last_second_of_a_flight_is_flown_like_the_rest() {
         "last second {end} m vs {rest} m before it"
     );
 }
+
+#[test]
+fn a_lost_vehicle_is_flown_back_by_the_recovery_controller() {
+    // precise-figure8 at K = 500, seed 19: at 379 s MPPI over-banks at a lobe (75°, then
+    // inverted) and the flight diverges at 382 s. With recovery on, the recovery
+    // controller takes over once the vehicle is lost (over 1.5 m off or tilted past 80°)
+    // and hands back at 1 m and 60°: the flight holds the whole 400 s.
+    let mut s = Preset::PreciseFigure8.scenario();
+    s.mppi.samples = 500;
+    s.mppi.seed = 19;
+    let held = fly_on(&s, cpu());
+    println!(
+        "recovery on: diverged {}, RMS after loop 1 {:.3} m, max {:.3} m, recovery steps {}",
+        held.diverged,
+        held.rms_position_error_after_first_loop_m,
+        held.max_position_error_after_first_loop_m,
+        held.recovery_steps
+    );
+    assert!(!held.diverged);
+    assert!(
+        held.recovery_steps > 0 && held.recovery_steps < 200,
+        "{held:?}"
+    );
+    assert!(held.rms_position_error_after_first_loop_m < 0.3, "{held:?}");
+    s.mppi.recovery = false;
+    let lost = fly_on(&s, cpu());
+    println!(
+        "recovery off: diverged {} at {:.2} s",
+        lost.diverged, lost.flown_s
+    );
+    assert!(lost.diverged && lost.flown_s > 370.0, "{lost:?}");
+}

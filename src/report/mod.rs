@@ -93,7 +93,8 @@ pub fn summary_text(s: &FlightSummary, obstacles: usize) -> String {
          effective samples mean {:.1} of {}\n\
          zero-weight       {} of {} rollouts at infinite cost ({why})\n\
          kept nominal      {} (every rollout at infinite cost, or the update non-finite)\n\
-         temperature       mean λ {:.4}; recovery {} (the recovery controller flew an unusable step)\n\
+         temperature       mean λ {:.3} (cost units)\n\
+         recovery          {} flown by the recovery controller\n\
          smoothness        |Δ rate command| {:.3} rad/s, |Δ thrust| {:.3} N per step\n\
          wall time         {:.2} s\n",
         s.ms_per_step_median,
