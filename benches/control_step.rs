@@ -17,7 +17,9 @@ fn control_step(c: &mut Criterion) {
         group.bench_function(name.as_str(), |b| {
             b.iter(|| {
                 let state = *reference.sample(i % 7000);
-                let out = controller.step(&state, &reference, i % 7000).unwrap();
+                let out = controller
+                    .step(&state, (i % 7000) as f64 * scenario.model.dt_s)
+                    .unwrap();
                 i += 1;
                 out
             })

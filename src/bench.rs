@@ -4,7 +4,6 @@
 use crate::backend::{BackendError, RolloutBackend};
 use crate::config::Scenario;
 use crate::controller::{ControlError, Controller};
-use crate::reference::Reference;
 use crate::sim::{fly, quantile, FlightSummary};
 use serde::Serialize;
 
@@ -134,20 +133,17 @@ pub fn time_controller_steps(
     scenario.mppi.horizon = horizon;
     scenario.duration_s = (iters as f64 + 2.0) * scenario.model.dt_s;
     let mut controller = Controller::new(&scenario, backend)?;
-    let reference = Reference::generate(
-        &scenario.reference,
-        scenario.duration_s,
-        scenario.model.dt_s,
-    );
+    let dt = scenario.model.dt_s;
     let mut times = Vec::with_capacity(iters as usize);
     let mut kernel = Vec::with_capacity(iters as usize);
     for i in 0..iters as usize + 2 {
         if crate::sim::interrupted() {
             return Err(ControlError::Interrupted);
         }
-        let state = *reference.sample(i);
+        let t = i as f64 * dt;
+        let state = controller.reference().state_at(t);
         let t0 = std::time::Instant::now();
-        controller.step(&state, &reference, i)?;
+        controller.step(&state, t)?;
         if i >= 2 {
             times.push(t0.elapsed().as_secs_f64() * 1e3);
             kernel.extend(controller.last_kernel_ms());

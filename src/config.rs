@@ -141,6 +141,16 @@ impl ModelConfig {
         positive("model.max_rate_rad_s", self.max_rate_rad_s)?;
         non_negative("model.max_thrust_rate_n_s", self.max_thrust_rate_n_s)?;
         positive("model.dt_s", self.dt_s)?;
+        if self.dt_s > self.rate_time_constant_s {
+            return Err(bad(
+                "model.dt_s",
+                format!(
+                    "must be at most model.rate_time_constant_s = {} s, or one RK4 step \
+                     overshoots the body-rate response (got {})",
+                    self.rate_time_constant_s, self.dt_s
+                ),
+            ));
+        }
         non_negative("model.gravity_m_s2", self.gravity_m_s2)?;
         Ok(())
     }
@@ -786,6 +796,52 @@ impl DisturbanceConfig {
     }
 }
 
+/// Checks a set of obstacles as a scenario file's are checked: at most
+/// [`crate::kernels::obstacles::MAX_OBSTACLES`], each valid; the error names the first bad
+/// field (`obstacles[2].radius_m`).
+pub fn validate_obstacles(obstacles: &[ObstacleConfig]) -> Result<(), ConfigError> {
+    if obstacles.len() > crate::kernels::obstacles::MAX_OBSTACLES {
+        return Err(bad(
+            "obstacles",
+            format!(
+                "holds at most {} obstacles (got {})",
+                crate::kernels::obstacles::MAX_OBSTACLES,
+                obstacles.len()
+            ),
+        ));
+    }
+    for (i, o) in obstacles.iter().enumerate() {
+        o.validate(i)?;
+    }
+    Ok(())
+}
+
+/// What a controller needs and nothing about a flight: the model it predicts with, the
+/// cost it minimises, the sampling and the altitude PID. A [`Scenario`] adds the flight
+/// (duration, reference shape, disturbance, obstacles, backend) around it.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ControllerConfig {
+    /// The vehicle model the rollouts integrate; `model.dt_s` is the control period.
+    pub model: ModelConfig,
+    /// The MPPI cost.
+    pub cost: CostConfig,
+    /// Sampling and weighting.
+    pub mppi: MppiConfig,
+    /// Altitude PID.
+    pub pid: PidConfig,
+}
+
+impl ControllerConfig {
+    /// Checks every field; the error names the first bad one.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        self.model.validate()?;
+        self.cost.validate()?;
+        self.mppi.validate()?;
+        self.pid.validate()
+    }
+}
+
 /// Everything one flight needs.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -834,19 +890,7 @@ impl Scenario {
         self.pid.validate()?;
         self.reference.validate()?;
         self.disturbance.validate()?;
-        if self.obstacles.len() > crate::kernels::obstacles::MAX_OBSTACLES {
-            return Err(bad(
-                "obstacles",
-                format!(
-                    "holds at most {} obstacles (got {})",
-                    crate::kernels::obstacles::MAX_OBSTACLES,
-                    self.obstacles.len()
-                ),
-            ));
-        }
-        for (i, o) in self.obstacles.iter().enumerate() {
-            o.validate(i)?;
-        }
+        validate_obstacles(&self.obstacles)?;
         if self.steps() == 0 {
             return Err(bad(
                 "duration_s",
@@ -862,6 +906,16 @@ impl Scenario {
     /// Number of plant steps the flight takes.
     pub fn steps(&self) -> usize {
         (self.duration_s / self.model.dt_s).round() as usize
+    }
+
+    /// The controller's part of the scenario.
+    pub fn controller_config(&self) -> ControllerConfig {
+        ControllerConfig {
+            model: self.model.clone(),
+            cost: self.cost.clone(),
+            mppi: self.mppi.clone(),
+            pid: self.pid.clone(),
+        }
     }
 
     /// The cost as the kernels read it, counting this scenario's obstacles.

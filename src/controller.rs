@@ -1,13 +1,18 @@
 //! The MPPI controller with the altitude PID: one call per control step.
+//!
+//! Build it from a [`ControllerConfig`] (model, cost, MPPI, PID), a reference it samples on
+//! demand ([`ReferenceSource`]) and a rollout backend; then call [`Controller::step`] once
+//! per `model.dt_s` with the measured state and the time, and apply the control it returns.
+//! Obstacles can be replaced between steps ([`Controller::set_obstacles`]).
 
 use crate::backend::{BackendError, BackendInfo, RolloutBackend, RolloutBatch};
-use crate::config::{ConfigError, Scenario};
+use crate::config::{ConfigError, ControllerConfig, ObstacleConfig, Scenario};
 use crate::kernels::cost::CostParams;
 use crate::kernels::dynamics::{clip_control, DynamicsParams};
 use crate::kernels::reduce::{WeightStats, Weighting};
 use crate::kernels::rollout::RolloutParams;
 use crate::pid::AltitudePid;
-use crate::reference::Reference;
+use crate::reference::{Reference, ReferenceSource};
 use crate::state::{ControlF32, State, StateF32};
 use serde::Serialize;
 
@@ -17,6 +22,9 @@ pub enum ControlError {
     /// The measured state has a NaN or infinite component.
     #[error("the measured state is not finite: {0:?}")]
     NonFiniteState(State),
+    /// The time given to [`Controller::step`] is NaN or infinite.
+    #[error("the step time must be finite (got {0})")]
+    NonFiniteTime(f64),
     /// The configuration is invalid.
     #[error(transparent)]
     Config(#[from] ConfigError),
@@ -85,8 +93,11 @@ pub struct Controller {
     mppi: crate::config::MppiConfig,
     cost_config: crate::config::CostConfig,
     pid: AltitudePid,
-    /// The scenario's obstacles, and their positions at the current step.
-    obstacle_configs: Vec<crate::config::ObstacleConfig>,
+    /// What the controller tracks, sampled each step over the horizon.
+    reference: Box<dyn ReferenceSource>,
+    /// The obstacles, each with the time (s) its `position_m` was seen at, and their
+    /// positions at the current step.
+    obstacle_configs: Vec<(ObstacleConfig, f64)>,
     obstacles: Vec<crate::kernels::obstacles::Obstacle>,
     dt: f64,
     /// The last batch's inputs, kept only while [`Controller::record_batches`] is on.
@@ -127,24 +138,27 @@ pub struct BatchSnapshot {
 }
 
 impl Controller {
-    /// A controller for `scenario` on `backend`, its nominal sequence at hover.
-    pub fn new(
-        scenario: &Scenario,
+    /// A controller for `config` tracking `reference`, its rollouts on `backend`, its
+    /// nominal sequence at hover and no obstacles. The configuration is validated first;
+    /// the error names the bad field.
+    pub fn from_config(
+        config: &ControllerConfig,
+        reference: impl ReferenceSource + 'static,
         backend: Box<dyn RolloutBackend>,
     ) -> Result<Self, ControlError> {
-        scenario.validate()?;
-        let m = &scenario.mppi;
-        let hover = scenario.model.hover_thrust_n() as f32;
+        config.validate()?;
+        let m = &config.mppi;
+        let hover = config.model.hover_thrust_n() as f32;
         let (lambda, ess_target) = m.kernel_temperature();
         Ok(Self {
             backend,
-            dynamics: scenario.model.to_kernel(),
-            cost: scenario.cost_params(),
+            dynamics: config.model.to_kernel(),
+            cost: config.cost.to_kernel(config.model.hover_thrust_n()),
             weighting: m.weighting,
             lambda,
             ess_target,
             recovery: m.recovery,
-            model: scenario.model.clone(),
+            model: config.model.clone(),
             samples: m.samples,
             horizon: m.horizon,
             iteration: 0,
@@ -153,14 +167,77 @@ impl Controller {
             reference_slice: vec![[0.0; crate::state::NX]; m.horizon + 1],
             previous_control: [hover, 0.0, 0.0, 0.0],
             mppi: m.clone(),
-            cost_config: scenario.cost.clone(),
-            pid: AltitudePid::new(scenario.pid.clone(), scenario.model.dt_s),
+            cost_config: config.cost.clone(),
+            pid: AltitudePid::new(config.pid.clone(), config.model.dt_s),
+            reference: Box::new(reference),
             last_batch: None,
-            obstacle_configs: scenario.obstacles.clone(),
-            obstacles: scenario.obstacles.iter().map(|o| o.at(0.0)).collect(),
-            dt: scenario.model.dt_s,
+            obstacle_configs: Vec::new(),
+            obstacles: Vec::new(),
+            dt: config.model.dt_s,
             record: false,
         })
+    }
+
+    /// The harness's constructor: a controller for `scenario` on `backend`, tracking the
+    /// scenario's reference for its whole flight ([`Reference::for_flight`]) with the
+    /// scenario's obstacles. Validates the whole scenario.
+    pub fn new(
+        scenario: &Scenario,
+        backend: Box<dyn RolloutBackend>,
+    ) -> Result<Self, ControlError> {
+        scenario.validate()?;
+        let reference = Reference::for_flight(
+            &scenario.reference,
+            scenario.duration_s,
+            scenario.model.dt_s,
+            scenario.mppi.horizon,
+        );
+        let mut c = Self::from_config(&scenario.controller_config(), reference, backend)?;
+        c.set_obstacles(&scenario.obstacles, 0.0)?;
+        Ok(c)
+    }
+
+    /// Replaces the reference the controller tracks (from the next step on).
+    pub fn set_reference(&mut self, reference: impl ReferenceSource + 'static) {
+        self.reference = Box::new(reference);
+    }
+
+    /// The reference the controller tracks.
+    pub fn reference(&self) -> &dyn ReferenceSource {
+        self.reference.as_ref()
+    }
+
+    /// Replaces the obstacles the rollouts avoid, from the next step on: a sensor's latest
+    /// view between two steps. Each obstacle's `position_m` is where it was at `seen_at_s`
+    /// (s, the clock of [`Controller::step`]); it moves on at `velocity_m_s`. Validated
+    /// as in a scenario file (at most 64, finite positions and velocities, positive
+    /// radius, a cylinder's positive height); on an error the previous obstacles stay.
+    pub fn set_obstacles(
+        &mut self,
+        obstacles: &[ObstacleConfig],
+        seen_at_s: f64,
+    ) -> Result<(), ConfigError> {
+        crate::config::validate_obstacles(obstacles)?;
+        if !seen_at_s.is_finite() {
+            return Err(ConfigError {
+                field: "seen_at_s".to_string(),
+                reason: format!("must be finite (got {seen_at_s})"),
+            });
+        }
+        self.obstacle_configs = obstacles.iter().map(|o| (o.clone(), seen_at_s)).collect();
+        self.obstacles = obstacles.iter().map(|o| o.at(0.0)).collect();
+        self.cost.obstacle_count = obstacles.len() as u32;
+        Ok(())
+    }
+
+    /// The obstacles the rollouts avoid, as the kernels read them at the last step.
+    pub fn obstacles(&self) -> &[crate::kernels::obstacles::Obstacle] {
+        &self.obstacles
+    }
+
+    /// The control period (s): call [`Controller::step`] this often.
+    pub fn dt_s(&self) -> f64 {
+        self.dt
     }
 
     /// Keeps each batch's inputs (a copy of N controls and N + 1 reference samples per
@@ -248,24 +325,25 @@ impl Controller {
         self.iteration
     }
 
-    /// One control step from the `measured` state at reference index `i`.
+    /// One control step from the `measured` state at time `t_s` (s, the reference's clock).
     ///
-    /// Runs K rollouts, updates the nominal with the weighted noise, adds the altitude PID
-    /// to the first control's thrust, clips, and shifts the nominal by one step.
-    pub fn step(
-        &mut self,
-        measured: &State,
-        reference: &Reference,
-        i: usize,
-    ) -> Result<StepOutput, ControlError> {
+    /// Asks the reference for the horizon `t_s, t_s + dt, …`, runs K rollouts, updates
+    /// the nominal with the weighted noise, adds the altitude PID to the first control's
+    /// thrust, clips, and shifts the nominal by one step: call it once per
+    /// [`Controller::dt_s`].
+    pub fn step(&mut self, measured: &State, t_s: f64) -> Result<StepOutput, ControlError> {
         if !measured.is_finite() {
             return Err(ControlError::NonFiniteState(*measured));
         }
+        if !t_s.is_finite() {
+            return Err(ControlError::NonFiniteTime(t_s));
+        }
         let x = measured.to_f32();
-        reference.slice_into(i, &mut self.reference_slice);
-        let now = i as f64 * self.dt;
-        for (o, c) in self.obstacles.iter_mut().zip(&self.obstacle_configs) {
-            *o = c.at(now);
+        self.reference
+            .horizon_into(t_s, self.dt, &mut self.reference_slice);
+        let target = self.reference.state_at(t_s);
+        for (o, (c, seen)) in self.obstacles.iter_mut().zip(&self.obstacle_configs) {
+            *o = c.at(t_s - seen);
         }
         let batch = RolloutBatch {
             state: &x,
@@ -305,9 +383,9 @@ impl Controller {
                 }
             }
         }
-        let pid_thrust = self.pid.update(reference.sample(i).p.z, measured.p.z);
+        let pid_thrust = self.pid.update(target.p.z, measured.p.z);
         let mut u = if recovered {
-            let r = crate::recovery::recovery_control(measured, reference.sample(i), &self.model);
+            let r = crate::recovery::recovery_control(measured, &target, &self.model);
             let r = [r[0] as f32, r[1] as f32, r[2] as f32, r[3] as f32];
             // Restart the nominal from the recovery command, so the next step samples
             // around a sane control instead of the one that failed.

@@ -232,6 +232,12 @@ struct FlyArgs {
     /// --config, only the reference shape [default: circle, or the file's shape]
     #[arg(long, value_enum)]
     trajectory: Option<Preset>,
+    /// A CSV file of the path to fly instead of the shape: a header naming t,x,y,z (and
+    /// optionally vx,vy,vz and yaw), then one row per point (s, m, m/s, rad); times
+    /// increasing, at most 1 s apart [default: none, the scenario's shape]. Without
+    /// --duration the flight lasts until the file's last time
+    #[arg(long, value_name = "FILE.csv")]
+    reference: Option<PathBuf>,
     /// A TOML file of `[[obstacles]]` tables (spheres and cylinders, static or moving) that
     /// replaces the scenario's obstacles [default: the scenario's; none for the presets]
     #[arg(long, value_name = "FILE")]
@@ -612,17 +618,18 @@ fn progress_bar(steps: usize, quiet: bool, label: &str) -> ProgressBar {
     bar
 }
 
-/// Flies `scenario`, drawing progress and writing `out` (CSV log + JSON summary) if asked.
 /// Flights up to this long (s) always get `flight.gif` with `--out`; longer ones need
 /// `--animate`.
 const ALWAYS_ANIMATE_S: f64 = 20.0;
 
+/// Flies `scenario` on its backend (along `reference` instead of its shape when given),
+/// drawing progress and writing `out` (CSV log, JSON summary, pictures) if asked.
 /// `clear`, when given, is the `--out` directory whose earlier run is removed once the
 /// controller is ready (see [`clear_earlier_run`]); `out` is created after that. Every file
 /// written is appended to `written`.
 fn fly_scenario(
     scenario: &Scenario,
-    backend: BackendChoice,
+    reference: Option<&quadmppi::reference::Reference>,
     out: Option<&Path>,
     clear: Option<&Path>,
     quiet: bool,
@@ -631,8 +638,11 @@ fn fly_scenario(
 ) -> Result<FlightSummary, Failure> {
     use quadmppi::report::figures;
     scenario.validate().map_err(|e| usage(e.to_string()))?;
-    let backend = create_backend(backend).map_err(|e| usage(format!("--backend: {e}")))?;
+    let backend = create_backend(scenario.backend).map_err(|e| usage(format!("--backend: {e}")))?;
     let mut controller = Controller::new(scenario, backend).map_err(|e| usage(e.to_string()))?;
+    if let Some(r) = reference {
+        controller.set_reference(r.clone());
+    }
     if let Some(dir) = clear {
         clear_earlier_run(dir)?;
     }
@@ -681,11 +691,14 @@ fn fly_scenario(
         write_atomic(&dir.join("summary.json"), json.as_bytes())
             .map_err(|e| file_error("summary.json", &e))?;
         written.push(dir.join("summary.json"));
-        let reference = quadmppi::reference::Reference::generate(
-            &scenario.reference,
-            scenario.duration_s,
-            scenario.model.dt_s,
-        );
+        let reference = match reference {
+            Some(r) => r.clone(),
+            None => quadmppi::reference::Reference::generate(
+                &scenario.reference,
+                scenario.duration_s,
+                scenario.model.dt_s,
+            ),
+        };
         figures::tracking(&dir.join("tracking.png"), &records).map_err(runtime)?;
         figures::path(
             &dir.join("path.png"),
@@ -750,6 +763,17 @@ fn run_fly(args: FlyArgs) -> Result<(), Failure> {
         scenario.obstacles = quadmppi::scenario_file::load_obstacles(file)
             .map_err(|e| usage(format!("--obstacles: {e}")))?;
     }
+    let reference = match &args.reference {
+        Some(file) => {
+            let r = quadmppi::reference::Reference::load_csv(file, scenario.model.dt_s)
+                .map_err(|e| usage(format!("--reference: {}: {e}", file.display())))?;
+            if args.duration.is_none() {
+                scenario.duration_s = r.end_s();
+            }
+            Some(r)
+        }
+        None => None,
+    };
     if let Some(d) = args.duration {
         scenario.duration_s = d;
     }
@@ -803,7 +827,7 @@ fn run_fly(args: FlyArgs) -> Result<(), Failure> {
     let mut written = Vec::new();
     let summary = fly_scenario(
         &scenario,
-        scenario.backend,
+        reference.as_ref(),
         args.output.out.as_deref(),
         args.output.out.as_deref(),
         args.output.quiet,
@@ -853,12 +877,13 @@ fn run_reproduce(args: ReproduceArgs) -> Result<(), Failure> {
         let mut scenario = preset.scenario();
         scenario.duration_s = args.duration;
         scenario.mppi.seed = args.seed;
+        scenario.backend = args.backend;
         let sub = args.output.out.as_ref().map(|d| d.join(preset.name()));
         // The earlier run goes once the first flight is ready to start.
         let clear = args.output.out.as_deref().filter(|_| i == 0);
         rows.push(fly_scenario(
             &scenario,
-            args.backend,
+            None,
             sub.as_deref(),
             clear,
             args.output.quiet,

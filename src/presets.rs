@@ -9,19 +9,20 @@ use crate::kernels::reduce::Weighting;
 use crate::reference::Shape;
 
 /// A named preset: the paper's three (faithful, for reproduction) and their precise twins.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[cfg_attr(feature = "cli", derive(clap::ValueEnum))]
 pub enum Preset {
     /// The circle: σ 2.8/0.7/0.7/0.5, c_p 250, exponential time weight.
     Circle,
     /// The figure-8: σ 2.5/0.6/0.6/0.4, c_p 200, exponential time weight.
-    #[value(name = "figure8")]
+    #[cfg_attr(feature = "cli", value(name = "figure8"))]
     Figure8,
     /// The tilted circle: σ 2.5/0.6/0.6/0.4, c_p 150, uniform time weight.
     TiltedCircle,
     /// The circle, precise: plain quadratic cost, adaptive λ, smooth noise, K = 4096.
     PreciseCircle,
     /// The figure-8, precise.
-    #[value(name = "precise-figure8")]
+    #[cfg_attr(feature = "cli", value(name = "precise-figure8"))]
     PreciseFigure8,
     /// The tilted circle, precise.
     PreciseTiltedCircle,

@@ -1,4 +1,5 @@
-//! Reference trajectories: circle, figure-8 and tilted circle, sampled every control step.
+//! Reference trajectories: circle, figure-8, tilted circle and line, or a user's own path
+//! (time-stamped points or a CSV file), sampled on demand through [`ReferenceSource`].
 //!
 //! Positions and velocities are analytic. The attitude is level with the yaw along the
 //! horizontal velocity (held when it is slower than 0.1 m/s), and the body rates come from
@@ -17,13 +18,14 @@ pub const TILT_RATIO: f64 = 0.3;
 pub const YAW_MIN_SPEED: f64 = 0.1;
 
 /// The shape of a reference path.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[cfg_attr(feature = "cli", derive(clap::ValueEnum))]
 #[serde(rename_all = "kebab-case")]
 pub enum Shape {
     /// (s cos ω₀t, s sin ω₀t, h).
     Circle,
     /// (s sin ω₀t, ½ s sin 2ω₀t, h).
-    #[value(name = "figure8")]
+    #[cfg_attr(feature = "cli", value(name = "figure8"))]
     Figure8,
     /// (s cos ω₀t, s sin ω₀t, h + 0.3 s sin ω₀t).
     TiltedCircle,
@@ -87,13 +89,43 @@ impl std::fmt::Display for Shape {
     }
 }
 
-/// A reference sampled at `t_i = i·dt`, i = 0..=steps, packed for the kernels too.
+/// A reference the controller can sample on demand: the built-in shapes and user paths
+/// ([`Reference`]), or any type a user writes (a planner's output, a function of time).
+///
+/// The controller asks, at each step, for the reference over its horizon (N + 1 states at
+/// `t, t + dt, …`) and for the state at `t` (the altitude PID's and recovery's target).
+/// States are in the crate's frames and units (see the crate docs): p (m, world), q (body
+/// → world), v (m/s, world), ω (rad/s, body).
+pub trait ReferenceSource {
+    /// The reference state at time `t` (s).
+    fn state_at(&self, t: f64) -> State;
+
+    /// Fills `out[j]` with the reference at `t + j·dt`, packed for the kernels. The
+    /// default samples [`ReferenceSource::state_at`] once per entry.
+    fn horizon_into(&self, t: f64, dt: f64, out: &mut [StateF32]) {
+        for (j, o) in out.iter_mut().enumerate() {
+            *o = self.state_at(t + j as f64 * dt).to_f32();
+        }
+    }
+
+    /// A short name for reports (the shape's name, a file's name). Default `custom`.
+    fn name(&self) -> String {
+        "custom".to_string()
+    }
+}
+
+/// A reference sampled every `dt` seconds from its start time, packed for the kernels too.
+///
+/// Built from a shape ([`Reference::generate`], [`Reference::for_flight`]) or from a user's
+/// time-stamped positions ([`Reference::from_samples`], [`Reference::load_csv`]). Between
+/// samples, [`ReferenceSource::state_at`] interpolates; before the first and past the last
+/// it holds that sample.
 #[derive(Clone, Debug)]
 pub struct Reference {
-    /// Sample spacing (s).
-    pub dt: f64,
-    /// The samples (p, q, v, ω), the first at t = 0.
-    pub samples: Vec<State>,
+    dt: f64,
+    start_s: f64,
+    name: String,
+    samples: Vec<State>,
     packed: Vec<StateF32>,
 }
 
@@ -111,17 +143,103 @@ fn rate_between(a: &Quaternion<f64>, b: &Quaternion<f64>, dt: f64) -> Vector3<f6
     axis * (angle / dt)
 }
 
+/// One time-stamped point of a user's path, the input of [`Reference::from_samples`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PathPoint {
+    /// Time (s); strictly increasing from one point to the next.
+    pub t_s: f64,
+    /// Position (m, world).
+    pub position_m: [f64; 3],
+    /// Velocity (m/s, world); `None` derives it from the positions (central differences).
+    pub velocity_m_s: Option<[f64; 3]>,
+    /// Yaw (rad, about world z from +x); `None` points the nose along the horizontal
+    /// velocity as the built-in shapes do.
+    pub yaw_rad: Option<f64>,
+}
+
+/// Longest time between two consecutive points of a user's path (s). Across a longer gap
+/// the interpolated reference would be a guess, not the user's path.
+pub const MAX_SAMPLE_GAP_S: f64 = 1.0;
+
+/// Why a user's path was refused: where (a CSV row and column, or a point's index and
+/// field) and what.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+#[error("{location}{reason}")]
+pub struct ReferenceError {
+    /// `row R, column C: `, `point I, field: ` or empty, with the separator.
+    pub location: String,
+    /// What is wrong, with the value found.
+    pub reason: String,
+}
+
+/// Where in the input a bad value is: CSV rows are counted from 1 (the header), points of
+/// [`Reference::from_samples`] from 0.
+#[derive(Clone, Copy)]
+enum Origin {
+    Csv,
+    Points,
+}
+
+impl Origin {
+    fn at(self, index: usize, column: &str, reason: impl Into<String>) -> ReferenceError {
+        let location = match self {
+            Origin::Csv => format!("row {}, column {column}: ", index + 2),
+            Origin::Points => format!("point {index}, {column}: "),
+        };
+        ReferenceError {
+            location,
+            reason: reason.into(),
+        }
+    }
+
+    fn column(self, c: &'static str) -> &'static str {
+        match (self, c) {
+            (Origin::Csv, c) => c,
+            (Origin::Points, "t") => "t_s",
+            (Origin::Points, "x" | "y" | "z") => "position_m",
+            (Origin::Points, "vx" | "vy" | "vz") => "velocity_m_s",
+            (Origin::Points, _) => "yaw_rad",
+        }
+    }
+}
+
+/// The columns a reference CSV may have: `t,x,y,z` required, `vx,vy,vz` (all three) and
+/// `yaw` optional.
+pub const CSV_COLUMNS: [&str; 8] = ["t", "x", "y", "z", "vx", "vy", "vz", "yaw"];
+
+/// The cubic Hermite interpolant on [0, 1] between (p0, v0·h) and (p1, v1·h) at `s`.
+fn hermite(p0: f64, v0: f64, p1: f64, v1: f64, h: f64, s: f64) -> (f64, f64) {
+    let (s2, s3) = (s * s, s * s * s);
+    let p = (2.0 * s3 - 3.0 * s2 + 1.0) * p0
+        + (s3 - 2.0 * s2 + s) * h * v0
+        + (-2.0 * s3 + 3.0 * s2) * p1
+        + (s3 - s2) * h * v1;
+    let v = ((6.0 * s2 - 6.0 * s) * p0
+        + (3.0 * s2 - 4.0 * s + 1.0) * h * v0
+        + (-6.0 * s2 + 6.0 * s) * p1
+        + (3.0 * s2 - 2.0 * s) * h * v1)
+        / h;
+    (p, v)
+}
+
 impl Reference {
-    /// Samples `cfg`'s shape from t = 0 to `duration_s` (inclusive) every `dt` seconds.
-    pub fn generate(cfg: &ReferenceConfig, duration_s: f64, dt: f64) -> Self {
-        let steps = (duration_s / dt).round() as usize;
-        let mut samples = Vec::with_capacity(steps + 1);
+    /// Attitudes and body rates for positions and velocities sampled every `dt`: level,
+    /// with the yaw given or along the horizontal velocity (held below
+    /// [`YAW_MIN_SPEED`]), quaternions kept in one hemisphere, rates by differencing.
+    fn from_pv(
+        name: String,
+        start_s: f64,
+        dt: f64,
+        pv: impl Iterator<Item = (Vector3<f64>, Vector3<f64>, Option<f64>)>,
+    ) -> Self {
+        let mut samples = Vec::with_capacity(pv.size_hint().0);
         let mut yaw = 0.0f64;
         let mut previous_q: Option<Quaternion<f64>> = None;
-        for i in 0..=steps {
-            let (p, v) = cfg.shape.position_velocity(cfg, i as f64 * dt);
-            if v.xy().norm() > YAW_MIN_SPEED {
-                yaw = v.y.atan2(v.x);
+        for (p, v, given_yaw) in pv {
+            match given_yaw {
+                Some(y) => yaw = y,
+                None if v.xy().norm() > YAW_MIN_SPEED => yaw = v.y.atan2(v.x),
+                None => {}
             }
             // ZYX Euler → quaternion with roll = pitch = 0.
             let mut q = Quaternion::new((0.5 * yaw).cos(), 0.0, 0.0, (0.5 * yaw).sin());
@@ -148,9 +266,25 @@ impl Reference {
         let packed = samples.iter().map(State::to_f32).collect();
         Self {
             dt,
+            start_s,
+            name,
             samples,
             packed,
         }
+    }
+
+    /// Samples `cfg`'s shape from t = 0 to `duration_s` (inclusive) every `dt` seconds.
+    pub fn generate(cfg: &ReferenceConfig, duration_s: f64, dt: f64) -> Self {
+        let steps = (duration_s / dt).round() as usize;
+        Self::from_pv(
+            cfg.shape.name().to_string(),
+            0.0,
+            dt,
+            (0..=steps).map(|i| {
+                let (p, v) = cfg.shape.position_velocity(cfg, i as f64 * dt);
+                (p, v, None)
+            }),
+        )
     }
 
     /// The reference a flight of `duration_s` with horizon `horizon` reads: with
@@ -164,6 +298,278 @@ impl Reference {
             crate::config::ReferenceEnd::Hold => 0.0,
         };
         Self::generate(cfg, (steps + extra) * dt, dt)
+    }
+
+    /// A reference through the user's time-stamped `points`, resampled every `dt` seconds
+    /// from the first point's time to the last's.
+    ///
+    /// Positions are interpolated by cubic Hermite segments on the velocities (given, or
+    /// central differences of the positions), so a path sampled at the controller's own
+    /// `dt` is reproduced exactly at its points. Attitude and body rates are derived as for
+    /// the built-in shapes. Past the last point the reference holds it. The error names
+    /// the first bad point and field: fewer than two points, a non-finite value, times
+    /// that do not increase, or a gap over [`MAX_SAMPLE_GAP_S`].
+    pub fn from_samples(points: &[PathPoint], dt: f64) -> Result<Self, ReferenceError> {
+        Self::from_points(points, dt, Origin::Points, "samples".to_string())
+    }
+
+    fn from_points(
+        points: &[PathPoint],
+        dt: f64,
+        origin: Origin,
+        name: String,
+    ) -> Result<Self, ReferenceError> {
+        if !(dt.is_finite() && dt > 0.0) {
+            return Err(ReferenceError {
+                location: String::new(),
+                reason: format!(
+                    "the sample spacing dt must be a positive finite number (got {dt})"
+                ),
+            });
+        }
+        if points.len() < 2 {
+            return Err(ReferenceError {
+                location: String::new(),
+                reason: format!("a path needs at least two points (got {})", points.len()),
+            });
+        }
+        for (i, p) in points.iter().enumerate() {
+            let mut values = vec![("t", p.t_s), ("x", p.position_m[0]), ("y", p.position_m[1])];
+            values.push(("z", p.position_m[2]));
+            if let Some(v) = p.velocity_m_s {
+                values.extend([("vx", v[0]), ("vy", v[1]), ("vz", v[2])]);
+            }
+            if let Some(y) = p.yaw_rad {
+                values.push(("yaw", y));
+            }
+            for (c, v) in values {
+                if !v.is_finite() {
+                    return Err(origin.at(
+                        i,
+                        origin.column(c),
+                        format!("must be finite (got {v})"),
+                    ));
+                }
+            }
+            if i > 0 {
+                let (a, b) = (points[i - 1].t_s, p.t_s);
+                if b <= a {
+                    return Err(origin.at(
+                        i,
+                        origin.column("t"),
+                        format!("times must increase (got {b} after {a})"),
+                    ));
+                }
+                if b - a > MAX_SAMPLE_GAP_S {
+                    return Err(origin.at(
+                        i,
+                        origin.column("t"),
+                        format!(
+                            "a gap of {} s after {a} s is over the {MAX_SAMPLE_GAP_S} s allowed",
+                            b - a
+                        ),
+                    ));
+                }
+            }
+        }
+        let pos = |i: usize| Vector3::from(points[i].position_m);
+        let n = points.len();
+        let velocity = |i: usize| match points[i].velocity_m_s {
+            Some(v) => Vector3::from(v),
+            None => {
+                let (a, b) = (i.saturating_sub(1), (i + 1).min(n - 1));
+                (pos(b) - pos(a)) / (points[b].t_s - points[a].t_s)
+            }
+        };
+        let velocities: Vec<Vector3<f64>> = (0..n).map(velocity).collect();
+        // Yaw unwrapped so interpolation never goes the long way round ±π.
+        let mut yaws: Vec<Option<f64>> = points.iter().map(|p| p.yaw_rad).collect();
+        for i in 1..n {
+            if let (Some(a), Some(b)) = (yaws[i - 1], yaws[i]) {
+                let d = (b - a + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU)
+                    - std::f64::consts::PI;
+                yaws[i] = Some(a + d);
+            }
+        }
+        let (t0, t1) = (points[0].t_s, points[n - 1].t_s);
+        let steps = ((t1 - t0) / dt).round() as usize;
+        let mut seg = 0usize;
+        let pv = (0..=steps).map(|k| {
+            let t = (t0 + k as f64 * dt).min(t1);
+            while seg + 2 < n && points[seg + 1].t_s < t {
+                seg += 1;
+            }
+            let (a, b) = (seg, seg + 1);
+            let h = points[b].t_s - points[a].t_s;
+            let s = ((t - points[a].t_s) / h).clamp(0.0, 1.0);
+            let (pa, pb, va, vb) = (pos(a), pos(b), velocities[a], velocities[b]);
+            let mut p = Vector3::zeros();
+            let mut v = Vector3::zeros();
+            for c in 0..3 {
+                (p[c], v[c]) = hermite(pa[c], va[c], pb[c], vb[c], h, s);
+            }
+            let yaw = match (yaws[a], yaws[b]) {
+                (Some(ya), Some(yb)) => Some(ya + (yb - ya) * s),
+                (Some(y), None) | (None, Some(y)) => Some(y),
+                (None, None) => None,
+            };
+            (p, v, yaw)
+        });
+        Ok(Self::from_pv(name, t0, dt, pv))
+    }
+
+    /// Parses a reference CSV (see [`Reference::load_csv`]); `name` goes in reports.
+    pub fn parse_csv(text: &str, dt: f64, name: &str) -> Result<Self, ReferenceError> {
+        let whole = |reason: String| ReferenceError {
+            location: String::new(),
+            reason,
+        };
+        let mut lines = text
+            .lines()
+            .enumerate()
+            .filter(|(_, l)| !l.trim().is_empty());
+        let Some((_, header)) = lines.next() else {
+            return Err(whole(
+                "the file is empty: expected a header row t,x,y,z".into(),
+            ));
+        };
+        let mut columns = Vec::new();
+        for (j, h) in header.split(',').enumerate() {
+            let h = h.trim();
+            let Some(c) = CSV_COLUMNS.iter().position(|c| *c == h) else {
+                return Err(ReferenceError {
+                    location: format!("row 1, column {}: ", j + 1),
+                    reason: format!(
+                        "unknown column \"{h}\" (expected some of {})",
+                        CSV_COLUMNS.join(", ")
+                    ),
+                });
+            };
+            if columns.contains(&c) {
+                return Err(ReferenceError {
+                    location: format!("row 1, column {h}: "),
+                    reason: "appears twice".to_string(),
+                });
+            }
+            columns.push(c);
+        }
+        for c in ["t", "x", "y", "z"] {
+            if !header.split(',').any(|h| h.trim() == c) {
+                return Err(ReferenceError {
+                    location: "row 1: ".to_string(),
+                    reason: format!("missing column {c} (the header needs t, x, y, z)"),
+                });
+            }
+        }
+        let has = |c: usize| columns.contains(&c);
+        let velocity_columns = (4..7).filter(|&c| has(c)).count();
+        if velocity_columns != 0 && velocity_columns != 3 {
+            let missing: Vec<_> = (4..7)
+                .filter(|&c| !has(c))
+                .map(|c| CSV_COLUMNS[c])
+                .collect();
+            return Err(ReferenceError {
+                location: "row 1: ".to_string(),
+                reason: format!(
+                    "a velocity needs all of vx, vy, vz (missing {})",
+                    missing.join(", ")
+                ),
+            });
+        }
+        let mut points = Vec::new();
+        for (line, row) in lines {
+            let r = line + 1;
+            let at = |c: &str, reason: String| ReferenceError {
+                location: format!("row {r}, column {c}: "),
+                reason,
+            };
+            let fields: Vec<&str> = row.split(',').collect();
+            if fields.len() != columns.len() {
+                return Err(ReferenceError {
+                    location: format!("row {r}: "),
+                    reason: format!(
+                        "{} fields, but the header has {}",
+                        fields.len(),
+                        columns.len()
+                    ),
+                });
+            }
+            let mut v = [f64::NAN; 8];
+            for (f, &c) in fields.iter().zip(&columns) {
+                let f = f.trim();
+                let name = CSV_COLUMNS[c];
+                if f.is_empty() {
+                    return Err(at(name, "is empty".to_string()));
+                }
+                v[c] = f
+                    .parse()
+                    .map_err(|_| at(name, format!("\"{f}\" is not a number")))?;
+                if !v[c].is_finite() {
+                    return Err(at(name, format!("must be finite (got {f})")));
+                }
+            }
+            if let Some(prev) = points.last().map(|p: &PathPoint| p.t_s) {
+                if v[0] <= prev {
+                    return Err(at(
+                        "t",
+                        format!("times must increase (got {} after {prev})", v[0]),
+                    ));
+                }
+                if v[0] - prev > MAX_SAMPLE_GAP_S {
+                    return Err(at(
+                        "t",
+                        format!(
+                            "a gap of {} s after {prev} s is over the {MAX_SAMPLE_GAP_S} s allowed",
+                            v[0] - prev
+                        ),
+                    ));
+                }
+            }
+            points.push(PathPoint {
+                t_s: v[0],
+                position_m: [v[1], v[2], v[3]],
+                velocity_m_s: (velocity_columns == 3).then_some([v[4], v[5], v[6]]),
+                yaw_rad: has(7).then_some(v[7]),
+            });
+        }
+        Self::from_points(&points, dt, Origin::Csv, name.to_string())
+    }
+
+    /// Loads a reference from a CSV file: a header row naming the columns (`t,x,y,z`, and
+    /// optionally `vx,vy,vz` and `yaw`, in any order), then one row per point: time (s),
+    /// position (m, world), velocity (m/s, world), yaw (rad). Resampled every `dt` seconds
+    /// as [`Reference::from_samples`] does. The error names the row (the header is row 1)
+    /// and the column.
+    pub fn load_csv(path: &std::path::Path, dt: f64) -> Result<Self, ReferenceError> {
+        let text = std::fs::read_to_string(path).map_err(|e| ReferenceError {
+            location: String::new(),
+            reason: format!("cannot read {}: {e}", path.display()),
+        })?;
+        let name = path
+            .file_name()
+            .map_or_else(|| "csv".to_string(), |n| n.to_string_lossy().into_owned());
+        Self::parse_csv(&text, dt, &name)
+    }
+
+    /// Sample spacing (s).
+    pub fn dt(&self) -> f64 {
+        self.dt
+    }
+
+    /// Time of the first sample (s): 0 for the shapes, the first point's for a user path.
+    pub fn start_s(&self) -> f64 {
+        self.start_s
+    }
+
+    /// Time of the last sample (s).
+    pub fn end_s(&self) -> f64 {
+        self.start_s + (self.samples.len() - 1) as f64 * self.dt
+    }
+
+    /// The samples (p, q, v, ω), the first at [`Reference::start_s`]. Read-only, so they
+    /// cannot drift from what the kernels read.
+    pub fn samples(&self) -> &[State] {
+        &self.samples
     }
 
     /// Number of samples.
@@ -187,6 +593,57 @@ impl Reference {
         for (j, o) in out.iter_mut().enumerate() {
             *o = self.packed[(i + j).min(last)];
         }
+    }
+
+    /// The sample index of time `t` when `t` falls on the grid (within 1e-6 of a step),
+    /// clamped to the samples.
+    fn grid_index(&self, t: f64) -> Result<usize, (usize, f64)> {
+        let x = ((t - self.start_s) / self.dt).max(0.0);
+        let i = x.round();
+        if (x - i).abs() < 1e-6 {
+            return Ok((i as usize).min(self.samples.len() - 1));
+        }
+        let i = x.floor() as usize;
+        if i + 1 >= self.samples.len() {
+            return Ok(self.samples.len() - 1);
+        }
+        Err((i, x - i as f64))
+    }
+}
+
+impl ReferenceSource for Reference {
+    /// The sample at `t` when `t` is on the grid; between samples, p and v by linear
+    /// interpolation, q by normalised linear interpolation (consecutive samples share a
+    /// hemisphere), ω of the earlier sample.
+    fn state_at(&self, t: f64) -> State {
+        match self.grid_index(t) {
+            Ok(i) => self.samples[i],
+            Err((i, f)) => {
+                let (a, b) = (&self.samples[i], &self.samples[i + 1]);
+                let q = a.q * (1.0 - f) + b.q * f;
+                State {
+                    p: a.p.lerp(&b.p, f),
+                    q: q / q.norm(),
+                    v: a.v.lerp(&b.v, f),
+                    w: a.w,
+                }
+            }
+        }
+    }
+
+    fn horizon_into(&self, t: f64, dt: f64, out: &mut [StateF32]) {
+        match self.grid_index(t) {
+            Ok(i) if (dt - self.dt).abs() <= 1e-12 * self.dt => self.slice_into(i, out),
+            _ => {
+                for (j, o) in out.iter_mut().enumerate() {
+                    *o = self.state_at(t + j as f64 * dt).to_f32();
+                }
+            }
+        }
+    }
+
+    fn name(&self) -> String {
+        self.name.clone()
     }
 }
 

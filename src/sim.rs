@@ -2,7 +2,6 @@
 
 use crate::config::{ModelConfig, Scenario};
 use crate::controller::{ControlError, Controller, StepStats};
-use crate::reference::Reference;
 use crate::state::State;
 use nalgebra::{Quaternion, Vector3};
 use serde::Serialize;
@@ -156,7 +155,8 @@ pub struct StepRecord {
 /// How a flight went.
 #[derive(Clone, Debug, Serialize)]
 pub struct FlightSummary {
-    /// The reference shape actually flown (`circle`, `figure8`, `tilted-circle`, `line`).
+    /// The reference actually flown: its shape (`circle`, `figure8`, `tilted-circle`,
+    /// `line`), a reference file's name, or a user reference's name.
     pub trajectory: String,
     /// The scenario's name (a preset's name, a file's `name`, or the file's stem).
     pub scenario: String,
@@ -250,6 +250,10 @@ pub fn quantile(values: &mut [f64], q: f64) -> f64 {
 
 /// Flies `scenario` with `controller`, calling `observe` after every plant step.
 ///
+/// The plant starts on, and the errors are measured against, the controller's reference
+/// ([`Controller::reference`]): the scenario's shape for [`Controller::new`], or whatever
+/// path was given to [`Controller::set_reference`].
+///
 /// Stops early, with `diverged` set, when the position error exceeds the scenario's
 /// divergence threshold.
 pub fn fly(
@@ -278,18 +282,12 @@ pub fn fly_with_snapshots(
     scenario.validate()?;
     let dt = scenario.model.dt_s;
     let steps = scenario.steps();
-    let reference = Reference::for_flight(
-        &scenario.reference,
-        scenario.duration_s,
-        dt,
-        scenario.mppi.horizon,
-    );
     let hover = [scenario.model.hover_thrust_n(), 0.0, 0.0, 0.0];
     let mut world =
         crate::disturbance::World::new(&scenario.disturbance, dt, scenario.mppi.seed, hover);
     let mut plant = Plant::new(
         crate::disturbance::plant_model(&scenario.model, &scenario.disturbance),
-        *reference.sample(0),
+        controller.reference().state_at(0.0),
     );
     let period = scenario.reference.period_s;
     let mut control_ms = Vec::with_capacity(steps);
@@ -316,7 +314,7 @@ pub fn fly_with_snapshots(
         let t0 = Instant::now();
         let v_before = plant.state.v;
         let measured = world.measure(&plant.state);
-        let out = controller.step(&measured, &reference, i)?;
+        let out = controller.step(&measured, i as f64 * dt)?;
         let ms = t0.elapsed().as_secs_f64() * 1e3;
         if let Some(n) = wanted {
             if let Some(snap) = controller.snapshot(n)? {
@@ -328,7 +326,7 @@ pub fn fly_with_snapshots(
         let wind = world.wind();
         let applied = plant.step_in_wind(command, &wind);
         let t = (i + 1) as f64 * dt;
-        let r = *reference.sample(i + 1);
+        let r = controller.reference().state_at(t);
         let err = (plant.state.p - r.p).norm();
         sum_sq += err * err;
         max_err = max_err.max(err);
@@ -407,7 +405,7 @@ pub fn fly_with_snapshots(
     let info = controller.backend_info();
     let flown = n as f64 * dt;
     let summary = FlightSummary {
-        trajectory: scenario.reference.shape.name().to_string(),
+        trajectory: controller.reference().name(),
         scenario: scenario.name.clone(),
         backend: info.kind.name().to_string(),
         adapter: info.adapter.clone(),

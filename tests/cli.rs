@@ -844,3 +844,56 @@ fn mistypes_keep_clap_suggestions_and_value_lists_on_one_line() {
         "error: invalid value '-1' for '--duration <S>': must be a positive finite number (got -1)",
     );
 }
+
+#[test]
+fn fly_reference_flies_a_csv_path_and_refuses_a_bad_one_naming_row_and_column() {
+    let dir = temp_dir("reference");
+    std::fs::create_dir_all(&dir).unwrap();
+    let good = dir.join("line.csv");
+    let mut text = String::from("t,x,y,z\n");
+    for i in 0..=40 {
+        let t = i as f64 * 0.1;
+        text += &format!("{t},{},0,4\n", 0.5 * t);
+    }
+    std::fs::write(&good, text).unwrap();
+    let out = quadmppi(&[
+        "fly",
+        "--reference",
+        good.to_str().unwrap(),
+        "--backend",
+        "cpu",
+        "--samples",
+        "64",
+        "--json",
+        "-q",
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(v["trajectory"], "line.csv");
+    // Without --duration the flight lasts until the file's last time.
+    assert_eq!(v["steps"], 80);
+    assert!(v["rms_position_error_m"].as_f64().unwrap() < 0.5, "{v}");
+
+    let bad = dir.join("bad.csv");
+    std::fs::write(&bad, "t,x,y,z\n0,0,0,4\n0.1,0,zero,4\n").unwrap();
+    let out_dir = dir.join("out");
+    assert_bad_input(
+        &[
+            "fly",
+            "--reference",
+            bad.to_str().unwrap(),
+            "--out",
+            out_dir.to_str().unwrap(),
+        ],
+        &format!(
+            "error: --reference: {}: row 3, column y: \"zero\" is not a number",
+            bad.display()
+        ),
+    );
+    assert!(!out_dir.exists(), "nothing is written for bad input");
+    let _ = std::fs::remove_dir_all(&dir);
+}

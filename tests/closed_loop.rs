@@ -146,7 +146,7 @@ fn a_non_finite_measured_state_is_refused() {
     let reference = Reference::generate(&scenario.reference, 1.0, 0.05);
     let mut state: State = *reference.sample(0);
     state.v.y = f64::NAN;
-    match controller.step(&state, &reference, 0) {
+    match controller.step(&state, 0.0) {
         Err(ControlError::NonFiniteState(_)) => {}
         other => panic!("expected NonFiniteState, got {other:?}"),
     }
@@ -164,7 +164,7 @@ fn all_non_finite_rollouts_keep_the_nominal() {
     let mut state: State = *reference.sample(0);
     state.p.z = 1e30; // Overflows to infinity in f32.
     let before = controller.nominal().to_vec();
-    let out = controller.step(&state, &reference, 0).unwrap();
+    let out = controller.step(&state, 0.0).unwrap();
     assert!(out.stats.kept_previous_nominal);
     assert_eq!(out.stats.nonfinite_samples, 16);
     assert!(

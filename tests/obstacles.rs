@@ -29,7 +29,7 @@ fn the_obstacles_are_in_the_way_of_the_reference() {
         let r = Reference::generate(&s.reference, s.duration_s, s.model.dt_s);
         let radius = s.cost.vehicle_radius_m;
         let inside = r
-            .samples
+            .samples()
             .iter()
             .enumerate()
             .filter(|(i, p)| {

@@ -7,6 +7,7 @@
 //! controller owns the nominal sequence and applies the update.
 
 pub mod cpu;
+#[cfg(feature = "gpu")]
 pub mod gpu;
 
 use crate::kernels::cost::CostParams;
@@ -155,7 +156,8 @@ pub trait RolloutBackend {
 }
 
 /// Which backend to use.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[cfg_attr(feature = "cli", derive(clap::ValueEnum))]
 #[serde(rename_all = "lowercase")]
 pub enum BackendChoice {
     /// A hardware GPU when there is one, else the native CPU backend.
@@ -182,9 +184,21 @@ pub fn select_backend(
 ) -> Result<Box<dyn RolloutBackend>, BackendError> {
     match choice {
         BackendChoice::Cpu => Ok(Box::new(cpu::CpuBackend::new())),
+        #[cfg(not(feature = "gpu"))]
+        BackendChoice::Gpu => Err(BackendError::Unavailable(
+            "this build has no GPU backend (built without the `gpu` feature)".to_string(),
+        )),
+        // Without a GPU backend in the build, `auto` has one choice.
+        #[cfg(not(feature = "gpu"))]
+        BackendChoice::Auto => {
+            let _ = &mut warn;
+            Ok(Box::new(cpu::CpuBackend::new()))
+        }
+        #[cfg(feature = "gpu")]
         BackendChoice::Gpu => Ok(Box::new(gpu::GpuBackend::new_best(
             gpu::GpuOptions::default(),
         )?)),
+        #[cfg(feature = "gpu")]
         BackendChoice::Auto => {
             let instance = gpu::adapters::instance();
             let found = gpu::adapters::enumerate(&instance);

@@ -408,7 +408,7 @@ pub fn path(
             |f: &dyn Fn(&StepRecord) -> (f64, f64)| records.iter().map(f).collect::<Vec<_>>();
         let refp = |f: &dyn Fn(&crate::state::State) -> (f64, f64)| {
             reference
-                .samples
+                .samples()
                 .iter()
                 .take(records.len() + 1)
                 .map(f)
@@ -712,7 +712,7 @@ pub fn flight_gif(
         encoder.set_repeat(gif::Repeat::Infinite).map_err(err)?;
         let refs = one_loop(
             &reference
-                .samples
+                .samples()
                 .iter()
                 .map(|s| (s.p.x, s.p.y))
                 .collect::<Vec<_>>(),

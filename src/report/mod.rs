@@ -2,7 +2,9 @@
 
 pub mod atomic;
 pub mod csv_log;
+#[cfg(feature = "plots")]
 pub mod figures;
+#[cfg(feature = "plots")]
 pub mod plot;
 
 use crate::sim::FlightSummary;

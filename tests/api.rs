@@ -1,0 +1,304 @@
+//! The embeddable controller: a `ControllerConfig`, steps by time, a user's own reference
+//! (points, CSV, a type of their own) and obstacles replaced between steps.
+
+use quadmppi::backend::{create_backend, BackendChoice};
+use quadmppi::config::{ControllerConfig, ObstacleConfig, ObstacleKind};
+use quadmppi::controller::Controller;
+use quadmppi::kernels::obstacles::obstacle_distance;
+use quadmppi::presets::Preset;
+use quadmppi::reference::{PathPoint, Reference, ReferenceSource, Shape};
+use quadmppi::sim::{fly, Plant};
+use quadmppi::state::State;
+
+fn cpu() -> Box<dyn quadmppi::backend::RolloutBackend> {
+    create_backend(BackendChoice::Cpu).unwrap()
+}
+
+/// The circle preset's path as a user would give it: positions only, every `spacing` s.
+fn circle_points(duration_s: f64, spacing: f64) -> Vec<PathPoint> {
+    let cfg = Preset::Circle.scenario().reference;
+    let n = (duration_s / spacing).round() as usize;
+    (0..=n)
+        .map(|i| {
+            let t = i as f64 * spacing;
+            let (p, _) = Shape::Circle.position_velocity(&cfg, t);
+            PathPoint {
+                t_s: t,
+                position_m: [p.x, p.y, p.z],
+                velocity_m_s: None,
+                yaw_rad: None,
+            }
+        })
+        .collect()
+}
+
+#[test]
+fn a_circle_given_as_samples_flies_like_the_built_in_circle() {
+    let mut s = Preset::Circle.scenario();
+    s.duration_s = 20.0;
+    let mut builtin = Controller::new(&s, cpu()).unwrap();
+    let a = fly(&s, &mut builtin, |_| {}).unwrap();
+    // Points every 0.1 s (twice the control period), past the end for the last horizon.
+    let r = Reference::from_samples(&circle_points(22.0, 0.1), s.model.dt_s).unwrap();
+    let mut user = Controller::new(&s, cpu()).unwrap();
+    user.set_reference(r);
+    let b = fly(&s, &mut user, |_| {}).unwrap();
+    let rel = (b.rms_position_error_m - a.rms_position_error_m).abs() / a.rms_position_error_m;
+    println!(
+        "built-in circle RMS {:.4} m, from samples {:.4} m ({:.2} %)",
+        a.rms_position_error_m,
+        b.rms_position_error_m,
+        rel * 100.0
+    );
+    assert_eq!(b.trajectory, "samples");
+    assert!(!b.diverged);
+    assert!(rel < 0.05, "RMS differs by {:.2} %", rel * 100.0);
+}
+
+#[test]
+fn samples_at_the_control_period_reproduce_the_shape_exactly_at_the_points() {
+    let r = Reference::from_samples(&circle_points(5.0, 0.05), 0.05).unwrap();
+    let g = Reference::generate(&Preset::Circle.scenario().reference, 5.0, 0.05);
+    assert_eq!(r.len(), g.len());
+    let last = r.len() - 1;
+    for (i, (a, b)) in r.samples().iter().zip(g.samples()).enumerate() {
+        assert!(
+            (a.p - b.p).norm() < 1e-12,
+            "sample {i}: {:?} vs {:?}",
+            a.p,
+            b.p
+        );
+        // Central differences of a circle: within 0.1 % of the analytic velocity inside,
+        // one-sided ones at the two ends within 5 %.
+        let tol = if i == 0 || i == last { 0.05 } else { 0.001 };
+        let dv = (a.v - b.v).norm() / b.v.norm();
+        assert!(dv < tol, "sample {i}: velocity off by {dv}");
+        if i != 0 && i != last {
+            assert!(a.q.dot(&b.q).abs() > 1.0 - 1e-6, "sample {i} attitude");
+        }
+    }
+}
+
+#[test]
+fn bad_points_are_refused_naming_the_point_and_field() {
+    let good = circle_points(2.0, 0.1);
+    let err = |pts: &[PathPoint]| Reference::from_samples(pts, 0.05).unwrap_err().to_string();
+    assert_eq!(err(&good[..1]), "a path needs at least two points (got 1)");
+    let mut p = good.clone();
+    p[3].position_m[1] = f64::NAN;
+    assert_eq!(err(&p), "point 3, position_m: must be finite (got NaN)");
+    let mut p = good.clone();
+    (p[3].t_s, p[4].t_s) = (0.5, 0.4);
+    assert_eq!(
+        err(&p),
+        "point 4, t_s: times must increase (got 0.4 after 0.5)"
+    );
+    let mut p = good.clone();
+    p.truncate(3);
+    p[2].t_s = 1.5;
+    assert_eq!(
+        err(&p),
+        "point 2, t_s: a gap of 1.4 s after 0.1 s is over the 1 s allowed"
+    );
+    let mut p = good;
+    p[0].velocity_m_s = Some([0.0, f64::INFINITY, 0.0]);
+    assert_eq!(err(&p), "point 0, velocity_m_s: must be finite (got inf)");
+    assert_eq!(
+        Reference::from_samples(&circle_points(1.0, 0.1), 0.0)
+            .unwrap_err()
+            .to_string(),
+        "the sample spacing dt must be a positive finite number (got 0)"
+    );
+}
+
+#[test]
+fn the_csv_loader_names_the_row_and_column_of_each_bad_input() {
+    let err = |text: &str| {
+        Reference::parse_csv(text, 0.05, "t.csv")
+            .unwrap_err()
+            .to_string()
+    };
+    let cases = [
+        ("", "the file is empty: expected a header row t,x,y,z"),
+        (
+            "t,x,y\n0,0,0\n",
+            "row 1: missing column z (the header needs t, x, y, z)",
+        ),
+        (
+            "t,x,y,z,speed\n",
+            "row 1, column 5: unknown column \"speed\" (expected some of t, x, y, z, vx, vy, vz, yaw)",
+        ),
+        ("t,x,y,z,x\n", "row 1, column x: appears twice"),
+        (
+            "t,x,y,z,vx,vz\n",
+            "row 1: a velocity needs all of vx, vy, vz (missing vy)",
+        ),
+        ("t,x,y,z\n0,0,0,4\n", "a path needs at least two points (got 1)"),
+        (
+            "t,x,y,z\n0,0,0,4\n0.1,abc,0,4\n",
+            "row 3, column x: \"abc\" is not a number",
+        ),
+        (
+            "t,x,y,z\n0,0,0,4\n0.1,0,NaN,4\n",
+            "row 3, column y: must be finite (got NaN)",
+        ),
+        ("t,x,y,z\n0,0,0,4\n0.1,0,,4\n", "row 3, column y: is empty"),
+        (
+            "t,x,y,z\n0,0,0,4\n0.1,0,0\n",
+            "row 3: 3 fields, but the header has 4",
+        ),
+        (
+            "t,x,y,z\n0,0,0,4\n0.2,0,0,4\n0.1,0,0,4\n",
+            "row 4, column t: times must increase (got 0.1 after 0.2)",
+        ),
+        (
+            "t,x,y,z\n0,0,0,4\n0.2,0,0,4\n\n2.5,0,0,4\n",
+            "row 5, column t: a gap of 2.3 s after 0.2 s is over the 1 s allowed",
+        ),
+        (
+            "t,x,y,z,yaw\n0,0,0,4,0\n0.1,0,0,4,inf\n",
+            "row 3, column yaw: must be finite (got inf)",
+        ),
+    ];
+    for (text, message) in cases {
+        assert_eq!(err(text), message, "{text:?}");
+    }
+    let missing = Reference::load_csv(std::path::Path::new("/nonexistent/path.csv"), 0.05)
+        .unwrap_err()
+        .to_string();
+    assert_eq!(
+        missing,
+        "cannot read /nonexistent/path.csv: No such file or directory (os error 2)"
+    );
+}
+
+#[test]
+fn a_csv_with_velocity_and_yaw_in_any_column_order_is_read() {
+    let text = "yaw,t,z,y,x,vz,vy,vx\n0.5,0,4,0,0,0,0,1\n0.5,1,4,0,1,0,0,1\n";
+    let r = Reference::parse_csv(text, 0.05, "line.csv").unwrap();
+    assert_eq!(r.len(), 21);
+    assert_eq!(r.name(), "line.csv");
+    let mid = r.state_at(0.5);
+    assert!((mid.p.x - 0.5).abs() < 1e-12 && (mid.v.x - 1.0).abs() < 1e-12);
+    let yaw = 2.0 * mid.q.k.atan2(mid.q.w);
+    assert!((yaw - 0.5).abs() < 1e-12, "yaw {yaw}");
+    // Past the end it holds the last point.
+    assert!((r.state_at(9.0).p.x - 1.0).abs() < 1e-12);
+}
+
+/// A user's own reference: a function of time, no samples at all.
+struct Hover {
+    at: nalgebra::Vector3<f64>,
+}
+
+impl ReferenceSource for Hover {
+    fn state_at(&self, _t: f64) -> State {
+        State::hover_at(self.at)
+    }
+}
+
+#[test]
+fn a_user_reference_type_and_a_shorter_control_period_fly() {
+    let mut config = ControllerConfig::default();
+    config.model.dt_s = 0.025;
+    config.mppi.samples = 128;
+    config.mppi.horizon = 40;
+    let target = nalgebra::Vector3::new(1.0, -1.0, 3.0);
+    let mut c = Controller::from_config(&config, Hover { at: target }, cpu()).unwrap();
+    let mut plant = Plant::new(config.model.clone(), State::hover_at(target));
+    plant.state.p.z -= 0.5;
+    for i in 0..200 {
+        let out = c.step(&plant.state, i as f64 * 0.025).unwrap();
+        plant.step(out.control);
+    }
+    let err = (plant.state.p - target).norm();
+    assert!(err < 0.15, "5 s after a 0.5 m drop: error {err} m");
+
+    let mut bad = ControllerConfig::default();
+    bad.model.dt_s = 0.2;
+    let e = Controller::from_config(&bad, Hover { at: target }, cpu())
+        .err()
+        .unwrap();
+    assert_eq!(
+        e.to_string(),
+        "model.dt_s must be at most model.rate_time_constant_s = 0.1 s, or one RK4 step overshoots the body-rate response (got 0.2)"
+    );
+    assert_eq!(
+        c.step(&plant.state, f64::NAN).unwrap_err().to_string(),
+        "the step time must be finite (got NaN)"
+    );
+}
+
+#[test]
+fn set_obstacles_validates_like_a_scenario_file_and_keeps_the_old_set_on_error() {
+    let mut c = Controller::new(&Preset::Circle.scenario(), cpu()).unwrap();
+    let ball = ObstacleConfig {
+        kind: ObstacleKind::Sphere,
+        position_m: [0.0, 0.0, 9.0],
+        velocity_m_s: [0.0; 3],
+        radius_m: 0.5,
+        height_m: 0.0,
+    };
+    c.set_obstacles(std::slice::from_ref(&ball), 0.0).unwrap();
+    assert_eq!(c.obstacles().len(), 1);
+    let e = c.set_obstacles(&vec![ball.clone(); 65], 0.0).unwrap_err();
+    assert_eq!(
+        e.to_string(),
+        "obstacles holds at most 64 obstacles (got 65)"
+    );
+    let mut bad = ball.clone();
+    bad.radius_m = -1.0;
+    let e = c.set_obstacles(&[ball, bad], 0.0).unwrap_err();
+    assert_eq!(
+        e.to_string(),
+        "obstacles[1].radius_m must be a positive finite number (got -1)"
+    );
+    assert_eq!(c.obstacles().len(), 1);
+}
+
+/// Flies the circle for 6 s in a user-owned loop; at 2 s a sphere appears on the path
+/// 1.5 s ahead. Returns the least clearance (m, vehicle radius included) after that.
+fn fly_past_a_sphere_that_appears(tell_the_controller: bool) -> f64 {
+    let mut s = Preset::Circle.scenario();
+    s.duration_s = 6.0;
+    let dt = s.model.dt_s;
+    let mut c = Controller::new(&s, cpu()).unwrap();
+    let mut plant = Plant::new(s.model.clone(), c.reference().state_at(0.0));
+    let (ahead, _) = Shape::Circle.position_velocity(&s.reference, 3.5);
+    let sphere = ObstacleConfig {
+        kind: ObstacleKind::Sphere,
+        position_m: [ahead.x, ahead.y, ahead.z],
+        velocity_m_s: [0.0; 3],
+        radius_m: 0.4,
+        height_m: 0.0,
+    };
+    let mut least = f64::INFINITY;
+    for i in 0..s.steps() {
+        let t = i as f64 * dt;
+        if i == 40 && tell_the_controller {
+            c.set_obstacles(std::slice::from_ref(&sphere), t).unwrap();
+        }
+        let out = c.step(&plant.state, t).unwrap();
+        plant.step(out.control);
+        if i >= 40 {
+            let p = plant.state.p;
+            let d = obstacle_distance([p.x as f32, p.y as f32, p.z as f32], 0.0, &sphere.at(0.0))
+                as f64
+                - s.cost.vehicle_radius_m;
+            least = least.min(d);
+        }
+    }
+    least
+}
+
+#[test]
+fn a_sphere_moved_into_the_path_between_steps_is_avoided() {
+    let blind = fly_past_a_sphere_that_appears(false);
+    let told = fly_past_a_sphere_that_appears(true);
+    println!("least clearance: {blind:.3} m not told, {told:.3} m told");
+    assert!(
+        blind < 0.0,
+        "the sphere must be in the way: clearance {blind}"
+    );
+    assert!(told > 0.0, "collided after set_obstacles: clearance {told}");
+}
