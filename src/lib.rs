@@ -4,22 +4,61 @@
 //! Path Integral Control for Agile Unmanned Aerial Vehicles" (MPPI + altitude PID), with
 //! the rollouts written once as WGSL compute kernels and once as their CPU twins.
 //!
+//! ## Embedding the controller
+//! A [`config::ControllerConfig`] (model, cost, sampling, PID), a reference sampled on
+//! demand ([`reference::ReferenceSource`]: the built-in shapes, your own points or CSV
+//! file, or a type of your own) and a rollout backend make a [`controller::Controller`].
+//! The loop is yours: each period `model.dt_s`, hand it the measured state and the time,
+//! and apply the control it returns to your vehicle.
+//! ```
+//! use quadmppi::backend::{create_backend, BackendChoice};
+//! use quadmppi::config::{ControllerConfig, ReferenceConfig};
+//! use quadmppi::controller::Controller;
+//! use quadmppi::reference::{Reference, ReferenceSource};
+//! use quadmppi::sim::Plant;
+//!
+//! let mut config = ControllerConfig::default(); // the paper's circle preset
+//! config.mppi.samples = 64;
+//! let dt = config.model.dt_s;
+//! let reference = Reference::generate(&ReferenceConfig::default(), 3.0, dt);
+//! let backend = create_backend(BackendChoice::Cpu)?;
+//! let mut controller = Controller::from_config(&config, reference, backend)?;
+//! // Your vehicle; here the library's f64 plant stands in for it.
+//! let mut plant = Plant::new(config.model.clone(), controller.reference().state_at(0.0));
+//! for i in 0..40 {
+//!     let out = controller.step(&plant.state, i as f64 * dt)?;
+//!     plant.step(out.control); // thrust (N), body-rate commands (rad/s)
+//! }
+//! let error = (plant.state.p - controller.reference().state_at(2.0).p).norm();
+//! assert!(error < 1.0, "{error}");
+//! # Ok::<(), Box<dyn std::error::Error>>(())
+//! ```
+//! Obstacles seen between steps go in with [`controller::Controller::set_obstacles`].
+//! The examples `embed`, `custom_reference` and `gpu_batch` show each piece at length.
+//!
+//! ## Cargo features
+//! `gpu` (the wgpu backend, [`backend::gpu`]), `plots` (figures and the animation) and
+//! `cli` (the `quadmppi` binary) are on by default. Without them
+//! (`default-features = false`) the crate is the CPU-only controller and its harness,
+//! with no clap, indicatif, ctrlc, plotters or wgpu among its dependencies.
+//!
 //! ## Frames, units, layout
 //! - World frame: x, y horizontal, z up; gravity (0, 0, −9.81) m/s².
 //! - State (13, [`state`]): position p (m, world), attitude q (w, x, y, z; body → world),
 //!   velocity v (m/s, world), body rates ω (rad/s, body).
 //! - Control (4): total thrust F (N, along body +z), desired body rates ω_d (rad/s).
-//! - Time step 0.05 s (20 Hz) for the controller, the rollouts and the plant.
+//! - Time step `model.dt_s`, 0.05 s (20 Hz) by default, for the controller, the rollouts
+//!   and the plant; up to the body-rate time constant (0.1 s by default).
 //!
 //! ## Pieces
 //! - [`config`]: plain, documented, validated configuration; [`presets`]: the paper's three.
-//! - [`reference`]: circle, figure-8, tilted circle.
+//! - [`reference`](mod@reference): circle, figure-8, tilted circle, line, and a user's own path.
 //! - [`kernels`]: the rollout math (noise, dynamics, cost, rollout, reduction), the CPU
 //!   twins of the WGSL shaders.
 //! - [`backend`]: where a batch of rollouts runs; [`controller`]: MPPI + [`pid`].
 //! - [`sim`]: the f64 plant and the closed loop; [`report`]: logs and summaries.
 //!
-//! ## Example
+//! ## Flying a scenario with the harness
 //! ```
 //! use quadmppi::{backend, controller::Controller, presets::Preset, sim};
 //!
@@ -32,6 +71,8 @@
 //! assert!(!summary.diverged);
 //! assert_eq!(summary.steps, 40);
 //! ```
+
+#![warn(missing_docs)]
 
 pub mod backend;
 pub mod bench;
