@@ -289,20 +289,7 @@ pub fn fly_with_snapshots(
         crate::disturbance::plant_model(&scenario.model, &scenario.disturbance),
         controller.reference().state_at(0.0),
     );
-    let period = scenario.reference.period_s;
-    let mut control_ms = Vec::with_capacity(steps);
-    let (mut sum_sq, mut max_err, mut n) = (0.0f64, 0.0f64, 0usize);
-    let (mut sum_sq_late, mut max_late, mut n_late) = (0.0f64, 0.0f64, 0usize);
-    let (mut speed_sum, mut ess_sum) = (0.0f64, 0.0f64);
-    let (mut max_speed, mut max_accel) = (0.0f64, 0.0f64);
-    let (mut nonfinite_samples, mut kept_nominal_steps, mut safe_action_steps) = (0u64, 0u64, 0u64);
-    let mut recovery_steps = 0u64;
-    let (mut lambda_sum, mut lambda_n) = (0.0f64, 0usize);
-    let (mut rate_change_sum, mut thrust_change_sum) = (0.0f64, 0.0f64);
-    let mut previous_command: Option<[f64; 4]> = None;
-    let (mut collisions, mut min_clearance, mut clear_sq, mut clear_n) =
-        (0u64, f64::INFINITY, 0.0f64, 0usize);
-    let zone = scenario.cost.vehicle_radius_m + scenario.cost.obstacle_margin_m + 0.5;
+    let mut metrics = FlightMetrics::new(scenario);
     let mut diverged = false;
     let started = Instant::now();
     for i in 0..steps {
@@ -321,147 +308,252 @@ pub fn fly_with_snapshots(
                 snapshots.push((i, snap));
             }
         }
-        control_ms.push(ms);
         let command = world.delay(out.control);
         let wind = world.wind();
         let applied = plant.step_in_wind(command, &wind);
         let t = (i + 1) as f64 * dt;
         let r = controller.reference().state_at(t);
-        let err = (plant.state.p - r.p).norm();
-        sum_sq += err * err;
-        max_err = max_err.max(err);
-        n += 1;
-        // The first loop ends at t = T; a small tolerance keeps t = T itself in it.
-        if t > period + 1e-9 {
-            sum_sq_late += err * err;
-            max_late = max_late.max(err);
-            n_late += 1;
-        }
-        if !scenario.obstacles.is_empty() {
-            let p = plant.state.p;
-            let (pv, rv) = (
-                [p.x as f32, p.y as f32, p.z as f32],
-                [r.p.x as f32, r.p.y as f32, r.p.z as f32],
-            );
-            let (mut vehicle, mut reference_clear) = (f64::INFINITY, true);
-            for o in &scenario.obstacles {
-                let k = o.at(t);
-                vehicle = vehicle.min(
-                    crate::kernels::obstacles::obstacle_distance(pv, 0.0, &k) as f64
-                        - scenario.cost.vehicle_radius_m,
-                );
-                reference_clear &=
-                    crate::kernels::obstacles::obstacle_distance(rv, 0.0, &k) as f64 > zone;
-            }
-            collisions += u64::from(vehicle < 0.0);
-            min_clearance = min_clearance.min(vehicle);
-            if reference_clear {
-                clear_sq += err * err;
-                clear_n += 1;
-            }
-        }
-        speed_sum += plant.state.v.norm();
-        max_speed = max_speed.max(plant.state.v.norm());
-        max_accel = max_accel.max((plant.state.v - v_before).norm() / dt);
-        ess_sum += out.stats.effective_sample_size as f64;
-        nonfinite_samples += out.stats.nonfinite_samples as u64;
-        kept_nominal_steps += u64::from(out.stats.kept_previous_nominal);
-        safe_action_steps += u64::from(out.stats.safe_action);
-        recovery_steps += u64::from(out.stats.recovered);
-        if out.stats.temperature.is_finite() {
-            lambda_sum += out.stats.temperature as f64;
-            lambda_n += 1;
-        }
-        if let Some(p) = previous_command {
-            let u = &out.control;
-            thrust_change_sum += (u[0] - p[0]).abs();
-            rate_change_sum +=
-                ((u[1] - p[1]).powi(2) + (u[2] - p[2]).powi(2) + (u[3] - p[3]).powi(2)).sqrt();
-        }
-        previous_command = Some(out.control);
-        observe(&StepRecord {
+        let record = StepRecord {
             step: i,
             t,
             state: plant.state,
             reference: r,
             control: applied,
-            position_error_m: err,
+            position_error_m: (plant.state.p - r.p).norm(),
             stats: out.stats,
             control_ms: ms,
-        });
+        };
+        metrics.observe(&record, out.control, v_before);
+        observe(&record);
+        let err = record.position_error_m;
         if !err.is_finite() || err > scenario.divergence_threshold_m {
             diverged = true;
             break;
         }
     }
     let wall_time_s = started.elapsed().as_secs_f64();
-    let rms = |s: f64, n: usize| {
-        if n > 0 {
-            (s / n as f64).sqrt()
-        } else {
-            f64::NAN
-        }
-    };
-    let info = controller.backend_info();
-    let flown = n as f64 * dt;
-    let summary = FlightSummary {
-        trajectory: controller.reference().name(),
-        scenario: scenario.name.clone(),
-        backend: info.kind.name().to_string(),
-        adapter: info.adapter.clone(),
-        samples: scenario.mppi.samples,
-        horizon: scenario.mppi.horizon,
-        duration_s: scenario.duration_s,
-        steps: n,
-        flown_s: flown,
-        rms_position_error_m: rms(sum_sq, n),
-        max_position_error_m: max_err,
-        rms_position_error_after_first_loop_m: rms(sum_sq_late, n_late),
-        max_position_error_after_first_loop_m: if n_late > 0 { max_late } else { f64::NAN },
-        max_speed_kmh: max_speed * 3.6,
-        max_acceleration_m_s2: max_accel,
-        mean_speed_kmh: if n > 0 {
-            speed_sum / n as f64 * 3.6
-        } else {
-            0.0
-        },
-        loops_completed: ((flown + 1e-9) / period).floor() as u64,
+    let summary = metrics.finish(
+        controller.reference().name(),
+        controller.backend_info(),
+        plant.nonfinite_steps,
         diverged,
-        ms_per_step_median: quantile(&mut control_ms, 0.5),
-        ms_per_step_p99: quantile(&mut control_ms, 0.99),
         wall_time_s,
-        mean_effective_sample_size: if n > 0 { ess_sum / n as f64 } else { 0.0 },
-        nonfinite_samples,
-        kept_nominal_steps,
-        safe_action_steps,
-        recovery_steps,
-        mean_lambda: if lambda_n > 0 {
-            lambda_sum / lambda_n as f64
-        } else {
-            f64::NAN
-        },
-        mean_rate_command_change_rad_s: if n > 1 {
-            rate_change_sum / (n - 1) as f64
-        } else {
-            0.0
-        },
-        mean_thrust_change_n: if n > 1 {
-            thrust_change_sum / (n - 1) as f64
-        } else {
-            0.0
-        },
-        plant_nonfinite_steps: plant.nonfinite_steps,
-        collisions,
-        min_clearance_m: min_clearance.is_finite().then_some(min_clearance),
-        rms_position_error_outside_obstacle_zones_m: (clear_n > 0)
-            .then(|| (clear_sq / clear_n as f64).sqrt()),
-        seed: scenario.mppi.seed,
-        time_alignment: scenario.cost.time_alignment,
-        weighting: scenario.mppi.weighting,
-        pid_sign: scenario.pid.sign,
-    };
+    );
     controller.record_batches(false);
     Ok((summary, snapshots))
+}
+
+/// A flight's running totals, fed one plant step at a time ([`FlightMetrics::observe`])
+/// and turned into its [`FlightSummary`] at the end ([`FlightMetrics::finish`]). A user's
+/// own loop can keep one to report its flights as [`fly`] does.
+#[derive(Clone, Debug)]
+pub struct FlightMetrics {
+    scenario: Scenario,
+    zone: f64,
+    control_ms: Vec<f64>,
+    n: usize,
+    sum_sq: f64,
+    max_err: f64,
+    sum_sq_late: f64,
+    max_late: f64,
+    n_late: usize,
+    speed_sum: f64,
+    ess_sum: f64,
+    max_speed: f64,
+    max_accel: f64,
+    nonfinite_samples: u64,
+    kept_nominal_steps: u64,
+    safe_action_steps: u64,
+    recovery_steps: u64,
+    lambda_sum: f64,
+    lambda_n: usize,
+    rate_change_sum: f64,
+    thrust_change_sum: f64,
+    previous_command: Option<[f64; 4]>,
+    collisions: u64,
+    min_clearance: f64,
+    clear_sq: f64,
+    clear_n: usize,
+}
+
+impl FlightMetrics {
+    /// Empty totals for a flight of `scenario` (its period, obstacles and cost's radii).
+    pub fn new(scenario: &Scenario) -> Self {
+        Self {
+            scenario: scenario.clone(),
+            zone: scenario.cost.vehicle_radius_m + scenario.cost.obstacle_margin_m + 0.5,
+            control_ms: Vec::with_capacity(scenario.steps()),
+            n: 0,
+            sum_sq: 0.0,
+            max_err: 0.0,
+            sum_sq_late: 0.0,
+            max_late: 0.0,
+            n_late: 0,
+            speed_sum: 0.0,
+            ess_sum: 0.0,
+            max_speed: 0.0,
+            max_accel: 0.0,
+            nonfinite_samples: 0,
+            kept_nominal_steps: 0,
+            safe_action_steps: 0,
+            recovery_steps: 0,
+            lambda_sum: 0.0,
+            lambda_n: 0,
+            rate_change_sum: 0.0,
+            thrust_change_sum: 0.0,
+            previous_command: None,
+            collisions: 0,
+            min_clearance: f64::INFINITY,
+            clear_sq: 0.0,
+            clear_n: 0,
+        }
+    }
+
+    /// Adds one plant step: `r` as [`fly`] reports it, `command` the controller's output
+    /// (before any delay, for the chatter measures) and `v_before` the velocity before the
+    /// step (m/s, for the acceleration).
+    pub fn observe(&mut self, r: &StepRecord, command: [f64; 4], v_before: Vector3<f64>) {
+        let s = &self.scenario;
+        let dt = s.model.dt_s;
+        let (t, err) = (r.t, r.position_error_m);
+        self.control_ms.push(r.control_ms);
+        self.sum_sq += err * err;
+        self.max_err = self.max_err.max(err);
+        self.n += 1;
+        // The first loop ends at t = T; a small tolerance keeps t = T itself in it.
+        if t > s.reference.period_s + 1e-9 {
+            self.sum_sq_late += err * err;
+            self.max_late = self.max_late.max(err);
+            self.n_late += 1;
+        }
+        if !s.obstacles.is_empty() {
+            let (p, q) = (r.state.p, r.reference.p);
+            let (pv, rv) = (
+                [p.x as f32, p.y as f32, p.z as f32],
+                [q.x as f32, q.y as f32, q.z as f32],
+            );
+            let (mut vehicle, mut reference_clear) = (f64::INFINITY, true);
+            for o in &s.obstacles {
+                let k = o.at(t);
+                vehicle = vehicle.min(
+                    crate::kernels::obstacles::obstacle_distance(pv, 0.0, &k) as f64
+                        - s.cost.vehicle_radius_m,
+                );
+                reference_clear &=
+                    crate::kernels::obstacles::obstacle_distance(rv, 0.0, &k) as f64 > self.zone;
+            }
+            self.collisions += u64::from(vehicle < 0.0);
+            self.min_clearance = self.min_clearance.min(vehicle);
+            if reference_clear {
+                self.clear_sq += err * err;
+                self.clear_n += 1;
+            }
+        }
+        let v = r.state.v;
+        self.speed_sum += v.norm();
+        self.max_speed = self.max_speed.max(v.norm());
+        self.max_accel = self.max_accel.max((v - v_before).norm() / dt);
+        let st = &r.stats;
+        self.ess_sum += st.effective_sample_size as f64;
+        self.nonfinite_samples += st.nonfinite_samples as u64;
+        self.kept_nominal_steps += u64::from(st.kept_previous_nominal);
+        self.safe_action_steps += u64::from(st.safe_action);
+        self.recovery_steps += u64::from(st.recovered);
+        if st.temperature.is_finite() {
+            self.lambda_sum += st.temperature as f64;
+            self.lambda_n += 1;
+        }
+        if let Some(p) = self.previous_command {
+            let u = &command;
+            self.thrust_change_sum += (u[0] - p[0]).abs();
+            self.rate_change_sum +=
+                ((u[1] - p[1]).powi(2) + (u[2] - p[2]).powi(2) + (u[3] - p[3]).powi(2)).sqrt();
+        }
+        self.previous_command = Some(command);
+    }
+
+    /// The summary of the steps observed: `trajectory` names the reference flown, `info`
+    /// the backend, `plant_nonfinite_steps` counts the plant's non-finite steps.
+    pub fn finish(
+        mut self,
+        trajectory: String,
+        info: &crate::backend::BackendInfo,
+        plant_nonfinite_steps: u64,
+        diverged: bool,
+        wall_time_s: f64,
+    ) -> FlightSummary {
+        let s = &self.scenario;
+        let n = self.n;
+        let rms = |s: f64, n: usize| {
+            if n > 0 {
+                (s / n as f64).sqrt()
+            } else {
+                f64::NAN
+            }
+        };
+        let flown = n as f64 * s.model.dt_s;
+        let min_clearance = self.min_clearance;
+        FlightSummary {
+            trajectory,
+            scenario: s.name.clone(),
+            backend: info.kind.name().to_string(),
+            adapter: info.adapter.clone(),
+            samples: s.mppi.samples,
+            horizon: s.mppi.horizon,
+            duration_s: s.duration_s,
+            steps: n,
+            flown_s: flown,
+            rms_position_error_m: rms(self.sum_sq, n),
+            max_position_error_m: self.max_err,
+            rms_position_error_after_first_loop_m: rms(self.sum_sq_late, self.n_late),
+            max_position_error_after_first_loop_m: if self.n_late > 0 {
+                self.max_late
+            } else {
+                f64::NAN
+            },
+            max_speed_kmh: self.max_speed * 3.6,
+            max_acceleration_m_s2: self.max_accel,
+            mean_speed_kmh: if n > 0 {
+                self.speed_sum / n as f64 * 3.6
+            } else {
+                0.0
+            },
+            loops_completed: ((flown + 1e-9) / s.reference.period_s).floor() as u64,
+            diverged,
+            ms_per_step_median: quantile(&mut self.control_ms, 0.5),
+            ms_per_step_p99: quantile(&mut self.control_ms, 0.99),
+            wall_time_s,
+            mean_effective_sample_size: if n > 0 { self.ess_sum / n as f64 } else { 0.0 },
+            nonfinite_samples: self.nonfinite_samples,
+            kept_nominal_steps: self.kept_nominal_steps,
+            safe_action_steps: self.safe_action_steps,
+            recovery_steps: self.recovery_steps,
+            mean_lambda: if self.lambda_n > 0 {
+                self.lambda_sum / self.lambda_n as f64
+            } else {
+                f64::NAN
+            },
+            mean_rate_command_change_rad_s: if n > 1 {
+                self.rate_change_sum / (n - 1) as f64
+            } else {
+                0.0
+            },
+            mean_thrust_change_n: if n > 1 {
+                self.thrust_change_sum / (n - 1) as f64
+            } else {
+                0.0
+            },
+            plant_nonfinite_steps,
+            collisions: self.collisions,
+            min_clearance_m: min_clearance.is_finite().then_some(min_clearance),
+            rms_position_error_outside_obstacle_zones_m: (self.clear_n > 0)
+                .then(|| (self.clear_sq / self.clear_n as f64).sqrt()),
+            seed: s.mppi.seed,
+            time_alignment: s.cost.time_alignment,
+            weighting: s.mppi.weighting,
+            pid_sign: s.pid.sign,
+        }
+    }
 }
 
 #[cfg(test)]

@@ -67,17 +67,6 @@ impl State {
         x
     }
 
-    /// A state from the kernels' f32 layout.
-    pub fn from_f32(x: &StateF32) -> Self {
-        let f = |i: usize| x[i] as f64;
-        Self {
-            p: nalgebra::Vector3::new(f(P), f(P + 1), f(P + 2)),
-            q: nalgebra::Quaternion::new(f(Q), f(Q + 1), f(Q + 2), f(Q + 3)),
-            v: nalgebra::Vector3::new(f(V), f(V + 1), f(V + 2)),
-            w: nalgebra::Vector3::new(f(W), f(W + 1), f(W + 2)),
-        }
-    }
-
     /// True when every component is finite.
     pub fn is_finite(&self) -> bool {
         self.p.iter().all(|c| c.is_finite())

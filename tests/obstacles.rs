@@ -1,9 +1,10 @@
 //! Obstacles: each shipped obstacle scenario flies without a collision, and its obstacles
 //! are really in the way of the reference.
 
+#[macro_use]
 mod common;
 
-use quadmppi::backend::{create_backend, BackendChoice, RolloutBackend};
+use quadmppi::backend::RolloutBackend;
 use quadmppi::controller::Controller;
 use quadmppi::kernels::obstacles::obstacle_distance;
 use quadmppi::reference::Reference;
@@ -71,12 +72,8 @@ fn fly_all(backend: impl Fn() -> Option<Box<dyn RolloutBackend>>) {
     }
 }
 
-#[test]
-fn shipped_obstacle_scenarios_fly_without_a_collision_on_the_cpu() {
-    fly_all(|| Some(create_backend(BackendChoice::Cpu).unwrap()));
-}
-
-#[test]
-fn shipped_obstacle_scenarios_fly_without_a_collision_on_the_gpu() {
-    fly_all(|| common::gpu_backend().map(|g| Box::new(g) as Box<dyn RolloutBackend>));
+backend_tests! {
+    fn shipped_obstacle_scenarios_fly_without_a_collision(make) {
+        fly_all(make)
+    }
 }

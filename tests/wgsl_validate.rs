@@ -7,6 +7,7 @@
 use quadmppi::kernels::batch::{BatchParams, ReduceParams};
 use quadmppi::kernels::cost::CostParams;
 use quadmppi::kernels::dynamics::DynamicsParams;
+use quadmppi::kernels::obstacles::Obstacle;
 use quadmppi::kernels::rollout::RolloutParams;
 use std::mem::{offset_of, size_of};
 use wgpu::naga;
@@ -260,6 +261,9 @@ fn check_entry_points(module: &naga::Module, expected: &[&str]) {
 fn rollout_module_validates_and_matches_the_rust_layouts() {
     let module = module("shaders/rollout.wgsl");
     check_shared_layouts(&module);
+    // Only the rollouts read obstacles.
+    assert_same_layout!(&module, "Obstacle", Obstacle, [position, velocity, size]);
+    assert_eq!(struct_layout(&module, "Obstacle").0, 48);
     check_bindings(&module);
     check_entry_points(
         &module,

@@ -11,7 +11,7 @@ const MAX_PROGRESS_LEVELS: u32 = 8u;
 // 1/π as Rust's `core::f32::consts::FRAC_1_PI` rounds it.
 const FRAC_1_PI: f32 = 0.3183098861837907;
 
-// The cost's weights as the kernels read them (160 bytes).
+// The cost's weights as the kernels read them (176 bytes).
 //
 // Keep in sync with `struct CostParams` in `src/kernels/cost.rs`. Every group is a
 // 4-vector so the layout is identical in uniform and storage buffers.

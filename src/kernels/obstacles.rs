@@ -19,7 +19,8 @@ pub const OBSTACLE_FLOATS: usize = 12;
 
 /// One obstacle at the batch's current time, as the kernels read it.
 ///
-/// Keep in sync with `load_obstacle` in `shaders/shared/obstacles.wgsl`.
+/// Keep in sync with `struct Obstacle` and `load_obstacle` in
+/// `shaders/shared/obstacles.wgsl`.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, PartialEq, Pod, Zeroable)]
 pub struct Obstacle {

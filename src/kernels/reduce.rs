@@ -83,7 +83,7 @@ fn first_reaching(sums: &TemperatureSums, target: f32) -> usize {
 }
 
 fn candidate_ess(sums: &TemperatureSums, c: usize) -> f32 {
-    (sums[c][0] * sums[c][0] / sums[c][1]) as f32
+    effective_sample_size(sums[c][0], sums[c][1])
 }
 
 /// After the first round: the range of the candidate pair that brackets `target` (a
@@ -169,6 +169,17 @@ pub fn temperature_sums(
     }
 }
 
+/// The effective sample size (Σw)²/Σw² of weights with sum `sum_w` and sum of squares
+/// `sum_w2` (samples; 0 when no weight is left). The one formula of both backends: the CPU
+/// passes its normalised weights' Σw = 1, the GPU its reduction's unnormalised sums.
+pub fn effective_sample_size(sum_w: f64, sum_w2: f64) -> f32 {
+    if sum_w2 > 0.0 {
+        (sum_w * sum_w / sum_w2) as f32
+    } else {
+        0.0
+    }
+}
+
 /// Fills `weights` (normalised to sum 1) from `costs`; non-finite costs get weight 0.
 pub fn softmax_weights(
     costs: &[f32],
@@ -245,7 +256,8 @@ pub fn weights_at_temperature(
     WeightStats {
         min_cost: min,
         max_cost: max,
-        effective_sample_size: (1.0 / sum_sq) as f32,
+        // The weights are normalised: Σw = 1.
+        effective_sample_size: effective_sample_size(1.0, sum_sq),
         nonfinite_samples: nonfinite,
         temperature: temperature as f32,
     }

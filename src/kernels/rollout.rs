@@ -11,7 +11,7 @@ use bytemuck::{Pod, Zeroable};
 
 /// Per-batch sampling parameters as the kernels read them.
 ///
-/// Keep in sync with `struct RolloutParams` in `shaders/rollout.wgsl`.
+/// Keep in sync with `struct RolloutParams` in `shaders/shared/batch.wgsl`.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, PartialEq, Pod, Zeroable)]
 pub struct RolloutParams {

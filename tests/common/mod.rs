@@ -3,16 +3,25 @@
 
 #![allow(dead_code)] // Each test binary uses its own subset.
 
+use quadmppi::backend::cpu::{CpuBackend, CpuPath};
 use quadmppi::backend::gpu::{GpuBackend, GpuOptions};
+use quadmppi::backend::RolloutBackend;
+
+/// True when a missing GPU must fail the test: `QUADMPPI_REQUIRE_GPU=1`, or on CI (the
+/// `CI` variable set, as every CI service does).
+fn gpu_required() -> bool {
+    std::env::var("QUADMPPI_REQUIRE_GPU").as_deref() == Ok("1")
+        || std::env::var("CI").is_ok_and(|v| !v.is_empty() && v != "0" && v != "false")
+}
 
 /// The GPU backend on the best adapter wgpu finds (software included). Without one, says
-/// so loudly and returns `None`, or fails when `QUADMPPI_REQUIRE_GPU=1`.
+/// so loudly and returns `None`, or fails when a GPU is required (see `gpu_required`).
 pub fn gpu_backend() -> Option<GpuBackend> {
     match GpuBackend::new_best(GpuOptions::default()) {
         Ok(b) => Some(b),
         Err(e) => {
-            if std::env::var("QUADMPPI_REQUIRE_GPU").as_deref() == Ok("1") {
-                panic!("QUADMPPI_REQUIRE_GPU=1 but the GPU backend is unavailable: {e}");
+            if gpu_required() {
+                panic!("a GPU is required (QUADMPPI_REQUIRE_GPU=1 or CI) but the GPU backend is unavailable: {e}");
             }
             eprintln!("!!!!!!!! GPU TEST SKIPPED: no usable wgpu adapter ({e}) !!!!!!!!");
             None
@@ -60,4 +69,50 @@ pub fn assert_image(path: &std::path::Path, size: (u32, u32), floor: f64) {
         "{} looks blank: luminance variance {v}",
         path.display()
     );
+}
+
+/// One backend of the test matrix by name: `cpu_lanes` (f32x8 lanes on every thread),
+/// `cpu_scalar` (the scalar twins, one thread) or `gpu` (`None` when it may be skipped).
+pub fn matrix_backend(name: &str) -> Option<Box<dyn RolloutBackend>> {
+    let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
+    match name {
+        "cpu_lanes" => Some(Box::new(CpuBackend::with_path(CpuPath::Lanes, threads))),
+        "cpu_scalar" => Some(Box::new(CpuBackend::with_path(CpuPath::Scalar, 1))),
+        "gpu" => gpu_backend().map(|g| Box::new(g) as Box<dyn RolloutBackend>),
+        other => panic!("no backend named {other}"),
+    }
+}
+
+/// Writes a behaviour test once for every backend: `backend_tests! { fn name(make) { … } }`
+/// gives the tests `name::cpu_lanes`, `name::cpu_scalar` and `name::gpu`, where `make` is
+/// a `Fn() -> Option<Box<dyn RolloutBackend>>` making a fresh backend of that kind. A
+/// missing GPU then shows as one skipped test (or fails, see `gpu_backend`).
+#[allow(unused_macros)] // Each test binary uses its own subset, as with the functions.
+macro_rules! backend_tests {
+    ($(fn $name:ident($make:ident) $body:block)*) => {$(
+        mod $name {
+            #[allow(unused_imports)] // The body uses what it needs of the parent module.
+            use super::*;
+
+            fn run(backend: &'static str) {
+                let $make = move || crate::common::matrix_backend(backend);
+                $body
+            }
+
+            #[test]
+            fn cpu_lanes() {
+                run("cpu_lanes")
+            }
+
+            #[test]
+            fn cpu_scalar() {
+                run("cpu_scalar")
+            }
+
+            #[test]
+            fn gpu() {
+                run("gpu")
+            }
+        }
+    )*};
 }

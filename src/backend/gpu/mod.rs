@@ -766,10 +766,10 @@ impl RolloutBackend for GpuBackend {
         Ok(WeightStats {
             min_cost: if all_nonfinite { f32::NAN } else { result[0] },
             max_cost: if all_nonfinite { f32::NAN } else { result[1] },
-            effective_sample_size: if all_nonfinite || sum_w2 <= 0.0 {
+            effective_sample_size: if all_nonfinite {
                 0.0
             } else {
-                (sum_w * sum_w / sum_w2) as f32
+                crate::kernels::reduce::effective_sample_size(sum_w, sum_w2)
             },
             nonfinite_samples: nonfinite,
             temperature: if all_nonfinite {
