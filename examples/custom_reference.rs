@@ -9,8 +9,8 @@
 use quadmppi::backend::{create_backend, BackendChoice};
 use quadmppi::config::ControllerConfig;
 use quadmppi::controller::Controller;
+use quadmppi::harness::sim::Plant;
 use quadmppi::reference::{PathPoint, Reference, ReferenceSource};
-use quadmppi::sim::Plant;
 use quadmppi::state::State;
 
 /// A spiral of 3 m radius climbing 0.2 m/s from 3 m, one turn per 8 s, every 0.1 s.

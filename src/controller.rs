@@ -31,7 +31,7 @@ pub enum ControlError {
     /// The backend failed.
     #[error(transparent)]
     Backend(#[from] BackendError),
-    /// The flight was stopped by [`crate::sim::interrupt`] (e.g. on Ctrl-C).
+    /// The flight was stopped by [`crate::harness::sim::interrupt`] (e.g. on Ctrl-C).
     #[error("interrupted")]
     Interrupted,
 }

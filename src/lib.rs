@@ -15,7 +15,7 @@
 //! use quadmppi::config::{ControllerConfig, ReferenceConfig};
 //! use quadmppi::controller::Controller;
 //! use quadmppi::reference::{Reference, ReferenceSource};
-//! use quadmppi::sim::Plant;
+//! use quadmppi::harness::sim::Plant;
 //!
 //! let mut config = ControllerConfig::default(); // the paper's circle preset
 //! config.mppi.samples = 64;
@@ -56,7 +56,9 @@
 //! - [`kernels`]: the rollout math (noise, dynamics, cost, rollout, reduction), the CPU
 //!   twins of the WGSL shaders.
 //! - [`backend`]: where a batch of rollouts runs; [`controller`]: MPPI + [`pid`].
-//! - [`sim`]: the f64 plant and the closed loop; [`report`]: logs and summaries.
+//! - [`harness`]: what flies and measures it: [`harness::sim`] (the f64 plant and the
+//!   closed loop), disturbances, scenario files, bench, robustness, and [`harness::report`]
+//!   (logs, summaries, figures).
 //!
 //! ## Flying a scenario with the harness
 //! ```
@@ -74,21 +76,23 @@
 
 #![warn(missing_docs)]
 
+// The controller a user embeds: configuration, reference, kernels, backends, MPPI + PID.
 pub mod backend;
-pub mod bench;
 pub mod config;
 pub mod controller;
-pub mod disturbance;
 pub mod kernels;
 pub mod pid;
 pub mod presets;
 pub mod recovery;
 pub mod reference;
-pub mod report;
-pub mod robustness;
-pub mod scenario_file;
-pub mod sim;
 pub mod state;
+
+// The harness that flies, measures and draws it.
+pub mod harness;
+
+/// The harness's modules at their earlier paths (`quadmppi::harness::sim`, …), so code written
+/// before the split keeps compiling.
+pub use harness::{bench, disturbance, report, robustness, scenario_file, sim};
 
 /// Compiles and runs the examples in README.md as doctests.
 #[doc = include_str!("../README.md")]

@@ -76,7 +76,7 @@ pub fn recovery_control(state: &State, reference: &State, model: &ModelConfig) -
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::sim::Plant;
+    use crate::harness::sim::Plant;
 
     #[test]
     fn hovering_on_the_reference_asks_for_hover() {

@@ -538,17 +538,23 @@ impl Reference {
     /// Loads a reference from a CSV file: a header row naming the columns (`t,x,y,z`, and
     /// optionally `vx,vy,vz` and `yaw`, in any order), then one row per point: time (s),
     /// position (m, world), velocity (m/s, world), yaw (rad). Resampled every `dt` seconds
-    /// as [`Reference::from_samples`] does. The error names the row (the header is row 1)
-    /// and the column.
+    /// as [`Reference::from_samples`] does. The error names the file, the row (the header
+    /// is row 1) and the column.
     pub fn load_csv(path: &std::path::Path, dt: f64) -> Result<Self, ReferenceError> {
-        let text = std::fs::read_to_string(path).map_err(|e| ReferenceError {
-            location: String::new(),
-            reason: format!("cannot read {}: {e}", path.display()),
+        let in_file = |e: ReferenceError| ReferenceError {
+            location: format!("{}: {}", path.display(), e.location),
+            reason: e.reason,
+        };
+        let text = std::fs::read_to_string(path).map_err(|e| {
+            in_file(ReferenceError {
+                location: String::new(),
+                reason: e.to_string(),
+            })
         })?;
         let name = path
             .file_name()
             .map_or_else(|| "csv".to_string(), |n| n.to_string_lossy().into_owned());
-        Self::parse_csv(&text, dt, &name)
+        Self::parse_csv(&text, dt, &name).map_err(in_file)
     }
 
     /// Sample spacing (s).

@@ -163,12 +163,23 @@ fn the_csv_loader_names_the_row_and_column_of_each_bad_input() {
     for (text, message) in cases {
         assert_eq!(err(text), message, "{text:?}");
     }
+    let file = std::env::temp_dir().join(format!("quadmppi-api-{}.csv", std::process::id()));
+    std::fs::write(&file, "t,x,y,z\n0,0,0,4\n0.1,abc,0,4\n").unwrap();
+    let in_file = Reference::load_csv(&file, 0.05).unwrap_err().to_string();
+    let _ = std::fs::remove_file(&file);
+    assert_eq!(
+        in_file,
+        format!(
+            "{}: row 3, column x: \"abc\" is not a number",
+            file.display()
+        )
+    );
     let missing = Reference::load_csv(std::path::Path::new("/nonexistent/path.csv"), 0.05)
         .unwrap_err()
         .to_string();
     assert_eq!(
         missing,
-        "cannot read /nonexistent/path.csv: No such file or directory (os error 2)"
+        "/nonexistent/path.csv: No such file or directory (os error 2)"
     );
 }
 

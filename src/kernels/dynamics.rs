@@ -2,7 +2,7 @@
 //!
 //! CPU twin of `shaders/shared/dynamics.wgsl`: same function names, same argument order,
 //! same index constants (`crate::state`). The plant integrates the same model in f64 in
-//! `crate::sim::plant`; a test checks the two agree over one step.
+//! `crate::harness::sim::plant`; a test checks the two agree over one step.
 
 use crate::state::{ControlF32, StateF32, NX, P, Q, V, W};
 use bytemuck::{Pod, Zeroable};

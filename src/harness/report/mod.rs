@@ -7,7 +7,7 @@ pub mod figures;
 #[cfg(feature = "plots")]
 pub mod plot;
 
-use crate::sim::FlightSummary;
+use crate::harness::sim::FlightSummary;
 
 /// What a table or summary shows for an error "after loop 1" that does not exist: the
 /// flight ended before its first reference period did.

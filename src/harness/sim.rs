@@ -283,10 +283,14 @@ pub fn fly_with_snapshots(
     let dt = scenario.model.dt_s;
     let steps = scenario.steps();
     let hover = [scenario.model.hover_thrust_n(), 0.0, 0.0, 0.0];
-    let mut world =
-        crate::disturbance::World::new(&scenario.disturbance, dt, scenario.mppi.seed, hover);
+    let mut world = crate::harness::disturbance::World::new(
+        &scenario.disturbance,
+        dt,
+        scenario.mppi.seed,
+        hover,
+    );
     let mut plant = Plant::new(
-        crate::disturbance::plant_model(&scenario.model, &scenario.disturbance),
+        crate::harness::disturbance::plant_model(&scenario.model, &scenario.disturbance),
         controller.reference().state_at(0.0),
     );
     let mut metrics = FlightMetrics::new(scenario);

@@ -4,7 +4,7 @@
 use crate::backend::{BackendError, RolloutBackend};
 use crate::config::Scenario;
 use crate::controller::{ControlError, Controller};
-use crate::sim::{fly, quantile, FlightSummary};
+use crate::harness::sim::{fly, quantile, FlightSummary};
 use serde::Serialize;
 
 /// One backend at one K.
@@ -137,7 +137,7 @@ pub fn time_controller_steps(
     let mut times = Vec::with_capacity(iters as usize);
     let mut kernel = Vec::with_capacity(iters as usize);
     for i in 0..iters as usize + 2 {
-        if crate::sim::interrupted() {
+        if crate::harness::sim::interrupted() {
             return Err(ControlError::Interrupted);
         }
         let t = i as f64 * dt;
@@ -186,7 +186,7 @@ pub fn sweep(
     samples: &[usize],
     seeds: &[u64],
     mut make_backend: impl FnMut() -> Result<Box<dyn RolloutBackend>, BackendError>,
-    mut progress: impl FnMut(usize, &crate::sim::StepRecord),
+    mut progress: impl FnMut(usize, &crate::harness::sim::StepRecord),
 ) -> Result<Vec<SweepRow>, ControlError> {
     let mut rows = Vec::with_capacity(samples.len() * seeds.len());
     for &k in samples {

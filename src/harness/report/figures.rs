@@ -6,8 +6,8 @@
 use super::plot::{draw_key, key_height, linear_tick, register_font, KeyEntry, KeyMark, COLORS};
 use crate::config::{ModelConfig, ObstacleConfig, ObstacleKind};
 use crate::controller::BatchSnapshot;
+use crate::harness::sim::StepRecord;
 use crate::reference::Reference;
-use crate::sim::StepRecord;
 use plotters::coord::types::RangedCoordf64;
 use plotters::coord::Shift;
 use plotters::prelude::*;

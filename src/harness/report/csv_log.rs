@@ -1,7 +1,7 @@
 //! The per-step flight log as CSV: time, state, reference, control, error, statistics.
 
 use super::atomic::AtomicFile;
-use crate::sim::StepRecord;
+use crate::harness::sim::StepRecord;
 use crate::state::State;
 use std::io::Write;
 use std::path::Path;

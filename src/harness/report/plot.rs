@@ -5,7 +5,7 @@
 use plotters::prelude::*;
 use std::path::Path;
 
-static FONT: &[u8] = include_bytes!("../../assets/fonts/DejaVuSans.ttf");
+static FONT: &[u8] = include_bytes!("../../../assets/fonts/DejaVuSans.ttf");
 
 /// Makes the bundled DejaVu Sans the `sans-serif` family (once per process).
 pub fn register_font() {

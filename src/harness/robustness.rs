@@ -3,7 +3,7 @@
 use crate::backend::{BackendError, RolloutBackend};
 use crate::config::{DisturbanceConfig, Scenario};
 use crate::controller::{ControlError, Controller};
-use crate::sim::fly;
+use crate::harness::sim::fly;
 use serde::Serialize;
 
 /// Mass errors of the grid (fraction).

@@ -1,0 +1,210 @@
+//! `quadmppi bench`: controller-step timings per backend and K.
+
+use super::*;
+
+#[derive(Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub(crate) enum BenchBackend {
+    Cpu,
+    Gpu,
+    All,
+}
+
+#[derive(Args)]
+pub(crate) struct BenchArgs {
+    /// Which backends to time; `all` interleaves them per K so they are compared side by side.
+    #[arg(long, value_enum, default_value = "all")]
+    backend: BenchBackend,
+    /// Comma-separated sample counts K.
+    #[arg(long, value_name = "LIST", value_delimiter = ',', default_value = "500,4096,65536",
+          value_parser = clap::value_parser!(u32).range(1..=quadmppi::config::MAX_SAMPLES as i64))]
+    samples: Vec<u32>,
+    /// Horizon N.
+    #[arg(long, value_name = "N", default_value = "20", allow_negative_numbers = true,
+          value_parser = clap::value_parser!(u32).range(1..=quadmppi::config::MAX_HORIZON as i64))]
+    horizon: u32,
+    /// Timed controller steps per backend and K (after two warm-up steps).
+    #[arg(long, value_name = "N", default_value = "20", allow_negative_numbers = true,
+          value_parser = clap::value_parser!(u32).range(1..))]
+    iters: u32,
+    /// Also time the scalar CPU path (the reference twin), to show what the lanes buy.
+    #[arg(long)]
+    with_scalar: bool,
+    /// Print one JSON array instead of the table.
+    #[arg(long)]
+    json: bool,
+    /// Also write the rows as CSV to this file.
+    #[arg(long, value_name = "FILE")]
+    csv: Option<PathBuf>,
+    /// Also draw throughput against K (log-log, one line per backend) into this PNG.
+    #[arg(long, value_name = "FILE.png")]
+    plot: Option<PathBuf>,
+    /// Hide the progress bar.
+    #[arg(long, short)]
+    quiet: bool,
+}
+
+pub(crate) fn bench_csv(rows: &[quadmppi::harness::bench::BenchRow]) -> String {
+    let mut s = String::from("backend,path,adapter,device_type,samples,horizon,iters,ms_per_iter_median,ms_per_iter_p90,kernel_ms_median,sample_steps_per_s,peak_rss_mib\n");
+    for r in rows {
+        s.push_str(&format!(
+            "{},{},\"{}\",{},{},{},{},{},{},{},{},{}\n",
+            r.backend,
+            r.path,
+            r.adapter.replace('"', "'"),
+            r.device_type,
+            r.samples,
+            r.horizon,
+            r.iters,
+            r.ms_per_iter_median,
+            r.ms_per_iter_p90,
+            r.kernel_ms_median.map_or(String::new(), |m| format!("{m}")),
+            r.sample_steps_per_s,
+            r.peak_rss_mib.map_or(String::new(), |m| format!("{m:.1}"))
+        ));
+    }
+    s
+}
+
+pub(crate) fn run_bench(args: BenchArgs) -> Result<(), CliError> {
+    use quadmppi::backend::cpu::{CpuBackend, CpuPath};
+    use quadmppi::backend::RolloutBackend;
+    use quadmppi::harness::bench::time_controller_steps;
+    if let Some(f) = &args.csv {
+        check_output_file("--csv", f, None)?;
+    }
+    if let Some(f) = &args.plot {
+        check_output_file("--plot", f, Some("png"))?;
+    }
+    let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
+    // Peak memory per row, not the process's maximum so far (see `RssLedger`).
+    let mut ledger = quadmppi::harness::bench::RssLedger::start();
+    let mut make =
+        |f: &mut dyn FnMut() -> Result<Box<dyn RolloutBackend>, CliError>| match &mut ledger {
+            Some(l) => l.made(f),
+            None => f(),
+        };
+    // Each backend is made once and reused for every K, as the benches do.
+    let mut backends: Vec<(&str, Option<Box<dyn RolloutBackend>>)> = Vec::new();
+    if matches!(args.backend, BenchBackend::Cpu | BenchBackend::All) {
+        let lanes = make(&mut || Ok(Box::new(CpuBackend::with_path(CpuPath::Lanes, threads))))?;
+        backends.push(("lanes", Some(lanes)));
+    }
+    if args.with_scalar {
+        let scalar = make(&mut || Ok(Box::new(CpuBackend::with_path(CpuPath::Scalar, 1))))?;
+        backends.push(("scalar", Some(scalar)));
+    }
+    if matches!(args.backend, BenchBackend::Gpu | BenchBackend::All) {
+        let gpu = make(&mut || {
+            create_backend(BackendChoice::Gpu).map_err(|e| usage(format!("--backend: {e}")))
+        })?;
+        backends.push(("wgsl", Some(gpu)));
+    }
+    let bar = progress_bar(args.samples.len() * backends.len(), args.quiet, "bench");
+    bar.set_style(
+        ProgressStyle::with_template("{prefix:>14} [{bar:40}] {pos}/{len} runs {msg}")
+            .expect("static template")
+            .progress_chars("=> "),
+    );
+    let mut rows = Vec::new();
+    for &k in &args.samples {
+        for (index, (path, slot)) in backends.iter_mut().enumerate() {
+            bar.set_message(format!("{path} K = {k}"));
+            let backend = slot.take().expect("each backend comes back after its run");
+            if let Some(l) = &mut ledger {
+                l.row_starts();
+            }
+            let (mut row, backend) =
+                time_controller_steps(backend, path, k as usize, args.horizon as usize, args.iters)
+                    .map_err(control_failure)?;
+            row.peak_rss_mib = ledger.as_mut().map(|l| l.row_ended(index));
+            *slot = Some(backend);
+            rows.push(row);
+            bar.inc(1);
+        }
+    }
+    bar.finish_and_clear();
+    let mut written = Vec::new();
+    if let Some(f) = &args.csv {
+        write_atomic(f, bench_csv(&rows).as_bytes())
+            .map_err(|e| runtime(format!("--csv {}: {e}", f.display())))?;
+        written.push(f.clone());
+    }
+    if let Some(f) = &args.plot {
+        use quadmppi::harness::report::plot::{line_chart, Axis, Series};
+        let mut series: Vec<Series> = Vec::new();
+        for r in &rows {
+            let label = format!("{} {} ({})", r.backend, r.path, r.adapter);
+            match series.iter_mut().find(|s| s.label == label) {
+                Some(s) => s.points.push((r.samples as f64, r.sample_steps_per_s)),
+                None => series.push(Series {
+                    label,
+                    points: vec![(r.samples as f64, r.sample_steps_per_s)],
+                }),
+            }
+        }
+        line_chart(
+            f,
+            &format!("Controller step throughput, N = {}", args.horizon),
+            "samples K",
+            "sample-steps per second",
+            Axis::Log,
+            Axis::Log,
+            &series,
+        )
+        .map_err(|e| runtime(format!("--plot {e}")))?;
+        written.push(f.clone());
+    }
+    if args.json {
+        println!("{}", serde_json::to_string(&rows).expect("rows serialise"));
+        report_written(&written);
+        return Ok(());
+    }
+    println!(
+        "| backend | path | adapter | K | N | median ms | p90 ms | kernel ms | sample-steps/s | peak RSS |"
+    );
+    println!("|---|---|---|---|---|---|---|---|---|---|");
+    for r in &rows {
+        println!(
+            "| {} | {} | {} | {} | {} | {:.3} | {:.3} | {} | {:.3e} | {} |",
+            r.backend,
+            r.path,
+            r.adapter,
+            r.samples,
+            r.horizon,
+            r.ms_per_iter_median,
+            r.ms_per_iter_p90,
+            r.kernel_ms_median
+                .map_or("-".to_string(), |m| format!("{m:.3}")),
+            r.sample_steps_per_s,
+            r.peak_rss_mib
+                .map_or("-".to_string(), |m| format!("{m:.0} MiB"))
+        );
+    }
+    let ratio = |a: &str, b: &str, k: usize| {
+        let find = |p: &str| {
+            rows.iter()
+                .find(|r| r.path == p && r.samples == k)
+                .map(|r| r.sample_steps_per_s)
+        };
+        Some(find(a)? / find(b)?)
+    };
+    let mut lines = Vec::new();
+    for &k in &args.samples {
+        let k = k as usize;
+        let mut parts = Vec::new();
+        if let Some(r) = ratio("lanes", "wgsl", k) {
+            parts.push(format!("CPU/GPU {r:.2}×"));
+        }
+        if let Some(r) = ratio("lanes", "scalar", k) {
+            parts.push(format!("lanes/scalar {r:.2}×"));
+        }
+        if !parts.is_empty() {
+            lines.push(format!("K = {k}: {}", parts.join(", ")));
+        }
+    }
+    if !lines.is_empty() {
+        println!("\nthroughput ratios: {}", lines.join("; "));
+    }
+    report_written(&written);
+    Ok(())
+}

@@ -1,0 +1,316 @@
+//! `quadmppi fly`: one flight, its summary, and with `--out` its log and pictures.
+
+use super::*;
+
+#[derive(Args)]
+pub(crate) struct FlyArgs {
+    /// A scenario file (TOML) with every parameter of the run; the flags below override it
+    /// [default: none, the --trajectory preset]
+    #[arg(long, value_name = "FILE")]
+    config: Option<PathBuf>,
+    /// The paper preset to fly (its shape and its cost, noise and PID parameters); with
+    /// --config, only the reference shape [default: circle, or the file's shape]
+    #[arg(long, value_enum)]
+    trajectory: Option<Preset>,
+    /// A CSV file of the path to fly instead of the shape: a header naming t,x,y,z (and
+    /// optionally vx,vy,vz and yaw), then one row per point (s, m, m/s, rad); times
+    /// increasing, at most 1 s apart [default: none, the scenario's shape]. Without
+    /// --duration the flight lasts until the file's last time
+    #[arg(long, value_name = "FILE.csv")]
+    reference: Option<PathBuf>,
+    /// A TOML file of `[[obstacles]]` tables (spheres and cylinders, static or moving) that
+    /// replaces the scenario's obstacles [default: the scenario's; none for the presets]
+    #[arg(long, value_name = "FILE")]
+    obstacles: Option<PathBuf>,
+    /// Flight length in seconds [default: the scenario's; 400 for the presets]
+    #[arg(long, value_name = "S", allow_negative_numbers = true, value_parser = positive_number)]
+    duration: Option<f64>,
+    /// Rollouts per control step K [default: the scenario's; 500 for the presets]
+    #[arg(long, value_name = "K", allow_negative_numbers = true, value_parser = clap::value_parser!(u32).range(1..=quadmppi::config::MAX_SAMPLES as i64))]
+    samples: Option<u32>,
+    /// Horizon N in steps of 0.05 s [default: the scenario's; 20 for the presets]
+    #[arg(long, value_name = "N", allow_negative_numbers = true, value_parser = clap::value_parser!(u32).range(1..=quadmppi::config::MAX_HORIZON as i64))]
+    horizon: Option<u32>,
+    /// Noise seed; the same seed gives a bit-identical flight [default: the scenario's; 0
+    /// for the presets]
+    #[arg(long, value_name = "N", allow_negative_numbers = true)]
+    seed: Option<u64>,
+    /// Where the rollouts run [default: the scenario's; auto for the presets]
+    #[arg(long, value_enum)]
+    backend: Option<BackendChoice>,
+    /// Reference scale in metres (the circle's radius) [default: the scenario's; 4 for the
+    /// presets]
+    #[arg(long, value_name = "M", allow_negative_numbers = true, value_parser = positive_number)]
+    scale: Option<f64>,
+    /// Reference altitude in metres [default: the scenario's; 4 for the presets]
+    #[arg(long, value_name = "M", allow_negative_numbers = true, value_parser = finite_number)]
+    altitude: Option<f64>,
+    /// Reference period in seconds (one loop) [default: the scenario's; 5 for the presets]
+    #[arg(long, value_name = "S", allow_negative_numbers = true, value_parser = positive_number)]
+    period: Option<f64>,
+    /// MPPI temperature λ: a positive number, or `auto` to choose it each step for the
+    /// effective sample size --ess-target [default: the scenario's; 0.05 for the paper
+    /// presets, auto for the precise ones]
+    #[arg(long, value_name = "L|auto", allow_negative_numbers = true, value_parser = quadmppi::config::Lambda::parse)]
+    lambda: Option<quadmppi::config::Lambda>,
+    /// With --lambda auto: the effective sample size to aim for, as a fraction of K (at
+    /// least mppi.ess_min_samples) [default: the scenario's; 0.02, 0.01 for
+    /// precise-figure8]
+    #[arg(long, value_name = "F", allow_negative_numbers = true, value_parser = fraction)]
+    ess_target: Option<f64>,
+    /// Correlation of the exploration noise between horizon steps, in [0, 1): 0 is white
+    /// (the paper's), higher is smoother [default: the scenario's; 0 for the paper presets,
+    /// 0.6 for the precise ones]
+    #[arg(long, value_name = "A", allow_negative_numbers = true, value_parser = correlation)]
+    noise_correlation: Option<f64>,
+    /// How costs become weights [default: the scenario's; normalized for the presets]
+    #[arg(long, value_enum)]
+    weighting: Option<WeightingArg>,
+    /// Cost each rollout state against the reference one step earlier (the paper code's lag).
+    #[arg(long)]
+    lagged: bool,
+    /// Use the paper code's altitude-error sign (e = z − z_ref) instead of the paper's.
+    #[arg(long)]
+    code_pid_sign: bool,
+    #[command(flatten)]
+    world: WorldArgs,
+    #[command(flatten)]
+    output: OutputArgs,
+}
+
+/// Flights up to this long (s) always get `flight.gif` with `--out`; longer ones need
+/// `--animate`.
+pub(crate) const ALWAYS_ANIMATE_S: f64 = 20.0;
+
+/// Flies `scenario` on its backend (along `reference` instead of its shape when given),
+/// drawing progress and writing `out` (CSV log, JSON summary, pictures) if asked.
+/// `clear`, when given, is the `--out` directory whose earlier run is removed once the
+/// controller is ready (see [`clear_earlier_run`]); `out` is created after that. Every file
+/// written is appended to `written`.
+pub(crate) fn fly_scenario(
+    scenario: &Scenario,
+    reference: Option<&quadmppi::reference::Reference>,
+    out: Option<&Path>,
+    clear: Option<&Path>,
+    quiet: bool,
+    animate: bool,
+    written: &mut Vec<PathBuf>,
+) -> Result<FlightSummary, CliError> {
+    use quadmppi::harness::report::figures;
+    scenario.validate().map_err(|e| usage(e.to_string()))?;
+    let backend = create_backend(scenario.backend).map_err(|e| usage(format!("--backend: {e}")))?;
+    let mut controller = Controller::new(scenario, backend).map_err(|e| usage(e.to_string()))?;
+    if let Some(r) = reference {
+        controller.set_reference(r.clone());
+    }
+    if let Some(dir) = clear {
+        clear_earlier_run(dir)?;
+    }
+    if let Some(dir) = out {
+        prepare_out_dir(dir)?;
+    }
+    let in_dir = |name: &str| out.map(|d| d.join(name));
+    let file_error = |name: &str, e: &dyn std::fmt::Display| {
+        runtime(format!(
+            "{}: {e}",
+            in_dir(name).unwrap_or_default().display()
+        ))
+    };
+    let mut log = match in_dir("flight.csv") {
+        Some(f) => Some(CsvLog::create(&f).map_err(|e| file_error("flight.csv", &e))?),
+        None => None,
+    };
+    let steps = scenario.steps();
+    let animate = out.is_some() && (animate || scenario.duration_s <= ALWAYS_ANIMATE_S);
+    // Four evenly spaced steps for rollouts.png; every frame's step for the animation.
+    let stills: Vec<usize> = (1..=4).map(|i| i * steps / 5).collect();
+    let top_n = |i: usize| {
+        let wanted = out.is_some()
+            && (stills.contains(&i) || (animate && i % figures::STEPS_PER_FRAME == 0));
+        wanted.then_some(figures::TOP_ROLLOUTS)
+    };
+    let mut records = Vec::with_capacity(if out.is_some() { steps } else { 0 });
+    let bar = progress_bar(steps, quiet, &scenario.name);
+    let (summary, snapshots) =
+        quadmppi::harness::sim::fly_with_snapshots(scenario, &mut controller, top_n, |r| {
+            if let Some(log) = log.as_mut() {
+                log.record(r);
+                records.push(*r);
+            }
+            if r.step % 20 == 0 {
+                bar.set_position(r.step as u64);
+                bar.set_message(format!("err {:.3} m", r.position_error_m));
+            }
+        })
+        .map_err(control_failure)?;
+    bar.finish_and_clear();
+    if let (Some(dir), Some(log)) = (out, log) {
+        log.commit().map_err(|e| file_error("flight.csv", &e))?;
+        written.push(dir.join("flight.csv"));
+        let json = serde_json::to_string_pretty(&summary).expect("summary serialises");
+        write_atomic(&dir.join("summary.json"), json.as_bytes())
+            .map_err(|e| file_error("summary.json", &e))?;
+        written.push(dir.join("summary.json"));
+        let reference = match reference {
+            Some(r) => r.clone(),
+            None => quadmppi::reference::Reference::generate(
+                &scenario.reference,
+                scenario.duration_s,
+                scenario.model.dt_s,
+            ),
+        };
+        figures::tracking(&dir.join("tracking.png"), &records).map_err(runtime)?;
+        figures::path(
+            &dir.join("path.png"),
+            &records,
+            &reference,
+            &scenario.obstacles,
+        )
+        .map_err(runtime)?;
+        figures::controls(&dir.join("controls.png"), &records, &scenario.model).map_err(runtime)?;
+        let still_snaps: Vec<_> = snapshots
+            .iter()
+            .filter(|(i, _)| stills.contains(i))
+            .cloned()
+            .collect();
+        figures::rollouts(
+            &dir.join("rollouts.png"),
+            &still_snaps,
+            &records,
+            &scenario.obstacles,
+        )
+        .map_err(runtime)?;
+        for name in ["tracking.png", "path.png", "controls.png", "rollouts.png"] {
+            written.push(dir.join(name));
+        }
+        if animate {
+            // Encoding takes seconds for a long flight; the bar says it is under way.
+            let frames = figures::gif_frames(records.len());
+            let bar = progress_bar(frames, quiet, "flight.gif");
+            bar.set_style(
+                ProgressStyle::with_template("{prefix:>14} [{bar:40}] {pos}/{len} frames ({eta})")
+                    .expect("static template")
+                    .progress_chars("=> "),
+            );
+            figures::flight_gif(
+                &dir.join("flight.gif"),
+                &records,
+                &snapshots,
+                &reference,
+                &scenario.obstacles,
+                |done| bar.set_position(done as u64),
+            )
+            .map_err(runtime)?;
+            bar.finish_and_clear();
+            written.push(dir.join("flight.gif"));
+        }
+    }
+    Ok(summary)
+}
+
+impl FlyArgs {
+    /// The flags that override one scenario field each, applied to `scenario` (the
+    /// scenario file, the preset, and the reference are chosen before, in [`run_fly`]).
+    fn apply(&self, scenario: &mut Scenario) {
+        if let Some(d) = self.duration {
+            scenario.duration_s = d;
+        }
+        if let Some(b) = self.backend {
+            scenario.backend = b;
+        }
+        if let Some(k) = self.samples {
+            scenario.mppi.samples = k as usize;
+        }
+        if let Some(n) = self.horizon {
+            scenario.mppi.horizon = n as usize;
+        }
+        if let Some(seed) = self.seed {
+            scenario.mppi.seed = seed;
+        }
+        if let Some(s) = self.scale {
+            scenario.reference.scale_m = s;
+        }
+        if let Some(h) = self.altitude {
+            scenario.reference.altitude_m = h;
+        }
+        if let Some(t) = self.period {
+            scenario.reference.period_s = t;
+        }
+        if let Some(l) = self.lambda {
+            scenario.mppi.lambda = l;
+        }
+        if let Some(f) = self.ess_target {
+            scenario.mppi.ess_target = f;
+        }
+        if let Some(a) = self.noise_correlation {
+            scenario.mppi.noise_correlation = a;
+        }
+        if let Some(w) = self.weighting {
+            scenario.mppi.weighting = match w {
+                WeightingArg::Normalized => Weighting::Normalized,
+                WeightingArg::Plain => Weighting::Plain,
+            };
+        }
+        if self.lagged {
+            scenario.cost.time_alignment = TimeAlignment::Lagged;
+        }
+        if self.code_pid_sign {
+            scenario.pid.sign = PidSign::Code;
+        }
+        self.world.apply(&mut scenario.disturbance);
+    }
+}
+
+pub(crate) fn run_fly(args: FlyArgs) -> Result<(), CliError> {
+    let mut scenario = match &args.config {
+        Some(file) => {
+            let mut s =
+                quadmppi::harness::scenario_file::load(file).map_err(|e| usage(e.to_string()))?;
+            if let Some(t) = args.trajectory {
+                s.reference.shape = t.shape();
+            }
+            s
+        }
+        None => args.trajectory.unwrap_or(Preset::Circle).scenario(),
+    };
+    if let Some(file) = &args.obstacles {
+        scenario.obstacles = quadmppi::harness::scenario_file::load_obstacles(file)
+            .map_err(|e| usage(format!("--obstacles: {e}")))?;
+    }
+    let reference = match &args.reference {
+        Some(file) => {
+            let r = quadmppi::reference::Reference::load_csv(file, scenario.model.dt_s)
+                .map_err(|e| usage(format!("--reference: {e}")))?;
+            if args.duration.is_none() {
+                scenario.duration_s = r.end_s();
+            }
+            Some(r)
+        }
+        None => None,
+    };
+    args.apply(&mut scenario);
+    check_animate(&args.output)?;
+    if let Some(dir) = &args.output.out {
+        prepare_out_dir(dir)?;
+    }
+    let mut written = Vec::new();
+    let summary = fly_scenario(
+        &scenario,
+        reference.as_ref(),
+        args.output.out.as_deref(),
+        args.output.out.as_deref(),
+        args.output.quiet,
+        args.output.animate,
+        &mut written,
+    )?;
+    if args.output.json {
+        println!(
+            "{}",
+            serde_json::to_string(&summary).expect("summary serialises")
+        );
+    } else {
+        print!("{}", summary_text(&summary, scenario.obstacles.len()));
+    }
+    report_written(&written);
+    Ok(())
+}

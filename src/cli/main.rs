@@ -1,0 +1,485 @@
+//! The `quadmppi` command line: parses flags, maps them onto the config structs, prints.
+mod adapters;
+mod bench;
+mod fly;
+mod presets;
+mod reproduce;
+mod robustness;
+mod sweep;
+
+use adapters::{run_adapters, AdaptersArgs};
+use bench::{run_bench, BenchArgs};
+use fly::{fly_scenario, run_fly, FlyArgs};
+use presets::{run_presets, PresetsArgs};
+use reproduce::{run_reproduce, ReproduceArgs};
+use robustness::{run_robustness, RobustnessArgs};
+use sweep::{run_sweep, SweepArgs};
+
+use clap::{Args, Parser, Subcommand};
+use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+use quadmppi::backend::{create_backend, BackendChoice};
+use quadmppi::config::{PidSign, Scenario, TimeAlignment};
+use quadmppi::controller::Controller;
+use quadmppi::harness::report::atomic::write_atomic;
+use quadmppi::harness::report::csv_log::CsvLog;
+use quadmppi::harness::report::{metres_after_loop_1, plural, summary_text};
+use quadmppi::harness::sim::FlightSummary;
+use quadmppi::kernels::reduce::Weighting;
+use quadmppi::presets::Preset;
+use std::io::IsTerminal;
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+/// MPPI control of quadrotors: fly the paper's trajectories, reproduce its results.
+#[derive(Parser)]
+#[command(name = "quadmppi", version, about)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Fly one trajectory and report its tracking error.
+    #[command(after_help = AFTER_LOOP_1)]
+    Fly(Box<FlyArgs>),
+    /// Fly the paper's three presets and their precise twins, and compare with its claims.
+    #[command(after_help = AFTER_LOOP_1)]
+    Reproduce(ReproduceArgs),
+    /// List every wgpu adapter and say which one `--backend auto` picks, and why.
+    Adapters(AdaptersArgs),
+    /// Time full controller steps per backend and sample count.
+    Bench(BenchArgs),
+    /// Fly one preset at several sample counts: what scale buys in tracking error.
+    // sweep refuses --animate with a message, so its help does not offer it.
+    #[command(
+        after_help = AFTER_LOOP_1,
+        mut_arg("out", |a| a.help(SWEEP_OUT_HELP)),
+        mut_arg("animate", |a| a.hide(true))
+    )]
+    Sweep(SweepArgs),
+    /// List the presets (the paper's and the precise ones), or print one as a scenario file.
+    Presets(PresetsArgs),
+    /// Fly one preset over a grid of mass error, wind, sensor noise and delay, several seeds each.
+    Robustness(RobustnessArgs),
+}
+
+/// The definition of the "after loop 1" errors, shown under `--help`.
+const AFTER_LOOP_1: &str =
+    "\"After loop 1\": errors measured only over the plant steps after the first \
+reference period (one loop: 5 s for the paper presets), once the vehicle has settled onto \
+the path. A flight shorter than one loop has none and shows n/a (under one loop).";
+
+/// What `sweep --out DIR` writes.
+const SWEEP_OUT_HELP: &str =
+    "Write sweep.md (the table), sweep.json (one flight summary per K) and \
+sweep.png (RMS and max error after loop 1 against K) into this directory";
+
+/// A finite number greater than zero.
+fn positive_number(s: &str) -> Result<f64, String> {
+    number_where(s, |v| v > 0.0, "a positive finite number")
+}
+
+/// Parses `s` as a finite number for which `ok` holds; `what` describes the valid range.
+fn number_where(s: &str, ok: impl Fn(f64) -> bool, what: &str) -> Result<f64, String> {
+    let v: f64 = s.parse().map_err(|_| format!("'{s}' is not a number"))?;
+    if v.is_finite() && ok(v) {
+        Ok(v)
+    } else {
+        Err(format!("must be {what} (got {s})"))
+    }
+}
+
+/// A fraction in (0, 1].
+fn fraction(s: &str) -> Result<f64, String> {
+    number_where(s, |v| v > 0.0 && v <= 1.0, "a fraction in (0, 1]")
+}
+
+/// A correlation in [0, 1).
+fn correlation(s: &str) -> Result<f64, String> {
+    number_where(s, |v| (0.0..1.0).contains(&v), "a number in [0, 1)")
+}
+
+/// A finite number.
+fn finite_number(s: &str) -> Result<f64, String> {
+    number_where(s, |_| true, "a finite number")
+}
+
+#[derive(Args)]
+struct OutputArgs {
+    /// Write the per-step CSV log, the JSON summary and the pictures into this directory
+    /// (reproduce: one folder per preset, and reproduce.json) [default: none, nothing is written]
+    #[arg(long, value_name = "DIR")]
+    out: Option<PathBuf>,
+    /// Print one JSON document on stdout instead of the readable summary.
+    #[arg(long)]
+    json: bool,
+    /// Hide the progress bar.
+    #[arg(long, short)]
+    quiet: bool,
+    /// With --out, also write flight.gif for flights over 20 s (shorter ones always get
+    /// one). Needs --out.
+    #[arg(long)]
+    animate: bool,
+}
+
+/// A fraction in (−0.9, 10].
+fn mass_fraction(s: &str) -> Result<f64, String> {
+    number_where(s, |v| v > -0.9 && v <= 10.0, "a fraction in (-0.9, 10]")
+}
+
+/// A finite number ≥ 0.
+fn non_negative_number(s: &str) -> Result<f64, String> {
+    number_where(s, |v| v >= 0.0, "a non-negative finite number")
+}
+
+/// How the simulated world differs from the controller's model.
+#[derive(Args)]
+struct WorldArgs {
+    /// Plant mass relative to the model: 0.2 flies a plant 20 % heavier than the controller
+    /// believes [default: the scenario's; 0 for the presets]
+    #[arg(long, value_name = "FRACTION", allow_negative_numbers = true, value_parser = mass_fraction)]
+    mass_error: Option<f64>,
+    /// Mean wind speed in m/s (blowing towards +x unless the scenario says otherwise)
+    /// [default: the scenario's; 0 for the presets]
+    #[arg(long, value_name = "M_S", allow_negative_numbers = true, value_parser = non_negative_number)]
+    wind: Option<f64>,
+    /// Gust standard deviation per horizontal axis in m/s (Ornstein–Uhlenbeck, 2 s
+    /// correlation) [default: the scenario's; 0 for the presets]
+    #[arg(long, value_name = "M_S", allow_negative_numbers = true, value_parser = non_negative_number)]
+    gust: Option<f64>,
+    /// Position measurement noise std in metres (velocity 5×/s, attitude 0.5 rad/m, rates
+    /// 2×/s) [default: the scenario's; 0 for the presets]
+    #[arg(long, value_name = "M", allow_negative_numbers = true, value_parser = non_negative_number)]
+    sensor_noise: Option<f64>,
+    /// Control delay in steps of 0.05 s [default: the scenario's; 0 for the presets]
+    #[arg(long, value_name = "STEPS", allow_negative_numbers = true,
+          value_parser = clap::value_parser!(u32).range(0..=quadmppi::config::MAX_DELAY_STEPS as i64))]
+    delay: Option<u32>,
+}
+
+impl WorldArgs {
+    fn apply(&self, d: &mut quadmppi::config::DisturbanceConfig) {
+        if let Some(v) = self.mass_error {
+            d.mass_error = v;
+        }
+        if let Some(v) = self.wind {
+            d.wind_m_s = v;
+        }
+        if let Some(v) = self.gust {
+            d.gust_m_s = v;
+        }
+        if let Some(v) = self.sensor_noise {
+            d.sensor_noise_m = v;
+        }
+        if let Some(v) = self.delay {
+            d.delay_steps = v as usize;
+        }
+    }
+}
+
+#[derive(Clone, Copy, clap::ValueEnum)]
+enum WeightingArg {
+    Normalized,
+    Plain,
+}
+
+/// How a command failed; each maps to one exit code and one line on stderr.
+#[derive(Debug)]
+pub(crate) enum CliError {
+    /// Bad input (a flag, a file, a value out of range): exit code 2.
+    Usage(String),
+    /// The run itself failed (a device error, an unwritable file mid-run): exit code 1.
+    Runtime(String),
+    /// Stopped by Ctrl-C before any output was kept: exit code 130.
+    Interrupted,
+}
+
+impl CliError {
+    /// The process exit code.
+    pub(crate) fn exit_code(&self) -> u8 {
+        match self {
+            CliError::Usage(_) => 2,
+            CliError::Runtime(_) => 1,
+            CliError::Interrupted => 130,
+        }
+    }
+}
+
+impl std::fmt::Display for CliError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            CliError::Usage(m) | CliError::Runtime(m) => f.write_str(m),
+            CliError::Interrupted => f.write_str("interrupted; no output was written"),
+        }
+    }
+}
+
+/// A failed control step: a batch the device cannot hold is bad input (2), the rest a failed run (1).
+fn control_failure(e: quadmppi::controller::ControlError) -> CliError {
+    use quadmppi::backend::BackendError;
+    use quadmppi::controller::ControlError;
+    match e {
+        ControlError::Backend(BackendError::TooLarge(m)) => usage(format!("--samples: {m}")),
+        ControlError::Config(c) => usage(c.to_string()),
+        ControlError::Interrupted => CliError::Interrupted,
+        other => runtime(other.to_string()),
+    }
+}
+
+/// Bad input: [`CliError::Usage`].
+fn usage(message: impl Into<String>) -> CliError {
+    CliError::Usage(message.into())
+}
+
+/// A failed run: [`CliError::Runtime`].
+fn runtime(message: impl Into<String>) -> CliError {
+    CliError::Runtime(message.into())
+}
+
+fn main() -> ExitCode {
+    let cli = match Cli::try_parse() {
+        Ok(cli) => cli,
+        Err(e) => {
+            use clap::error::ErrorKind;
+            if matches!(e.kind(), ErrorKind::DisplayHelp | ErrorKind::DisplayVersion) {
+                print!("{e}");
+                return ExitCode::SUCCESS;
+            }
+            if e.kind() == ErrorKind::DisplayHelpOnMissingArgumentOrSubcommand {
+                eprint!("{e}");
+                return ExitCode::from(2);
+            }
+            let mut line = clap_error_line(&e.to_string());
+            if let Some(tip) = subcommand_tip(&e) {
+                line.push_str(&tip);
+            }
+            eprintln!("{line}");
+            return ExitCode::from(2);
+        }
+    };
+    // Ctrl-C stops the flight at its next step; partial output files are then removed.
+    let _ = ctrlc::set_handler(quadmppi::harness::sim::interrupt);
+    let result = match cli.command {
+        Command::Fly(args) => run_fly(*args),
+        Command::Reproduce(args) => run_reproduce(args),
+        Command::Adapters(args) => run_adapters(args),
+        Command::Bench(args) => run_bench(args),
+        Command::Sweep(args) => run_sweep(args),
+        Command::Presets(args) => run_presets(args),
+        Command::Robustness(args) => run_robustness(args),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e}");
+            ExitCode::from(e.exit_code())
+        }
+    }
+}
+
+/// clap's error on one line: its first line (the flag and the problem), then the values it
+/// lists and its suggestions ("tip: a similar subcommand exists: 'fly'"), without the usage
+/// block, so a mistyped name still gets clap's help.
+fn clap_error_line(text: &str) -> String {
+    let mut lines = text.lines().map(str::trim).filter(|l| !l.is_empty());
+    let mut line = lines
+        .next()
+        .unwrap_or("error: invalid arguments")
+        .to_string();
+    for extra in lines.take_while(|l| !l.starts_with("Usage:") && !l.starts_with("For more")) {
+        line.push_str(if extra.starts_with('[') { " " } else { "; " });
+        line.push_str(extra);
+    }
+    line
+}
+
+/// A suggestion for a mistyped subcommand that clap's own similarity test misses: it
+/// compares letters in place, so a swap of two letters (`fyl`) gets no tip. Any
+/// subcommand within two edits, transpositions counted as one, is suggested.
+fn subcommand_tip(e: &clap::Error) -> Option<String> {
+    use clap::error::{ContextKind, ContextValue, ErrorKind};
+    if e.kind() != ErrorKind::InvalidSubcommand || e.get(ContextKind::SuggestedSubcommand).is_some()
+    {
+        return None;
+    }
+    let Some(ContextValue::String(typed)) = e.get(ContextKind::InvalidSubcommand) else {
+        return None;
+    };
+    let cli = <Cli as clap::CommandFactory>::command();
+    let best = cli
+        .get_subcommands()
+        .map(|c| (edit_distance(typed, c.get_name()), c.get_name().to_string()))
+        .filter(|(d, name)| *d <= 2 && *d < name.len().max(typed.len()) / 2 + 1)
+        .min()?;
+    Some(format!("; tip: a similar subcommand exists: '{}'", best.1))
+}
+
+/// Edits (insert, delete, substitute, swap two neighbours) between `a` and `b`: the
+/// optimal string alignment distance.
+fn edit_distance(a: &str, b: &str) -> usize {
+    let (a, b): (Vec<char>, Vec<char>) = (a.chars().collect(), b.chars().collect());
+    let mut d = vec![vec![0usize; b.len() + 1]; a.len() + 1];
+    for (i, row) in d.iter_mut().enumerate() {
+        row[0] = i;
+    }
+    d[0] = (0..=b.len()).collect();
+    for i in 1..=a.len() {
+        for j in 1..=b.len() {
+            let cost = usize::from(a[i - 1] != b[j - 1]);
+            d[i][j] = (d[i - 1][j] + 1)
+                .min(d[i][j - 1] + 1)
+                .min(d[i - 1][j - 1] + cost);
+            if i > 1 && j > 1 && a[i - 1] == b[j - 2] && a[i - 2] == b[j - 1] {
+                d[i][j] = d[i][j].min(d[i - 2][j - 2] + 1);
+            }
+        }
+    }
+    d[a.len()][b.len()]
+}
+
+/// Creates `dir` and proves it writable, before any flying.
+fn prepare_out_dir(dir: &Path) -> Result<(), CliError> {
+    std::fs::create_dir_all(dir).map_err(|e| {
+        usage(format!(
+            "--out {}: cannot create directory: {e}",
+            dir.display()
+        ))
+    })?;
+    let probe = dir.join(format!(".quadmppi-write-test-{}", std::process::id()));
+    std::fs::write(&probe, b"").map_err(|e| {
+        usage(format!(
+            "--out {}: directory is not writable: {e}",
+            dir.display()
+        ))
+    })?;
+    let _ = std::fs::remove_file(&probe);
+    Ok(())
+}
+
+/// Every file a quadmppi command writes into an `--out` directory. A preset's name is also a
+/// folder that `reproduce` fills with the first seven.
+const OUTPUT_FILES: &[&str] = &[
+    "flight.csv",
+    "summary.json",
+    "tracking.png",
+    "path.png",
+    "controls.png",
+    "rollouts.png",
+    "flight.gif",
+    "reproduce.json",
+    "sweep.json",
+    "sweep.md",
+    "sweep.png",
+    "robustness.csv",
+    "robustness.json",
+];
+
+/// Removes what an earlier run left in `dir`: the files named in [`OUTPUT_FILES`], also
+/// inside the preset folders, and those folders once empty. Without this an old
+/// `flight.gif` would survive beside a new run that writes none. Says on stderr which files
+/// went; files quadmppi does not write are left alone. Called only once the run's input is
+/// known to be good, so bad input never costs the earlier run.
+fn clear_earlier_run(dir: &Path) -> Result<(), CliError> {
+    let mut removed = Vec::new();
+    let mut folders = vec![(dir.to_path_buf(), String::new())];
+    folders.extend(
+        Preset::EVERY
+            .iter()
+            .map(|p| (dir.join(p.name()), format!("{}/", p.name()))),
+    );
+    for (folder, prefix) in &folders {
+        for name in OUTPUT_FILES {
+            let file = folder.join(name);
+            if file.is_file() {
+                std::fs::remove_file(&file).map_err(|e| {
+                    usage(format!(
+                        "--out {}: cannot remove the earlier run's {}: {e}",
+                        dir.display(),
+                        file.display()
+                    ))
+                })?;
+                removed.push(format!("{prefix}{name}"));
+            }
+        }
+        if !prefix.is_empty() {
+            // Fails, and keeps the folder, when it holds anything else.
+            let _ = std::fs::remove_dir(folder);
+        }
+    }
+    if !removed.is_empty() {
+        eprintln!(
+            "removed {} of an earlier run from {}: {}",
+            plural(removed.len() as u64, "file"),
+            dir.display(),
+            removed.join(", ")
+        );
+    }
+    Ok(())
+}
+
+/// Lists the files a run wrote on stderr, one line each.
+fn report_written(files: &[PathBuf]) {
+    for f in files {
+        eprintln!("wrote {}", f.display());
+    }
+}
+
+fn progress_bar(steps: usize, quiet: bool, label: &str) -> ProgressBar {
+    let bar = ProgressBar::new(steps as u64);
+    if quiet || !std::io::stderr().is_terminal() {
+        bar.set_draw_target(ProgressDrawTarget::hidden());
+    } else {
+        bar.set_draw_target(ProgressDrawTarget::stderr());
+        bar.set_style(
+            ProgressStyle::with_template("{prefix:>14} [{bar:40}] {pos}/{len} steps {msg} ({eta})")
+                .expect("static template")
+                .progress_chars("=> "),
+        );
+    }
+    bar.set_prefix(label.to_string());
+    bar
+}
+
+/// `--animate` writes into `--out`; without it there is nowhere to write, so it is refused
+/// rather than silently ignored.
+fn check_animate(output: &OutputArgs) -> Result<(), CliError> {
+    if output.animate && output.out.is_none() {
+        return Err(usage(
+            "--animate needs --out DIR: the animation is written there as flight.gif",
+        ));
+    }
+    Ok(())
+}
+
+/// Checks that `file` can be created (its directory exists and is writable), naming `flag`.
+fn check_output_file(flag: &str, file: &Path, extension: Option<&str>) -> Result<(), CliError> {
+    if let Some(ext) = extension {
+        if file.extension().and_then(|e| e.to_str()) != Some(ext) {
+            return Err(usage(format!(
+                "{flag} {}: must end in .{ext}",
+                file.display()
+            )));
+        }
+    }
+    let dir = match file.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
+        _ => PathBuf::from("."),
+    };
+    if !dir.is_dir() {
+        return Err(usage(format!(
+            "{flag} {}: directory {} does not exist",
+            file.display(),
+            dir.display()
+        )));
+    }
+    let probe = dir.join(format!(".quadmppi-write-test-{}", std::process::id()));
+    std::fs::write(&probe, b"").map_err(|e| {
+        usage(format!(
+            "{flag} {}: directory is not writable: {e}",
+            file.display()
+        ))
+    })?;
+    let _ = std::fs::remove_file(&probe);
+    Ok(())
+}

@@ -1,0 +1,118 @@
+//! `quadmppi robustness`: the disturbance grids.
+
+use super::*;
+
+#[derive(Args)]
+pub(crate) struct RobustnessArgs {
+    /// The paper preset to fly.
+    #[arg(long, value_enum, default_value = "circle")]
+    trajectory: Preset,
+    /// Flight length in seconds per run.
+    #[arg(long, value_name = "S", allow_negative_numbers = true, value_parser = positive_number, default_value = "30")]
+    duration: f64,
+    /// Seeds per disturbance setting.
+    #[arg(long, value_name = "N", default_value = "2", allow_negative_numbers = true,
+          value_parser = clap::value_parser!(u32).range(1..=1000))]
+    seeds: u32,
+    /// Only the undisturbed case and each factor alone (9 settings) instead of all 81.
+    #[arg(long)]
+    axes: bool,
+    /// Where the rollouts run.
+    #[arg(long, value_enum, default_value = "auto")]
+    backend: BackendChoice,
+    /// Writes robustness.csv and robustness.json into this directory.
+    #[arg(long, value_name = "DIR")]
+    out: Option<PathBuf>,
+    /// Print one JSON array instead of the table.
+    #[arg(long)]
+    json: bool,
+    /// Hide the progress bar.
+    #[arg(long, short)]
+    quiet: bool,
+}
+
+pub(crate) fn run_robustness(args: RobustnessArgs) -> Result<(), CliError> {
+    use quadmppi::harness::robustness::{grid, run};
+    if let Some(dir) = &args.out {
+        prepare_out_dir(dir)?;
+    }
+    let mut scenario = args.trajectory.scenario();
+    scenario.duration_s = args.duration;
+    scenario.validate().map_err(|e| usage(e.to_string()))?;
+    if let Some(dir) = &args.out {
+        clear_earlier_run(dir)?;
+    }
+    let cases = grid(args.axes);
+    let seeds = args.seeds as usize;
+    let bar = progress_bar(cases.len() * seeds, args.quiet, "robustness");
+    bar.set_style(
+        ProgressStyle::with_template("{prefix:>14} [{bar:40}] {pos}/{len} flights ({eta})")
+            .expect("static template")
+            .progress_chars("=> "),
+    );
+    let mut backend_error = None;
+    let rows = run(
+        &scenario,
+        &cases,
+        seeds,
+        || create_backend(args.backend).inspect_err(|e| backend_error = Some(e.to_string())),
+        |done| bar.set_position(done as u64),
+    );
+    bar.finish_and_clear();
+    let rows = match (rows, backend_error) {
+        (_, Some(e)) => return Err(usage(format!("--backend: {e}"))),
+        (r, None) => r.map_err(control_failure)?,
+    };
+    let mut csv = String::from("mass_error,wind_m_s,gust_m_s,sensor_noise_m,delay_steps,seeds,rms_position_error_after_first_loop_m,max_position_error_after_first_loop_m,diverged,mean_speed_kmh\n");
+    let mut table = format!(
+        "{} s of {}, {} per setting\n\n| mass | wind (gust) | sensor noise | delay | RMS after loop 1 | max after loop 1 | diverged | mean speed |\n|---|---|---|---|---|---|---|---|\n",
+        args.duration,
+        args.trajectory.name(),
+        plural(seeds as u64, "seed")
+    );
+    for r in &rows {
+        let c = &r.case;
+        csv.push_str(&format!(
+            "{},{},{},{},{},{},{},{},{},{}\n",
+            c.mass_error,
+            c.wind_m_s,
+            c.gust_m_s,
+            c.sensor_noise_m,
+            c.delay_steps,
+            r.seeds,
+            r.rms_position_error_after_first_loop_m,
+            r.max_position_error_after_first_loop_m,
+            r.diverged,
+            r.mean_speed_kmh
+        ));
+        table.push_str(&format!(
+            "| {:+.0} % | {:.0} ({:.0}) m/s | {:.0} cm | {} | {} | {} | {}/{} | {:.1} km/h |\n",
+            c.mass_error * 100.0,
+            c.wind_m_s,
+            c.gust_m_s,
+            c.sensor_noise_m * 100.0,
+            c.delay_steps,
+            metres_after_loop_1(r.rms_position_error_after_first_loop_m),
+            metres_after_loop_1(r.max_position_error_after_first_loop_m),
+            r.diverged,
+            r.seeds,
+            r.mean_speed_kmh
+        ));
+    }
+    if let Some(dir) = &args.out {
+        write_atomic(&dir.join("robustness.csv"), csv.as_bytes())
+            .map_err(|e| runtime(format!("{}: {e}", dir.display())))?;
+        let json = serde_json::to_string_pretty(&rows).expect("rows serialise");
+        write_atomic(&dir.join("robustness.json"), json.as_bytes())
+            .map_err(|e| runtime(format!("{}: {e}", dir.display())))?;
+    }
+    if args.json {
+        println!("{}", serde_json::to_string(&rows).expect("rows serialise"));
+    } else {
+        print!("{table}");
+    }
+    if let Some(dir) = &args.out {
+        report_written(&["robustness.csv", "robustness.json"].map(|n| dir.join(n)));
+    }
+    Ok(())
+}
