@@ -1,9 +1,10 @@
 //! The agile presets: the circle at 90 % of the lateral acceleration the thrust allows, and a
 //! large figure-8 peaking at 44 km/h, fly without diverging and under documented bounds.
 
+#[macro_use]
 mod common;
 
-use quadmppi::backend::{create_backend, BackendChoice, RolloutBackend};
+use quadmppi::backend::RolloutBackend;
 use quadmppi::controller::Controller;
 use quadmppi::scenario_file::load;
 use quadmppi::sim::fly;
@@ -79,12 +80,8 @@ fn fly_both(backend: impl Fn() -> Option<Box<dyn RolloutBackend>>) {
     }
 }
 
-#[test]
-fn the_agile_presets_fly_under_their_bounds_on_the_cpu() {
-    fly_both(|| Some(create_backend(BackendChoice::Cpu).unwrap()));
-}
-
-#[test]
-fn the_agile_presets_fly_under_their_bounds_on_the_gpu() {
-    fly_both(|| common::gpu_backend().map(|g| Box::new(g) as Box<dyn RolloutBackend>));
+backend_tests! {
+    fn the_agile_presets_fly_under_their_bounds(make) {
+        fly_both(make)
+    }
 }
