@@ -787,6 +787,31 @@ mod tests {
     }
 
     #[test]
+    fn between_samples_the_reference_interpolates_and_any_spacing_can_be_read() {
+        let r = Reference::generate(&cfg(Shape::Circle), 2.0, 0.05);
+        // On the grid: the sample itself, bit for bit.
+        assert_eq!(r.state_at(0.5).p, r.samples[10].p);
+        let mid = r.state_at(0.525);
+        let half = (r.samples[10].p + r.samples[11].p) * 0.5;
+        assert!((mid.p - half).norm() < 1e-12, "{:?} vs {half:?}", mid.p);
+        assert!((mid.q.norm() - 1.0).abs() < 1e-12);
+        // Before the start and past the end it holds the first and last samples.
+        assert_eq!(r.state_at(-1.0).p, r.samples[0].p);
+        assert_eq!(r.state_at(99.0).p, r.samples[40].p);
+        // A horizon at another spacing reads state_at; at the grid's own, the packed slice.
+        let mut fine = [[0.0f32; 13]; 5];
+        r.horizon_into(0.5, 0.025, &mut fine);
+        for (j, o) in fine.iter().enumerate() {
+            assert_eq!(*o, r.state_at(0.5 + 0.025 * j as f64).to_f32(), "entry {j}");
+        }
+        let mut same = [[0.0f32; 13]; 5];
+        r.horizon_into(0.5, 0.05, &mut same);
+        let mut slice = [[0.0f32; 13]; 5];
+        r.slice_into(10, &mut slice);
+        assert_eq!(same, slice);
+    }
+
+    #[test]
     fn slices_are_padded_with_the_last_sample() {
         let r = Reference::generate(&cfg(Shape::Circle), 1.0, 0.05);
         let mut out = [[0.0f32; 13]; 5];

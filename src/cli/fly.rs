@@ -257,7 +257,7 @@ impl FlyArgs {
         if self.code_pid_sign {
             scenario.pid.sign = PidSign::Code;
         }
-        self.world.apply(&mut scenario.disturbance);
+        self.world.apply(scenario);
     }
 }
 

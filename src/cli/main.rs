@@ -159,7 +159,9 @@ struct WorldArgs {
 }
 
 impl WorldArgs {
-    fn apply(&self, d: &mut quadmppi::config::DisturbanceConfig) {
+    /// The flags given, each onto its `scenario.disturbance` field.
+    fn apply(&self, scenario: &mut Scenario) {
+        let d = &mut scenario.disturbance;
         if let Some(v) = self.mass_error {
             d.mass_error = v;
         }
