@@ -124,7 +124,7 @@ pub fn recovery_control(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::sim::Plant;
+    use crate::harness::sim::Plant;
 
     #[test]
     fn lost_has_hysteresis() {

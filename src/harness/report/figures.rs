@@ -6,8 +6,8 @@
 use super::plot::{draw_key, key_height, linear_tick, register_font, KeyEntry, KeyMark, COLORS};
 use crate::config::{ModelConfig, ObstacleConfig, ObstacleKind};
 use crate::controller::BatchSnapshot;
+use crate::harness::sim::StepRecord;
 use crate::reference::Reference;
-use crate::sim::StepRecord;
 use plotters::coord::types::RangedCoordf64;
 use plotters::coord::Shift;
 use plotters::prelude::*;
@@ -408,7 +408,7 @@ pub fn path(
             |f: &dyn Fn(&StepRecord) -> (f64, f64)| records.iter().map(f).collect::<Vec<_>>();
         let refp = |f: &dyn Fn(&crate::state::State) -> (f64, f64)| {
             reference
-                .samples
+                .samples()
                 .iter()
                 .take(records.len() + 1)
                 .map(f)
@@ -712,7 +712,7 @@ pub fn flight_gif(
         encoder.set_repeat(gif::Repeat::Infinite).map_err(err)?;
         let refs = one_loop(
             &reference
-                .samples
+                .samples()
                 .iter()
                 .map(|s| (s.p.x, s.p.y))
                 .collect::<Vec<_>>(),
