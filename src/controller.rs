@@ -92,9 +92,9 @@ pub struct Controller {
     reference_slice: Vec<StateF32>,
     /// The control applied at the last step.
     previous_control: ControlF32,
-    /// The MPPI and cost settings the batches' sampling parameters come from.
-    mppi: crate::config::MppiConfig,
-    cost_config: crate::config::CostConfig,
+    /// The sampling parameters packed once from the configuration; each batch takes them
+    /// with its own iteration and previous control.
+    sampling: RolloutParams,
     pid: AltitudePid,
     /// What the controller tracks, sampled each step over the horizon.
     reference: Box<dyn ReferenceSource>,
@@ -170,8 +170,7 @@ impl Controller {
             update: vec![[0.0; 4]; m.horizon],
             reference_slice: vec![[0.0; crate::state::NX]; m.horizon + 1],
             previous_control: [hover, 0.0, 0.0, 0.0],
-            mppi: m.clone(),
-            cost_config: config.cost.clone(),
+            sampling: RolloutParams::from_config(m, &config.cost, 0, [hover, 0.0, 0.0, 0.0]),
             pid: AltitudePid::new(config.pid.clone(), config.model.dt_s),
             reference: Box::new(reference),
             last_batch: None,
@@ -432,11 +431,6 @@ impl Controller {
 
     /// The packed sampling parameters of the next batch.
     pub fn rollout_params(&self) -> RolloutParams {
-        RolloutParams::from_config(
-            &self.mppi,
-            &self.cost_config,
-            self.iteration,
-            self.previous_control,
-        )
+        self.sampling.at_step(self.iteration, self.previous_control)
     }
 }

@@ -180,6 +180,22 @@ pub fn effective_sample_size(sum_w: f64, sum_w2: f64) -> f32 {
     }
 }
 
+/// The two-round search: `round(range)` gives every candidate's sums over the costs for a
+/// range; the first round brackets `ess_target`, the second picks within the bracket. The
+/// one driver of the search for the scalar twin and the lanes.
+pub fn search_temperature(
+    spread: f32,
+    ess_target: f32,
+    mut round: impl FnMut(TemperatureRange) -> TemperatureSums,
+) -> f32 {
+    let bracket = bracket_temperature(
+        &round(FIRST_TEMPERATURE_RANGE),
+        FIRST_TEMPERATURE_RANGE,
+        ess_target,
+    );
+    pick_temperature(&round(bracket), bracket, spread, ess_target)
+}
+
 /// Fills `weights` (normalised to sum 1) from `costs`; non-finite costs get weight 0.
 pub fn softmax_weights(
     costs: &[f32],
@@ -200,17 +216,11 @@ pub fn softmax_weights(
 pub fn auto_softmax_weights(costs: &[f32], ess_target: f32, weights: &mut [f32]) -> WeightStats {
     let range = cost_range(costs);
     let spread = range.1 - range.0;
-    let round = |r: TemperatureRange| {
+    let t = search_temperature(spread, ess_target, |r| {
         let mut sums = [[0.0f64; 2]; TEMPERATURE_CANDIDATES];
         temperature_sums(costs, range.0, spread, r, &mut sums);
         sums
-    };
-    let bracket = bracket_temperature(
-        &round(FIRST_TEMPERATURE_RANGE),
-        FIRST_TEMPERATURE_RANGE,
-        ess_target,
-    );
-    let t = pick_temperature(&round(bracket), bracket, spread, ess_target);
+    });
     weights_at_temperature(costs, range, t as f64, weights)
 }
 

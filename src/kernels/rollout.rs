@@ -65,15 +65,25 @@ impl RolloutParams {
             samples: mppi.samples as u32,
             horizon: mppi.horizon as u32,
             seed: super::rng::seed_key(mppi.seed),
-            iteration: [iteration as u32, (iteration >> 32) as u32],
+            iteration: [0, 0],
             first_step_smoothness: cost.first_step_smoothness as f32,
             noise_correlation: mppi.noise_correlation as f32,
             sigma: mppi.noise_sigma.map(|s| s as f32),
-            previous_control,
+            previous_control: [0.0; 4],
             first_step_noise: mppi.first_step_noise as f32,
             pad0: 0.0,
             pad1: 0.0,
             pad2: 0.0,
+        }
+        .at_step(iteration, previous_control)
+    }
+
+    /// These parameters for control step `iteration`, after `previous_control` was applied.
+    pub fn at_step(self, iteration: u64, previous_control: ControlF32) -> Self {
+        Self {
+            iteration: [iteration as u32, (iteration >> 32) as u32],
+            previous_control,
+            ..self
         }
     }
 

@@ -10,9 +10,8 @@ pub mod lanes;
 use super::{BackendError, BackendInfo, BackendKind, RolloutBackend, RolloutBatch};
 use crate::config::MAX_HORIZON;
 use crate::kernels::reduce::{
-    bracket_temperature, cost_range, pick_temperature, softmax_weights, temperature_sums,
-    weighted_noise_sum, weights_at_temperature, TemperatureRange, TemperatureSums, WeightStats,
-    FIRST_TEMPERATURE_RANGE, TEMPERATURE_CANDIDATES,
+    cost_range, search_temperature, softmax_weights, temperature_sums, weighted_noise_sum,
+    weights_at_temperature, TemperatureRange, TemperatureSums, WeightStats, TEMPERATURE_CANDIDATES,
 };
 use crate::kernels::rollout::{rollout, RolloutParams};
 use crate::state::ControlF32;
@@ -160,10 +159,9 @@ impl CpuBackend {
     fn auto_weights(&mut self, ess_target: f32, parallel: bool) -> WeightStats {
         let range = cost_range(&self.costs);
         let (min, spread) = (range.0, range.1 - range.0);
-        let first = self.temperature_round(min, spread, FIRST_TEMPERATURE_RANGE, parallel);
-        let bracket = bracket_temperature(&first, FIRST_TEMPERATURE_RANGE, ess_target);
-        let second = self.temperature_round(min, spread, bracket, parallel);
-        let t = pick_temperature(&second, bracket, spread, ess_target);
+        let t = search_temperature(spread, ess_target, |r| {
+            self.temperature_round(min, spread, r, parallel)
+        });
         weights_at_temperature(&self.costs, range, t as f64, &mut self.weights)
     }
 
