@@ -75,6 +75,47 @@ impl RolloutBatch<'_> {
     }
 }
 
+/// Checks that a fleet's batches can run as one: at least one vehicle, the same sample
+/// count, horizon, model, cost, weighting and temperature settings for every vehicle (each
+/// keeps its own state, nominal, reference, obstacles, seed stream and previous control),
+/// each batch's lengths as [`RolloutBatch::check_lengths`] asks, and outputs of B·N
+/// updates and B statistics.
+pub fn check_fleet(
+    batches: &[RolloutBatch<'_>],
+    updates_len: usize,
+    stats_len: usize,
+) -> Result<(), BackendError> {
+    let Some(first) = batches.first() else {
+        return Err(BackendError::TooLarge(
+            "a fleet needs at least one vehicle".to_string(),
+        ));
+    };
+    let n = first.rollout.horizon as usize;
+    let b = batches.len();
+    if updates_len != b * n || stats_len != b {
+        return Err(BackendError::TooLarge(format!(
+            "a fleet of {b} vehicles at horizon {n} needs {} updates and {b} statistics (got {updates_len} and {stats_len})",
+            b * n
+        )));
+    }
+    for (v, batch) in batches.iter().enumerate() {
+        batch.check_lengths(n)?;
+        let same = batch.rollout.samples == first.rollout.samples
+            && batch.rollout.horizon == first.rollout.horizon
+            && bytemuck::bytes_of(&batch.dynamics) == bytemuck::bytes_of(&first.dynamics)
+            && bytemuck::bytes_of(&batch.cost) == bytemuck::bytes_of(&first.cost)
+            && batch.weighting == first.weighting
+            && batch.lambda.to_bits() == first.lambda.to_bits()
+            && batch.ess_target.to_bits() == first.ess_target.to_bits();
+        if !same {
+            return Err(BackendError::TooLarge(format!(
+                "vehicle {v} of the fleet differs from vehicle 0 in its sample count, horizon, model, cost or weighting; a fleet shares them"
+            )));
+        }
+    }
+    Ok(())
+}
+
 /// Checks that a costs buffer of `got` matches the last batch's `samples`.
 pub fn check_costs_len(samples: usize, got: usize) -> Result<(), BackendError> {
     if samples == got {
@@ -144,6 +185,26 @@ pub trait RolloutBackend {
         batch: &RolloutBatch<'_>,
         update: &mut [ControlF32],
     ) -> Result<WeightStats, BackendError>;
+
+    /// Runs one batch per vehicle of a fleet (see [`check_fleet`] for what they share),
+    /// writing vehicle b's `Σ_k w_k δu_k` into `updates[b·N .. (b+1)·N]` and its statistics
+    /// into `stats[b]`. Vehicle b's results equal `run_batch` of its batch alone.
+    ///
+    /// The default runs the batches one after another; backends override it to run the
+    /// whole fleet as one job (one submission on the GPU, vehicle × block work on the CPU).
+    fn run_fleet(
+        &mut self,
+        batches: &[RolloutBatch<'_>],
+        updates: &mut [ControlF32],
+        stats: &mut [WeightStats],
+    ) -> Result<(), BackendError> {
+        check_fleet(batches, updates.len(), stats.len())?;
+        let n = batches[0].rollout.horizon as usize;
+        for ((batch, update), s) in batches.iter().zip(updates.chunks_mut(n)).zip(stats) {
+            *s = self.run_batch(batch, update)?;
+        }
+        Ok(())
+    }
 
     /// Copies the costs of the last batch into `out` (length K); for tests and diagnostics.
     fn last_costs(&mut self, out: &mut [f32]) -> Result<(), BackendError>;
