@@ -96,7 +96,7 @@ impl std::fmt::Display for Shape {
 /// `t, t + dt, …`) and for the state at `t` (the altitude PID's and recovery's target).
 /// States are in the crate's frames and units (see the crate docs): p (m, world), q (body
 /// → world), v (m/s, world), ω (rad/s, body).
-pub trait ReferenceSource {
+pub trait ReferenceSource: Send {
     /// The reference state at time `t` (s).
     fn state_at(&self, t: f64) -> State;
 

@@ -173,7 +173,7 @@ pub enum BackendError {
 }
 
 /// One batch of rollouts, reduced to the control update.
-pub trait RolloutBackend {
+pub trait RolloutBackend: Send {
     /// What this backend runs on.
     fn info(&self) -> &BackendInfo;
 
