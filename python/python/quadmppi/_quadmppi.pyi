@@ -1,0 +1,213 @@
+"""Types of the native module ``quadmppi._quadmppi`` (re-exported by ``quadmppi``).
+
+State layout, shape (13,): ``[0:3]`` position (m, world, z up), ``[3:7]`` quaternion
+(w, x, y, z; body to world), ``[7:10]`` velocity (m/s, world), ``[10:13]`` body rates
+(rad/s, body). Control, shape (4,): thrust (N, along body +z), body-rate commands (rad/s).
+"""
+
+import os
+from typing import Any, Literal, Optional, Sequence, Union
+
+import numpy as np
+import numpy.typing as npt
+
+__version__: str
+NX: int
+"""Number of state components, 13."""
+NU: int
+"""Number of control components, 4."""
+STATE_FIELDS: tuple[str, ...]
+"""Names of the 13 state components in order: p.x p.y p.z q.w q.x q.y q.z v.x v.y v.z w.x w.y w.z."""
+CONTROL_FIELDS: tuple[str, ...]
+"""Names of the 4 control components in order: thrust_n wx wy wz."""
+MAX_SAMPLES: int
+"""Most rollouts per step a controller accepts (2**26)."""
+
+PresetName = Literal[
+    "circle",
+    "figure8",
+    "tilted-circle",
+    "precise-circle",
+    "precise-figure8",
+    "precise-tilted-circle",
+]
+BackendName = Literal["auto", "cpu", "gpu"]
+ArrayLike = npt.ArrayLike
+Config = dict[str, Any]
+"""A scenario file's tables as a dict: ``{"mppi": {"samples": 1024}, "cost": {...}}``."""
+
+class StepStats:
+    """How one control step went (``Controller.stats``)."""
+
+    min_cost: float
+    """Smallest rollout cost (NaN when no rollout was finite)."""
+    effective_sample_size: float
+    """Effective sample size of the weights, 1/sum(w^2): between 1 and K (0 when none was finite)."""
+    temperature: float
+    """The temperature lambda the weights used (cost units; chosen each step under ``lambda = "auto"``)."""
+    nonfinite_samples: int
+    """Rollouts whose cost was not finite."""
+    kept_previous_nominal: bool
+    """True when every rollout (or the update) was non-finite and the previous nominal was kept."""
+    recovered: bool
+    """True when the recovery controller's command was applied (``mppi.recovery``)."""
+    safe_action: bool
+    """True when the control came out non-finite and hover thrust with zero rates was applied."""
+    pid_thrust_n: float
+    """The altitude PID's thrust correction (N), before clipping."""
+    step_ms: float
+    """Wall time of the Rust step (ms), without the Python call around it."""
+    def to_dict(self) -> dict[str, Union[float, int, bool]]:
+        """The statistics as a dict with the attributes' names."""
+
+class Controller:
+    """MPPI with the altitude PID, stepped by you.
+
+    Built from one of ``preset`` (a name from ``presets()``), ``config`` (a dict with a
+    scenario file's keys, parsed by the scenario-file parser; ``preset_config(name)`` gives
+    a preset as one) or ``toml`` (a scenario file's path); none is the ``circle`` preset.
+    ``backend``, ``samples``, ``seed`` and ``horizon`` override the scenario's, as
+    ``quadmppi fly``'s flags do. The controller tracks the scenario's reference (for its
+    ``duration_s``, 400 s for the presets) until ``set_reference`` replaces it.
+
+    Thread safety: the controller is behind a lock. ``step`` releases the GIL; a second
+    thread stepping the same controller waits for the first step to end.
+
+    Raises:
+        ValueError: an unknown preset or backend, a config key or value a scenario file
+            would be refused for (the same message, prefixed ``config:``), a K the GPU
+            adapter cannot hold (``samples: ...``), or no GPU for ``backend="gpu"``.
+        TypeError: an argument of the wrong type.
+    """
+
+    def __init__(
+        self,
+        preset: Optional[PresetName] = None,
+        *,
+        config: Optional[Config] = None,
+        toml: Optional[Union[str, os.PathLike[str]]] = None,
+        backend: Optional[BackendName] = None,
+        samples: Optional[int] = None,
+        seed: Optional[int] = None,
+        horizon: Optional[int] = None,
+    ) -> None: ...
+    def step(self, state: ArrayLike, t: float) -> npt.NDArray[np.float64]:
+        """One control step from the measured ``state`` (13,) at time ``t`` (s).
+
+        Call it once per ``dt``. The GIL is released while the rollouts run.
+
+        Returns:
+            The control, shape (4,): thrust (N), body-rate commands (rad/s).
+
+        Raises:
+            ValueError: ``state`` not of shape (13,), a non-finite component
+                (``state[3] (q.w) must be finite (got nan)``), a non-finite ``t``, or a
+                K the GPU adapter cannot hold.
+        """
+    @property
+    def stats(self) -> Optional[StepStats]:
+        """How the last step went; None before the first."""
+    def set_reference(
+        self,
+        times: ArrayLike,
+        positions: ArrayLike,
+        yaw: Optional[ArrayLike] = None,
+        velocities: Optional[ArrayLike] = None,
+    ) -> None:
+        """Tracks the path through ``positions`` (N, 3) (m) at ``times`` (N,) (s), from the next step on.
+
+        ``yaw`` (N,) (rad about world z from +x) defaults to the direction of travel;
+        ``velocities`` (N, 3) (m/s) to central differences of the positions. Resampled
+        every ``dt`` by cubic Hermite segments; past the last point the reference holds it.
+
+        Raises:
+            ValueError: shapes that do not match ``times``, fewer than two points, a
+                non-finite value, times that do not increase, or a gap over 1 s (the
+                message names the point: ``point 2, t_s: times must increase ...``).
+        """
+    def set_obstacles(self, obstacles: Sequence[dict[str, Any]], seen_at_s: float = 0.0) -> None:
+        """Replaces the obstacles the rollouts avoid, from the next step on.
+
+        Each dict has a scenario file's ``[[obstacles]]`` keys: ``kind`` ("sphere" or
+        "cylinder"), ``position_m`` (centre, or a cylinder's base centre, m), ``radius_m``,
+        and optionally ``velocity_m_s`` and ``height_m`` (a cylinder's). Positions are
+        where the obstacles were at ``seen_at_s`` (s, the step clock). At most 64; an empty
+        list removes them all. On an error the previous obstacles stay.
+
+        Raises:
+            ValueError: a key or value a scenario file would be refused for (the same
+                message, prefixed ``obstacles:``), or a non-finite ``seen_at_s``.
+        """
+    def reference_state(self, t: float) -> npt.NDArray[np.float64]:
+        """The reference state (13,) at time ``t`` (s): the start at 0, the target of the error."""
+    @property
+    def nominal(self) -> npt.NDArray[np.float64]:
+        """The nominal control sequence (N, 4) the next step starts from."""
+    @property
+    def iteration(self) -> int:
+        """Control steps taken so far."""
+    @property
+    def dt(self) -> float:
+        """The control period (s)."""
+    @property
+    def samples(self) -> int:
+        """Rollouts per step K."""
+    @property
+    def horizon(self) -> int:
+        """Horizon N (steps of ``dt``)."""
+    @property
+    def backend(self) -> Literal["cpu", "gpu"]:
+        """Where the rollouts run."""
+    @property
+    def adapter(self) -> str:
+        """The adapter (or CPU) the rollouts run on."""
+    @property
+    def scenario(self) -> str:
+        """The scenario's name."""
+    @property
+    def duration(self) -> float:
+        """How long the scenario's reference lasts (s)."""
+
+def fly(
+    preset: Optional[PresetName] = None,
+    *,
+    config: Optional[Config] = None,
+    toml: Optional[Union[str, os.PathLike[str]]] = None,
+    duration: Optional[float] = None,
+    backend: Optional[BackendName] = None,
+    seed: Optional[int] = None,
+    samples: Optional[int] = None,
+    horizon: Optional[int] = None,
+) -> dict[str, Any]:
+    """Flies a scenario with the library's f64 plant; the summary of ``quadmppi fly --json``.
+
+    The scenario comes from ``preset``, ``config`` or ``toml`` as for ``Controller``; the
+    keywords override its fields. Keys include ``rms_position_error_m``,
+    ``max_position_error_m``, ``rms_position_error_after_first_loop_m`` (None under one
+    loop), ``ms_per_step_median``, ``diverged``, ``backend``, ``samples`` and ``seed``.
+    The GIL is released during the flight; it runs to its end (Ctrl-C waits for it).
+    """
+
+def bench(
+    backend: Literal["cpu", "gpu", "all"] = "all",
+    samples: Optional[Union[int, Sequence[int]]] = None,
+    horizon: int = 20,
+    iters: int = 20,
+    with_scalar: bool = False,
+) -> list[dict[str, Any]]:
+    """Times controller steps per backend and K: the rows of ``quadmppi bench --json``.
+
+    ``samples`` defaults to [500, 4096, 65536]. Each row has ``backend``, ``path``
+    (lanes, scalar or wgsl), ``adapter``, ``samples``, ``horizon``, ``iters``,
+    ``ms_per_iter_median``, ``ms_per_iter_p90``, ``sample_steps_per_s``,
+    ``kernel_ms_median`` and ``peak_rss_mib``.
+    """
+
+def adapters() -> dict[str, Any]:
+    """Every wgpu adapter found and what ``backend="auto"`` and ``"gpu"`` pick, and why."""
+
+def presets() -> list[str]:
+    """The built-in presets' names, the paper's three first."""
+
+def preset_config(name: PresetName) -> dict[str, Any]:
+    """A preset as a config dict (every key of its scenario file), to edit and pass as ``config=``."""

@@ -1,0 +1,424 @@
+//! `quadmppi.Controller`: the embeddable controller, one `step(state, t)` per control period,
+//! with the GIL released while it runs.
+
+use crate::convert::{
+    float_array, float_values, shape_text, state_from_py, state_to_array, type_error, value_error,
+};
+use crate::scenario::{scenario_source, Overrides};
+use numpy::{PyArray1, PyUntypedArrayMethods};
+use pyo3::exceptions::PyRuntimeError;
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+use quadmppi::backend::{BackendChoice, BackendError, RolloutBackend};
+use quadmppi::controller::{ControlError, Controller, StepOutput};
+use quadmppi::reference::{PathPoint, Reference};
+use std::path::PathBuf;
+use std::sync::{Mutex, MutexGuard};
+use std::time::Instant;
+
+/// The backend `choice` asks for, built without the GIL; `auto`'s fallback warnings are
+/// collected for Python's `warnings`. `gpu` is checked against K and N here, so a K the
+/// adapter cannot hold is refused before the first step.
+pub fn make_backend(
+    choice: BackendChoice,
+    samples: usize,
+    horizon: usize,
+) -> (Result<Box<dyn RolloutBackend>, BackendError>, Vec<String>) {
+    let mut warnings = Vec::new();
+    let backend = match choice {
+        BackendChoice::Gpu => quadmppi::backend::gpu::GpuBackend::new_best(Default::default())
+            .and_then(|b| {
+                b.check_capacity(samples, horizon)?;
+                Ok(Box::new(b) as Box<dyn RolloutBackend>)
+            }),
+        other => quadmppi::backend::select_backend(other, |w| warnings.push(w.to_string())),
+    };
+    (backend, warnings)
+}
+
+/// Issues each of `warnings` as a Python `RuntimeWarning`.
+pub fn emit_warnings(py: Python<'_>, warnings: &[String]) -> PyResult<()> {
+    for w in warnings {
+        let message = std::ffi::CString::new(w.replace('\0', " ")).expect("no NUL left");
+        PyErr::warn(
+            py,
+            &py.get_type::<pyo3::exceptions::PyRuntimeWarning>(),
+            &message,
+            1,
+        )?;
+    }
+    Ok(())
+}
+
+/// A backend that could not be built, as the CLI words it (`--backend: …`).
+pub fn backend_error(e: BackendError) -> PyErr {
+    match e {
+        BackendError::Device(m) => PyRuntimeError::new_err(format!("backend: GPU error: {m}")),
+        BackendError::TooLarge(m) => value_error(format!("samples: {m}")),
+        other => value_error(format!("backend: {other}")),
+    }
+}
+
+/// A failed step or flight, as the CLI words it: bad input (a batch the device cannot
+/// hold, an invalid value) is a ValueError, a device failure a RuntimeError.
+pub fn control_error(e: ControlError) -> PyErr {
+    match e {
+        ControlError::Backend(BackendError::TooLarge(m)) => value_error(format!("samples: {m}")),
+        ControlError::Backend(other) => PyRuntimeError::new_err(other.to_string()),
+        ControlError::Interrupted => pyo3::exceptions::PyKeyboardInterrupt::new_err("interrupted"),
+        other => value_error(other.to_string()),
+    }
+}
+
+/// How the last control step went (`Controller.stats`).
+#[pyclass(module = "quadmppi", name = "StepStats", frozen, get_all)]
+#[derive(Clone, Debug)]
+pub struct PyStepStats {
+    /// Smallest rollout cost (NaN when no rollout was finite).
+    min_cost: f64,
+    /// Effective sample size of the weights, 1/Σw² (1 ≤ ESS ≤ K; 0 when none was finite).
+    effective_sample_size: f64,
+    /// The temperature λ the weights used (cost units).
+    temperature: f64,
+    /// Rollouts whose cost was not finite.
+    nonfinite_samples: u32,
+    /// True when every rollout (or the update) was non-finite and the previous nominal was
+    /// kept unchanged.
+    kept_previous_nominal: bool,
+    /// True when the recovery controller's command was applied (`mppi.recovery`).
+    recovered: bool,
+    /// True when the control came out non-finite and hover thrust with zero rates was
+    /// applied instead.
+    safe_action: bool,
+    /// The altitude PID's thrust correction (N), before clipping.
+    pid_thrust_n: f64,
+    /// Wall time of the Rust step (rollouts, weighting, PID), milliseconds, without the
+    /// Python call around it.
+    step_ms: f64,
+}
+
+impl PyStepStats {
+    fn of(out: &StepOutput, step_ms: f64) -> Self {
+        let s = &out.stats;
+        Self {
+            min_cost: s.min_cost as f64,
+            effective_sample_size: s.effective_sample_size as f64,
+            temperature: s.temperature as f64,
+            nonfinite_samples: s.nonfinite_samples,
+            kept_previous_nominal: s.kept_previous_nominal,
+            recovered: s.recovered,
+            safe_action: s.safe_action,
+            pid_thrust_n: out.pid_thrust,
+            step_ms,
+        }
+    }
+}
+
+#[pymethods]
+impl PyStepStats {
+    /// The statistics as a dict (the same keys as the attributes).
+    fn to_dict<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let d = PyDict::new(py);
+        d.set_item("min_cost", self.min_cost)?;
+        d.set_item("effective_sample_size", self.effective_sample_size)?;
+        d.set_item("temperature", self.temperature)?;
+        d.set_item("nonfinite_samples", self.nonfinite_samples)?;
+        d.set_item("kept_previous_nominal", self.kept_previous_nominal)?;
+        d.set_item("recovered", self.recovered)?;
+        d.set_item("safe_action", self.safe_action)?;
+        d.set_item("pid_thrust_n", self.pid_thrust_n)?;
+        d.set_item("step_ms", self.step_ms)?;
+        Ok(d)
+    }
+
+    fn __repr__(&self) -> String {
+        let b = |v: bool| if v { "True" } else { "False" };
+        format!(
+            "StepStats(min_cost={}, effective_sample_size={}, temperature={}, nonfinite_samples={}, \
+             kept_previous_nominal={}, recovered={}, safe_action={}, pid_thrust_n={}, step_ms={})",
+            crate::convert::float_text(self.min_cost),
+            crate::convert::float_text(self.effective_sample_size),
+            crate::convert::float_text(self.temperature),
+            self.nonfinite_samples,
+            b(self.kept_previous_nominal),
+            b(self.recovered),
+            b(self.safe_action),
+            crate::convert::float_text(self.pid_thrust_n),
+            crate::convert::float_text(self.step_ms),
+        )
+    }
+}
+
+/// What the lock guards: the controller and what its last step reported.
+struct Inner {
+    controller: Controller,
+    stats: Option<PyStepStats>,
+}
+
+/// MPPI with the altitude PID, built from a preset, a config dict or a scenario file.
+///
+/// Thread safety: the controller sits behind a lock. `step` releases the GIL while it runs,
+/// so other Python threads go on; a second thread that steps the same controller waits for
+/// the first step to finish (the two steps run one after the other, never interleaved).
+#[pyclass(module = "quadmppi", name = "Controller", frozen)]
+pub struct PyController {
+    inner: Mutex<Inner>,
+    scenario: String,
+    backend: String,
+    adapter: String,
+    dt: f64,
+    samples: usize,
+    horizon: usize,
+    duration: f64,
+}
+
+impl PyController {
+    /// Runs `f` on the controller with the GIL released (so waiting for another thread's
+    /// step never blocks Python).
+    fn with_inner<T: Send>(
+        &self,
+        py: Python<'_>,
+        f: impl FnOnce(&mut Inner) -> PyResult<T> + Send,
+    ) -> PyResult<T> {
+        py.detach(|| {
+            let mut guard: MutexGuard<'_, Inner> = self.inner.lock().map_err(|_| {
+                PyRuntimeError::new_err(
+                    "this controller is unusable: an earlier call panicked while holding it",
+                )
+            })?;
+            f(&mut guard)
+        })
+    }
+}
+
+#[pymethods]
+impl PyController {
+    #[new]
+    #[pyo3(signature = (preset=None, *, config=None, toml=None, backend=None, samples=None, seed=None, horizon=None))]
+    #[allow(clippy::too_many_arguments)] // The Python signature: one keyword per option.
+    fn new(
+        py: Python<'_>,
+        preset: Option<&Bound<'_, PyAny>>,
+        config: Option<&Bound<'_, PyAny>>,
+        toml: Option<PathBuf>,
+        backend: Option<&Bound<'_, PyAny>>,
+        samples: Option<&Bound<'_, PyAny>>,
+        seed: Option<&Bound<'_, PyAny>>,
+        horizon: Option<&Bound<'_, PyAny>>,
+    ) -> PyResult<Self> {
+        let mut scenario = scenario_source(preset, config, toml)?;
+        Overrides::parse(backend, samples, horizon, seed, None)?.apply(&mut scenario);
+        scenario
+            .validate()
+            .map_err(|e| value_error(e.to_string()))?;
+        let (backend, warnings) = py.detach(|| {
+            make_backend(
+                scenario.backend,
+                scenario.mppi.samples,
+                scenario.mppi.horizon,
+            )
+        });
+        emit_warnings(py, &warnings)?;
+        let controller =
+            Controller::new(&scenario, backend.map_err(backend_error)?).map_err(control_error)?;
+        let info = controller.backend_info().clone();
+        Ok(Self {
+            scenario: scenario.name.clone(),
+            backend: info.kind.name().to_string(),
+            adapter: info.adapter,
+            dt: controller.dt_s(),
+            samples: scenario.mppi.samples,
+            horizon: scenario.mppi.horizon,
+            duration: scenario.duration_s,
+            inner: Mutex::new(Inner {
+                controller,
+                stats: None,
+            }),
+        })
+    }
+
+    /// One control step from the measured `state` (13,) at time `t` (s, the reference's
+    /// clock); returns the control (4,): thrust (N) and body-rate commands (rad/s).
+    fn step<'py>(
+        &self,
+        py: Python<'py>,
+        state: &Bound<'py, PyAny>,
+        t: f64,
+    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        let measured = state_from_py(state)?;
+        let control = self.with_inner(py, |inner| {
+            let started = Instant::now();
+            let out = inner.controller.step(&measured, t).map_err(control_error)?;
+            let ms = started.elapsed().as_secs_f64() * 1e3;
+            inner.stats = Some(PyStepStats::of(&out, ms));
+            Ok(out.control)
+        })?;
+        Ok(PyArray1::from_slice(py, &control))
+    }
+
+    /// How the last step went, or None before the first.
+    #[getter]
+    fn stats(&self, py: Python<'_>) -> PyResult<Option<PyStepStats>> {
+        self.with_inner(py, |inner| Ok(inner.stats.clone()))
+    }
+
+    /// Tracks the path through `positions` (N, 3) (m, world) at `times` (N,) (s, the step
+    /// clock) from the next step on, with optional `yaw` (N,) (rad) and `velocities` (N, 3)
+    /// (m/s), as `Reference::from_samples` builds it.
+    #[pyo3(signature = (times, positions, yaw=None, velocities=None))]
+    fn set_reference(
+        &self,
+        py: Python<'_>,
+        times: &Bound<'_, PyAny>,
+        positions: &Bound<'_, PyAny>,
+        yaw: Option<&Bound<'_, PyAny>>,
+        velocities: Option<&Bound<'_, PyAny>>,
+    ) -> PyResult<()> {
+        let t = float_array(times, "times")?;
+        if t.ndim() != 1 {
+            return Err(value_error(format!(
+                "times must have shape (N,) (got {})",
+                shape_text(t.shape())
+            )));
+        }
+        let n = t.shape()[0];
+        let rows = |obj: &Bound<'_, PyAny>, what: &str, cols: Option<usize>| {
+            let a = float_array(obj, what)?;
+            let want: Vec<usize> = match cols {
+                Some(c) => vec![n, c],
+                None => vec![n],
+            };
+            if a.shape() != want.as_slice() {
+                return Err(value_error(format!(
+                    "{what} must have shape {}, one row per time (got {})",
+                    shape_text(&want),
+                    shape_text(a.shape())
+                )));
+            }
+            float_values(&a)
+        };
+        let times = float_values(&t)?;
+        let p = rows(positions, "positions", Some(3))?;
+        let yaw = yaw.map(|y| rows(y, "yaw", None)).transpose()?;
+        let v = velocities
+            .map(|v| rows(v, "velocities", Some(3)))
+            .transpose()?;
+        let points: Vec<PathPoint> = (0..n)
+            .map(|i| PathPoint {
+                t_s: times[i],
+                position_m: [p[3 * i], p[3 * i + 1], p[3 * i + 2]],
+                velocity_m_s: v.as_ref().map(|v| [v[3 * i], v[3 * i + 1], v[3 * i + 2]]),
+                yaw_rad: yaw.as_ref().map(|y| y[i]),
+            })
+            .collect();
+        let reference =
+            Reference::from_samples(&points, self.dt).map_err(|e| value_error(e.to_string()))?;
+        self.with_inner(py, |inner| {
+            inner.controller.set_reference(reference);
+            Ok(())
+        })
+    }
+
+    /// Replaces the obstacles the rollouts avoid, from the next step on: a list of dicts
+    /// with a scenario file's `[[obstacles]]` keys (`kind`, `position_m`, `radius_m`, and
+    /// optionally `velocity_m_s` and `height_m`); each `position_m` is where the obstacle was
+    /// at `seen_at_s` (s, the step clock). An empty list removes them all.
+    #[pyo3(signature = (obstacles, seen_at_s=0.0))]
+    fn set_obstacles(
+        &self,
+        py: Python<'_>,
+        obstacles: &Bound<'_, PyAny>,
+        seen_at_s: f64,
+    ) -> PyResult<()> {
+        let parsed = crate::scenario::obstacles_from_list(obstacles)?;
+        self.with_inner(py, |inner| {
+            inner
+                .controller
+                .set_obstacles(&parsed, seen_at_s)
+                .map_err(|e| value_error(e.to_string()))
+        })
+    }
+
+    /// The reference state (13,) at time `t` (s): the plant's start at `t = 0`, and what
+    /// the position error is measured against.
+    fn reference_state<'py>(&self, py: Python<'py>, t: f64) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        if !t.is_finite() {
+            return Err(value_error(format!(
+                "t must be finite (got {})",
+                crate::convert::float_text(t)
+            )));
+        }
+        let s = self.with_inner(py, |inner| Ok(inner.controller.reference().state_at(t)))?;
+        Ok(PyArray1::from_slice(py, &state_to_array(&s)))
+    }
+
+    /// The nominal control sequence (N, 4) the next step starts from.
+    #[getter]
+    fn nominal<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, numpy::PyArray2<f64>>> {
+        let rows = self.with_inner(py, |inner| {
+            Ok(inner
+                .controller
+                .nominal()
+                .iter()
+                .map(|u| u.iter().map(|&c| c as f64).collect::<Vec<f64>>())
+                .collect::<Vec<_>>())
+        })?;
+        numpy::PyArray2::from_vec2(py, &rows).map_err(|e| type_error(e.to_string()))
+    }
+
+    /// Control steps taken so far.
+    #[getter]
+    fn iteration(&self, py: Python<'_>) -> PyResult<u64> {
+        self.with_inner(py, |inner| Ok(inner.controller.iteration()))
+    }
+
+    /// The control period (s): call `step` this often.
+    #[getter]
+    fn dt(&self) -> f64 {
+        self.dt
+    }
+
+    /// Rollouts per step K.
+    #[getter]
+    fn samples(&self) -> usize {
+        self.samples
+    }
+
+    /// Horizon N (steps of `dt`).
+    #[getter]
+    fn horizon(&self) -> usize {
+        self.horizon
+    }
+
+    /// `cpu` or `gpu`.
+    #[getter]
+    fn backend(&self) -> &str {
+        &self.backend
+    }
+
+    /// The adapter (or CPU) the rollouts run on.
+    #[getter]
+    fn adapter(&self) -> &str {
+        &self.adapter
+    }
+
+    /// The scenario's name (a preset's, a config's `name`, or a file's stem).
+    #[getter]
+    fn scenario(&self) -> &str {
+        &self.scenario
+    }
+
+    /// How long the scenario's own reference lasts (s); past it plus a horizon the
+    /// reference holds its last sample. `set_reference` replaces it.
+    #[getter]
+    fn duration(&self) -> f64 {
+        self.duration
+    }
+
+    fn __repr__(&self) -> String {
+        format!(
+            "Controller(scenario='{}', backend='{}', samples={}, horizon={}, dt={})",
+            self.scenario, self.backend, self.samples, self.horizon, self.dt
+        )
+    }
+}
