@@ -163,8 +163,8 @@ def main() -> None:
     late = r["rms_position_error_after_first_loop_m"]
     print(
         f"{args.preset}, K = {r['samples']}, seed {args.seed}, {r['steps']} steps on {r['backend']} (numpy plant): "
-        f"RMS {r['rms_position_error_m']:.4f} m, after loop 1 "
-        + (f"{late:.4f} m" if late is not None else "n/a (under one loop)")
+        f"RMS {r['rms_position_error_m']:.5f} m, after loop 1 "
+        + (f"{late:.5f} m" if late is not None else "n/a (under one loop)")
         + f", max {r['max_position_error_m']:.4f} m; "
         f"Controller.step mean {r['mean_step_ms']:.3f} ms, median {r['median_step_ms']:.3f} ms"
     )
@@ -172,8 +172,8 @@ def main() -> None:
         rust = quadmppi.fly(args.preset, duration=args.duration, seed=args.seed, samples=args.samples, backend=args.backend)
         rust_late = rust["rms_position_error_after_first_loop_m"]
         print(
-            f"quadmppi.fly (Rust plant), same seed: RMS {rust['rms_position_error_m']:.4f} m, after loop 1 "
-            + (f"{rust_late:.4f} m" if rust_late is not None else "n/a (under one loop)")
+            f"quadmppi.fly (Rust plant), same seed: RMS {rust['rms_position_error_m']:.5f} m, after loop 1 "
+            + (f"{rust_late:.5f} m" if rust_late is not None else "n/a (under one loop)")
             + f", max {rust['max_position_error_m']:.4f} m; step median {rust['ms_per_step_median']:.3f} ms"
         )
         ratio = r["rms_position_error_m"] / rust["rms_position_error_m"]

@@ -155,11 +155,25 @@ struct Inner {
     stats: Option<PyStepStats>,
 }
 
-/// MPPI with the altitude PID, built from a preset, a config dict or a scenario file.
+/// MPPI with the altitude PID, stepped by you.
+///
+/// Built from one of `preset` (a name from `quadmppi.presets()`), `config` (a dict with a
+/// scenario file's keys, parsed as a scenario file is; `quadmppi.preset_config(name)` gives
+/// a preset as one) or `toml` (a scenario file's path); none is the `circle` preset.
+/// `backend` ("auto", "cpu" or "gpu"), `samples` (K), `seed` and `horizon` (N) override the
+/// scenario's, as `quadmppi fly`'s flags do. The controller tracks the scenario's reference
+/// (for its `duration_s`, 400 s for the presets) until `set_reference` replaces it.
+///
+/// State (13,): p (m, world, z up), q (w, x, y, z; body to world), v (m/s, world),
+/// omega (rad/s, body). Control (4,): thrust (N), body-rate commands (rad/s).
 ///
 /// Thread safety: the controller sits behind a lock. `step` releases the GIL while it runs,
 /// so other Python threads go on; a second thread that steps the same controller waits for
 /// the first step to finish (the two steps run one after the other, never interleaved).
+///
+/// Raises ValueError for an unknown preset or backend, a config key or value a scenario
+/// file would be refused for (the same message, prefixed `config:`), a K the GPU adapter
+/// cannot hold (`samples: ...`) or no GPU for backend="gpu"; TypeError for a wrong type.
 #[pyclass(module = "quadmppi", name = "Controller", frozen)]
 pub struct PyController {
     inner: Mutex<Inner>,
@@ -239,6 +253,11 @@ impl PyController {
 
     /// One control step from the measured `state` (13,) at time `t` (s, the reference's
     /// clock); returns the control (4,): thrust (N) and body-rate commands (rad/s).
+    ///
+    /// Call it once per `dt`. The GIL is released while the rollouts run; `stats` then says
+    /// how the step went. Raises ValueError for a state not of shape (13,), a non-finite
+    /// component (`state[3] (q.w) must be finite (got nan)`), a non-finite `t`, or a K the
+    /// GPU adapter cannot hold.
     fn step<'py>(
         &self,
         py: Python<'py>,
@@ -265,6 +284,12 @@ impl PyController {
     /// Tracks the path through `positions` (N, 3) (m, world) at `times` (N,) (s, the step
     /// clock) from the next step on, with optional `yaw` (N,) (rad) and `velocities` (N, 3)
     /// (m/s), as `Reference::from_samples` builds it.
+    ///
+    /// Yaw defaults to the direction of travel, velocities to central differences of the
+    /// positions; the path is resampled every `dt` by cubic Hermite segments and held past
+    /// its last point. Raises ValueError for shapes that do not match `times`, fewer than two
+    /// points, a non-finite value, times that do not increase or a gap over 1 s (naming the
+    /// point: `point 2, t_s: times must increase (got 0.5 after 0.5)`).
     #[pyo3(signature = (times, positions, yaw=None, velocities=None))]
     fn set_reference(
         &self,
@@ -323,6 +348,10 @@ impl PyController {
     /// with a scenario file's `[[obstacles]]` keys (`kind`, `position_m`, `radius_m`, and
     /// optionally `velocity_m_s` and `height_m`); each `position_m` is where the obstacle was
     /// at `seen_at_s` (s, the step clock). An empty list removes them all.
+    ///
+    /// At most 64. Raises ValueError for a key or value a scenario file would be refused for
+    /// (the same message, prefixed `obstacles:`) or a non-finite `seen_at_s`; on an error the
+    /// previous obstacles stay.
     #[pyo3(signature = (obstacles, seen_at_s=0.0))]
     fn set_obstacles(
         &self,
