@@ -36,11 +36,14 @@ def python_steps(ctrl: quadmppi.Controller, iters: int) -> tuple[list[float], li
     step = ctrl.step
     for i in range(2):  # warm-up, as `quadmppi bench` does
         step(states[i], i * dt)
-    calls, inner = [], []
+    calls: list[float] = []
+    inner: list[float] = []
     for i in range(2, iters + 2):
         s, t = states[i], i * dt
         calls.append(timeit.timeit(lambda: step(s, t), number=1))
-        inner.append(ctrl.stats.step_ms * 1e-3)
+        stats = ctrl.stats
+        assert stats is not None
+        inner.append(stats.step_ms * 1e-3)
     return calls, inner
 
 
@@ -63,7 +66,11 @@ def main() -> None:
 
     ctrl = quadmppi.Controller("circle", backend="cpu", samples=k, seed=0)
     tiny = quadmppi.Controller("circle", backend="cpu", samples=1, horizon=1, seed=0)
-    rust_medians, py_medians, per_call, tiny_calls, tiny_inner = [], [], [], [], []
+    rust_medians: list[float] = []
+    py_medians: list[float] = []
+    per_call: list[float] = []
+    tiny_calls: list[float] = []
+    tiny_inner: list[float] = []
     for _ in range(args.rounds):
         row = quadmppi.bench(backend="cpu", samples=[k], iters=args.iters)[0]
         rust_medians.append(row["ms_per_iter_median"] * 1e-3)

@@ -84,7 +84,10 @@ fn sample_list(obj: &Bound<'_, PyAny>) -> PyResult<Vec<usize>> {
 
 /// Times full controller steps per backend and K: the same rows as `quadmppi bench --json`.
 #[pyfunction(name = "bench")]
-#[pyo3(signature = (backend="all", samples=None, horizon=None, iters=None, with_scalar=false))]
+#[pyo3(
+    signature = (backend="all", samples=None, horizon=None, iters=None, with_scalar=false),
+    text_signature = "(backend='all', samples=None, horizon=20, iters=20, with_scalar=False)"
+)]
 fn bench_steps<'py>(
     py: Python<'py>,
     backend: &str,

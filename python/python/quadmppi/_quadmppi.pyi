@@ -6,10 +6,26 @@ State layout, shape (13,): ``[0:3]`` position (m, world, z up), ``[3:7]`` quater
 """
 
 import os
-from typing import Any, Literal, Optional, Sequence, Union
+from typing import Any, Literal, Optional, Sequence, Union, final
 
 import numpy as np
 import numpy.typing as npt
+
+__all__ = [
+    "CONTROL_FIELDS",
+    "MAX_SAMPLES",
+    "NU",
+    "NX",
+    "STATE_FIELDS",
+    "Controller",
+    "StepStats",
+    "__version__",
+    "adapters",
+    "bench",
+    "fly",
+    "preset_config",
+    "presets",
+]
 
 __version__: str
 NX: int
@@ -23,19 +39,24 @@ CONTROL_FIELDS: tuple[str, ...]
 MAX_SAMPLES: int
 """Most rollouts per step a controller accepts (2**26)."""
 
-PresetName = Literal[
-    "circle",
-    "figure8",
-    "tilted-circle",
-    "precise-circle",
-    "precise-figure8",
-    "precise-tilted-circle",
+# A preset's or a backend's name; any str is accepted and checked at runtime (ValueError).
+_PresetName = Union[
+    Literal[
+        "circle",
+        "figure8",
+        "tilted-circle",
+        "precise-circle",
+        "precise-figure8",
+        "precise-tilted-circle",
+    ],
+    str,
 ]
-BackendName = Literal["auto", "cpu", "gpu"]
-ArrayLike = npt.ArrayLike
-Config = dict[str, Any]
+_BackendName = Union[Literal["auto", "cpu", "gpu"], str]
+_ArrayLike = npt.ArrayLike
+_Config = dict[str, Any]
 """A scenario file's tables as a dict: ``{"mppi": {"samples": 1024}, "cost": {...}}``."""
 
+@final
 class StepStats:
     """How one control step went (``Controller.stats``)."""
 
@@ -60,6 +81,7 @@ class StepStats:
     def to_dict(self) -> dict[str, Union[float, int, bool]]:
         """The statistics as a dict with the attributes' names."""
 
+@final
 class Controller:
     """MPPI with the altitude PID, stepped by you.
 
@@ -80,18 +102,18 @@ class Controller:
         TypeError: an argument of the wrong type.
     """
 
-    def __init__(
-        self,
-        preset: Optional[PresetName] = None,
+    def __new__(
+        cls,
+        preset: Optional[_PresetName] = None,
         *,
-        config: Optional[Config] = None,
+        config: Optional[_Config] = None,
         toml: Optional[Union[str, os.PathLike[str]]] = None,
-        backend: Optional[BackendName] = None,
+        backend: Optional[_BackendName] = None,
         samples: Optional[int] = None,
         seed: Optional[int] = None,
         horizon: Optional[int] = None,
-    ) -> None: ...
-    def step(self, state: ArrayLike, t: float) -> npt.NDArray[np.float64]:
+    ) -> Controller: ...
+    def step(self, state: _ArrayLike, t: float) -> npt.NDArray[np.float64]:
         """One control step from the measured ``state`` (13,) at time ``t`` (s).
 
         Call it once per ``dt``. The GIL is released while the rollouts run.
@@ -109,10 +131,10 @@ class Controller:
         """How the last step went; None before the first."""
     def set_reference(
         self,
-        times: ArrayLike,
-        positions: ArrayLike,
-        yaw: Optional[ArrayLike] = None,
-        velocities: Optional[ArrayLike] = None,
+        times: _ArrayLike,
+        positions: _ArrayLike,
+        yaw: Optional[_ArrayLike] = None,
+        velocities: Optional[_ArrayLike] = None,
     ) -> None:
         """Tracks the path through ``positions`` (N, 3) (m) at ``times`` (N,) (s), from the next step on.
 
@@ -169,12 +191,12 @@ class Controller:
         """How long the scenario's reference lasts (s)."""
 
 def fly(
-    preset: Optional[PresetName] = None,
+    preset: Optional[_PresetName] = None,
     *,
-    config: Optional[Config] = None,
+    config: Optional[_Config] = None,
     toml: Optional[Union[str, os.PathLike[str]]] = None,
     duration: Optional[float] = None,
-    backend: Optional[BackendName] = None,
+    backend: Optional[_BackendName] = None,
     seed: Optional[int] = None,
     samples: Optional[int] = None,
     horizon: Optional[int] = None,
@@ -189,7 +211,7 @@ def fly(
     """
 
 def bench(
-    backend: Literal["cpu", "gpu", "all"] = "all",
+    backend: Union[Literal["cpu", "gpu", "all"], str] = "all",
     samples: Optional[Union[int, Sequence[int]]] = None,
     horizon: int = 20,
     iters: int = 20,
@@ -209,5 +231,5 @@ def adapters() -> dict[str, Any]:
 def presets() -> list[str]:
     """The built-in presets' names, the paper's three first."""
 
-def preset_config(name: PresetName) -> dict[str, Any]:
+def preset_config(name: _PresetName) -> dict[str, Any]:
     """A preset as a config dict (every key of its scenario file), to edit and pass as ``config=``."""
