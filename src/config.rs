@@ -606,6 +606,12 @@ pub struct ReferenceConfig {
     pub period_s: f64,
     /// What the horizon sees past the flight's end. Default `continue`.
     pub after_end: ReferenceEnd,
+    /// Horizontal shift (m, world x and y) of the whole path, so vehicles of a fleet fly
+    /// side by side. Default [0, 0].
+    pub offset_m: [f64; 2],
+    /// How far along the path (s) the flight starts: the path is sampled at t + phase_s.
+    /// Default 0.
+    pub phase_s: f64,
 }
 
 /// What the controller's horizon sees past the end of a flight.
@@ -628,6 +634,8 @@ impl Default for ReferenceConfig {
             altitude_m: 4.0,
             period_s: 5.0,
             after_end: ReferenceEnd::Continue,
+            offset_m: [0.0, 0.0],
+            phase_s: 0.0,
         }
     }
 }
@@ -638,6 +646,9 @@ impl ReferenceConfig {
         positive("reference.scale_m", self.scale_m)?;
         finite("reference.altitude_m", self.altitude_m)?;
         positive("reference.period_s", self.period_s)?;
+        finite("reference.offset_m[0]", self.offset_m[0])?;
+        finite("reference.offset_m[1]", self.offset_m[1])?;
+        finite("reference.phase_s", self.phase_s)?;
         Ok(())
     }
 }

@@ -75,6 +75,15 @@ pub struct StepOutput {
 /// MPPI over a rollout backend plus the altitude PID.
 pub struct Controller {
     backend: Box<dyn RolloutBackend>,
+    vehicle: VehicleControl,
+    update: Vec<ControlF32>,
+}
+
+/// Everything one vehicle's controller keeps between steps, without the backend: the
+/// nominal sequence, the PID, the reference, the obstacles and the sampling counters. A
+/// [`Controller`] owns one and a backend; a [`crate::fleet::Fleet`] owns many and shares
+/// one backend among them.
+pub(crate) struct VehicleControl {
     dynamics: DynamicsParams,
     cost: CostParams,
     weighting: Weighting,
@@ -88,7 +97,6 @@ pub struct Controller {
     horizon: usize,
     iteration: u64,
     nominal: Vec<ControlF32>,
-    update: Vec<ControlF32>,
     reference_slice: Vec<StateF32>,
     /// The control applied at the last step.
     previous_control: ControlF32,
@@ -103,7 +111,9 @@ pub struct Controller {
     obstacle_configs: Vec<(ObstacleConfig, f64)>,
     obstacles: Vec<crate::kernels::obstacles::Obstacle>,
     dt: f64,
-    /// The last batch's inputs, kept only while [`Controller::record_batches`] is on.
+    /// The measured state of the step in progress, as the kernels read it.
+    measured_f32: StateF32,
+    /// The last batch's inputs, kept only while recording is on.
     last_batch: Option<SavedBatch>,
     record: bool,
 }
@@ -140,21 +150,18 @@ pub struct BatchSnapshot {
     pub reference: Vec<[f32; 3]>,
 }
 
-impl Controller {
-    /// A controller for `config` tracking `reference`, its rollouts on `backend`, its
-    /// nominal sequence at hover and no obstacles. The configuration is validated first;
-    /// the error names the bad field.
-    pub fn from_config(
+impl VehicleControl {
+    /// The state of a controller for `config` tracking `reference`, its nominal at hover
+    /// and no obstacles. The configuration is validated first.
+    pub(crate) fn from_config(
         config: &ControllerConfig,
-        reference: impl ReferenceSource + 'static,
-        backend: Box<dyn RolloutBackend>,
+        reference: Box<dyn ReferenceSource>,
     ) -> Result<Self, ControlError> {
         config.validate()?;
         let m = &config.mppi;
         let hover = config.model.hover_thrust_n() as f32;
         let (lambda, ess_target) = m.kernel_temperature();
         Ok(Self {
-            backend,
             dynamics: config.model.to_kernel(),
             cost: config.cost.to_kernel(config.model.hover_thrust_n()),
             weighting: m.weighting,
@@ -167,27 +174,22 @@ impl Controller {
             horizon: m.horizon,
             iteration: 0,
             nominal: vec![[hover, 0.0, 0.0, 0.0]; m.horizon],
-            update: vec![[0.0; 4]; m.horizon],
             reference_slice: vec![[0.0; crate::state::NX]; m.horizon + 1],
             previous_control: [hover, 0.0, 0.0, 0.0],
             sampling: RolloutParams::from_config(m, &config.cost, 0, [hover, 0.0, 0.0, 0.0]),
             pid: AltitudePid::new(config.pid.clone(), config.model.dt_s),
-            reference: Box::new(reference),
+            reference,
             last_batch: None,
             obstacle_configs: Vec::new(),
             obstacles: Vec::new(),
             dt: config.model.dt_s,
+            measured_f32: [0.0; crate::state::NX],
             record: false,
         })
     }
 
-    /// The harness's constructor: a controller for `scenario` on `backend`, tracking the
-    /// scenario's reference for its whole flight ([`Reference::for_flight`]) with the
-    /// scenario's obstacles. Validates the whole scenario.
-    pub fn new(
-        scenario: &Scenario,
-        backend: Box<dyn RolloutBackend>,
-    ) -> Result<Self, ControlError> {
+    /// The state for `scenario`: its reference for the whole flight and its obstacles.
+    pub(crate) fn for_scenario(scenario: &Scenario) -> Result<Self, ControlError> {
         scenario.validate()?;
         let reference = Reference::for_flight(
             &scenario.reference,
@@ -195,27 +197,20 @@ impl Controller {
             scenario.model.dt_s,
             scenario.mppi.horizon,
         );
-        let mut c = Self::from_config(&scenario.controller_config(), reference, backend)?;
-        c.set_obstacles(&scenario.obstacles, 0.0)?;
-        Ok(c)
+        let mut v = Self::from_config(&scenario.controller_config(), Box::new(reference))?;
+        v.set_obstacles(&scenario.obstacles, 0.0)?;
+        Ok(v)
     }
 
-    /// Replaces the reference the controller tracks (from the next step on).
-    pub fn set_reference(&mut self, reference: impl ReferenceSource + 'static) {
-        self.reference = Box::new(reference);
+    pub(crate) fn set_reference(&mut self, reference: Box<dyn ReferenceSource>) {
+        self.reference = reference;
     }
 
-    /// The reference the controller tracks.
-    pub fn reference(&self) -> &dyn ReferenceSource {
+    pub(crate) fn reference(&self) -> &dyn ReferenceSource {
         self.reference.as_ref()
     }
 
-    /// Replaces the obstacles the rollouts avoid, from the next step on: a sensor's latest
-    /// view between two steps. Each obstacle's `position_m` is where it was at `seen_at_s`
-    /// (s, the clock of [`Controller::step`]); it moves on at `velocity_m_s`. Validated
-    /// as in a scenario file (at most 64, finite positions and velocities, positive
-    /// radius, a cylinder's positive height); on an error the previous obstacles stay.
-    pub fn set_obstacles(
+    pub(crate) fn set_obstacles(
         &mut self,
         obstacles: &[ObstacleConfig],
         seen_at_s: f64,
@@ -233,23 +228,226 @@ impl Controller {
         Ok(())
     }
 
+    pub(crate) fn obstacles(&self) -> &[crate::kernels::obstacles::Obstacle] {
+        &self.obstacles
+    }
+
+    pub(crate) fn dt_s(&self) -> f64 {
+        self.dt
+    }
+
+    pub(crate) fn horizon(&self) -> usize {
+        self.horizon
+    }
+
+    pub(crate) fn nominal(&self) -> &[ControlF32] {
+        &self.nominal
+    }
+
+    pub(crate) fn iteration(&self) -> u64 {
+        self.iteration
+    }
+
+    /// The packed sampling parameters of the next batch.
+    pub(crate) fn rollout_params(&self) -> RolloutParams {
+        self.sampling.at_step(self.iteration, self.previous_control)
+    }
+
+    /// Checks the inputs of a step and samples what its batch reads at `t_s`: the
+    /// reference over the horizon and the obstacles' positions.
+    pub(crate) fn prepare(&mut self, measured: &State, t_s: f64) -> Result<(), ControlError> {
+        if !measured.is_finite() {
+            return Err(ControlError::NonFiniteState(*measured));
+        }
+        if !t_s.is_finite() {
+            return Err(ControlError::NonFiniteTime(t_s));
+        }
+        self.measured_f32 = measured.to_f32();
+        self.reference
+            .horizon_into(t_s, self.dt, &mut self.reference_slice);
+        for (o, (c, seen)) in self.obstacles.iter_mut().zip(&self.obstacle_configs) {
+            *o = c.at(t_s - seen);
+        }
+        Ok(())
+    }
+
+    /// The batch of the step [`VehicleControl::prepare`] began.
+    pub(crate) fn batch(&self) -> RolloutBatch<'_> {
+        RolloutBatch {
+            state: &self.measured_f32,
+            nominal: &self.nominal,
+            reference: &self.reference_slice,
+            obstacles: &self.obstacles,
+            rollout: self.rollout_params(),
+            dynamics: self.dynamics,
+            cost: self.cost,
+            weighting: self.weighting,
+            lambda: self.lambda,
+            ess_target: self.ess_target,
+        }
+    }
+
+    /// Keeps the prepared batch's inputs while recording is on.
+    fn save_batch(&mut self) {
+        if !self.record {
+            return;
+        }
+        let rollout = self.rollout_params();
+        let saved = self.last_batch.get_or_insert_with(|| SavedBatch {
+            state: self.measured_f32,
+            nominal: Vec::new(),
+            reference: Vec::new(),
+            obstacles: Vec::new(),
+            rollout,
+        });
+        saved.state = self.measured_f32;
+        saved.rollout = rollout;
+        saved.nominal.clone_from(&self.nominal);
+        saved.reference.clone_from(&self.reference_slice);
+        saved.obstacles.clone_from(&self.obstacles);
+    }
+
+    /// Ends the step [`VehicleControl::prepare`] began, from the backend's weighting
+    /// statistics and `update` (`Σ_k w_k δu_k` per horizon step): the nominal's update or
+    /// the recovery, the PID, the clip and the shift.
+    pub(crate) fn finish(
+        &mut self,
+        measured: &State,
+        t_s: f64,
+        weights: &WeightStats,
+        update: &[ControlF32],
+    ) -> StepOutput {
+        self.save_batch();
+        let target = self.reference.state_at(t_s);
+        let unusable =
+            weights.all_nonfinite(self.samples) || update.iter().flatten().any(|v| !v.is_finite());
+        // A vehicle far off its path or nearly inverted is flown back by the recovery
+        // controller too: there, a few hundred rollouts can keep choosing worse.
+        self.recovering =
+            self.recovery && crate::recovery::is_lost(measured, &target, self.recovering);
+        let recovered = (unusable || self.recovering) && self.recovery;
+        let kept = unusable && !self.recovery;
+        if !unusable {
+            for (u, du) in self.nominal.iter_mut().zip(update) {
+                for c in 0..4 {
+                    u[c] += du[c];
+                }
+            }
+        }
+        let pid_thrust = self.pid.update(target.p.z, measured.p.z);
+        let mut u = if recovered {
+            let ahead = self.reference.state_at(t_s + self.dt);
+            let accel = (ahead.v - target.v) / self.dt;
+            let r = crate::recovery::recovery_control(measured, &target, &accel, &self.model);
+            let r = [r[0] as f32, r[1] as f32, r[2] as f32, r[3] as f32];
+            // Restart the nominal from the recovery command, so the next step samples
+            // around a sane control instead of the one that failed.
+            self.nominal.fill(r);
+            clip_control(&r, self.previous_control[0], &self.dynamics)
+        } else {
+            let mut u0 = self.nominal[0];
+            u0[0] += pid_thrust as f32;
+            clip_control(&u0, self.previous_control[0], &self.dynamics)
+        };
+        let safe_action = u.iter().any(|v| !v.is_finite());
+        if safe_action {
+            u = [self.cost.hover[0], 0.0, 0.0, 0.0];
+        }
+        self.previous_control = u;
+        self.nominal.rotate_left(1);
+        let last = self.horizon - 1;
+        self.nominal[last] = self.nominal[last.saturating_sub(1)];
+        self.iteration += 1;
+        StepOutput {
+            control: [u[0] as f64, u[1] as f64, u[2] as f64, u[3] as f64],
+            pid_thrust,
+            stats: StepStats {
+                min_cost: weights.min_cost,
+                effective_sample_size: weights.effective_sample_size,
+                nonfinite_samples: weights.nonfinite_samples,
+                kept_previous_nominal: kept,
+                recovered,
+                temperature: weights.temperature,
+                safe_action,
+            },
+        }
+    }
+}
+
+impl Controller {
+    /// A controller for `config` tracking `reference`, its rollouts on `backend`, its
+    /// nominal sequence at hover and no obstacles. The configuration is validated first;
+    /// the error names the bad field.
+    pub fn from_config(
+        config: &ControllerConfig,
+        reference: impl ReferenceSource + 'static,
+        backend: Box<dyn RolloutBackend>,
+    ) -> Result<Self, ControlError> {
+        let vehicle = VehicleControl::from_config(config, Box::new(reference))?;
+        Ok(Self::with_vehicle(vehicle, backend))
+    }
+
+    fn with_vehicle(vehicle: VehicleControl, backend: Box<dyn RolloutBackend>) -> Self {
+        Self {
+            update: vec![[0.0; 4]; vehicle.horizon],
+            vehicle,
+            backend,
+        }
+    }
+
+    /// The harness's constructor: a controller for `scenario` on `backend`, tracking the
+    /// scenario's reference for its whole flight ([`Reference::for_flight`]) with the
+    /// scenario's obstacles. Validates the whole scenario.
+    pub fn new(
+        scenario: &Scenario,
+        backend: Box<dyn RolloutBackend>,
+    ) -> Result<Self, ControlError> {
+        Ok(Self::with_vehicle(
+            VehicleControl::for_scenario(scenario)?,
+            backend,
+        ))
+    }
+
+    /// Replaces the reference the controller tracks (from the next step on).
+    pub fn set_reference(&mut self, reference: impl ReferenceSource + 'static) {
+        self.vehicle.set_reference(Box::new(reference));
+    }
+
+    /// The reference the controller tracks.
+    pub fn reference(&self) -> &dyn ReferenceSource {
+        self.vehicle.reference()
+    }
+
+    /// Replaces the obstacles the rollouts avoid, from the next step on: a sensor's latest
+    /// view between two steps. Each obstacle's `position_m` is where it was at `seen_at_s`
+    /// (s, the clock of [`Controller::step`]); it moves on at `velocity_m_s`. Validated
+    /// as in a scenario file (at most 64, finite positions and velocities, positive
+    /// radius, a cylinder's positive height); on an error the previous obstacles stay.
+    pub fn set_obstacles(
+        &mut self,
+        obstacles: &[ObstacleConfig],
+        seen_at_s: f64,
+    ) -> Result<(), ConfigError> {
+        self.vehicle.set_obstacles(obstacles, seen_at_s)
+    }
+
     /// The obstacles the rollouts avoid, as the kernels read them at the last step.
     pub fn obstacles(&self) -> &[crate::kernels::obstacles::Obstacle] {
-        &self.obstacles
+        self.vehicle.obstacles()
     }
 
     /// The control period (s): call [`Controller::step`] this often.
     pub fn dt_s(&self) -> f64 {
-        self.dt
+        self.vehicle.dt_s()
     }
 
     /// Keeps each batch's inputs (a copy of N controls and N + 1 reference samples per
     /// step) so [`Controller::snapshot`] can replay its rollouts. Off by default, so a
     /// control step does no extra work unless pictures are asked for.
     pub fn record_batches(&mut self, on: bool) {
-        self.record = on;
+        self.vehicle.record = on;
         if !on {
-            self.last_batch = None;
+            self.vehicle.last_batch = None;
         }
     }
 
@@ -257,15 +455,16 @@ impl Controller {
     /// same counters give the same noise), plus the nominal's prediction. `None` unless
     /// [`Controller::record_batches`] was on for that step.
     pub fn snapshot(&mut self, n: usize) -> Result<Option<BatchSnapshot>, ControlError> {
-        let Some(b) = &self.last_batch else {
+        let v = &self.vehicle;
+        let Some(b) = &v.last_batch else {
             return Ok(None);
         };
-        let mut costs = vec![0.0f32; self.samples];
+        let mut costs = vec![0.0f32; v.samples];
         self.backend.last_costs(&mut costs)?;
-        let mut order: Vec<u32> = (0..self.samples as u32).collect();
+        let mut order: Vec<u32> = (0..v.samples as u32).collect();
         order.sort_by(|&a, &c| costs[a as usize].total_cmp(&costs[c as usize]));
         let replay = |sample: u32, rp: &RolloutParams| {
-            let mut positions = Vec::with_capacity(self.horizon);
+            let mut positions = Vec::with_capacity(v.horizon);
             let cost = crate::kernels::rollout::rollout(
                 sample,
                 &b.state,
@@ -273,8 +472,8 @@ impl Controller {
                 &b.reference,
                 &b.obstacles,
                 rp,
-                &self.dynamics,
-                &self.cost,
+                &v.dynamics,
+                &v.cost,
                 |_, x: &StateF32| positions.push([x[0], x[1], x[2]]),
             );
             RolloutTrace {
@@ -320,12 +519,12 @@ impl Controller {
 
     /// The nominal control sequence (N steps).
     pub fn nominal(&self) -> &[ControlF32] {
-        &self.nominal
+        self.vehicle.nominal()
     }
 
     /// Control steps taken so far.
     pub fn iteration(&self) -> u64 {
-        self.iteration
+        self.vehicle.iteration()
     }
 
     /// One control step from the `measured` state at time `t_s` (s, the reference's clock).
@@ -335,102 +534,15 @@ impl Controller {
     /// thrust, clips, and shifts the nominal by one step: call it once per
     /// [`Controller::dt_s`].
     pub fn step(&mut self, measured: &State, t_s: f64) -> Result<StepOutput, ControlError> {
-        if !measured.is_finite() {
-            return Err(ControlError::NonFiniteState(*measured));
-        }
-        if !t_s.is_finite() {
-            return Err(ControlError::NonFiniteTime(t_s));
-        }
-        let x = measured.to_f32();
-        self.reference
-            .horizon_into(t_s, self.dt, &mut self.reference_slice);
-        let target = self.reference.state_at(t_s);
-        for (o, (c, seen)) in self.obstacles.iter_mut().zip(&self.obstacle_configs) {
-            *o = c.at(t_s - seen);
-        }
-        let batch = RolloutBatch {
-            state: &x,
-            nominal: &self.nominal,
-            reference: &self.reference_slice,
-            obstacles: &self.obstacles,
-            rollout: self.rollout_params(),
-            dynamics: self.dynamics,
-            cost: self.cost,
-            weighting: self.weighting,
-            lambda: self.lambda,
-            ess_target: self.ess_target,
-        };
-        let weights: WeightStats = self.backend.run_batch(&batch, &mut self.update)?;
-        if self.record {
-            let saved = self.last_batch.get_or_insert_with(|| SavedBatch {
-                state: x,
-                nominal: Vec::new(),
-                reference: Vec::new(),
-                obstacles: Vec::new(),
-                rollout: batch.rollout,
-            });
-            saved.state = x;
-            saved.rollout = batch.rollout;
-            saved.nominal.clone_from(&self.nominal);
-            saved.reference.clone_from(&self.reference_slice);
-            saved.obstacles.clone_from(&self.obstacles);
-        }
-        let unusable = weights.all_nonfinite(self.samples)
-            || self.update.iter().flatten().any(|v| !v.is_finite());
-        // A vehicle far off its path or nearly inverted is flown back by the recovery
-        // controller too: there, a few hundred rollouts can keep choosing worse.
-        self.recovering =
-            self.recovery && crate::recovery::is_lost(measured, &target, self.recovering);
-        let recovered = (unusable || self.recovering) && self.recovery;
-        let kept = unusable && !self.recovery;
-        if !unusable {
-            for (u, du) in self.nominal.iter_mut().zip(&self.update) {
-                for c in 0..4 {
-                    u[c] += du[c];
-                }
-            }
-        }
-        let pid_thrust = self.pid.update(target.p.z, measured.p.z);
-        let mut u = if recovered {
-            let ahead = self.reference.state_at(t_s + self.dt);
-            let accel = (ahead.v - target.v) / self.dt;
-            let r = crate::recovery::recovery_control(measured, &target, &accel, &self.model);
-            let r = [r[0] as f32, r[1] as f32, r[2] as f32, r[3] as f32];
-            // Restart the nominal from the recovery command, so the next step samples
-            // around a sane control instead of the one that failed.
-            self.nominal.fill(r);
-            clip_control(&r, self.previous_control[0], &self.dynamics)
-        } else {
-            let mut u0 = self.nominal[0];
-            u0[0] += pid_thrust as f32;
-            clip_control(&u0, self.previous_control[0], &self.dynamics)
-        };
-        let safe_action = u.iter().any(|v| !v.is_finite());
-        if safe_action {
-            u = [self.cost.hover[0], 0.0, 0.0, 0.0];
-        }
-        self.previous_control = u;
-        self.nominal.rotate_left(1);
-        let last = self.horizon - 1;
-        self.nominal[last] = self.nominal[last.saturating_sub(1)];
-        self.iteration += 1;
-        Ok(StepOutput {
-            control: [u[0] as f64, u[1] as f64, u[2] as f64, u[3] as f64],
-            pid_thrust,
-            stats: StepStats {
-                min_cost: weights.min_cost,
-                effective_sample_size: weights.effective_sample_size,
-                nonfinite_samples: weights.nonfinite_samples,
-                kept_previous_nominal: kept,
-                recovered,
-                temperature: weights.temperature,
-                safe_action,
-            },
-        })
+        self.vehicle.prepare(measured, t_s)?;
+        let weights = self
+            .backend
+            .run_batch(&self.vehicle.batch(), &mut self.update)?;
+        Ok(self.vehicle.finish(measured, t_s, &weights, &self.update))
     }
 
     /// The packed sampling parameters of the next batch.
     pub fn rollout_params(&self) -> RolloutParams {
-        self.sampling.at_step(self.iteration, self.previous_control)
+        self.vehicle.rollout_params()
     }
 }

@@ -80,6 +80,7 @@
 pub mod backend;
 pub mod config;
 pub mod controller;
+pub mod fleet;
 pub mod kernels;
 pub mod pid;
 pub mod presets;

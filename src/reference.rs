@@ -47,6 +47,17 @@ impl Shape {
 
     /// Position (m) and velocity (m/s) at time `t` (s).
     pub fn position_velocity(self, cfg: &ReferenceConfig, t: f64) -> (Vector3<f64>, Vector3<f64>) {
+        let (mut p, v) = self.centred(cfg, t + cfg.phase_s);
+        // Skipped at zero so a path without an offset keeps its exact floats (−0.0 too).
+        if cfg.offset_m != [0.0, 0.0] {
+            p.x += cfg.offset_m[0];
+            p.y += cfg.offset_m[1];
+        }
+        (p, v)
+    }
+
+    /// The shape around the world's vertical axis at `t`, before `offset_m`.
+    fn centred(self, cfg: &ReferenceConfig, t: f64) -> (Vector3<f64>, Vector3<f64>) {
         let s = cfg.scale_m;
         let h = cfg.altitude_m;
         let w = std::f64::consts::TAU / cfg.period_s;

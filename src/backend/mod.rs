@@ -116,6 +116,23 @@ pub fn check_fleet(
     Ok(())
 }
 
+/// A fleet's batches run one after another through [`RolloutBackend::run_batch`], as
+/// separate controllers on one backend would run them: the default of
+/// [`RolloutBackend::run_fleet`] and the baseline a batched fleet is measured against.
+pub fn run_one_by_one<B: RolloutBackend + ?Sized>(
+    backend: &mut B,
+    batches: &[RolloutBatch<'_>],
+    updates: &mut [ControlF32],
+    stats: &mut [WeightStats],
+) -> Result<(), BackendError> {
+    check_fleet(batches, updates.len(), stats.len())?;
+    let n = batches[0].rollout.horizon as usize;
+    for ((batch, update), s) in batches.iter().zip(updates.chunks_mut(n)).zip(stats) {
+        *s = backend.run_batch(batch, update)?;
+    }
+    Ok(())
+}
+
 /// Checks that a costs buffer of `got` matches the last batch's `samples`.
 pub fn check_costs_len(samples: usize, got: usize) -> Result<(), BackendError> {
     if samples == got {
@@ -198,12 +215,7 @@ pub trait RolloutBackend: Send {
         updates: &mut [ControlF32],
         stats: &mut [WeightStats],
     ) -> Result<(), BackendError> {
-        check_fleet(batches, updates.len(), stats.len())?;
-        let n = batches[0].rollout.horizon as usize;
-        for ((batch, update), s) in batches.iter().zip(updates.chunks_mut(n)).zip(stats) {
-            *s = self.run_batch(batch, update)?;
-        }
-        Ok(())
+        run_one_by_one(self, batches, updates, stats)
     }
 
     /// Copies the costs of the last batch into `out` (length K); for tests and diagnostics.

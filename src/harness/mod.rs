@@ -1,5 +1,5 @@
 //! The experiment harness around the controller: the f64 plant and the closed loop
-//! ([`sim`]), the simulated world's disturbances ([`disturbance`]), scenario files
+//! ([`sim`]), fleets flown in lockstep ([`fleet`](mod@fleet)), the simulated world's disturbances ([`disturbance`]), scenario files
 //! ([`scenario_file`]), timing ([`bench`](mod@bench)), the robustness grids ([`robustness`]) and the
 //! reports, logs and figures ([`report`]).
 //!
@@ -7,6 +7,7 @@
 
 pub mod bench;
 pub mod disturbance;
+pub mod fleet;
 pub mod report;
 pub mod robustness;
 pub mod scenario_file;

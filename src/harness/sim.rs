@@ -1,7 +1,8 @@
 //! The closed loop: the f64 plant, the controller, the reference, and the flight's record.
 
 use crate::config::{ModelConfig, Scenario};
-use crate::controller::{ControlError, Controller, StepStats};
+use crate::controller::{ControlError, Controller, StepOutput, StepStats};
+use crate::reference::ReferenceSource;
 use crate::state::State;
 use nalgebra::{Quaternion, Vector3};
 use serde::Serialize;
@@ -280,71 +281,131 @@ pub fn fly_with_snapshots(
 > {
     let mut snapshots = Vec::new();
     scenario.validate()?;
-    let dt = scenario.model.dt_s;
-    let steps = scenario.steps();
-    let hover = [scenario.model.hover_thrust_n(), 0.0, 0.0, 0.0];
-    let mut world = crate::harness::disturbance::World::new(
-        &scenario.disturbance,
-        dt,
-        scenario.mppi.seed,
-        hover,
-    );
-    let mut plant = Plant::new(
-        crate::harness::disturbance::plant_model(&scenario.model, &scenario.disturbance),
-        controller.reference().state_at(0.0),
-    );
-    let mut metrics = FlightMetrics::new(scenario);
-    let mut diverged = false;
+    let mut flight = Flight::new(scenario, controller.reference().state_at(0.0));
     let started = Instant::now();
-    for i in 0..steps {
+    for i in 0..flight.steps {
         if interrupted() {
             return Err(ControlError::Interrupted);
         }
         let wanted = top_n(i);
         controller.record_batches(wanted.is_some());
         let t0 = Instant::now();
-        let v_before = plant.state.v;
-        let measured = world.measure(&plant.state);
-        let out = controller.step(&measured, i as f64 * dt)?;
+        let measured = flight.measure();
+        let out = controller.step(&measured, i as f64 * flight.dt)?;
         let ms = t0.elapsed().as_secs_f64() * 1e3;
         if let Some(n) = wanted {
             if let Some(snap) = controller.snapshot(n)? {
                 snapshots.push((i, snap));
             }
         }
-        let command = world.delay(out.control);
-        let wind = world.wind();
-        let applied = plant.step_in_wind(command, &wind);
-        let t = (i + 1) as f64 * dt;
-        let r = controller.reference().state_at(t);
-        let record = StepRecord {
-            step: i,
-            t,
-            state: plant.state,
-            reference: r,
-            control: applied,
-            position_error_m: (plant.state.p - r.p).norm(),
-            stats: out.stats,
-            control_ms: ms,
-        };
-        metrics.observe(&record, out.control, v_before);
+        let record = flight.advance(i, &out, ms, controller.reference());
         observe(&record);
-        let err = record.position_error_m;
-        if !err.is_finite() || err > scenario.divergence_threshold_m {
-            diverged = true;
+        if flight.diverged {
             break;
         }
     }
-    let wall_time_s = started.elapsed().as_secs_f64();
-    let summary = metrics.finish(
+    let summary = flight.finish(
         controller.reference().name(),
         controller.backend_info(),
-        plant.nonfinite_steps,
-        diverged,
-        wall_time_s,
+        started.elapsed().as_secs_f64(),
     );
     controller.record_batches(false);
     Ok((summary, snapshots))
+}
+
+/// One vehicle's flight in progress: its disturbed world, its plant and its running
+/// totals; [`fly`] runs one, [`crate::harness::fleet::fly_fleet`] many in lockstep.
+pub(crate) struct Flight {
+    world: crate::harness::disturbance::World,
+    plant: Plant,
+    metrics: FlightMetrics,
+    /// The velocity before the step in progress (m/s).
+    v_before: Vector3<f64>,
+    threshold_m: f64,
+    /// The control period (s).
+    pub(crate) dt: f64,
+    /// Plant steps the scenario asks for.
+    pub(crate) steps: usize,
+    /// True once the error passed the divergence threshold; the flight then stops.
+    pub(crate) diverged: bool,
+}
+
+impl Flight {
+    /// A flight of `scenario` whose plant starts at `start` (the reference at t = 0).
+    pub(crate) fn new(scenario: &Scenario, start: State) -> Self {
+        let dt = scenario.model.dt_s;
+        let hover = [scenario.model.hover_thrust_n(), 0.0, 0.0, 0.0];
+        Self {
+            world: crate::harness::disturbance::World::new(
+                &scenario.disturbance,
+                dt,
+                scenario.mppi.seed,
+                hover,
+            ),
+            plant: Plant::new(
+                crate::harness::disturbance::plant_model(&scenario.model, &scenario.disturbance),
+                start,
+            ),
+            metrics: FlightMetrics::new(scenario),
+            v_before: Vector3::zeros(),
+            threshold_m: scenario.divergence_threshold_m,
+            dt,
+            steps: scenario.steps(),
+            diverged: false,
+        }
+    }
+
+    /// The state the controller measures before the next step (with sensor noise).
+    pub(crate) fn measure(&mut self) -> State {
+        self.v_before = self.plant.state.v;
+        self.world.measure(&self.plant.state)
+    }
+
+    /// Applies step `i`'s control (after any delay, in the wind) and records the step;
+    /// `control_ms` is the wall time of the control step.
+    pub(crate) fn advance(
+        &mut self,
+        i: usize,
+        out: &StepOutput,
+        control_ms: f64,
+        reference: &dyn ReferenceSource,
+    ) -> StepRecord {
+        let command = self.world.delay(out.control);
+        let wind = self.world.wind();
+        let applied = self.plant.step_in_wind(command, &wind);
+        let t = (i + 1) as f64 * self.dt;
+        let r = reference.state_at(t);
+        let record = StepRecord {
+            step: i,
+            t,
+            state: self.plant.state,
+            reference: r,
+            control: applied,
+            position_error_m: (self.plant.state.p - r.p).norm(),
+            stats: out.stats,
+            control_ms,
+        };
+        self.metrics.observe(&record, out.control, self.v_before);
+        let err = record.position_error_m;
+        self.diverged = !err.is_finite() || err > self.threshold_m;
+        record
+    }
+
+    /// The flight's summary.
+    pub(crate) fn finish(
+        self,
+        trajectory: String,
+        info: &crate::backend::BackendInfo,
+        wall_time_s: f64,
+    ) -> FlightSummary {
+        self.metrics.finish(
+            trajectory,
+            info,
+            self.plant.nonfinite_steps,
+            self.diverged,
+            wall_time_s,
+        )
+    }
 }
 
 /// A flight's running totals, fed one plant step at a time ([`FlightMetrics::observe`])

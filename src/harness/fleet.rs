@@ -1,0 +1,200 @@
+//! Flying a fleet: B scenarios in lockstep over one [`Fleet`], each vehicle with its own
+//! plant, disturbed world and totals; and the fleets `quadmppi fleet` builds.
+
+use crate::config::Scenario;
+use crate::controller::ControlError;
+use crate::controller::{StepOutput, StepStats};
+use crate::fleet::{Fleet, FleetError};
+use crate::harness::sim::{interrupted, quantile, Flight, FlightSummary, StepRecord};
+use crate::reference::Shape;
+use serde::Serialize;
+use std::time::Instant;
+
+/// How a fleet's flight went: the fleet's step times and each vehicle's own summary.
+#[derive(Clone, Debug, Serialize)]
+pub struct FleetSummary {
+    /// Vehicles flown.
+    pub vehicles: usize,
+    /// `cpu` or `gpu`.
+    pub backend: String,
+    /// The adapter (or CPU) the rollouts ran on.
+    pub adapter: String,
+    /// True when each step ran the whole fleet as one job; false for the one-by-one
+    /// baseline (`--separate`).
+    pub batched: bool,
+    /// Rollouts per vehicle and step K.
+    pub samples: usize,
+    /// Horizon N.
+    pub horizon: usize,
+    /// Fleet steps taken (the longest flight's plant steps).
+    pub steps: usize,
+    /// Median wall time of one fleet step, every active vehicle's rollouts, weighting and
+    /// PID together (ms).
+    pub ms_per_step_median: f64,
+    /// 99th percentile of the same (ms).
+    pub ms_per_step_p99: f64,
+    /// Sample-steps per second of the fleet: active vehicles × K × N over each step's wall
+    /// time, summed over the steps and divided by their total time.
+    pub sample_steps_per_s: f64,
+    /// Wall time of the whole fleet flight (s), plants included.
+    pub wall_time_s: f64,
+    /// Vehicles whose flight diverged.
+    pub diverged: usize,
+    /// Mean over vehicles of the RMS position error (m).
+    pub mean_rms_position_error_m: f64,
+    /// Largest RMS position error of any vehicle (m).
+    pub worst_rms_position_error_m: f64,
+    /// Largest position error of any vehicle (m).
+    pub worst_max_position_error_m: f64,
+    /// Mean over vehicles of the RMS error after loop 1 (m; NaN when a flight is under
+    /// one loop).
+    pub mean_rms_position_error_after_first_loop_m: f64,
+    /// Largest RMS error after loop 1 of any vehicle (m).
+    pub worst_rms_position_error_after_first_loop_m: f64,
+    /// Each vehicle's flight, in fleet order. Its `ms_per_step_*` are the fleet's step
+    /// times, which all vehicles share, and its `wall_time_s` the fleet's.
+    pub flights: Vec<FlightSummary>,
+}
+
+/// Flies `scenarios[b]` as vehicle b of `fleet` (built by [`Fleet::from_scenarios`] from
+/// the same scenarios), all in lockstep, calling `observe(b, record)` after each vehicle's
+/// plant step. A vehicle stops at the end of its own duration or when it diverges; the
+/// others fly on. Vehicle b's flight equals [`crate::harness::sim::fly`] of `scenarios[b]`
+/// alone, but for the wall times.
+pub fn fly_fleet(
+    scenarios: &[Scenario],
+    fleet: &mut Fleet,
+    mut observe: impl FnMut(usize, &StepRecord),
+) -> Result<FleetSummary, FleetError> {
+    let b = scenarios.len();
+    if b != fleet.len() {
+        return Err(FleetError {
+            vehicle: None,
+            error: Box::new(ControlError::Config(crate::config::ConfigError {
+                field: format!("{b} scenarios"),
+                reason: format!("were given for a fleet of {}", fleet.len()),
+            })),
+        });
+    }
+    let dt = fleet.dt_s();
+    let mut flights: Vec<Flight> = scenarios
+        .iter()
+        .enumerate()
+        .map(|(v, s)| Flight::new(s, fleet.reference(v).state_at(0.0)))
+        .collect();
+    for (v, f) in flights.iter().enumerate() {
+        fleet.set_active(v, f.steps > 0);
+    }
+    let idle = StepOutput {
+        control: [0.0; 4],
+        pid_thrust: 0.0,
+        stats: StepStats::default(),
+    };
+    let mut measured = vec![crate::state::State::hover_at(nalgebra::Vector3::zeros()); b];
+    let mut out = vec![idle; b];
+    let mut step_ms = Vec::new();
+    let (mut sample_steps, mut busy_s) = (0.0f64, 0.0f64);
+    let per_vehicle = (scenarios[0].mppi.samples * scenarios[0].mppi.horizon) as f64;
+    let started = Instant::now();
+    let longest = flights.iter().map(|f| f.steps).max().unwrap_or(0);
+    for i in 0..longest {
+        if interrupted() {
+            return Err(FleetError {
+                vehicle: None,
+                error: Box::new(ControlError::Interrupted),
+            });
+        }
+        let active: Vec<usize> = (0..b).filter(|&v| fleet.is_active(v)).collect();
+        if active.is_empty() {
+            break;
+        }
+        let t0 = Instant::now();
+        for &v in &active {
+            measured[v] = flights[v].measure();
+        }
+        fleet.step(&measured, i as f64 * dt, &mut out)?;
+        let elapsed = t0.elapsed().as_secs_f64();
+        let ms = elapsed * 1e3;
+        step_ms.push(ms);
+        sample_steps += active.len() as f64 * per_vehicle;
+        busy_s += elapsed;
+        for &v in &active {
+            let record = flights[v].advance(i, &out[v], ms, fleet.reference(v));
+            observe(v, &record);
+            if flights[v].diverged || i + 1 >= flights[v].steps {
+                fleet.set_active(v, false);
+            }
+        }
+    }
+    let wall_time_s = started.elapsed().as_secs_f64();
+    let info = fleet.backend_info().clone();
+    let summaries: Vec<FlightSummary> = flights
+        .into_iter()
+        .enumerate()
+        .map(|(v, f)| f.finish(fleet.reference(v).name(), &info, wall_time_s))
+        .collect();
+    let mean = |f: fn(&FlightSummary) -> f64| summaries.iter().map(f).sum::<f64>() / b as f64;
+    let worst =
+        |f: fn(&FlightSummary) -> f64| summaries.iter().map(f).fold(f64::NEG_INFINITY, f64::max);
+    Ok(FleetSummary {
+        vehicles: b,
+        backend: info.kind.name().to_string(),
+        adapter: info.adapter.clone(),
+        batched: fleet.is_batched(),
+        samples: scenarios[0].mppi.samples,
+        horizon: scenarios[0].mppi.horizon,
+        steps: step_ms.len(),
+        ms_per_step_median: quantile(&mut step_ms.clone(), 0.5),
+        ms_per_step_p99: quantile(&mut step_ms, 0.99),
+        sample_steps_per_s: if busy_s > 0.0 {
+            sample_steps / busy_s
+        } else {
+            f64::NAN
+        },
+        wall_time_s,
+        diverged: summaries.iter().filter(|s| s.diverged).count(),
+        mean_rms_position_error_m: mean(|s| s.rms_position_error_m),
+        worst_rms_position_error_m: worst(|s| s.rms_position_error_m),
+        worst_max_position_error_m: worst(|s| s.max_position_error_m),
+        mean_rms_position_error_after_first_loop_m: mean(|s| {
+            s.rms_position_error_after_first_loop_m
+        }),
+        worst_rms_position_error_after_first_loop_m: worst(|s| {
+            s.rms_position_error_after_first_loop_m
+        }),
+        flights: summaries,
+    })
+}
+
+/// The scenarios of a fleet of `vehicles` built from `base`: vehicle b flies shape
+/// `shapes[b % len]` (the base's shape when `shapes` is empty) with seed `base + b`,
+/// its path shifted onto a square grid `spread_m` apart (row-major, centred on the base
+/// path) and started `b / vehicles` of a loop further along it, so the fleet spreads out
+/// along the paths as well as across them. Names are `<base>#b`.
+pub fn fleet_scenarios(
+    base: &Scenario,
+    vehicles: usize,
+    spread_m: f64,
+    shapes: &[Shape],
+) -> Vec<Scenario> {
+    let columns = (vehicles as f64).sqrt().ceil().max(1.0) as usize;
+    let rows = vehicles.div_ceil(columns);
+    let centre = |count: usize, i: usize| (i as f64 - (count as f64 - 1.0) / 2.0) * spread_m;
+    (0..vehicles)
+        .map(|b| {
+            let mut s = base.clone();
+            s.name = format!("{}#{b}", base.name);
+            s.mppi.seed = base.mppi.seed.wrapping_add(b as u64);
+            if !shapes.is_empty() {
+                s.reference.shape = shapes[b % shapes.len()];
+            }
+            s.reference.offset_m = [
+                base.reference.offset_m[0] + centre(columns, b % columns),
+                base.reference.offset_m[1] + centre(rows, b / columns),
+            ];
+            s.reference.phase_s =
+                base.reference.phase_s + base.reference.period_s * b as f64 / vehicles as f64;
+            s
+        })
+        .collect()
+}
