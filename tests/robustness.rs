@@ -1,6 +1,8 @@
 //! A real world: model mismatch, wind with gusts, sensor noise, delay; a one-hour soak;
 //! bad disturbance flags.
 
+mod common;
+
 use quadmppi::backend::{create_backend, BackendChoice};
 use quadmppi::controller::Controller;
 use quadmppi::presets::Preset;
@@ -120,5 +122,45 @@ fn bad_disturbance_flags_exit_2_naming_the_flag() {
             "{args:?}: {stderr:?} does not start with {expected:?}"
         );
         assert!(!stderr.contains("panicked"));
+    }
+}
+
+/// The grid flown as one fleet gives the rows of the flights flown one by one: bit for
+/// bit on the CPU, within float rounding on the GPU (whose fleet reduction may order its
+/// sums differently from a single vehicle's).
+#[test]
+fn the_grid_as_one_fleet_matches_the_flights_one_by_one() {
+    use quadmppi::harness::robustness::{grid, run, run_one_by_one};
+    let mut scenario = Preset::Circle.scenario();
+    scenario.duration_s = 6.0;
+    let cases = grid(true);
+    let cpu = || create_backend(BackendChoice::Cpu);
+    let one_by_one = run_one_by_one(&scenario, &cases, 2, cpu, |_, _| {}).unwrap();
+    let fleet = run(&scenario, &cases, 2, cpu().unwrap(), |_, _| {}).unwrap();
+    assert_eq!(fleet.len(), 9);
+    let json = |rows: &[quadmppi::harness::robustness::Row]| serde_json::to_string(rows).unwrap();
+    assert_eq!(json(&fleet), json(&one_by_one));
+    // The disturbances still act: the 6 m/s wind flies worse than the calm case.
+    assert!(
+        fleet[4].rms_position_error_after_first_loop_m
+            > fleet[0].rms_position_error_after_first_loop_m,
+        "{:?}",
+        fleet
+    );
+    let Some(gpu) = common::gpu_backend() else {
+        return;
+    };
+    let on_gpu = run(&scenario, &cases, 2, Box::new(gpu), |_, _| {}).unwrap();
+    for (g, c) in on_gpu.iter().zip(&fleet) {
+        let (a, e) = (
+            g.rms_position_error_after_first_loop_m,
+            c.rms_position_error_after_first_loop_m,
+        );
+        assert!(
+            (a - e).abs() <= 0.05 * e,
+            "{:?}: GPU {a} against CPU {e}",
+            g.case
+        );
+        assert_eq!(g.diverged, c.diverged);
     }
 }

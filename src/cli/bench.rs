@@ -26,6 +26,12 @@ pub(crate) struct BenchArgs {
     #[arg(long, value_name = "N", default_value = "20", allow_negative_numbers = true,
           value_parser = clap::value_parser!(u32).range(1..))]
     iters: u32,
+    /// Vehicles per step: with B > 1 each backend and K is timed twice, as one fleet of B
+    /// vehicles (one batched job per step) and as B separate batches one after another,
+    /// and the table gives the ratio. K is per vehicle.
+    #[arg(long, value_name = "B", default_value = "1", allow_negative_numbers = true,
+          value_parser = clap::value_parser!(u32).range(1..=4096))]
+    vehicles: u32,
     /// Also time the scalar CPU path (the reference twin), to show what the lanes buy.
     #[arg(long)]
     with_scalar: bool,
@@ -44,16 +50,18 @@ pub(crate) struct BenchArgs {
 }
 
 pub(crate) fn bench_csv(rows: &[quadmppi::harness::bench::BenchRow]) -> String {
-    let mut s = String::from("backend,path,adapter,device_type,samples,horizon,iters,ms_per_iter_median,ms_per_iter_p90,kernel_ms_median,sample_steps_per_s,peak_rss_mib\n");
+    let mut s = String::from("backend,path,adapter,device_type,samples,horizon,vehicles,batched,iters,ms_per_iter_median,ms_per_iter_p90,kernel_ms_median,sample_steps_per_s,peak_rss_mib\n");
     for r in rows {
         s.push_str(&format!(
-            "{},{},\"{}\",{},{},{},{},{},{},{},{},{}\n",
+            "{},{},\"{}\",{},{},{},{},{},{},{},{},{},{},{}\n",
             r.backend,
             r.path,
             r.adapter.replace('"', "'"),
             r.device_type,
             r.samples,
             r.horizon,
+            r.vehicles,
+            r.batched,
             r.iters,
             r.ms_per_iter_median,
             r.ms_per_iter_p90,
@@ -68,7 +76,7 @@ pub(crate) fn bench_csv(rows: &[quadmppi::harness::bench::BenchRow]) -> String {
 pub(crate) fn run_bench(args: BenchArgs) -> Result<(), CliError> {
     use quadmppi::backend::cpu::{CpuBackend, CpuPath};
     use quadmppi::backend::RolloutBackend;
-    use quadmppi::harness::bench::time_controller_steps;
+    use quadmppi::harness::bench::{time_controller_steps, time_fleet_steps};
     if let Some(f) = &args.csv {
         check_output_file("--csv", f, None)?;
     }
@@ -99,7 +107,18 @@ pub(crate) fn run_bench(args: BenchArgs) -> Result<(), CliError> {
         })?;
         backends.push(("wgsl", Some(gpu)));
     }
-    let bar = progress_bar(args.samples.len() * backends.len(), args.quiet, "bench");
+    let vehicles = args.vehicles as usize;
+    // A fleet is timed batched and then as separate batches, side by side.
+    let modes: &[bool] = if vehicles > 1 {
+        &[true, false]
+    } else {
+        &[true]
+    };
+    let bar = progress_bar(
+        args.samples.len() * backends.len() * modes.len(),
+        args.quiet,
+        "bench",
+    );
     bar.set_style(
         ProgressStyle::with_template("{prefix:>14} [{bar:40}] {pos}/{len} runs {msg}")
             .expect("static template")
@@ -108,18 +127,25 @@ pub(crate) fn run_bench(args: BenchArgs) -> Result<(), CliError> {
     let mut rows = Vec::new();
     for &k in &args.samples {
         for (index, (path, slot)) in backends.iter_mut().enumerate() {
-            bar.set_message(format!("{path} K = {k}"));
-            let backend = slot.take().expect("each backend comes back after its run");
-            if let Some(l) = &mut ledger {
-                l.row_starts();
+            for &batched in modes {
+                bar.set_message(format!("{path} K = {k}"));
+                let backend = slot.take().expect("each backend comes back after its run");
+                if let Some(l) = &mut ledger {
+                    l.row_starts();
+                }
+                let (k, n) = (k as usize, args.horizon as usize);
+                let (mut row, backend) = if vehicles > 1 {
+                    time_fleet_steps(backend, path, k, n, args.iters, vehicles, batched)
+                        .map_err(fleet_failure)?
+                } else {
+                    time_controller_steps(backend, path, k, n, args.iters)
+                        .map_err(control_failure)?
+                };
+                row.peak_rss_mib = ledger.as_mut().map(|l| l.row_ended(index));
+                *slot = Some(backend);
+                rows.push(row);
+                bar.inc(1);
             }
-            let (mut row, backend) =
-                time_controller_steps(backend, path, k as usize, args.horizon as usize, args.iters)
-                    .map_err(control_failure)?;
-            row.peak_rss_mib = ledger.as_mut().map(|l| l.row_ended(index));
-            *slot = Some(backend);
-            rows.push(row);
-            bar.inc(1);
         }
     }
     bar.finish_and_clear();
@@ -133,7 +159,11 @@ pub(crate) fn run_bench(args: BenchArgs) -> Result<(), CliError> {
         use quadmppi::harness::report::plot::{line_chart, Axis, Series};
         let mut series: Vec<Series> = Vec::new();
         for r in &rows {
-            let label = format!("{} {} ({})", r.backend, r.path, r.adapter);
+            let label = match (r.vehicles, r.batched) {
+                (1, _) => format!("{} {} ({})", r.backend, r.path, r.adapter),
+                (b, true) => format!("{} {} ({}), fleet of {b}", r.backend, r.path, r.adapter),
+                (b, false) => format!("{} {} ({}), {b} separate", r.backend, r.path, r.adapter),
+            };
             match series.iter_mut().find(|s| s.label == label) {
                 Some(s) => s.points.push((r.samples as f64, r.sample_steps_per_s)),
                 None => series.push(Series {
@@ -160,17 +190,22 @@ pub(crate) fn run_bench(args: BenchArgs) -> Result<(), CliError> {
         return Ok(());
     }
     println!(
-        "| backend | path | adapter | K | N | median ms | p90 ms | kernel ms | sample-steps/s | peak RSS |"
+        "| backend | path | adapter | K | N | vehicles | median ms | p90 ms | kernel ms | sample-steps/s | peak RSS |"
     );
-    println!("|---|---|---|---|---|---|---|---|---|---|");
+    println!("|---|---|---|---|---|---|---|---|---|---|---|");
     for r in &rows {
         println!(
-            "| {} | {} | {} | {} | {} | {:.3} | {:.3} | {} | {:.3e} | {} |",
+            "| {} | {} | {} | {} | {} | {} | {:.3} | {:.3} | {} | {:.3e} | {} |",
             r.backend,
             r.path,
             r.adapter,
             r.samples,
             r.horizon,
+            match (r.vehicles, r.batched) {
+                (1, _) => "1".to_string(),
+                (b, true) => format!("{b} (fleet)"),
+                (b, false) => format!("{b} (separate)"),
+            },
             r.ms_per_iter_median,
             r.ms_per_iter_p90,
             r.kernel_ms_median
@@ -180,14 +215,12 @@ pub(crate) fn run_bench(args: BenchArgs) -> Result<(), CliError> {
                 .map_or("-".to_string(), |m| format!("{m:.0} MiB"))
         );
     }
-    let ratio = |a: &str, b: &str, k: usize| {
-        let find = |p: &str| {
-            rows.iter()
-                .find(|r| r.path == p && r.samples == k)
-                .map(|r| r.sample_steps_per_s)
-        };
-        Some(find(a)? / find(b)?)
+    let find = |p: &str, k: usize, batched: bool| {
+        rows.iter()
+            .find(|r| r.path == p && r.samples == k && r.batched == batched)
+            .map(|r| r.sample_steps_per_s)
     };
+    let ratio = |a: &str, b: &str, k: usize| Some(find(a, k, true)? / find(b, k, true)?);
     let mut lines = Vec::new();
     for &k in &args.samples {
         let k = k as usize;
@@ -197,6 +230,11 @@ pub(crate) fn run_bench(args: BenchArgs) -> Result<(), CliError> {
         }
         if let Some(r) = ratio("lanes", "scalar", k) {
             parts.push(format!("lanes/scalar {r:.2}×"));
+        }
+        for p in ["lanes", "scalar", "wgsl"] {
+            if let (true, Some(f), Some(s)) = (vehicles > 1, find(p, k, true), find(p, k, false)) {
+                parts.push(format!("{p} fleet/separate {:.2}×", f / s));
+            }
         }
         if !parts.is_empty() {
             lines.push(format!("K = {k}: {}", parts.join(", ")));

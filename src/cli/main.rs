@@ -1,6 +1,7 @@
 //! The `quadmppi` command line: parses flags, maps them onto the config structs, prints.
 mod adapters;
 mod bench;
+mod fleet;
 mod fly;
 mod presets;
 mod reproduce;
@@ -9,6 +10,7 @@ mod sweep;
 
 use adapters::{run_adapters, AdaptersArgs};
 use bench::{run_bench, BenchArgs};
+use fleet::{run_fleet, FleetArgs};
 use fly::{fly_scenario, run_fly, FlyArgs};
 use presets::{run_presets, PresetsArgs};
 use reproduce::{run_reproduce, ReproduceArgs};
@@ -62,6 +64,9 @@ enum Command {
     Presets(PresetsArgs),
     /// Fly one preset over a grid of mass error, wind, sensor noise and delay, several seeds each.
     Robustness(RobustnessArgs),
+    /// Fly B vehicles in lockstep, each on its own path, their rollouts one job per step.
+    #[command(after_help = AFTER_LOOP_1)]
+    Fleet(FleetArgs),
 }
 
 /// The definition of the "after loop 1" errors, shown under `--help`.
@@ -229,6 +234,19 @@ fn control_failure(e: quadmppi::controller::ControlError) -> CliError {
     }
 }
 
+/// A fleet's failure as [`control_failure`] words it, prefixed with the vehicle to blame.
+fn fleet_failure(e: quadmppi::fleet::FleetError) -> CliError {
+    let prefix = e
+        .vehicle
+        .map(|v| format!("vehicle {v}: "))
+        .unwrap_or_default();
+    match control_failure(*e.error) {
+        CliError::Usage(m) => usage(format!("{prefix}{m}")),
+        CliError::Runtime(m) => runtime(format!("{prefix}{m}")),
+        other => other,
+    }
+}
+
 /// Bad input: [`CliError::Usage`].
 fn usage(message: impl Into<String>) -> CliError {
     CliError::Usage(message.into())
@@ -270,6 +288,7 @@ fn main() -> ExitCode {
         Command::Sweep(args) => run_sweep(args),
         Command::Presets(args) => run_presets(args),
         Command::Robustness(args) => run_robustness(args),
+        Command::Fleet(args) => run_fleet(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
@@ -374,6 +393,9 @@ const OUTPUT_FILES: &[&str] = &[
     "sweep.md",
     "sweep.png",
     "robustness.csv",
+    "fleet.json",
+    "fleet.csv",
+    "fleet.png",
     "robustness.json",
 ];
 

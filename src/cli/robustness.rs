@@ -29,10 +29,14 @@ pub(crate) struct RobustnessArgs {
     /// Hide the progress bar.
     #[arg(long, short)]
     quiet: bool,
+    /// Fly the flights one after another, each with its own controller, instead of the
+    /// whole grid as one fleet (same results, bit for bit on the CPU; slower)
+    #[arg(long)]
+    one_by_one: bool,
 }
 
 pub(crate) fn run_robustness(args: RobustnessArgs) -> Result<(), CliError> {
-    use quadmppi::harness::robustness::{grid, run};
+    use quadmppi::harness::robustness::{grid, run, run_one_by_one};
     if let Some(dir) = &args.out {
         prepare_out_dir(dir)?;
     }
@@ -44,25 +48,54 @@ pub(crate) fn run_robustness(args: RobustnessArgs) -> Result<(), CliError> {
     }
     let cases = grid(args.axes);
     let seeds = args.seeds as usize;
-    let bar = progress_bar(cases.len() * seeds, args.quiet, "robustness");
-    bar.set_style(
-        ProgressStyle::with_template("{prefix:>14} [{bar:40}] {pos}/{len} flights ({eta})")
-            .expect("static template")
-            .progress_chars("=> "),
-    );
-    let mut backend_error = None;
-    let rows = run(
-        &scenario,
-        &cases,
-        seeds,
-        || create_backend(args.backend).inspect_err(|e| backend_error = Some(e.to_string())),
-        |done| bar.set_position(done as u64),
-    );
-    bar.finish_and_clear();
-    let rows = match (rows, backend_error) {
-        (_, Some(e)) => return Err(usage(format!("--backend: {e}"))),
-        (r, None) => r.map_err(control_failure)?,
+    let flights = cases.len() * seeds;
+    let (total, unit) = if args.one_by_one {
+        (flights, "flights")
+    } else {
+        (scenario.steps(), "fleet steps")
     };
+    let bar = progress_bar(total, args.quiet, "robustness");
+    bar.set_style(
+        ProgressStyle::with_template(&format!(
+            "{{prefix:>14}} [{{bar:40}}] {{pos}}/{{len}} {unit} ({{eta}})"
+        ))
+        .expect("static template")
+        .progress_chars("=> "),
+    );
+    let started = std::time::Instant::now();
+    let rows = if args.one_by_one {
+        let mut backend_error = None;
+        let rows = run_one_by_one(
+            &scenario,
+            &cases,
+            seeds,
+            || create_backend(args.backend).inspect_err(|e| backend_error = Some(e.to_string())),
+            |done, _| bar.set_position(done as u64),
+        );
+        match (rows, backend_error) {
+            (_, Some(e)) => return Err(usage(format!("--backend: {e}"))),
+            (r, None) => r.map_err(control_failure)?,
+        }
+    } else {
+        let backend = create_backend(args.backend).map_err(|e| usage(format!("--backend: {e}")))?;
+        run(&scenario, &cases, seeds, backend, |done, _| {
+            bar.set_position(done as u64)
+        })
+        .map_err(fleet_failure)?
+    };
+    bar.finish_and_clear();
+    if !args.quiet {
+        eprintln!(
+            "flew {flights} flights of {} s in {:.1} s ({})",
+            args.duration,
+            started.elapsed().as_secs_f64(),
+            if args.one_by_one {
+                "one after another".to_string()
+            } else {
+                format!("as one fleet of {flights} vehicles")
+            }
+        );
+    }
     let mut csv = String::from("mass_error,wind_m_s,gust_m_s,sensor_noise_m,delay_steps,seeds,rms_position_error_after_first_loop_m,max_position_error_after_first_loop_m,diverged,mean_speed_kmh\n");
     let mut table = format!(
         "{} s of {}, {} per setting\n\n| mass | wind (gust) | sensor noise | delay | RMS after loop 1 | max after loop 1 | diverged | mean speed |\n|---|---|---|---|---|---|---|---|\n",

@@ -4,6 +4,7 @@
 use crate::backend::{BackendError, RolloutBackend};
 use crate::config::Scenario;
 use crate::controller::{ControlError, Controller};
+use crate::fleet::{Fleet, FleetError};
 use crate::harness::sim::{fly, quantile, FlightSummary};
 use serde::Serialize;
 
@@ -18,17 +19,22 @@ pub struct BenchRow {
     pub adapter: String,
     /// Device type.
     pub device_type: String,
-    /// Samples K.
+    /// Samples K (per vehicle).
     pub samples: usize,
     /// Horizon N.
     pub horizon: usize,
+    /// Vehicles stepped together (1 for a single controller).
+    pub vehicles: usize,
+    /// For a fleet: true when each step ran every vehicle's rollouts as one job, false for
+    /// the baseline of one batch per vehicle after another. True for a single controller.
+    pub batched: bool,
     /// Timed steps.
     pub iters: u32,
     /// Median wall time of a controller step (ms).
     pub ms_per_iter_median: f64,
     /// 90th percentile (ms).
     pub ms_per_iter_p90: f64,
-    /// K·N / median step time.
+    /// B·K·N / median step time.
     pub sample_steps_per_s: f64,
     /// Median device time of the compute pass (ms) from timestamp queries, beside the wall
     /// times above; absent where the backend or adapter cannot measure it.
@@ -158,6 +164,8 @@ pub fn time_controller_steps(
         device_type: info.device_type,
         samples,
         horizon,
+        vehicles: 1,
+        batched: true,
         iters,
         ms_per_iter_median: median,
         ms_per_iter_p90: quantile(&mut times, 0.9),
@@ -167,6 +175,75 @@ pub fn time_controller_steps(
         peak_rss_mib: None,
     };
     Ok((row, controller.into_backend()))
+}
+
+/// Times `iters` fleet steps (after two warm-up steps) of `vehicles` circle vehicles side
+/// by side ([`crate::harness::fleet::fleet_scenarios`], 10 m apart) with K = `samples`
+/// each, every vehicle from its reference state: batched into one job per step, or with
+/// `batched = false` one batch per vehicle after another. Hands the backend back.
+pub fn time_fleet_steps(
+    backend: Box<dyn RolloutBackend>,
+    path: &str,
+    samples: usize,
+    horizon: usize,
+    iters: u32,
+    vehicles: usize,
+    batched: bool,
+) -> Result<(BenchRow, Box<dyn RolloutBackend>), FleetError> {
+    let mut base = crate::presets::Preset::Circle.scenario();
+    base.mppi.samples = samples;
+    base.mppi.horizon = horizon;
+    base.duration_s = (iters as f64 + 2.0) * base.model.dt_s;
+    let scenarios = crate::harness::fleet::fleet_scenarios(&base, vehicles, 10.0, &[]);
+    let mut fleet = Fleet::from_scenarios(&scenarios, backend)?;
+    fleet.set_batched(batched);
+    let dt = base.model.dt_s;
+    let idle = crate::controller::StepOutput {
+        control: [0.0; 4],
+        pid_thrust: 0.0,
+        stats: Default::default(),
+    };
+    let mut out = vec![idle; vehicles];
+    let mut states = Vec::with_capacity(vehicles);
+    let mut times = Vec::with_capacity(iters as usize);
+    let mut kernel = Vec::with_capacity(iters as usize);
+    for i in 0..iters as usize + 2 {
+        if crate::harness::sim::interrupted() {
+            return Err(FleetError {
+                vehicle: None,
+                error: Box::new(ControlError::Interrupted),
+            });
+        }
+        let t = i as f64 * dt;
+        states.clear();
+        states.extend((0..vehicles).map(|b| fleet.reference(b).state_at(t)));
+        let t0 = std::time::Instant::now();
+        fleet.step(&states, t, &mut out)?;
+        if i >= 2 {
+            times.push(t0.elapsed().as_secs_f64() * 1e3);
+            kernel.extend(fleet.last_kernel_ms());
+        }
+    }
+    let info = fleet.backend_info().clone();
+    let median = quantile(&mut times, 0.5);
+    let row = BenchRow {
+        backend: info.kind.name().to_string(),
+        path: path.to_string(),
+        adapter: info.adapter,
+        device_type: info.device_type,
+        samples,
+        horizon,
+        vehicles,
+        batched,
+        iters,
+        ms_per_iter_median: median,
+        ms_per_iter_p90: quantile(&mut times, 0.9),
+        sample_steps_per_s: (vehicles * samples * horizon) as f64 / (median * 1e-3),
+        // With one batch per vehicle the timestamps cover only the last vehicle's pass.
+        kernel_ms_median: (batched && !kernel.is_empty()).then(|| quantile(&mut kernel, 0.5)),
+        peak_rss_mib: None,
+    };
+    Ok((row, fleet.into_backend()))
 }
 
 /// One K of a sweep.

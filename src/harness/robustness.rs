@@ -1,9 +1,12 @@
-//! `quadmppi robustness`: one scenario flown over a grid of disturbances and seeds.
+//! `quadmppi robustness`: one scenario flown over a grid of disturbances and seeds, the
+//! whole grid as one fleet (or one flight after another, the baseline).
 
 use crate::backend::{BackendError, RolloutBackend};
 use crate::config::{DisturbanceConfig, Scenario};
 use crate::controller::{ControlError, Controller};
-use crate::harness::sim::fly;
+use crate::fleet::{Fleet, FleetError};
+use crate::harness::fleet::fly_fleet;
+use crate::harness::sim::{fly, FlightSummary};
 use serde::Serialize;
 
 /// Mass errors of the grid (fraction).
@@ -108,44 +111,91 @@ pub struct Row {
     pub mean_speed_kmh: f64,
 }
 
-/// Flies `scenario` for every case and seed `0..seeds` (offset by the scenario's seed).
+/// The scenario of every case and seed, case-major: `scenario` with the case's
+/// disturbance and the seed `scenario.mppi.seed + seed` for seed in `0..seeds`.
+pub fn flights(scenario: &Scenario, cases: &[Case], seeds: usize) -> Vec<Scenario> {
+    cases
+        .iter()
+        .flat_map(|case| {
+            (0..seeds).map(move |seed| {
+                let mut s = scenario.clone();
+                case.apply(&mut s.disturbance);
+                s.mppi.seed = scenario.mppi.seed.wrapping_add(seed as u64);
+                s
+            })
+        })
+        .collect()
+}
+
+/// The grid's rows from its flights' summaries (in [`flights`]' order).
+pub fn rows(cases: &[Case], seeds: usize, flown: &[FlightSummary]) -> Vec<Row> {
+    cases
+        .iter()
+        .zip(flown.chunks(seeds))
+        .map(|(case, runs)| {
+            let (mut rms, mut max, mut diverged, mut speed) = (0.0, 0.0f64, 0, 0.0);
+            for (seed, f) in runs.iter().enumerate() {
+                rms += f.rms_position_error_after_first_loop_m / seeds as f64;
+                // NaN (a flight under one loop) must stay NaN, not read as 0 m.
+                max = if seed == 0 {
+                    f.max_position_error_after_first_loop_m
+                } else {
+                    max.max(f.max_position_error_after_first_loop_m)
+                };
+                diverged += usize::from(f.diverged);
+                speed += f.mean_speed_kmh / seeds as f64;
+            }
+            Row {
+                case: *case,
+                seeds,
+                rms_position_error_after_first_loop_m: rms,
+                max_position_error_after_first_loop_m: max,
+                diverged,
+                mean_speed_kmh: speed,
+            }
+        })
+        .collect()
+}
+
+/// Flies `scenario` for every case and seed `0..seeds` (offset by the scenario's seed),
+/// all of them as one [`Fleet`] on `backend`: one batched job of every flight's rollouts
+/// per control step. `progress(done, total)` follows the fleet's steps.
 pub fn run(
     scenario: &Scenario,
     cases: &[Case],
     seeds: usize,
-    mut make_backend: impl FnMut() -> Result<Box<dyn RolloutBackend>, BackendError>,
-    mut progress: impl FnMut(usize),
-) -> Result<Vec<Row>, ControlError> {
-    let mut rows = Vec::with_capacity(cases.len());
-    for (i, case) in cases.iter().enumerate() {
-        let (mut rms, mut max, mut diverged, mut speed) = (0.0, 0.0f64, 0, 0.0);
-        for seed in 0..seeds {
-            let mut s = scenario.clone();
-            case.apply(&mut s.disturbance);
-            s.mppi.seed = scenario.mppi.seed.wrapping_add(seed as u64);
-            let mut controller = Controller::new(&s, make_backend()?)?;
-            let f = fly(&s, &mut controller, |_| {})?;
-            rms += f.rms_position_error_after_first_loop_m / seeds as f64;
-            // NaN (a flight under one loop) must stay NaN, not read as 0 m.
-            max = if seed == 0 {
-                f.max_position_error_after_first_loop_m
-            } else {
-                max.max(f.max_position_error_after_first_loop_m)
-            };
-            diverged += usize::from(f.diverged);
-            speed += f.mean_speed_kmh / seeds as f64;
-            progress(i * seeds + seed + 1);
+    backend: Box<dyn RolloutBackend>,
+    mut progress: impl FnMut(usize, usize),
+) -> Result<Vec<Row>, FleetError> {
+    let scenarios = flights(scenario, cases, seeds);
+    let mut fleet = Fleet::from_scenarios(&scenarios, backend)?;
+    let total = scenario.steps();
+    let summary = fly_fleet(&scenarios, &mut fleet, |b, r| {
+        if b == 0 || r.step + 1 == total {
+            progress(r.step + 1, total);
         }
-        rows.push(Row {
-            case: *case,
-            seeds,
-            rms_position_error_after_first_loop_m: rms,
-            max_position_error_after_first_loop_m: max,
-            diverged,
-            mean_speed_kmh: speed,
-        });
+    })?;
+    Ok(rows(cases, seeds, &summary.flights))
+}
+
+/// [`run`] one flight after another, each with its own controller on a backend from
+/// `make_backend`: the results are the same (bit for bit on the CPU); the baseline that
+/// `quadmppi robustness --one-by-one` times. `progress(done, total)` counts flights.
+pub fn run_one_by_one(
+    scenario: &Scenario,
+    cases: &[Case],
+    seeds: usize,
+    mut make_backend: impl FnMut() -> Result<Box<dyn RolloutBackend>, BackendError>,
+    mut progress: impl FnMut(usize, usize),
+) -> Result<Vec<Row>, ControlError> {
+    let scenarios = flights(scenario, cases, seeds);
+    let mut flown = Vec::with_capacity(scenarios.len());
+    for (i, s) in scenarios.iter().enumerate() {
+        let mut controller = Controller::new(s, make_backend()?)?;
+        flown.push(fly(s, &mut controller, |_| {})?);
+        progress(i + 1, scenarios.len());
     }
-    Ok(rows)
+    Ok(rows(cases, seeds, &flown))
 }
 
 #[cfg(test)]

@@ -893,3 +893,90 @@ mod tests {
         assert!(clip_polyline(&[(5.0, 5.0), (6.0, 6.0)], &(-1.0..1.0), &(-1.0..1.0)).is_empty());
     }
 }
+
+/// One vehicle of a fleet picture: its flown path and its reference, from above.
+#[derive(Clone, Debug, Default)]
+pub struct FleetTrack {
+    /// Positions flown (x, y), m.
+    pub flown: Vec<(f64, f64)>,
+    /// The reference over the same time (x, y), m.
+    pub reference: Vec<(f64, f64)>,
+    /// True when the flight diverged; its last position is marked with a cross.
+    pub diverged: bool,
+}
+
+/// Every vehicle of a fleet from above (`fleet.png`): each flown path in its own colour
+/// over its dashed reference, equal metres per pixel, and a cross where a flight diverged.
+pub fn fleet_paths(target: &Path, title: &str, tracks: &[FleetTrack]) -> Result<(), String> {
+    let (w, h) = FIGURE_SIZE;
+    render_png(target, FIGURE_SIZE, |root| {
+        let mut keys = vec![
+            KeyEntry::new(
+                KeyMark::Ramp(COLORS.to_vec()),
+                "flown, one colour per vehicle",
+            ),
+            key_of("reference", BLACK, true),
+        ];
+        if tracks.iter().any(|t| t.diverged) {
+            keys.push(KeyEntry::new(
+                KeyMark::Cross(RED),
+                "where a flight diverged",
+            ));
+        }
+        let (view, key) = root.split_vertically(h - key_height(&keys, 15, w));
+        draw_key(&key, &keys, 15, false)?;
+        let area = titled(&view, title, 20)?;
+        let refs: Vec<Vec<(f64, f64)>> = tracks.iter().map(|t| one_loop(&t.reference)).collect();
+        let all = || {
+            tracks
+                .iter()
+                .flat_map(|t| t.flown.iter())
+                .chain(refs.iter().flatten())
+        };
+        let mut chart = chart_on(
+            &area,
+            range(all().map(|p| p.0)),
+            range(all().map(|p| p.1)),
+            (35, 60),
+            true,
+        )?;
+        mesh(&mut chart, ("x (m)", "y (m)"), 14)?;
+        let (x, y) = (chart.x_range(), chart.y_range());
+        for r in &refs {
+            draw_line(&mut chart, BLACK, true, r)?;
+        }
+        for (b, t) in tracks.iter().enumerate() {
+            for part in clip_polyline(&t.flown, &x, &y) {
+                draw_line(&mut chart, COLORS[b % COLORS.len()], false, &part)?;
+            }
+            // The vehicle's number at its path's centre, so a row of fleet.csv can be found.
+            if let Some(r) = refs.get(b).filter(|r| !r.is_empty()) {
+                let n = r.len() as f64;
+                let c = r
+                    .iter()
+                    .fold((0.0, 0.0), |a, p| (a.0 + p.0 / n, a.1 + p.1 / n));
+                if x.contains(&c.0) && y.contains(&c.1) {
+                    chart
+                        .draw_series(std::iter::once(Text::new(
+                            b.to_string(),
+                            c,
+                            ("sans-serif", 16).into_font().color(&BLACK),
+                        )))
+                        .map_err(err)?;
+                }
+            }
+            if let (true, Some(&(px, py))) = (t.diverged, t.flown.last()) {
+                let d = 0.01 * (x.end - x.start);
+                for (dx, dy) in [(d, d), (d, -d)] {
+                    chart
+                        .draw_series(std::iter::once(PathElement::new(
+                            vec![(px - dx, py - dy), (px + dx, py + dy)],
+                            RED.stroke_width(3),
+                        )))
+                        .map_err(err)?;
+                }
+            }
+        }
+        Ok(())
+    })
+}

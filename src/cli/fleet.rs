@@ -1,0 +1,237 @@
+//! `quadmppi fleet`: B vehicles flown in lockstep over one backend.
+
+use super::*;
+use quadmppi::fleet::Fleet;
+use quadmppi::harness::fleet::{fleet_scenarios, fly_fleet, FleetSummary};
+use quadmppi::harness::report::figures::{fleet_paths, FleetTrack};
+use quadmppi::reference::Shape;
+
+#[derive(Args)]
+pub(crate) struct FleetArgs {
+    /// Vehicles in the fleet B
+    #[arg(long, value_name = "B", default_value = "8", allow_negative_numbers = true,
+          value_parser = clap::value_parser!(u32).range(1..=MAX_VEHICLES as i64))]
+    vehicles: u32,
+    /// A scenario file (TOML) every vehicle starts from; the flags below override it
+    /// [default: none, the --trajectory preset]
+    #[arg(long, value_name = "FILE")]
+    config: Option<PathBuf>,
+    /// The preset every vehicle starts from [default: circle]
+    #[arg(long, value_enum)]
+    trajectory: Option<Preset>,
+    /// Comma-separated shapes the vehicles fly in turn (vehicle b flies the (b mod n)-th);
+    /// the cost and noise stay the preset's, which a fleet shares [default: the
+    /// scenario's shape for every vehicle]
+    #[arg(long, value_name = "LIST", value_enum, value_delimiter = ',')]
+    shapes: Vec<Shape>,
+    /// Distance between neighbouring vehicles' paths (m): the paths are shifted onto a
+    /// square grid this far apart, and vehicle b starts b/B of a loop along its path
+    #[arg(long, value_name = "M", default_value = "10", allow_negative_numbers = true, value_parser = non_negative_number)]
+    spread: f64,
+    /// Flight length in seconds [default: the scenario's; 400 for the presets]
+    #[arg(long, value_name = "S", allow_negative_numbers = true, value_parser = positive_number)]
+    duration: Option<f64>,
+    /// Rollouts per vehicle and control step K [default: the scenario's; 500 for the
+    /// paper presets]
+    #[arg(long, value_name = "K", allow_negative_numbers = true, value_parser = clap::value_parser!(u32).range(1..=quadmppi::config::MAX_SAMPLES as i64))]
+    samples: Option<u32>,
+    /// Vehicle 0's noise seed; vehicle b has seed + b [default: the scenario's; 0 for the
+    /// presets]
+    #[arg(long, value_name = "N", allow_negative_numbers = true)]
+    seed: Option<u64>,
+    /// Where the rollouts run [default: the scenario's; auto for the presets]
+    #[arg(long, value_enum)]
+    backend: Option<BackendChoice>,
+    /// Run each vehicle's rollouts as a separate batch, one after another (the baseline a
+    /// fleet's single batched job is measured against; same flights)
+    #[arg(long)]
+    separate: bool,
+    /// Write fleet.json (the summary, each vehicle's included), fleet.csv (one row per
+    /// vehicle) and fleet.png (every path from above) into this directory [default: none]
+    #[arg(long, value_name = "DIR")]
+    out: Option<PathBuf>,
+    /// Print the summary as one JSON document instead of the table.
+    #[arg(long)]
+    json: bool,
+    /// Hide the progress bar.
+    #[arg(long, short)]
+    quiet: bool,
+}
+
+/// The most vehicles `quadmppi fleet` flies at once.
+const MAX_VEHICLES: u32 = 4096;
+
+/// Every `step`-th position of a fleet picture's paths: enough for smooth lines, little
+/// memory for long flights of many vehicles.
+const PICTURE_STRIDE: usize = 2;
+
+pub(crate) fn run_fleet(args: FleetArgs) -> Result<(), CliError> {
+    let mut base = match &args.config {
+        Some(file) => {
+            let mut s =
+                quadmppi::harness::scenario_file::load(file).map_err(|e| usage(e.to_string()))?;
+            if let Some(t) = args.trajectory {
+                s.reference.shape = t.shape();
+            }
+            s
+        }
+        None => args.trajectory.unwrap_or(Preset::Circle).scenario(),
+    };
+    if let Some(d) = args.duration {
+        base.duration_s = d;
+    }
+    if let Some(k) = args.samples {
+        base.mppi.samples = k as usize;
+    }
+    if let Some(seed) = args.seed {
+        base.mppi.seed = seed;
+    }
+    if let Some(b) = args.backend {
+        base.backend = b;
+    }
+    base.validate().map_err(|e| usage(e.to_string()))?;
+    if let Some(dir) = &args.out {
+        prepare_out_dir(dir)?;
+    }
+    let b = args.vehicles as usize;
+    let scenarios = fleet_scenarios(&base, b, args.spread, &args.shapes);
+    let backend = create_backend(base.backend).map_err(|e| usage(format!("--backend: {e}")))?;
+    let mut fleet = Fleet::from_scenarios(&scenarios, backend).map_err(fleet_failure)?;
+    fleet.set_batched(!args.separate);
+    if let Some(dir) = &args.out {
+        clear_earlier_run(dir)?;
+    }
+    let steps = base.steps();
+    let bar = progress_bar(steps, args.quiet, "fleet");
+    let mut tracks = vec![FleetTrack::default(); if args.out.is_some() { b } else { 0 }];
+    let summary = fly_fleet(&scenarios, &mut fleet, |v, r| {
+        if let Some(t) = tracks.get_mut(v) {
+            if r.step % PICTURE_STRIDE == 0 {
+                t.flown.push((r.state.p.x, r.state.p.y));
+                t.reference.push((r.reference.p.x, r.reference.p.y));
+            }
+        }
+        if v == 0 && r.step % 20 == 0 {
+            bar.set_position(r.step as u64);
+        }
+    })
+    .map_err(fleet_failure)?;
+    bar.finish_and_clear();
+    let mut written = Vec::new();
+    if let Some(dir) = &args.out {
+        let file_error = |name: &str, e: &dyn std::fmt::Display| {
+            runtime(format!("{}: {e}", dir.join(name).display()))
+        };
+        let json = serde_json::to_string_pretty(&summary).expect("summary serialises");
+        write_atomic(&dir.join("fleet.json"), json.as_bytes())
+            .map_err(|e| file_error("fleet.json", &e))?;
+        write_atomic(&dir.join("fleet.csv"), fleet_csv(&summary).as_bytes())
+            .map_err(|e| file_error("fleet.csv", &e))?;
+        for (t, f) in tracks.iter_mut().zip(&summary.flights) {
+            t.diverged = f.diverged;
+        }
+        let title = format!(
+            "{} vehicles, {} s, K = {} each ({})",
+            b, base.duration_s, base.mppi.samples, summary.backend
+        );
+        fleet_paths(&dir.join("fleet.png"), &title, &tracks).map_err(runtime)?;
+        written.extend(["fleet.json", "fleet.csv", "fleet.png"].map(|n| dir.join(n)));
+    }
+    if args.json {
+        println!(
+            "{}",
+            serde_json::to_string(&summary).expect("summary serialises")
+        );
+    } else {
+        print!("{}", fleet_text(&summary));
+    }
+    report_written(&written);
+    Ok(())
+}
+
+/// One row per vehicle.
+fn fleet_csv(s: &FleetSummary) -> String {
+    let mut csv = String::from("vehicle,scenario,trajectory,seed,steps,diverged,rms_position_error_m,max_position_error_m,rms_position_error_after_first_loop_m,max_position_error_after_first_loop_m,mean_speed_kmh,recovery_steps\n");
+    for (b, f) in s.flights.iter().enumerate() {
+        csv.push_str(&format!(
+            "{b},{},{},{},{},{},{},{},{},{},{},{}\n",
+            f.scenario,
+            f.trajectory,
+            f.seed,
+            f.steps,
+            f.diverged,
+            f.rms_position_error_m,
+            f.max_position_error_m,
+            f.rms_position_error_after_first_loop_m,
+            f.max_position_error_after_first_loop_m,
+            f.mean_speed_kmh,
+            f.recovery_steps
+        ));
+    }
+    csv
+}
+
+/// The readable summary: the fleet's throughput, its aggregate errors, and a table of
+/// vehicles (the first and last few of a large fleet).
+fn fleet_text(s: &FleetSummary) -> String {
+    let mut t = format!(
+        "fleet of {} on {} ({}), K = {} × N = {} each, {}\n",
+        plural(s.vehicles as u64, "vehicle"),
+        s.backend,
+        s.adapter,
+        s.samples,
+        s.horizon,
+        if s.batched {
+            "one batched job per step"
+        } else {
+            "one batch per vehicle per step (--separate)"
+        }
+    );
+    t.push_str(&format!(
+        "  step: {:.3} ms median, {:.3} ms p99 over {}; {:.3e} sample-steps/s; wall {:.1} s\n",
+        s.ms_per_step_median,
+        s.ms_per_step_p99,
+        plural(s.steps as u64, "step"),
+        s.sample_steps_per_s,
+        s.wall_time_s
+    ));
+    t.push_str(&format!(
+        "  RMS error: {:.3} m mean, {:.3} m worst; max error {:.3} m worst; after loop 1: {} mean, {} worst\n  diverged: {}/{}\n\n",
+        s.mean_rms_position_error_m,
+        s.worst_rms_position_error_m,
+        s.worst_max_position_error_m,
+        metres_after_loop_1(s.mean_rms_position_error_after_first_loop_m),
+        metres_after_loop_1(s.worst_rms_position_error_after_first_loop_m),
+        s.diverged,
+        s.vehicles
+    ));
+    t.push_str("| vehicle | trajectory | seed | RMS | max | RMS after loop 1 | diverged |\n|---|---|---|---|---|---|---|\n");
+    let shown: Vec<usize> = if s.vehicles <= 16 {
+        (0..s.vehicles).collect()
+    } else {
+        (0..8).chain(s.vehicles - 8..s.vehicles).collect()
+    };
+    for (i, &b) in shown.iter().enumerate() {
+        if i > 0 && b != shown[i - 1] + 1 {
+            t.push_str(&format!(
+                "| … {} more (fleet.csv has every vehicle) | | | | | | |\n",
+                b - shown[i - 1] - 1
+            ));
+        }
+        let f = &s.flights[b];
+        t.push_str(&format!(
+            "| {b} | {} | {} | {:.3} m | {:.3} m | {} | {} |\n",
+            f.trajectory,
+            f.seed,
+            f.rms_position_error_m,
+            f.max_position_error_m,
+            metres_after_loop_1(f.rms_position_error_after_first_loop_m),
+            if f.diverged {
+                format!("at {:.1} s", f.flown_s)
+            } else {
+                "no".to_string()
+            }
+        ));
+    }
+    t
+}
