@@ -897,3 +897,168 @@ fn fly_reference_flies_a_csv_path_and_refuses_a_bad_one_naming_row_and_column() 
     assert!(!out_dir.exists(), "nothing is written for bad input");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn fleet_flies_every_vehicle_and_writes_its_summary_table_and_picture() {
+    let dir = temp_dir("fleet");
+    let out = quadmppi(&[
+        "fleet",
+        "--vehicles",
+        "5",
+        "--duration",
+        "6",
+        "--shapes",
+        "circle,tilted-circle",
+        "--backend",
+        "cpu",
+        "--out",
+        dir.to_str().unwrap(),
+        "--json",
+    ]);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{stderr}");
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(v["vehicles"], 5);
+    assert_eq!(v["batched"], true);
+    assert_eq!(v["steps"], 120);
+    assert_eq!(v["diverged"], 0);
+    let flights = v["flights"].as_array().unwrap();
+    assert_eq!(flights.len(), 5);
+    let shapes: Vec<&str> = flights
+        .iter()
+        .map(|f| f["trajectory"].as_str().unwrap())
+        .collect();
+    assert_eq!(
+        shapes,
+        [
+            "circle",
+            "tilted-circle",
+            "circle",
+            "tilted-circle",
+            "circle"
+        ]
+    );
+    for (b, f) in flights.iter().enumerate() {
+        assert_eq!(f["seed"], b);
+        assert_eq!(f["scenario"], format!("circle#{b}"));
+        let rms = f["rms_position_error_m"].as_f64().unwrap();
+        assert!(rms > 0.0 && rms < 0.5, "vehicle {b}: {rms}");
+    }
+    let worst = v["worst_rms_position_error_m"].as_f64().unwrap();
+    let most = flights
+        .iter()
+        .map(|f| f["rms_position_error_m"].as_f64().unwrap())
+        .fold(0.0, f64::max);
+    assert_eq!(worst, most);
+    let csv = std::fs::read_to_string(dir.join("fleet.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 6, "{csv}");
+    assert!(csv.starts_with("vehicle,scenario,trajectory,seed,steps,diverged,"));
+    assert!(csv
+        .lines()
+        .nth(2)
+        .unwrap()
+        .starts_with("1,circle#1,tilted-circle,1,120,false,"));
+    common::assert_image(&dir.join("fleet.png"), (1200, 900), 100.0);
+    for name in ["fleet.json", "fleet.csv", "fleet.png"] {
+        assert!(
+            stderr.contains(&format!("wrote {}", dir.join(name).display())),
+            "{stderr}"
+        );
+    }
+    // The readable table, and the one-by-one baseline flying the same flights.
+    let text = quadmppi(&[
+        "fleet",
+        "--vehicles",
+        "2",
+        "--duration",
+        "2",
+        "--backend",
+        "cpu",
+        "--separate",
+    ]);
+    let text = String::from_utf8_lossy(&text.stdout);
+    assert!(text.starts_with("fleet of 2 vehicles on cpu ("), "{text}");
+    assert!(
+        text.contains("one batch per vehicle per step (--separate)"),
+        "{text}"
+    );
+    assert!(text.contains("| 1 | circle | 1 |"), "{text}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn bad_fleet_input_names_what_is_wrong() {
+    assert_bad_input(
+        &["fleet", "--vehicles", "0"],
+        "error: invalid value '0' for '--vehicles <B>': 0 is not in 1..=4096",
+    );
+    assert_bad_input(
+        &["fleet", "--spread", "-1"],
+        "error: invalid value '-1' for '--spread <M>': must be a non-negative finite number (got -1)",
+    );
+    assert_bad_input(
+        &["fleet", "--shapes", "circle,square"],
+        "error: invalid value 'square' for '--shapes <LIST>'",
+    );
+    assert_bad_input(
+        &["fleet", "--config", "/nonexistent/fleet.toml"],
+        "/nonexistent/fleet.toml",
+    );
+    assert_bad_input(
+        &["bench", "--vehicles", "0"],
+        "error: invalid value '0' for '--vehicles <B>': 0 is not in 1..=4096",
+    );
+}
+
+#[test]
+fn bench_times_a_fleet_beside_its_separate_batches() {
+    let out = quadmppi(&[
+        "bench",
+        "--backend",
+        "cpu",
+        "--samples",
+        "64",
+        "--iters",
+        "2",
+        "--vehicles",
+        "3",
+        "--json",
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let rows = v.as_array().unwrap();
+    assert_eq!(rows.len(), 2);
+    for (row, batched) in rows.iter().zip([true, false]) {
+        assert_eq!(row["vehicles"], 3);
+        assert_eq!(row["batched"], batched);
+        assert_eq!(row["samples"], 64);
+        let rate = row["sample_steps_per_s"].as_f64().unwrap();
+        let ms = row["ms_per_iter_median"].as_f64().unwrap();
+        // B·K·N per median step.
+        assert!(
+            (rate - 3.0 * 64.0 * 20.0 / (ms * 1e-3)).abs() <= 1e-6 * rate,
+            "{row}"
+        );
+    }
+    let text = quadmppi(&[
+        "bench",
+        "--backend",
+        "cpu",
+        "--samples",
+        "64",
+        "--iters",
+        "2",
+        "--vehicles",
+        "2",
+    ]);
+    let text = String::from_utf8_lossy(&text.stdout);
+    assert!(
+        text.contains("| 2 (fleet) |") && text.contains("| 2 (separate) |"),
+        "{text}"
+    );
+    assert!(text.contains("lanes fleet/separate"), "{text}");
+}
