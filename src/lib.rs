@@ -34,7 +34,10 @@
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
 //! Obstacles seen between steps go in with [`controller::Controller::set_obstacles`].
-//! The examples `embed`, `custom_reference` and `gpu_batch` show each piece at length.
+//! Many vehicles at once go in a [`fleet::Fleet`]: one backend, every vehicle's rollouts
+//! one job per step, each vehicle flying as it would alone.
+//! The examples `embed`, `custom_reference`, `gpu_batch` and `fleet` show each piece at
+//! length.
 //!
 //! ## Cargo features
 //! `gpu` (the wgpu backend, [`backend::gpu`]), `plots` (figures and the animation) and
@@ -55,7 +58,8 @@
 //! - [`reference`](mod@reference): circle, figure-8, tilted circle, line, and a user's own path.
 //! - [`kernels`]: the rollout math (noise, dynamics, cost, rollout, reduction), the CPU
 //!   twins of the WGSL shaders.
-//! - [`backend`]: where a batch of rollouts runs; [`controller`]: MPPI + [`pid`].
+//! - [`backend`]: where a batch of rollouts runs; [`controller`]: MPPI + [`pid`];
+//!   [`fleet`]: many controllers over one backend.
 //! - [`harness`]: what flies and measures it: [`harness::sim`] (the f64 plant and the
 //!   closed loop), disturbances, scenario files, bench, robustness, and [`harness::report`]
 //!   (logs, summaries, figures).
