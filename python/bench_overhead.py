@@ -7,7 +7,8 @@ Each step starts from the reference state at its time, as `quadmppi bench` steps
 measures of the overhead:
 
 1. timeit's median Controller.step minus `quadmppi.bench`'s median step (the same
-   process, alternated round by round, so the machine's drift hits both);
+   process, alternated round by round; the median over rounds of the paired differences,
+   so the machine's drift hits both sides);
 2. per call, timeit's time of the call minus the Rust step's own time measured inside the
    binding (``Controller.stats.step_ms``): conversion of the state, the GIL release, the
    lock and the output array, with the step's own noise taken out;
@@ -102,7 +103,8 @@ def main() -> None:
     else:
         print("Rust step, `quadmppi bench` binary: not found (cargo build --release, or QUADMPPI_BIN)")
     print(f"Controller.step via timeit:         median {py * us:8.1f} us  (per round: {', '.join(f'{m * us:.1f}' for m in py_medians)})")
-    print(f"overhead 1, timeit median - bench median:         {(py - rust) * us:+7.1f} us")
+    paired = statistics.median(p - r for p, r in zip(py_medians, rust_medians))
+    print(f"overhead 1, timeit median - bench median, paired by round: median {paired * us:+6.1f} us")
     print(f"overhead 2, per call, call - Rust step inside it: median {statistics.median(per_call) * us:6.2f} us, p90 {statistics.quantiles(per_call, n=10)[-1] * us:6.2f} us")
     print(
         f"overhead 3, K = 1, N = 1 step via timeit:         median {statistics.median(tiny_calls) * us:6.2f} us "

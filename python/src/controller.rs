@@ -59,15 +59,103 @@ pub fn backend_error(e: BackendError) -> PyErr {
     }
 }
 
-/// A failed step or flight, as the CLI words it: bad input (a batch the device cannot
-/// hold, an invalid value) is a ValueError, a device failure a RuntimeError.
-pub fn control_error(e: ControlError) -> PyErr {
-    match e {
-        ControlError::Backend(BackendError::TooLarge(m)) => value_error(format!("samples: {m}")),
-        ControlError::Backend(other) => PyRuntimeError::new_err(other.to_string()),
-        ControlError::Interrupted => pyo3::exceptions::PyKeyboardInterrupt::new_err("interrupted"),
-        other => value_error(other.to_string()),
+/// What kind of Python exception a failure becomes.
+pub enum Failure {
+    /// Bad input: `ValueError`.
+    Input(String),
+    /// The device or the run failed: `RuntimeError`.
+    Run(String),
+    /// Stopped: `KeyboardInterrupt`.
+    Interrupted,
+}
+
+impl Failure {
+    /// A failed step or flight, as the CLI words it: bad input (a batch the device cannot
+    /// hold, an invalid value) is [`Failure::Input`], a device failure [`Failure::Run`].
+    pub fn of(e: ControlError) -> Self {
+        match e {
+            ControlError::Backend(BackendError::TooLarge(m)) => {
+                Failure::Input(format!("samples: {m}"))
+            }
+            ControlError::Backend(other) => Failure::Run(other.to_string()),
+            ControlError::Interrupted => Failure::Interrupted,
+            other => Failure::Input(other.to_string()),
+        }
     }
+
+    /// The same failure with `prefix` before its message.
+    pub fn prefixed(self, prefix: &str) -> Self {
+        match self {
+            Failure::Input(m) => Failure::Input(format!("{prefix}{m}")),
+            Failure::Run(m) => Failure::Run(format!("{prefix}{m}")),
+            Failure::Interrupted => Failure::Interrupted,
+        }
+    }
+}
+
+impl From<Failure> for PyErr {
+    fn from(f: Failure) -> Self {
+        match f {
+            Failure::Input(m) => value_error(m),
+            Failure::Run(m) => PyRuntimeError::new_err(m),
+            Failure::Interrupted => pyo3::exceptions::PyKeyboardInterrupt::new_err("interrupted"),
+        }
+    }
+}
+
+/// A failed step or flight as a Python exception (see [`Failure::of`]).
+pub fn control_error(e: ControlError) -> PyErr {
+    Failure::of(e).into()
+}
+
+/// The reference through `positions` (N, 3) at `times` (N,), with optional `yaw` (N,) and
+/// `velocities` (N, 3), resampled every `dt` (`Reference::from_samples`); the shapes are
+/// checked against `times` first.
+pub fn reference_from_arrays(
+    times: &Bound<'_, PyAny>,
+    positions: &Bound<'_, PyAny>,
+    yaw: Option<&Bound<'_, PyAny>>,
+    velocities: Option<&Bound<'_, PyAny>>,
+    dt: f64,
+) -> PyResult<Reference> {
+    let t = float_array(times, "times")?;
+    if t.ndim() != 1 {
+        return Err(value_error(format!(
+            "times must have shape (N,) (got {})",
+            shape_text(t.shape())
+        )));
+    }
+    let n = t.shape()[0];
+    let rows = |obj: &Bound<'_, PyAny>, what: &str, cols: Option<usize>| {
+        let a = float_array(obj, what)?;
+        let want: Vec<usize> = match cols {
+            Some(c) => vec![n, c],
+            None => vec![n],
+        };
+        if a.shape() != want.as_slice() {
+            return Err(value_error(format!(
+                "{what} must have shape {}, one row per time (got {})",
+                shape_text(&want),
+                shape_text(a.shape())
+            )));
+        }
+        float_values(&a)
+    };
+    let times = float_values(&t)?;
+    let p = rows(positions, "positions", Some(3))?;
+    let yaw = yaw.map(|y| rows(y, "yaw", None)).transpose()?;
+    let v = velocities
+        .map(|v| rows(v, "velocities", Some(3)))
+        .transpose()?;
+    let points: Vec<PathPoint> = (0..n)
+        .map(|i| PathPoint {
+            t_s: times[i],
+            position_m: [p[3 * i], p[3 * i + 1], p[3 * i + 2]],
+            velocity_m_s: v.as_ref().map(|v| [v[3 * i], v[3 * i + 1], v[3 * i + 2]]),
+            yaw_rad: yaw.as_ref().map(|y| y[i]),
+        })
+        .collect();
+    Reference::from_samples(&points, dt).map_err(|e| value_error(e.to_string()))
 }
 
 /// How the last control step went (`Controller.stats`).
@@ -98,7 +186,7 @@ pub struct PyStepStats {
 }
 
 impl PyStepStats {
-    fn of(out: &StepOutput, step_ms: f64) -> Self {
+    pub fn of(out: &StepOutput, step_ms: f64) -> Self {
         let s = &out.stats;
         Self {
             min_cost: s.min_cost as f64,
@@ -299,45 +387,7 @@ impl PyController {
         yaw: Option<&Bound<'_, PyAny>>,
         velocities: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<()> {
-        let t = float_array(times, "times")?;
-        if t.ndim() != 1 {
-            return Err(value_error(format!(
-                "times must have shape (N,) (got {})",
-                shape_text(t.shape())
-            )));
-        }
-        let n = t.shape()[0];
-        let rows = |obj: &Bound<'_, PyAny>, what: &str, cols: Option<usize>| {
-            let a = float_array(obj, what)?;
-            let want: Vec<usize> = match cols {
-                Some(c) => vec![n, c],
-                None => vec![n],
-            };
-            if a.shape() != want.as_slice() {
-                return Err(value_error(format!(
-                    "{what} must have shape {}, one row per time (got {})",
-                    shape_text(&want),
-                    shape_text(a.shape())
-                )));
-            }
-            float_values(&a)
-        };
-        let times = float_values(&t)?;
-        let p = rows(positions, "positions", Some(3))?;
-        let yaw = yaw.map(|y| rows(y, "yaw", None)).transpose()?;
-        let v = velocities
-            .map(|v| rows(v, "velocities", Some(3)))
-            .transpose()?;
-        let points: Vec<PathPoint> = (0..n)
-            .map(|i| PathPoint {
-                t_s: times[i],
-                position_m: [p[3 * i], p[3 * i + 1], p[3 * i + 2]],
-                velocity_m_s: v.as_ref().map(|v| [v[3 * i], v[3 * i + 1], v[3 * i + 2]]),
-                yaw_rad: yaw.as_ref().map(|y| y[i]),
-            })
-            .collect();
-        let reference =
-            Reference::from_samples(&points, self.dt).map_err(|e| value_error(e.to_string()))?;
+        let reference = reference_from_arrays(times, positions, yaw, velocities, self.dt)?;
         self.with_inner(py, |inner| {
             inner.controller.set_reference(reference);
             Ok(())

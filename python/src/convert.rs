@@ -289,3 +289,30 @@ pub fn state_to_array(s: &State) -> [f64; NX] {
         s.p.x, s.p.y, s.p.z, s.q.w, s.q.i, s.q.j, s.q.k, s.v.x, s.v.y, s.v.z, s.w.x, s.w.y, s.w.z,
     ]
 }
+
+/// A fleet's states (B, 13), one row per vehicle in the state layout; refuses another shape
+/// or a non-finite component, naming its row and column.
+pub fn states_from_py(obj: &Bound<'_, PyAny>, vehicles: usize) -> PyResult<Vec<State>> {
+    let a = float_array(obj, "states")?;
+    if a.shape() != [vehicles, NX] {
+        return Err(value_error(format!(
+            "states must have shape ({vehicles}, {NX}), one row per vehicle (got {})",
+            shape_text(a.shape())
+        )));
+    }
+    let values = float_values(&a)?;
+    let mut states = Vec::with_capacity(vehicles);
+    for (b, row) in values.chunks_exact(NX).enumerate() {
+        let mut x = [0.0f64; NX];
+        x.copy_from_slice(row);
+        if let Some(i) = x.iter().position(|v| !v.is_finite()) {
+            return Err(value_error(format!(
+                "states[{b}, {i}] ({}) must be finite (got {})",
+                STATE_FIELDS[i],
+                float_text(x[i])
+            )));
+        }
+        states.push(state_from_array(&x));
+    }
+    Ok(states)
+}

@@ -1,5 +1,5 @@
 //! `quadmppi._quadmppi`, the native module behind the `quadmppi` Python package: the
-//! controller (`Controller`), the harness's flights and benchmarks (`fly`, `bench`), the
+//! controller (`Controller`), many at once (`Fleet`), the harness's flights and benchmarks (`fly`, `bench`), the
 //! adapters and the presets. The package's `__init__.py` re-exports it; `_quadmppi.pyi`
 //! types it.
 //!
@@ -9,6 +9,7 @@
 
 mod controller;
 mod convert;
+mod fleet;
 mod scenario;
 
 use controller::{backend_error, control_error, emit_warnings, make_backend};
@@ -223,8 +224,7 @@ fn _quadmppi(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(adapters, m)?)?;
     m.add_function(wrap_pyfunction!(presets, m)?)?;
     m.add_function(wrap_pyfunction!(preset_config, m)?)?;
-    // The fleet entry point goes here once `quadmppi::fleet` lands on main:
-    // `Fleet(...)` with `step(states (B, 13), t) -> (B, 4)`, one lock and one GIL release
-    // per fleet step, the same argument checks as `Controller` (see controller.rs).
+    m.add_class::<fleet::PyFleet>()?;
+    m.add("MAX_VEHICLES", fleet::MAX_VEHICLES)?;
     Ok(())
 }

@@ -31,17 +31,19 @@ summary of ``quadmppi fly --json``, ``bench`` the rows of ``quadmppi bench --jso
 Long calls (a step, a flight, a benchmark) release the GIL. Bad input raises ``ValueError``
 (or ``TypeError`` for a wrong type) worded as the command line words the same mistake.
 
-A fleet entry point (``Fleet.step(states (B, 13), t) -> (B, 4)``) will join these once the
-Rust crate's fleet lands.
+Many vehicles at once go in a ``Fleet``: B controllers over one backend, stepped in
+lockstep with ``Fleet.step(states (B, 13), t) -> (B, 4)``, their rollouts one job per step.
 """
 
 from ._quadmppi import (
     CONTROL_FIELDS,
     MAX_SAMPLES,
+    MAX_VEHICLES,
     NU,
     NX,
     STATE_FIELDS,
     Controller,
+    Fleet,
     StepStats,
     __version__,
     adapters,
@@ -54,10 +56,12 @@ from ._quadmppi import (
 __all__ = [
     "CONTROL_FIELDS",
     "MAX_SAMPLES",
+    "MAX_VEHICLES",
     "NU",
     "NX",
     "STATE_FIELDS",
     "Controller",
+    "Fleet",
     "StepStats",
     "__version__",
     "adapters",

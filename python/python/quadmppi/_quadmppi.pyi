@@ -14,10 +14,12 @@ import numpy.typing as npt
 __all__ = [
     "CONTROL_FIELDS",
     "MAX_SAMPLES",
+    "MAX_VEHICLES",
     "NU",
     "NX",
     "STATE_FIELDS",
     "Controller",
+    "Fleet",
     "StepStats",
     "__version__",
     "adapters",
@@ -38,6 +40,8 @@ CONTROL_FIELDS: tuple[str, ...]
 """Names of the 4 control components in order: thrust_n wx wy wz."""
 MAX_SAMPLES: int
 """Most rollouts per step a controller accepts (2**26)."""
+MAX_VEHICLES: int
+"""Most vehicles a fleet takes (4096), as ``quadmppi fleet --vehicles``."""
 
 # A preset's or a backend's name; any str is accepted and checked at runtime (ValueError).
 _PresetName = Union[
@@ -189,6 +193,94 @@ class Controller:
     @property
     def duration(self) -> float:
         """How long the scenario's reference lasts (s)."""
+
+@final
+class Fleet:
+    """B controllers over one backend, stepped in lockstep (one rollout job per step).
+
+    Built as ``quadmppi fleet`` builds its vehicles: from one scenario (``preset``,
+    ``config`` or ``toml``, as for ``Controller``), vehicle b has seed ``seed + b``, its
+    path shifted onto a square grid ``spread`` metres apart (default 10) and started b/B of
+    a loop further along it, and flies ``shapes[b % len(shapes)]`` when shapes are given
+    ("circle", "figure8", "tilted-circle", "line"). The vehicles share the model, cost and
+    sampling; each has its own state, nominal, PID, reference, obstacles and noise. On the
+    CPU backend vehicle b computes bit for bit what a ``Controller`` of its scenario does.
+
+    Thread safety as for ``Controller``: one lock, the GIL released during a step.
+
+    Raises:
+        ValueError: as ``Controller``, and ``vehicles`` outside 1..=4096, a negative
+            ``spread`` or an unknown shape (the CLI's words for ``quadmppi fleet``).
+    """
+
+    def __new__(
+        cls,
+        preset: Optional[_PresetName] = None,
+        *,
+        config: Optional[_Config] = None,
+        toml: Optional[Union[str, os.PathLike[str]]] = None,
+        vehicles: Optional[int] = None,
+        spread: Optional[float] = None,
+        shapes: Optional[Sequence[str]] = None,
+        backend: Optional[_BackendName] = None,
+        samples: Optional[int] = None,
+        seed: Optional[int] = None,
+        horizon: Optional[int] = None,
+    ) -> Fleet: ...
+    def step(self, states: _ArrayLike, t: float) -> npt.NDArray[np.float64]:
+        """One step of every active vehicle from ``states`` (B, 13) at time ``t`` (s); the controls (B, 4).
+
+        An inactive vehicle's row repeats its last control (zeros before its first step).
+        Every input is checked before any rollout runs: on an error no vehicle has stepped.
+
+        Raises:
+            ValueError: states not of shape (B, 13), a non-finite component
+                (``states[2, 3] (q.w) must be finite (got nan)``), a non-finite ``t``.
+        """
+    @property
+    def stats(self) -> Optional[list[StepStats]]:
+        """Each vehicle's statistics of the last step (``step_ms`` is the fleet's); None before the first."""
+    def reference_states(self, t: float) -> npt.NDArray[np.float64]:
+        """Every vehicle's reference state (B, 13) at time ``t`` (s)."""
+    def set_reference(
+        self,
+        b: int,
+        times: _ArrayLike,
+        positions: _ArrayLike,
+        yaw: Optional[_ArrayLike] = None,
+        velocities: Optional[_ArrayLike] = None,
+    ) -> None:
+        """Vehicle ``b`` tracks this path from the next step on (as ``Controller.set_reference``)."""
+    def set_obstacles(self, b: int, obstacles: Sequence[dict[str, Any]], seen_at_s: float = 0.0) -> None:
+        """Replaces vehicle ``b``'s obstacles (as ``Controller.set_obstacles``); every vehicle keeps as many as the others."""
+    def set_active(self, b: int, on: bool) -> None:
+        """Takes vehicle ``b`` out of the steps (its rollouts are not run) or back in."""
+    def is_active(self, b: int) -> bool:
+        """True when vehicle ``b`` takes part in the steps."""
+    batched: bool
+    """True (the default): one job per step; False: the vehicles' batches one after another (same controls)."""
+    @property
+    def vehicles(self) -> int:
+        """Vehicles in the fleet B."""
+    def __len__(self) -> int: ...
+    @property
+    def scenarios(self) -> list[str]:
+        """Each vehicle's scenario name (``<base>#b``)."""
+    @property
+    def dt(self) -> float:
+        """The control period (s)."""
+    @property
+    def samples(self) -> int:
+        """Rollouts per vehicle and step K."""
+    @property
+    def horizon(self) -> int:
+        """Horizon N (steps of ``dt``)."""
+    @property
+    def backend(self) -> Literal["cpu", "gpu"]:
+        """Where the rollouts run."""
+    @property
+    def adapter(self) -> str:
+        """The adapter (or CPU) the rollouts run on."""
 
 def fly(
     preset: Optional[_PresetName] = None,
