@@ -22,7 +22,7 @@ use std::time::Instant;
 pub const MAX_VEHICLES: u64 = 4096;
 
 /// A fleet's failure as the CLI words it: `vehicle 2: ` and the controller's message.
-fn fleet_error(e: FleetError) -> PyErr {
+pub fn fleet_error(e: FleetError) -> PyErr {
     let prefix = e
         .vehicle
         .map(|v| format!("vehicle {v}: "))

@@ -83,11 +83,12 @@ fn sample_list(obj: &Bound<'_, PyAny>) -> PyResult<Vec<usize>> {
     Ok(out)
 }
 
-/// Times full controller steps per backend and K: the same rows as `quadmppi bench --json`.
+/// Times full controller steps per backend and K (with `vehicles` > 1 a fleet's, batched and
+/// separate): the same rows as `quadmppi bench --json`.
 #[pyfunction(name = "bench")]
 #[pyo3(
-    signature = (backend="all", samples=None, horizon=None, iters=None, with_scalar=false),
-    text_signature = "(backend='all', samples=None, horizon=20, iters=20, with_scalar=False)"
+    signature = (backend="all", samples=None, horizon=None, iters=None, with_scalar=false, vehicles=None),
+    text_signature = "(backend='all', samples=None, horizon=20, iters=20, with_scalar=False, vehicles=1)"
 )]
 fn bench_steps<'py>(
     py: Python<'py>,
@@ -96,6 +97,7 @@ fn bench_steps<'py>(
     horizon: Option<&Bound<'py, PyAny>>,
     iters: Option<&Bound<'py, PyAny>>,
     with_scalar: bool,
+    vehicles: Option<&Bound<'py, PyAny>>,
 ) -> PyResult<Bound<'py, PyAny>> {
     let (cpu, gpu) = match backend {
         "cpu" => (true, false),
@@ -121,10 +123,20 @@ fn bench_steps<'py>(
         Some(n) => int_arg(n, "iters", 1, u32::MAX as u64)? as u32,
         None => 20,
     };
+    let vehicles = match vehicles {
+        Some(b) => int_arg(b, "vehicles", 1, fleet::MAX_VEHICLES)? as usize,
+        None => 1,
+    };
+    // A fleet is timed batched and then as separate batches, side by side.
+    let modes: &[bool] = if vehicles > 1 {
+        &[true, false]
+    } else {
+        &[true]
+    };
     // As `quadmppi bench` does (src/cli/bench.rs): each backend made once and reused for
     // every K, peak memory per row from the RSS ledger.
     let rows = py.detach(|| -> PyResult<Vec<quadmppi::harness::bench::BenchRow>> {
-        use quadmppi::harness::bench::{time_controller_steps, RssLedger};
+        use quadmppi::harness::bench::{time_controller_steps, time_fleet_steps, RssLedger};
         let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
         let mut ledger = RssLedger::start();
         let mut make = |f: &mut dyn FnMut() -> PyResult<Box<dyn RolloutBackend>>| match &mut ledger
@@ -151,15 +163,21 @@ fn bench_steps<'py>(
         let mut rows = Vec::new();
         for &k in &ks {
             for (index, (path, slot)) in backends.iter_mut().enumerate() {
-                let b = slot.take().expect("each backend comes back after its run");
-                if let Some(l) = &mut ledger {
-                    l.row_starts();
+                for &batched in modes {
+                    let b = slot.take().expect("each backend comes back after its run");
+                    if let Some(l) = &mut ledger {
+                        l.row_starts();
+                    }
+                    let (mut row, b) = if vehicles > 1 {
+                        time_fleet_steps(b, path, k, horizon, iters, vehicles, batched)
+                            .map_err(fleet::fleet_error)?
+                    } else {
+                        time_controller_steps(b, path, k, horizon, iters).map_err(control_error)?
+                    };
+                    row.peak_rss_mib = ledger.as_mut().map(|l| l.row_ended(index));
+                    *slot = Some(b);
+                    rows.push(row);
                 }
-                let (mut row, b) =
-                    time_controller_steps(b, path, k, horizon, iters).map_err(control_error)?;
-                row.peak_rss_mib = ledger.as_mut().map(|l| l.row_ended(index));
-                *slot = Some(b);
-                rows.push(row);
             }
         }
         Ok(rows)

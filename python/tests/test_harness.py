@@ -52,6 +52,16 @@ def test_bench_rows_match_the_cli_json(cli):
     assert rows[0]["ms_per_iter_median"] > 0 and rows[0]["sample_steps_per_s"] > 0
 
 
+def test_bench_fleet_rows_match_the_cli_json(cli):
+    rows = quadmppi.bench(backend="cpu", samples=[32], iters=2, vehicles=3)
+    assert [(r["vehicles"], r["batched"]) for r in rows] == [(3, True), (3, False)]
+    out = cli("bench", "--backend", "cpu", "--samples", "32", "--iters", "2", "--vehicles", "3", "--json", "-q")
+    assert out.returncode == 0, out.stderr
+    theirs = json.loads(out.stdout)
+    assert [list(r) for r in rows] == [list(r) for r in theirs]
+    assert [(r["vehicles"], r["batched"]) for r in theirs] == [(3, True), (3, False)]
+
+
 def test_bench_with_scalar():
     rows = quadmppi.bench(backend="cpu", samples=32, iters=1, with_scalar=True, horizon=5)
     assert [r["path"] for r in rows] == ["lanes", "scalar"]

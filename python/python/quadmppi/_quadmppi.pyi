@@ -308,8 +308,12 @@ def bench(
     horizon: int = 20,
     iters: int = 20,
     with_scalar: bool = False,
+    vehicles: int = 1,
 ) -> list[dict[str, Any]]:
     """Times controller steps per backend and K: the rows of ``quadmppi bench --json``.
+
+    With ``vehicles`` > 1 each backend and K is timed as one fleet of B vehicles and as B
+    separate batches (rows with ``batched`` True and False); K is per vehicle.
 
     ``samples`` defaults to [500, 4096, 65536]. Each row has ``backend``, ``path``
     (lanes, scalar or wgsl), ``adapter``, ``samples``, ``horizon``, ``iters``,
