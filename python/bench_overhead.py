@@ -9,10 +9,14 @@ measures of the overhead:
 1. timeit's median Controller.step minus `quadmppi.bench`'s median step (the same
    process, alternated round by round; the median over rounds of the paired differences,
    so the machine's drift hits both sides);
-2. per call, timeit's time of the call minus the Rust step's own time measured inside the
+2. per call, the call's wall time minus the Rust step's own time measured inside the
    binding (``Controller.stats.step_ms``): conversion of the state, the GIL release, the
    lock and the output array, with the step's own noise taken out;
-3. a controller with K = 1, N = 1, whose step is nearly free, timed the same way.
+3. a controller with K = 1, N = 1, whose step is nearly free, timed as in 2.
+
+Measure 1 times the steps back to back as the Rust loop does; a Python loop that does more
+between steps (a plant, an estimator) finds the CPU backend's worker threads asleep and
+pays their wake-up inside the Rust step, which measure 2 leaves out.
 """
 
 from __future__ import annotations
@@ -25,23 +29,36 @@ import platform
 import shutil
 import statistics
 import subprocess
+import time
 import timeit
 
 import quadmppi
 
 
-def python_steps(ctrl: quadmppi.Controller, iters: int) -> tuple[list[float], list[float]]:
-    """Per-call wall times (s) of `iters` Controller.step calls, and the Rust step's own."""
+def python_steps(ctrl: quadmppi.Controller, iters: int) -> list[float]:
+    """Per-call wall times (s) of `iters` Controller.step calls back to back, as
+    `quadmppi bench` runs its steps: one timeit.Timer, `repeat(iters, number=1)`."""
     dt = ctrl.dt
-    states = [ctrl.reference_state(i * dt) for i in range(iters + 2)]
+    calls = iter([(ctrl.reference_state(i * dt), i * dt) for i in range(iters + 2)])
     step = ctrl.step
-    for i in range(2):  # warm-up, as `quadmppi bench` does
-        step(states[i], i * dt)
+    timer = timeit.Timer(lambda: step(*next(calls)))
+    timer.repeat(repeat=2, number=1)  # warm-up, as `quadmppi bench` does
+    return timer.repeat(repeat=iters, number=1)
+
+
+def python_overhead(ctrl: quadmppi.Controller, iters: int) -> tuple[list[float], list[float]]:
+    """Per call: the wall time (s) of Controller.step and the Rust step's own time inside
+    it (`stats.step_ms`), read between the calls."""
+    dt = ctrl.dt
+    states = [ctrl.reference_state(i * dt) for i in range(iters)]
     calls: list[float] = []
     inner: list[float] = []
-    for i in range(2, iters + 2):
+    clock = time.perf_counter
+    for i in range(iters):
         s, t = states[i], i * dt
-        calls.append(timeit.timeit(lambda: step(s, t), number=1))
+        started = clock()
+        ctrl.step(s, t)
+        calls.append(clock() - started)
         stats = ctrl.stats
         assert stats is not None
         inner.append(stats.step_ms * 1e-3)
@@ -75,10 +92,10 @@ def main() -> None:
     for _ in range(args.rounds):
         row = quadmppi.bench(backend="cpu", samples=[k], iters=args.iters)[0]
         rust_medians.append(row["ms_per_iter_median"] * 1e-3)
-        calls, inner = python_steps(ctrl, args.iters)
-        py_medians.append(statistics.median(calls))
+        py_medians.append(statistics.median(python_steps(ctrl, args.iters)))
+        calls, inner = python_overhead(ctrl, args.iters)
         per_call.extend(c - r for c, r in zip(calls, inner))
-        calls, inner = python_steps(tiny, args.iters)
+        calls, inner = python_overhead(tiny, args.iters)
         tiny_calls.extend(calls)
         tiny_inner.extend(inner)
 
@@ -107,7 +124,7 @@ def main() -> None:
     print(f"overhead 1, timeit median - bench median, paired by round: median {paired * us:+6.1f} us")
     print(f"overhead 2, per call, call - Rust step inside it: median {statistics.median(per_call) * us:6.2f} us, p90 {statistics.quantiles(per_call, n=10)[-1] * us:6.2f} us")
     print(
-        f"overhead 3, K = 1, N = 1 step via timeit:         median {statistics.median(tiny_calls) * us:6.2f} us "
+        f"overhead 3, a K = 1, N = 1 step, per call:         median {statistics.median(tiny_calls) * us:6.2f} us "
         f"(of which the Rust step {statistics.median(tiny_inner) * us:.2f} us)"
     )
 
