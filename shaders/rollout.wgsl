@@ -1,28 +1,29 @@
-// One MPPI rollout per invocation: sample the noise, integrate the horizon, accumulate the
-// cost. Also the parity probes (noise, one RK4 step, one stage cost).
+// The MPPI rollouts, one invocation per sample and vehicle: sample the noise, integrate
+// the horizon, accumulate the cost, and reduce the workgroup's costs while they are in
+// hand. Also the parity probes (noise, one RK4 step, one stage cost).
 //
 // WGSL twin of `src/kernels/rollout.rs`. The host builds the module by concatenating
-// shaders/shared/rng.wgsl, shaders/shared/dynamics.wgsl, shaders/shared/cost.wgsl,
-// shaders/shared/batch.wgsl and this file, in that order. Bindings: see batch.wgsl.
+// the shared files (shaders/shared/*.wgsl, one of the two workgroup_*.wgsl) and this file.
+// Bindings: see batch.wgsl; block records: see block.wgsl.
 
-// The total cost of one rollout; +∞ when any part of it is not finite.
+// The total cost of one rollout of vehicle `v` (its inputs at `base`, its sampling
+// parameters `rp`); +∞ when any part of it is not finite.
 //
 // Reads the start state, the N nominal controls and the N + 1 reference samples (the
-// current one first) from `inputs`.
-fn rollout(sample: u32) -> f32 {
-    let rp = batch.rollout;
+// current one first) from the vehicle's `inputs`.
+fn rollout(base: u32, rp: RolloutParams, sample: u32) -> f32 {
     let dp = batch.dynamics;
     let cp = batch.cost;
-    let reference_offset = input_reference_offset(rp.horizon);
-    var x = load_state(INPUT_STATE_OFFSET);
+    let reference_offset = base + input_reference_offset(rp.horizon);
+    var x = load_state(base + INPUT_STATE_OFFSET);
     var total = 0.0;
     var collided = false;
     var previous = Control(0.0, 0.0, 0.0, 0.0);
     var applied_thrust = rp.previous_control[0];
     var du = Control(0.0, 0.0, 0.0, 0.0);
     for (var step = 0u; step < rp.horizon; step++) {
-        let n = load_control(INPUT_NOMINAL_OFFSET + 4u * step);
-        du = correlated_noise(sample, step, du);
+        let n = load_control(base + INPUT_NOMINAL_OFFSET + 4u * step);
+        du = correlated_noise(rp, sample, step, du);
         let raw = Control(n[0] + du[0], n[1] + du[1], n[2] + du[2], n[3] + du[3]);
         let u = clip_control(raw, applied_thrust, dp);
         applied_thrust = u[0];
@@ -35,7 +36,7 @@ fn rollout(sample: u32) -> f32 {
             total += rp.first_step_smoothness * smoothness_cost(u, rp.previous_control, cp);
         }
         if (cp.obstacle_count > 0u) {
-            let oc = obstacle_cost(vec3<f32>(x[P], x[P + 1u], x[P + 2u]), f32(step + 1u) * dp.dt, rp.horizon, cp);
+            let oc = obstacle_cost(vec3<f32>(x[P], x[P + 1u], x[P + 2u]), f32(step + 1u) * dp.dt, base, rp.horizon, cp);
             total += oc.x;
             collided = collided || oc.y > 0.0;
         }
@@ -52,14 +53,69 @@ fn rollout(sample: u32) -> f32 {
     }
 }
 
-// costs[k] = the total cost of sample k.
-@compute @workgroup_size(WORKGROUP_SIZE)
-fn rollout_main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
-    let k = sample_index(gid, nwg);
+// The cost of sample k of vehicle v, written to costs[v · K + k]; +∞ (and nothing written)
+// for the invocations past K of the last workgroup.
+fn sample_cost(v: u32, k: u32) -> f32 {
     if (k >= batch.rollout.samples) {
+        return f32_infinity();
+    }
+    let s = rollout(v * input_stride(), vehicles[v], k);
+    costs[v * batch.rollout.samples + k] = s;
+    return s;
+}
+
+// The block range of one invocation's cost: itself when finite, else nothing and a
+// non-finite count of 1 (0 past K).
+fn cost_range(k: u32, s: f32) -> BlockRange {
+    if (is_finite_f32(s)) {
+        return BlockRange(s, s, 0u);
+    }
+    return BlockRange(f32_infinity(), f32_neg_infinity(), select(0u, 1u, k < batch.rollout.samples));
+}
+
+// costs[v · K + k] = the total cost of sample k of vehicle v = workgroup_id.z, and each
+// workgroup's range → block record [0, 4). The first pass of the two-pass weightings
+// (normalised, lambda = "auto"), which need every cost before any weight.
+@compute @workgroup_size(WORKGROUP_SIZE)
+fn rollout_main(inv: Invocation, @builtin(workgroup_id) wg: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
+    let g = wg.x + wg.y * nwg.x;
+    if (g >= batch.reduce.groups) {
         return;
     }
-    costs[k] = rollout(k);
+    let v = wg.z;
+    let k = g * WORKGROUP_SIZE + inv.lid;
+    let s = sample_cost(v, k);
+    let c = cost_range(k, s);
+    let r = block_range(inv, c.lo, c.hi, c.count);
+    if (inv.lid == 0u) {
+        write_block_range(block_record(v, g), r);
+    }
+}
+
+// The one-pass plain weighting (fixed λ): the costs as in rollout_main, then weights
+// e = exp(−(S − m_b) / λ) relative to the workgroup's smallest cost m_b, their sums and the
+// weighted noise (regenerated) → the whole block record; combine_main (reduce.wgsl)
+// rescales the blocks to the vehicle's smallest cost.
+@compute @workgroup_size(WORKGROUP_SIZE)
+fn rollout_plain_main(inv: Invocation, @builtin(workgroup_id) wg: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
+    let g = wg.x + wg.y * nwg.x;
+    if (g >= batch.reduce.groups) {
+        return;
+    }
+    let v = wg.z;
+    let k = g * WORKGROUP_SIZE + inv.lid;
+    let s = sample_cost(v, k);
+    let c = cost_range(k, s);
+    let r = block_range(inv, c.lo, c.hi, c.count);
+    let o = block_record(v, g);
+    if (inv.lid == 0u) {
+        write_block_range(o, r);
+    }
+    var e = 0.0;
+    if (is_finite_f32(s)) {
+        e = exp(-(s - r.lo) * (1.0 / batch.reduce.lambda));
+    }
+    block_weighted_noise(inv, vehicles[v], k, e, o);
 }
 
 // Parity probe for clip_control + rk4_step: invocation k < samples reads a state from

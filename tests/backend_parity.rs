@@ -364,8 +364,23 @@ fn batch_costs_and_update_match_on_every_backend() {
         check_batch(&mut CpuBackend::new(), weighting, false);
         if let Some(mut gpu) = gpu_backend() {
             check_batch(&mut gpu, weighting, false);
+            // The shared-memory reductions too, where the default uses subgroups.
+            if gpu.uses_subgroups() {
+                check_batch(&mut plain_gpu(), weighting, false);
+            }
         }
     }
+}
+
+/// The GPU backend with the subgroup reductions turned off.
+fn plain_gpu() -> quadmppi::backend::gpu::GpuBackend {
+    let gpu = quadmppi::backend::gpu::GpuBackend::new_best(quadmppi::backend::gpu::GpuOptions {
+        subgroups: false,
+        ..Default::default()
+    })
+    .unwrap();
+    assert!(!gpu.uses_subgroups());
+    gpu
 }
 
 #[test]
@@ -399,7 +414,11 @@ fn auto_temperature_matches_on_every_backend_and_hits_its_target() {
             )),
         ];
         if let Some(gpu) = gpu_backend() {
+            let subgroups = gpu.uses_subgroups();
             backends.push(Box::new(gpu));
+            if subgroups {
+                backends.push(Box::new(plain_gpu()));
+            }
         }
         for b in backends.iter_mut() {
             check_batch_with(b.as_mut(), Weighting::Plain, false, auto);
@@ -477,6 +496,9 @@ fn obstacle_costs_match_on_every_backend() {
     );
     if let Some(mut gpu) = gpu_backend() {
         check_batch(&mut gpu, Weighting::Normalized, true);
+        if gpu.uses_subgroups() {
+            check_batch(&mut plain_gpu(), Weighting::Normalized, true);
+        }
     }
     // The obstacles are really in play: some rollouts collide, the rest pay the margin.
     let f = Fixture::new(Preset::Figure8, 3000, 6).with_obstacles();

@@ -140,7 +140,13 @@ fn a_bad_workgroup_size_is_an_error() {
     let Some(adapter) = first_adapter() else {
         return;
     };
-    let err = match GpuBackend::new(adapter, GpuOptions { workgroup_size: 96 }) {
+    let err = match GpuBackend::new(
+        adapter,
+        GpuOptions {
+            workgroup_size: 96,
+            ..GpuOptions::default()
+        },
+    ) {
         Ok(_) => panic!("workgroup size 96 accepted"),
         Err(e) => e.to_string(),
     };
@@ -165,10 +171,16 @@ fn other_workgroup_sizes_give_the_same_update() {
     let mut a = vec![[0.0f32; 4]; 20];
     let mut b = vec![[0.0f32; 4]; 20];
     gpu_backend().unwrap().run_batch(&batch, &mut a).unwrap();
-    GpuBackend::new(adapter, GpuOptions { workgroup_size: 64 })
-        .unwrap()
-        .run_batch(&batch, &mut b)
-        .unwrap();
+    GpuBackend::new(
+        adapter,
+        GpuOptions {
+            workgroup_size: 64,
+            ..GpuOptions::default()
+        },
+    )
+    .unwrap()
+    .run_batch(&batch, &mut b)
+    .unwrap();
     let fa: Vec<f32> = a.iter().flatten().copied().collect();
     let fb: Vec<f32> = b.iter().flatten().copied().collect();
     common::assert_all_close(

@@ -2,7 +2,8 @@
 //! that the structs shared with Rust have the same size and member offsets on both sides.
 //!
 //! Needs no GPU. The modules are built the way the host builds them: the shared files,
-//! then the stage's own file.
+//! one of the two workgroup-reduction files (shared memory alone, or subgroups), then the
+//! stage's own file. Both variants of both modules are checked.
 
 use quadmppi::kernels::batch::{BatchParams, ReduceParams};
 use quadmppi::kernels::cost::CostParams;
@@ -13,18 +14,25 @@ use std::mem::{offset_of, size_of};
 use wgpu::naga;
 
 /// The shared files, in the order they are concatenated in front of each stage.
-const SHARED: [&str; 5] = [
+const SHARED: [&str; 6] = [
     "shaders/shared/rng.wgsl",
     "shaders/shared/dynamics.wgsl",
     "shaders/shared/cost.wgsl",
     "shaders/shared/batch.wgsl",
     "shaders/shared/obstacles.wgsl",
+    "shaders/shared/block.wgsl",
 ];
 
-fn source(stage: &str) -> String {
+/// The two interchangeable workgroup-reduction files.
+const WORKGROUP: [&str; 2] = [
+    "shaders/shared/workgroup_plain.wgsl",
+    "shaders/shared/workgroup_subgroups.wgsl",
+];
+
+fn source(workgroup: &str, stage: &str) -> String {
     let root = env!("CARGO_MANIFEST_DIR");
     let mut src = String::new();
-    for file in SHARED.iter().chain([&stage]) {
+    for file in SHARED.iter().chain([&workgroup, &stage]) {
         let path = format!("{root}/{file}");
         let text = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{path}: {e}"));
         src.push_str(&text);
@@ -33,9 +41,10 @@ fn source(stage: &str) -> String {
     src
 }
 
-/// The parsed and validated module of a stage; panics with naga's formatted report.
-fn module(stage: &str) -> naga::Module {
-    let src = source(stage);
+/// The parsed and validated module of a stage with one workgroup file; panics with naga's
+/// formatted report.
+fn module(workgroup: &str, stage: &str) -> naga::Module {
+    let src = source(workgroup, stage);
     let module = naga::front::wgsl::parse_str(&src).unwrap_or_else(|e| {
         panic!(
             "{stage} does not parse:\n{}",
@@ -195,7 +204,7 @@ fn check_shared_layouts(module: &naga::Module) {
 }
 
 /// Every binding of group 0 has the kind the one explicit bind group layout gives it:
-/// 0 uniform, 1 read-only storage, 2–5 read-write storage.
+/// 0 uniform, 1 and 6 read-only storage, 2–5 read-write storage.
 fn check_bindings(module: &naga::Module) {
     use naga::{AddressSpace, StorageAccess};
     let mut seen = Vec::new();
@@ -207,7 +216,7 @@ fn check_bindings(module: &naga::Module) {
         assert_eq!(binding.group, 0, "{name}: group");
         match binding.binding {
             0 => assert_eq!(var.space, AddressSpace::Uniform, "{name}"),
-            1 => assert_eq!(
+            1 | 6 => assert_eq!(
                 var.space,
                 AddressSpace::Storage {
                     access: StorageAccess::LOAD
@@ -226,12 +235,13 @@ fn check_bindings(module: &naga::Module) {
         seen.push((binding.binding, name));
     }
     seen.sort();
-    let expected: Vec<(u32, String)> =
-        ["batch", "inputs", "costs", "weights", "partials", "result"]
-            .iter()
-            .enumerate()
-            .map(|(i, n)| (i as u32, n.to_string()))
-            .collect();
+    let expected: Vec<(u32, String)> = [
+        "batch", "inputs", "costs", "weights", "partials", "result", "vehicles",
+    ]
+    .iter()
+    .enumerate()
+    .map(|(i, n)| (i as u32, n.to_string()))
+    .collect();
     assert_eq!(seen, expected);
 }
 
@@ -259,37 +269,75 @@ fn check_entry_points(module: &naga::Module, expected: &[&str]) {
 
 #[test]
 fn rollout_module_validates_and_matches_the_rust_layouts() {
-    let module = module("shaders/rollout.wgsl");
-    check_shared_layouts(&module);
-    // Only the rollouts read obstacles.
-    assert_same_layout!(&module, "Obstacle", Obstacle, [position, velocity, size]);
-    assert_eq!(struct_layout(&module, "Obstacle").0, 48);
-    check_bindings(&module);
-    check_entry_points(
-        &module,
-        &[
-            "rollout_main",
-            "rk4_probe_main",
-            "noise_probe_main",
-            "stage_cost_probe_main",
-        ],
-    );
+    for workgroup in WORKGROUP {
+        let module = module(workgroup, "shaders/rollout.wgsl");
+        check_shared_layouts(&module);
+        // Only the rollouts read obstacles.
+        assert_same_layout!(&module, "Obstacle", Obstacle, [position, velocity, size]);
+        assert_eq!(struct_layout(&module, "Obstacle").0, 48);
+        check_bindings(&module);
+        check_entry_points(
+            &module,
+            &[
+                "rollout_main",
+                "rollout_plain_main",
+                "rk4_probe_main",
+                "noise_probe_main",
+                "stage_cost_probe_main",
+            ],
+        );
+    }
 }
 
 #[test]
 fn reduce_module_validates_and_matches_the_rust_layouts() {
-    let module = module("shaders/reduce.wgsl");
-    check_shared_layouts(&module);
-    check_bindings(&module);
-    check_entry_points(
-        &module,
-        &[
-            "minmax_partial_main",
-            "minmax_final_main",
-            "weights_partial_main",
-            "weights_final_main",
-            "noise_partial_main",
-            "noise_final_main",
-        ],
-    );
+    for workgroup in WORKGROUP {
+        let module = module(workgroup, "shaders/reduce.wgsl");
+        check_shared_layouts(&module);
+        check_bindings(&module);
+        check_entry_points(
+            &module,
+            &[
+                "range_main",
+                "temperature_partial_main",
+                "temperature_bracket_main",
+                "temperature_refine_main",
+                "temperature_final_main",
+                "noise_main",
+                "combine_main",
+            ],
+        );
+    }
+}
+
+#[test]
+fn the_assembled_modules_are_the_files_on_disk() {
+    // The host assembles from include_str!; this test from the files: the same text.
+    for (subgroups, workgroup) in [(false, WORKGROUP[0]), (true, WORKGROUP[1])] {
+        for (stage, main) in [
+            (
+                "shaders/rollout.wgsl",
+                quadmppi::backend::gpu::shaders::ROLLOUT,
+            ),
+            (
+                "shaders/reduce.wgsl",
+                quadmppi::backend::gpu::shaders::REDUCE,
+            ),
+        ] {
+            let host = quadmppi::backend::gpu::shaders::assemble(main, subgroups);
+            let strip = |s: &str| {
+                s.lines()
+                    .filter(|l| !l.starts_with("// ---- "))
+                    .map(str::trim_end)
+                    .filter(|l| !l.is_empty())
+                    .collect::<Vec<_>>()
+                    .join("\n")
+            };
+            assert_eq!(
+                strip(&host),
+                strip(&source(workgroup, stage)),
+                "{stage} with {workgroup}"
+            );
+        }
+    }
 }

@@ -2,24 +2,31 @@
 // `shaders/reduce.wgsl`.
 //
 // Concatenated after `shaders/shared/cost.wgsl` (uses DynamicsParams, CostParams,
-// normal4, State, Control). Every entry point of both modules uses this one bind group:
+// normal4, State, Control). Every entry point of both modules uses this one bind group.
+// A dispatch covers a fleet of B vehicles (B = 1 for a single batch) with K samples
+// each: workgroup_id.z is the vehicle v, and (x, y) span its G = batch.reduce.groups
+// workgroups of samples (2-D when G > 65535). Per-vehicle regions lie one after another:
 //
-//   binding 0  uniform             BatchParams (288 bytes)
-//   binding 1  storage, read       inputs:   [0, 13) start state, [13, 16) unused,
+//   binding 0  uniform             BatchParams (320 bytes): what the vehicles share
+//   binding 1  storage, read       inputs, input_stride() floats per vehicle:
+//                                  [0, 13) start state, [13, 16) unused,
 //                                  [16, 16 + 4N) nominal controls (4 per step),
 //                                  [16 + 4N, 16 + 4N + 13(N + 1)) reference samples,
 //                                  then 12 floats per obstacle (shared/obstacles.wgsl)
-//   binding 2  storage, read_write costs:    K rollout costs
-//   binding 3  storage, read_write weights:  K unnormalised weights
-//   binding 4  storage, read_write partials: per-workgroup partial results, G = groups:
-//                                  [0, 4G)            min, max, nonfinite (f32), nonfinite (u32 bits)
-//                                  [4G, 6G)           Σw, Σw²
-//                                  [6G, 6G + 4NG)     Σ w·δu, (g · N + j) · 4 + channel
-//   binding 5  storage, read_write result:   [0] min, [1] max, [2] nonfinite (f32),
-//                                  [3] nonfinite (u32 bits), [4] Σw, [5] Σw², [6, 8) unused,
+//   binding 2  storage, read_write costs:    K rollout costs per vehicle (v · K + k)
+//   binding 3  storage, read_write weights:  the probes' output (unused by the batch)
+//   binding 4  storage, read_write partials: partials_stride() floats per vehicle:
+//                                  [0, G · R)         block records, R = 8 + 4N floats
+//                                                     per workgroup (shared/block.wgsl)
+//                                  [G · R, + 2CH)     temperature sums (reduce.wgsl)
+//   binding 5  storage, read_write result:   R floats per vehicle: [0] min, [1] max,
+//                                  [2] nonfinite (f32), [3] nonfinite (u32 bits), [4] Σw,
+//                                  [5] Σw², [6, 8) temperature (lambda = "auto"),
 //                                  [8, 8 + 4N) update Σ w·δu / Σw
+//   binding 6  storage, read       vehicles: one RolloutParams per vehicle (its seed,
+//                                  iteration, previous control; the rest shared)
 //
-// Keep in sync with the Rust host (`src/kernels/rollout.rs` for RolloutParams).
+// Keep in sync with the Rust host (`src/kernels/batch.rs`, `src/backend/gpu`).
 
 // Per-batch sampling parameters as the kernels read them (48 bytes).
 //
@@ -57,8 +64,8 @@ struct ReduceParams {
     weighting: u32,
     // Temperature λ.
     lambda: f32,
-    // Number of per-workgroup partial groups G = ceil(K / WORKGROUP_SIZE) of the partial
-    // passes; the partials' regions are placed by it.
+    // Workgroups per vehicle G = ceil(K / WORKGROUP_SIZE) of the per-sample passes; the
+    // partials' regions are placed by it.
     groups: u32,
     // With lambda = "auto", the effective sample size (samples) the temperature search
     // aims for; 0 for a fixed λ.
@@ -79,6 +86,7 @@ struct BatchParams {
 @group(0) @binding(3) var<storage, read_write> weights: array<f32>;
 @group(0) @binding(4) var<storage, read_write> partials: array<f32>;
 @group(0) @binding(5) var<storage, read_write> result: array<f32>;
+@group(0) @binding(6) var<storage, read> vehicles: array<RolloutParams>;
 
 // Invocations per workgroup; a power of two, at most MAX_WG.
 override WORKGROUP_SIZE: u32 = 256u;
@@ -91,6 +99,28 @@ const INPUT_NOMINAL_OFFSET: u32 = 16u;
 fn input_reference_offset(horizon: u32) -> u32 {
     return INPUT_NOMINAL_OFFSET + 4u * horizon;
 }
+
+// Floats per vehicle in `inputs`.
+fn input_stride() -> u32 {
+    return input_obstacle_offset(batch.rollout.horizon) + OBSTACLE_FLOATS * batch.cost.obstacle_count;
+}
+
+// Floats per vehicle in `result`, and per block record in `partials`.
+fn result_stride() -> u32 {
+    return RESULT_UPDATE_OFFSET + 4u * batch.rollout.horizon;
+}
+
+// Floats per vehicle in `partials`: the block records, then the temperature sums.
+fn partials_stride() -> u32 {
+    let chunks = (batch.rollout.samples + TEMPERATURE_CHUNK - 1u) / TEMPERATURE_CHUNK;
+    return batch.reduce.groups * result_stride() + 2u * TEMPERATURE_CANDIDATES * chunks;
+}
+
+// Samples per workgroup of the temperature search's partial passes (Rust:
+// kernels::batch::TEMPERATURE_CHUNK).
+const TEMPERATURE_CHUNK: u32 = 2048u;
+// Candidate temperatures per round of the search (Rust: kernels::reduce).
+const TEMPERATURE_CANDIDATES: u32 = 16u;
 
 // Where the adaptive temperature's choice lies in `result`.
 const RESULT_TEMPERATURE_OFFSET: u32 = 6u;
@@ -112,35 +142,30 @@ fn is_finite_f32(x: f32) -> bool {
 }
 
 // The sample (or output) index of an invocation; the dispatch may be 2-D when K needs more
-// than 65535 workgroups in x.
+// than 65535 workgroups in x (the vehicle, gid.z, is not part of it).
 fn sample_index(gid: vec3<u32>, nwg: vec3<u32>) -> u32 {
     return gid.x + gid.y * nwg.x * WORKGROUP_SIZE;
 }
 
-// The flattened workgroup index (so invocation `lid` of workgroup g handles sample
-// g · WORKGROUP_SIZE + lid).
-fn group_index(wg: vec3<u32>, nwg: vec3<u32>) -> u32 {
-    return wg.x + wg.y * nwg.x;
-}
-
 // The noise δu of `sample` at horizon `step`: σ times counter-based standard normals.
 // (Rust: `sample_noise` in `src/kernels/rollout.rs`.)
-fn sample_noise(sample: u32, step: u32) -> Control {
-    return normal4(batch.rollout.seed, batch.rollout.iteration, sample, step) * batch.rollout.sigma;
+fn sample_noise(rp: RolloutParams, sample: u32, step: u32) -> Control {
+    return normal4(rp.seed, rp.iteration, sample, step) * rp.sigma;
 }
 
 // The noise of `sample` at horizon `step` given the step before's (ignored at step 0): the
-// white noise scaled by batch.rollout.first_step_noise at step 0, after it filtered as α·previous + √(1 − α²)·fresh, α = batch.rollout.noise_correlation.
+// white noise scaled by rp.first_step_noise at step 0, after it filtered as
+// α·previous + √(1 − α²)·fresh, α = rp.noise_correlation.
 // (Rust: `correlated_noise` in `src/kernels/rollout.rs`.)
-fn correlated_noise(sample: u32, step: u32, previous: Control) -> Control {
-    let fresh = sample_noise(sample, step);
+fn correlated_noise(rp: RolloutParams, sample: u32, step: u32, previous: Control) -> Control {
+    let fresh = sample_noise(rp, sample, step);
     if (step == 0u) {
-        if (batch.rollout.first_step_noise == 1.0) {
+        if (rp.first_step_noise == 1.0) {
             return fresh;
         }
-        return fresh * batch.rollout.first_step_noise;
+        return fresh * rp.first_step_noise;
     }
-    let a = batch.rollout.noise_correlation;
+    let a = rp.noise_correlation;
     if (a == 0.0) {
         return fresh;
     }

@@ -209,9 +209,17 @@ pub trait RolloutBackend: Send {
     /// Copies the costs of the last batch into `out` (length K); for tests and diagnostics.
     fn last_costs(&mut self, out: &mut [f32]) -> Result<(), BackendError>;
 
-    /// Device time of the last batch's compute pass (ms), from timestamp queries, where the
-    /// backend and adapter have them.
+    /// Device time of the last batch's (or fleet's) compute passes (ms), from timestamp
+    /// queries, where the backend and adapter have them.
     fn last_kernel_ms(&self) -> Option<f64> {
+        None
+    }
+
+    /// Device time of each compute pass of the last batch (or fleet), in order, as
+    /// (stage name, ms), where the backend and adapter measure it (timestamp queries on the
+    /// GPU); `None` elsewhere. The names are the stages of `shaders/reduce.wgsl`
+    /// (`rollout`, `range`, `noise`, `combine`, ...).
+    fn last_pass_ms(&self) -> Option<Vec<(&'static str, f64)>> {
         None
     }
 }

@@ -1,6 +1,10 @@
-//! The packed parameters and input layout of one batch, as the WGSL kernels read them.
+//! The packed parameters and buffer layouts of one batch, or of a fleet's batches side by
+//! side, as the WGSL kernels read them.
 //!
-//! Twin of `shaders/shared/batch.wgsl` (its bindings, offsets and `BatchParams`).
+//! Twin of `shaders/shared/batch.wgsl` (its bindings, offsets and `BatchParams`) and of
+//! the block records of `shaders/shared/block.wgsl`. Each vehicle of a fleet has its own
+//! region of every buffer, one after another: [`input_len`] floats of inputs, K costs,
+//! [`partials_len`] floats of partials and [`result_len`] floats of result.
 
 use super::cost::CostParams;
 use super::dynamics::DynamicsParams;
@@ -18,7 +22,8 @@ pub struct ReduceParams {
     pub weighting: u32,
     /// Temperature λ.
     pub lambda: f32,
-    /// Workgroups G dispatched by the per-sample passes; places the partials' regions.
+    /// Workgroups G per vehicle of the per-sample passes, `ceil(K / workgroup size)`;
+    /// places the partials' regions.
     pub groups: u32,
     /// With `lambda = "auto"`, the effective sample size (samples) the temperature search
     /// aims for; 0 for a fixed λ.
@@ -71,7 +76,7 @@ pub fn input_obstacle_offset(n: usize) -> usize {
     input_reference_offset(n) + 13 * (n + 1)
 }
 
-/// Length (floats) of the inputs buffer for horizon `n` and `obstacles` obstacles.
+/// Floats per vehicle of the inputs buffer for horizon `n` and `obstacles` obstacles.
 pub fn input_len(n: usize, obstacles: usize) -> usize {
     input_obstacle_offset(n) + super::obstacles::OBSTACLE_FLOATS * obstacles
 }
@@ -79,23 +84,30 @@ pub fn input_len(n: usize, obstacles: usize) -> usize {
 /// Offset (floats) of the update in the result buffer.
 pub const RESULT_UPDATE_OFFSET: usize = 8;
 
-/// Samples per workgroup of the adaptive temperature's partial pass.
-///
-/// Keep in sync with `TEMPERATURE_CHUNK` in `shaders/reduce.wgsl`.
-pub const TEMPERATURE_CHUNK: usize = 2048;
-
-/// Offset (floats) of the adaptive temperature's partial sums in the partials buffer.
-pub fn partial_temperature_offset(groups: usize, n: usize) -> usize {
-    groups * (6 + 4 * n)
+/// Floats per vehicle in the result buffer for horizon `n`, and per block record in the
+/// partials buffer: min, max, non-finite count (f32 and u32 bits), Σw, Σw², the
+/// temperature (two floats), then the 4N update (or weighted noise) sums.
+pub fn result_len(n: usize) -> usize {
+    RESULT_UPDATE_OFFSET + 4 * n
 }
 
-/// Length (floats) of the partials buffer for `groups` workgroups, horizon `n` and
-/// `samples` samples: min/max/count, weight sums, noise sums, then two sums per
+/// Samples per workgroup of the adaptive temperature's partial pass.
+///
+/// Keep in sync with `TEMPERATURE_CHUNK` in `shaders/shared/batch.wgsl`.
+pub const TEMPERATURE_CHUNK: usize = 2048;
+
+/// Offset (floats) of the adaptive temperature's partial sums in a vehicle's partials.
+pub fn partial_temperature_offset(groups: usize, n: usize) -> usize {
+    groups * result_len(n)
+}
+
+/// Floats per vehicle of the partials buffer for `groups` workgroups per vehicle, horizon
+/// `n` and `samples` samples: one block record per workgroup, then two sums per
 /// temperature candidate per [`TEMPERATURE_CHUNK`] samples.
 pub fn partials_len(groups: usize, n: usize, samples: usize) -> usize {
     partial_temperature_offset(groups, n)
         + 2 * super::reduce::TEMPERATURE_CANDIDATES * samples.div_ceil(TEMPERATURE_CHUNK)
 }
 
-/// Where the chosen temperature lies in the result buffer.
+/// Where the chosen temperature lies in a vehicle's result.
 pub const RESULT_TEMPERATURE_OFFSET: usize = 6;

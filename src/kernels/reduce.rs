@@ -294,6 +294,117 @@ pub fn weighted_noise_sum(weights: &[f32], rp: &RolloutParams, update: &mut [Con
     }
 }
 
+/// One workgroup's ("block's") share of the reduction: the twin of a block record in
+/// `shaders/shared/block.wgsl`. Its weights `e = exp(−(S − m_b) / T)` are relative to the
+/// reference cost `m_b`, so blocks reduced before the batch's minimum is known combine
+/// exactly (in real arithmetic) by [`combine_blocks`].
+#[derive(Clone, Debug, PartialEq)]
+pub struct BlockSums {
+    /// `m_b`: the block's smallest finite cost (one pass) or the batch's (two passes);
+    /// +∞ when none is finite.
+    pub reference_cost: f32,
+    /// The block's largest finite cost (−∞ when none is finite).
+    pub max_cost: f32,
+    /// Non-finite costs in the block.
+    pub nonfinite: u32,
+    /// Σe and Σe² over the block.
+    pub sum_e: [f64; 2],
+    /// Σ e·δu_j per horizon step j.
+    pub noise: Vec<[f64; 4]>,
+}
+
+/// The block of `costs` (samples `first`, `first + 1`, …) at `temperature`, its weights
+/// relative to `reference_cost` or, when that is `None`, to the block's own smallest
+/// finite cost (the device's one-pass plain weighting). The noise is regenerated from its
+/// counters.
+pub fn block_sums(
+    costs: &[f32],
+    first: u32,
+    reference_cost: Option<f32>,
+    temperature: f64,
+    rp: &RolloutParams,
+) -> BlockSums {
+    let (min, max, nonfinite) = cost_range(costs);
+    let m = reference_cost.unwrap_or(min);
+    let horizon = rp.horizon as usize;
+    let mut block = BlockSums {
+        reference_cost: m,
+        max_cost: max,
+        nonfinite,
+        sum_e: [0.0; 2],
+        noise: vec![[0.0; 4]; horizon],
+    };
+    for (i, &s) in costs.iter().enumerate() {
+        if !s.is_finite() {
+            continue;
+        }
+        let e = (-(s as f64 - m as f64) / temperature).exp();
+        block.sum_e[0] += e;
+        block.sum_e[1] += e * e;
+        let mut du = [0.0f32; 4];
+        for (j, acc) in block.noise.iter_mut().enumerate() {
+            du = correlated_noise(rp, first + i as u32, j as u32, &du);
+            for c in 0..4 {
+                acc[c] += e * du[c] as f64;
+            }
+        }
+    }
+    block
+}
+
+/// Combines `blocks` (in sample order) at `temperature` into the batch's statistics and
+/// `update[j] = Σ_k w_k δu_{k,j}` with normalised weights: each block is rescaled by
+/// `f_b = exp(−(m_b − m) / T)` to the batch's smallest cost `m` (1 when the block was
+/// already relative to it). A block without weight adds nothing. The twin of `combine_main`
+/// in `shaders/reduce.wgsl`.
+pub fn combine_blocks(
+    blocks: &[BlockSums],
+    temperature: f64,
+    update: &mut [ControlF32],
+) -> WeightStats {
+    let min = blocks
+        .iter()
+        .map(|b| b.reference_cost)
+        .fold(f32::INFINITY, f32::min);
+    let max = blocks
+        .iter()
+        .map(|b| b.max_cost)
+        .fold(f32::NEG_INFINITY, f32::max);
+    let nonfinite: u32 = blocks.iter().map(|b| b.nonfinite).sum();
+    let mut sum = [0.0f64; 2];
+    let mut acc = vec![[0.0f64; 4]; update.len()];
+    for b in blocks.iter().filter(|b| b.sum_e[0] > 0.0) {
+        let f = (-(b.reference_cost as f64 - min as f64) / temperature).exp();
+        sum[0] += f * b.sum_e[0];
+        sum[1] += f * f * b.sum_e[1];
+        for (a, n) in acc.iter_mut().zip(&b.noise) {
+            for c in 0..4 {
+                a[c] += f * n[c];
+            }
+        }
+    }
+    if sum[0] <= 0.0 {
+        update.fill([0.0; 4]);
+        return WeightStats {
+            min_cost: f32::NAN,
+            max_cost: f32::NAN,
+            effective_sample_size: 0.0,
+            nonfinite_samples: nonfinite,
+            temperature: f32::NAN,
+        };
+    }
+    for (u, a) in update.iter_mut().zip(&acc) {
+        *u = a.map(|v| (v / sum[0]) as f32);
+    }
+    WeightStats {
+        min_cost: min,
+        max_cost: max,
+        effective_sample_size: effective_sample_size(sum[0], sum[1]),
+        nonfinite_samples: nonfinite,
+        temperature: temperature as f32,
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -446,5 +557,98 @@ mod tests {
             du = correlated_noise(&rp, 1, j as u32, &du);
             assert_eq!(*u, du);
         }
+    }
+
+    /// The blocks of `costs` (256 samples each) relative to their own minimum (`own`) or
+    /// to the batch's, against the two-pass softmax and noise sum.
+    fn check_blocks(costs: &[f32], mode: Weighting, lambda: f32, own: bool) {
+        let rp = RolloutParams {
+            samples: costs.len() as u32,
+            horizon: 7,
+            seed: [3, 1],
+            iteration: [9, 0],
+            first_step_smoothness: 0.0,
+            noise_correlation: 0.5,
+            sigma: [1.0, 0.5, 0.5, 0.25],
+            previous_control: [0.0; 4],
+            first_step_noise: 0.5,
+            pad0: 0.0,
+            pad1: 0.0,
+            pad2: 0.0,
+        };
+        let mut w = vec![0.0f32; costs.len()];
+        let two_pass = softmax_weights(costs, mode, lambda, &mut w);
+        let mut expected = [[0.0f32; 4]; 7];
+        weighted_noise_sum(&w, &rp, &mut expected);
+        let t = two_pass.temperature as f64;
+        let (min, _, _) = cost_range(costs);
+        let blocks: Vec<BlockSums> = costs
+            .chunks(256)
+            .enumerate()
+            .map(|(b, c)| block_sums(c, 256 * b as u32, (!own).then_some(min), t, &rp))
+            .collect();
+        let mut update = [[0.0f32; 4]; 7];
+        let stats = combine_blocks(&blocks, t, &mut update);
+        assert_eq!(stats.min_cost, two_pass.min_cost);
+        assert_eq!(stats.max_cost, two_pass.max_cost);
+        assert_eq!(stats.nonfinite_samples, two_pass.nonfinite_samples);
+        let ess = (stats.effective_sample_size / two_pass.effective_sample_size - 1.0).abs();
+        assert!(ess < 1e-5, "ESS {stats:?} vs {two_pass:?}");
+        for (j, (u, e)) in update.iter().zip(&expected).enumerate() {
+            for c in 0..4 {
+                let d = (u[c] - e[c]).abs() as f64;
+                assert!(
+                    d <= 1e-5 * (e[c].abs() as f64).max(1e-3),
+                    "step {j} channel {c}: blocks {} vs two passes {}",
+                    u[c],
+                    e[c]
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn blocks_rescaled_to_the_minimum_match_two_passes() {
+        // Ragged K, some non-finite costs, one block with none finite, the minimum late.
+        let mut costs = synthetic_costs(1300, 50.0, 21);
+        for c in costs.iter_mut().step_by(7) {
+            *c = f32::INFINITY;
+        }
+        costs[256..512].fill(f32::INFINITY);
+        costs[1290] = -3.0;
+        for lambda in [0.5f32, 5.0, 40.0] {
+            check_blocks(&costs, Weighting::Plain, lambda, true);
+        }
+        // The two-pass device path: every block relative to the batch's minimum.
+        check_blocks(&costs, Weighting::Normalized, 0.05, false);
+        check_blocks(&costs, Weighting::Plain, 5.0, false);
+    }
+
+    #[test]
+    fn blocks_with_no_finite_cost_give_no_update() {
+        let costs = vec![f32::INFINITY; 600];
+        let rp = RolloutParams {
+            samples: 600,
+            horizon: 3,
+            seed: [1, 0],
+            iteration: [0, 0],
+            first_step_smoothness: 0.0,
+            noise_correlation: 0.0,
+            sigma: [1.0; 4],
+            previous_control: [0.0; 4],
+            first_step_noise: 1.0,
+            pad0: 0.0,
+            pad1: 0.0,
+            pad2: 0.0,
+        };
+        let blocks: Vec<BlockSums> = costs
+            .chunks(256)
+            .enumerate()
+            .map(|(b, c)| block_sums(c, 256 * b as u32, None, 1.0, &rp))
+            .collect();
+        let mut update = [[1.0f32; 4]; 3];
+        let stats = combine_blocks(&blocks, 1.0, &mut update);
+        assert!(stats.all_nonfinite(600));
+        assert_eq!(update, [[0.0; 4]; 3]);
     }
 }

@@ -1,150 +1,253 @@
-//! The backend trait on the device: one batch of rollouts and its reduction per call,
-//! on the buffers and pipelines built once in [`super::GpuBackend`].
+//! The backend trait on the device: a fleet of batches (a single batch is the fleet of
+//! one) and its reduction per call, on the buffers and pipelines built once in
+//! [`super::GpuBackend`].
 
 use super::*;
+use crate::kernels::reduce::effective_sample_size;
+
+/// One compute pass of a step: its name (for the per-pass timings), pipeline and grid.
+type Stage<'a> = (&'static str, &'a wgpu::ComputePipeline, (u32, u32, u32));
+
+impl GpuBackend {
+    /// Packs the fleet's inputs: each vehicle's state, nominal, reference and obstacles at
+    /// its stride, and its sampling parameters.
+    fn pack_inputs(&mut self, batches: &[RolloutBatch<'_>]) {
+        let first = &batches[0];
+        let n = first.rollout.horizon as usize;
+        let obstacles = first.cost.obstacle_count as usize;
+        let stride = input_len(n, obstacles);
+        self.inputs_scratch.clear();
+        self.inputs_scratch.resize(batches.len() * stride, 0.0);
+        self.rollouts_scratch.clear();
+        for (batch, inputs) in batches
+            .iter()
+            .zip(self.inputs_scratch.chunks_exact_mut(stride))
+        {
+            inputs[..NX].copy_from_slice(batch.state);
+            for (j, u) in batch.nominal[..n].iter().enumerate() {
+                inputs[INPUT_NOMINAL_OFFSET + 4 * j..INPUT_NOMINAL_OFFSET + 4 * j + 4]
+                    .copy_from_slice(u);
+            }
+            let r0 = input_reference_offset(n);
+            for (j, r) in batch.reference[..n + 1].iter().enumerate() {
+                inputs[r0 + NX * j..r0 + NX * (j + 1)].copy_from_slice(r);
+            }
+            let o0 = input_obstacle_offset(n);
+            let floats: &[f32] = bytemuck::cast_slice(&batch.obstacles[..obstacles]);
+            inputs[o0..o0 + floats.len()].copy_from_slice(floats);
+            self.rollouts_scratch.push(batch.rollout);
+        }
+    }
+
+    /// Runs the fleet `batches` (already checked) as one submission with one readback and
+    /// writes each vehicle's update and statistics.
+    fn run_vehicles(
+        &mut self,
+        batches: &[RolloutBatch<'_>],
+        updates: &mut [ControlF32],
+        stats: &mut [WeightStats],
+    ) -> Result<(), BackendError> {
+        let first = &batches[0];
+        let k = first.rollout.samples as usize;
+        let n = first.rollout.horizon as usize;
+        let vehicles = batches.len();
+        self.take_device_error()?;
+        self.ensure_buffers(FleetShape::of(batches))?;
+        let groups = k.div_ceil(self.workgroup_size as usize) as u32;
+        let (gx, gy) = dispatch_grid(groups, self.limits.max_compute_workgroups_per_dimension);
+        let params = batch_params(first, groups);
+        self.pack_inputs(batches);
+        let b = self.buffers.as_ref().expect("ensured above");
+        self.queue
+            .write_buffer(&b.params, 0, bytemuck::bytes_of(&params));
+        self.queue
+            .write_buffer(&b.inputs, 0, bytemuck::cast_slice(&self.inputs_scratch));
+        self.queue
+            .write_buffer(&b.rollouts, 0, bytemuck::cast_slice(&self.rollouts_scratch));
+        let p = &self.pipelines;
+        let z = vehicles as u32;
+        let samples = (gx, gy, z);
+        let one = (1, 1, z);
+        let chunks = (k.div_ceil(TEMPERATURE_CHUNK) as u32, 1, z);
+        let plan: &[Stage<'_>] = if first.ess_target > 0.0 {
+            &[
+                ("rollout", &p.rollout, samples),
+                ("range", &p.range, one),
+                ("temperature_round1", &p.temperature_partial, chunks),
+                ("temperature_bracket", &p.temperature_bracket, one),
+                ("temperature_round2", &p.temperature_refine, chunks),
+                ("temperature_pick", &p.temperature_final, one),
+                ("noise", &p.noise, samples),
+                ("combine", &p.combine, one),
+            ]
+        } else if first.weighting == Weighting::Normalized {
+            &[
+                ("rollout", &p.rollout, samples),
+                ("range", &p.range, one),
+                ("noise", &p.noise, samples),
+                ("combine", &p.combine, one),
+            ]
+        } else {
+            &[
+                ("rollout_plain", &p.rollout_plain, samples),
+                ("combine", &p.combine, one),
+            ]
+        };
+        let mut encoder = self
+            .device
+            .create_command_encoder(&wgpu::CommandEncoderDescriptor {
+                label: Some("fleet step"),
+            });
+        for (i, (name, pipeline, grid)) in plan.iter().enumerate() {
+            let mut pass = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor {
+                label: Some(name),
+                timestamp_writes: self.timestamps.as_ref().map(|t| {
+                    wgpu::ComputePassTimestampWrites {
+                        query_set: &t.set,
+                        beginning_of_pass_write_index: Some(2 * i as u32),
+                        end_of_pass_write_index: Some(2 * i as u32 + 1),
+                    }
+                }),
+            });
+            pass.set_bind_group(0, &b.bind_group, &[]);
+            Self::dispatch(&mut pass, pipeline, *grid);
+        }
+        let passes = plan.len();
+        let stride = result_len(n);
+        let result_floats = vehicles * stride;
+        encoder.copy_buffer_to_buffer(
+            &b.result,
+            0,
+            &b.result_staging,
+            0,
+            (result_floats * 4) as u64,
+        );
+        let read_len = match &self.timestamps {
+            Some(t) => {
+                encoder.resolve_query_set(&t.set, 0..2 * passes as u32, &t.resolve, 0);
+                encoder.copy_buffer_to_buffer(
+                    &t.resolve,
+                    0,
+                    &b.result_staging,
+                    (result_floats * 4) as u64,
+                    (passes * 16) as u64,
+                );
+                result_floats + 4 * passes
+            }
+            None => result_floats,
+        };
+        let mut result = std::mem::take(&mut self.result_scratch);
+        let read = self.submit_and_read(encoder, &b.result_staging, read_len, &mut result);
+        self.result_scratch = result;
+        read?;
+        self.last_samples = k;
+        self.last_vehicles = vehicles;
+        self.last_pass_ms.clear();
+        self.last_kernel_ms = None;
+        if let Some(t) = &self.timestamps {
+            // Each u64 tick count arrived as two f32 words, low word first.
+            let words = &self.result_scratch[result_floats..result_floats + 4 * passes];
+            let tick = |q: usize| {
+                words[2 * q].to_bits() as u64 | (words[2 * q + 1].to_bits() as u64) << 32
+            };
+            let ms =
+                |a: usize, b: usize| tick(b).saturating_sub(tick(a)) as f64 * t.period_ns * 1e-6;
+            for (i, (name, _, _)) in plan.iter().enumerate() {
+                self.last_pass_ms.push((name, ms(2 * i, 2 * i + 1)));
+            }
+            self.last_kernel_ms = Some(ms(0, 2 * passes - 1));
+        }
+        for (v, (update, s)) in updates.chunks_mut(n).zip(stats.iter_mut()).enumerate() {
+            let r = &self.result_scratch[v * stride..(v + 1) * stride];
+            *s = vehicle_stats(r, k, &batches[v]);
+            let all_nonfinite = s.all_nonfinite(k);
+            for (j, u) in update.iter_mut().enumerate() {
+                let o = RESULT_UPDATE_OFFSET + 4 * j;
+                *u = if all_nonfinite {
+                    [0.0; 4]
+                } else {
+                    [r[o], r[o + 1], r[o + 2], r[o + 3]]
+                };
+            }
+        }
+        Ok(())
+    }
+}
+
+/// The statistics of one vehicle from its `result` region (see `shaders/shared/batch.wgsl`).
+fn vehicle_stats(result: &[f32], samples: usize, batch: &RolloutBatch<'_>) -> WeightStats {
+    let nonfinite = result[3].to_bits();
+    if nonfinite as usize >= samples {
+        return WeightStats {
+            min_cost: f32::NAN,
+            max_cost: f32::NAN,
+            effective_sample_size: 0.0,
+            nonfinite_samples: nonfinite,
+            temperature: f32::NAN,
+        };
+    }
+    WeightStats {
+        min_cost: result[0],
+        max_cost: result[1],
+        effective_sample_size: effective_sample_size(result[4] as f64, result[5] as f64),
+        nonfinite_samples: nonfinite,
+        temperature: if batch.ess_target > 0.0 {
+            result[RESULT_TEMPERATURE_OFFSET]
+        } else {
+            match batch.weighting {
+                Weighting::Plain => batch.lambda,
+                Weighting::Normalized => {
+                    (batch.lambda as f64 * (result[1] as f64 - result[0] as f64)
+                        + TEMPERATURE_EPSILON) as f32
+                }
+            }
+        },
+    }
+}
 
 impl RolloutBackend for GpuBackend {
     fn info(&self) -> &BackendInfo {
         &self.info
     }
 
+    /// The fleet of one.
     fn run_batch(
         &mut self,
         batch: &RolloutBatch<'_>,
         update: &mut [ControlF32],
     ) -> Result<WeightStats, BackendError> {
-        let k = batch.rollout.samples as usize;
-        let n = batch.rollout.horizon as usize;
         batch.check_lengths(update.len())?;
-        self.take_device_error()?;
-        self.ensure_buffers(k, n)?;
-        let groups = k.div_ceil(self.workgroup_size as usize) as u32;
-        let grid = dispatch_grid(groups, self.limits.max_compute_workgroups_per_dimension);
-        let params = batch_params(batch, grid.0 * grid.1);
-        // The inputs: state, nominal, reference at their offsets.
-        let len = input_len(n, batch.obstacles.len());
-        self.inputs_scratch.clear();
-        self.inputs_scratch.resize(len, 0.0);
-        self.inputs_scratch[..NX].copy_from_slice(batch.state);
-        for (j, u) in batch.nominal[..n].iter().enumerate() {
-            self.inputs_scratch[INPUT_NOMINAL_OFFSET + 4 * j..INPUT_NOMINAL_OFFSET + 4 * j + 4]
-                .copy_from_slice(u);
-        }
-        let r0 = input_reference_offset(n);
-        for (j, r) in batch.reference[..n + 1].iter().enumerate() {
-            self.inputs_scratch[r0 + NX * j..r0 + NX * (j + 1)].copy_from_slice(r);
-        }
-        let o0 = input_obstacle_offset(n);
-        let floats: &[f32] = bytemuck::cast_slice(batch.obstacles);
-        self.inputs_scratch[o0..o0 + floats.len()].copy_from_slice(floats);
-        let b = self.buffers.as_ref().expect("ensured above");
-        self.queue
-            .write_buffer(&b.params, 0, bytemuck::bytes_of(&params));
-        self.queue
-            .write_buffer(&b.inputs, 0, bytemuck::cast_slice(&self.inputs_scratch));
-        let mut encoder = self
-            .device
-            .create_command_encoder(&wgpu::CommandEncoderDescriptor {
-                label: Some("batch"),
-            });
-        {
-            let mut pass = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor {
-                label: Some("batch"),
-                timestamp_writes: self.timestamps.as_ref().map(|t| {
-                    wgpu::ComputePassTimestampWrites {
-                        query_set: &t.set,
-                        beginning_of_pass_write_index: Some(0),
-                        end_of_pass_write_index: Some(1),
-                    }
-                }),
-            });
-            pass.set_bind_group(0, &b.bind_group, &[]);
-            let p = &self.pipelines;
-            let one = (1, 1);
-            let outputs = (4 * n).div_ceil(self.workgroup_size as usize) as u32;
-            Self::dispatch(&mut pass, &p.rollout, grid);
-            Self::dispatch(&mut pass, &p.minmax_partial, grid);
-            Self::dispatch(&mut pass, &p.minmax_final, one);
-            if batch.ess_target > 0.0 {
-                let chunks = k.div_ceil(TEMPERATURE_CHUNK) as u32;
-                Self::dispatch(&mut pass, &p.temperature_partial, (chunks, 1));
-                Self::dispatch(&mut pass, &p.temperature_bracket, one);
-                Self::dispatch(&mut pass, &p.temperature_refine, (chunks, 1));
-                Self::dispatch(&mut pass, &p.temperature_final, one);
-            }
-            Self::dispatch(&mut pass, &p.weights_partial, grid);
-            Self::dispatch(&mut pass, &p.weights_final, one);
-            Self::dispatch(&mut pass, &p.noise_partial, grid);
-            Self::dispatch(&mut pass, &p.noise_final, (outputs, 1));
-        }
-        let result_len = RESULT_UPDATE_OFFSET + 4 * n;
-        encoder.copy_buffer_to_buffer(&b.result, 0, &b.result_staging, 0, (result_len * 4) as u64);
-        let read_len = match &self.timestamps {
-            Some(t) => {
-                encoder.resolve_query_set(&t.set, 0..2, &t.resolve, 0);
-                encoder.copy_buffer_to_buffer(
-                    &t.resolve,
-                    0,
-                    &b.result_staging,
-                    (result_len * 4) as u64,
-                    16,
-                );
-                result_len + TIMESTAMP_FLOATS
-            }
-            None => result_len,
-        };
-        let mut result =
-            [0.0f32; RESULT_UPDATE_OFFSET + 4 * crate::config::MAX_HORIZON + TIMESTAMP_FLOATS];
-        self.submit_and_read(encoder, &b.result_staging, read_len, &mut result)?;
-        self.last_samples = k;
-        self.last_kernel_ms = self.timestamps.as_ref().map(|t| {
-            let ticks: [u64; 2] = bytemuck::cast(
-                <[f32; 4]>::try_from(&result[result_len..result_len + 4]).expect("4 floats"),
-            );
-            ticks[1].saturating_sub(ticks[0]) as f64 * t.period_ns * 1e-6
-        });
-        let nonfinite = result[3].to_bits();
-        let (sum_w, sum_w2) = (result[4] as f64, result[5] as f64);
-        let all_nonfinite = nonfinite as usize >= k;
-        for (j, u) in update[..n].iter_mut().enumerate() {
-            let o = RESULT_UPDATE_OFFSET + 4 * j;
-            *u = if all_nonfinite {
-                [0.0; 4]
-            } else {
-                [result[o], result[o + 1], result[o + 2], result[o + 3]]
-            };
-        }
-        Ok(WeightStats {
-            min_cost: if all_nonfinite { f32::NAN } else { result[0] },
-            max_cost: if all_nonfinite { f32::NAN } else { result[1] },
-            effective_sample_size: if all_nonfinite {
-                0.0
-            } else {
-                crate::kernels::reduce::effective_sample_size(sum_w, sum_w2)
-            },
-            nonfinite_samples: nonfinite,
-            temperature: if all_nonfinite {
-                f32::NAN
-            } else if batch.ess_target > 0.0 {
-                result[RESULT_TEMPERATURE_OFFSET]
-            } else {
-                match batch.weighting {
-                    Weighting::Plain => batch.lambda,
-                    Weighting::Normalized => {
-                        (batch.lambda as f64 * (result[1] as f64 - result[0] as f64)
-                            + TEMPERATURE_EPSILON) as f32
-                    }
-                }
-            },
-        })
+        let n = batch.rollout.horizon as usize;
+        let mut stats = [WeightStats::default()];
+        self.run_vehicles(std::slice::from_ref(batch), &mut update[..n], &mut stats)?;
+        Ok(stats[0])
+    }
+
+    /// Every vehicle in the same passes: one submission and one readback per call.
+    fn run_fleet(
+        &mut self,
+        batches: &[RolloutBatch<'_>],
+        updates: &mut [ControlF32],
+        stats: &mut [WeightStats],
+    ) -> Result<(), BackendError> {
+        crate::backend::check_fleet(batches, updates.len(), stats.len())?;
+        self.run_vehicles(batches, updates, stats)
     }
 
     fn last_kernel_ms(&self) -> Option<f64> {
         self.last_kernel_ms
     }
 
+    fn last_pass_ms(&self) -> Option<Vec<(&'static str, f64)>> {
+        self.timestamps
+            .as_ref()
+            .filter(|_| !self.last_pass_ms.is_empty())
+            .map(|_| self.last_pass_ms.clone())
+    }
+
+    /// The last call's costs, vehicle after vehicle (B·K for a fleet of B).
     fn last_costs(&mut self, out: &mut [f32]) -> Result<(), BackendError> {
-        crate::backend::check_costs_len(self.last_samples, out.len())?;
+        crate::backend::check_costs_len(self.last_samples * self.last_vehicles, out.len())?;
         let b = self
             .buffers
             .as_ref()

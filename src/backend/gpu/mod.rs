@@ -1,10 +1,18 @@
 //! The WGSL backend: rollouts and reduction as wgpu compute passes.
 //!
 //! Built once per backend: adapter, device, pipelines, bind-group layout. Buffers are
-//! sized for the largest (K, N) seen and regrown only when a batch exceeds them. One
-//! control step is two small uploads, one submission of seven dispatches (eleven with the
-//! adaptive temperature), and one readback of `8 + 4N` floats. Device memory is O(K): costs and weights, plus per-workgroup
-//! partial sums; the noise is regenerated from its counters instead of stored.
+//! sized for the largest fleet (B vehicles of K samples at horizon N) seen and regrown only
+//! when a call exceeds them. One control step of a fleet is three small uploads, one
+//! submission and one readback of `B·(8 + 4N)` floats, whatever B: every pass covers all
+//! vehicles at once (workgroup_id.z is the vehicle), and the reduction is segmented per
+//! vehicle on the device. A single batch is the fleet of one.
+//!
+//! The passes per step (see `shaders/reduce.wgsl`): two for the plain weighting with a
+//! fixed λ (the rollouts reduce their own workgroup's costs, weights and weighted noise in
+//! one pass, blocks rescaled to the common minimum at the end), four for the normalised
+//! weighting (rollouts, range, weighted noise, combine) and eight with the adaptive
+//! temperature. Device memory is O(B·K): costs, plus per-workgroup block records; the
+//! noise is regenerated from its counters instead of stored.
 
 pub mod adapters;
 mod batch;
@@ -13,11 +21,12 @@ pub mod shaders;
 
 use super::{BackendError, BackendInfo, BackendKind, RolloutBackend, RolloutBatch};
 use crate::kernels::batch::{
-    input_len, input_obstacle_offset, input_reference_offset, partials_len, BatchParams,
-    ReduceParams, INPUT_NOMINAL_OFFSET, RESULT_TEMPERATURE_OFFSET, RESULT_UPDATE_OFFSET,
-    TEMPERATURE_CHUNK,
+    input_len, input_obstacle_offset, input_reference_offset, partials_len, result_len,
+    BatchParams, ReduceParams, INPUT_NOMINAL_OFFSET, RESULT_TEMPERATURE_OFFSET,
+    RESULT_UPDATE_OFFSET, TEMPERATURE_CHUNK,
 };
 use crate::kernels::reduce::{WeightStats, Weighting, TEMPERATURE_EPSILON};
+use crate::kernels::rollout::RolloutParams;
 use crate::state::{ControlF32, NX};
 use std::sync::{Arc, Mutex};
 
@@ -30,45 +39,94 @@ pub const DEFAULT_WORKGROUP_SIZE: u32 = 256;
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct GpuOptions {
     /// Invocations per workgroup: a power of two, at most 256 and the adapter's limit.
+    /// Default 256.
     pub workgroup_size: u32,
+    /// Reduce within subgroups (`wgpu::Features::SUBGROUP`) where the adapter has them;
+    /// `false` forces the shared-memory path everywhere. Default `true`.
+    pub subgroups: bool,
 }
 
 impl Default for GpuOptions {
     fn default() -> Self {
         Self {
             workgroup_size: DEFAULT_WORKGROUP_SIZE,
+            subgroups: true,
         }
     }
 }
 
 struct Pipelines {
     rollout: wgpu::ComputePipeline,
-    minmax_partial: wgpu::ComputePipeline,
-    minmax_final: wgpu::ComputePipeline,
+    rollout_plain: wgpu::ComputePipeline,
+    range: wgpu::ComputePipeline,
     temperature_partial: wgpu::ComputePipeline,
     temperature_bracket: wgpu::ComputePipeline,
     temperature_refine: wgpu::ComputePipeline,
     temperature_final: wgpu::ComputePipeline,
-    weights_partial: wgpu::ComputePipeline,
-    weights_final: wgpu::ComputePipeline,
-    noise_partial: wgpu::ComputePipeline,
-    noise_final: wgpu::ComputePipeline,
+    noise: wgpu::ComputePipeline,
+    combine: wgpu::ComputePipeline,
     rk4_probe: wgpu::ComputePipeline,
     noise_probe: wgpu::ComputePipeline,
     stage_cost_probe: wgpu::ComputePipeline,
 }
 
-/// Buffers for up to `samples` × `horizon`.
+/// How much one call asks of the device: B vehicles of K samples each at horizon N, with
+/// the same number of obstacles each.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct FleetShape {
+    /// Vehicles B (1 for a single batch).
+    pub vehicles: usize,
+    /// Samples K per vehicle.
+    pub samples: usize,
+    /// Horizon N.
+    pub horizon: usize,
+    /// Obstacles per vehicle (`cost.obstacle_count`).
+    pub obstacles: usize,
+}
+
+impl FleetShape {
+    /// The shape of the fleet `batches` (vehicle 0's settings, which all share).
+    pub fn of(batches: &[RolloutBatch<'_>]) -> Self {
+        let first = &batches[0];
+        Self {
+            vehicles: batches.len(),
+            samples: first.rollout.samples as usize,
+            horizon: first.rollout.horizon as usize,
+            obstacles: first.cost.obstacle_count as usize,
+        }
+    }
+
+    fn holds(&self, other: &Self) -> bool {
+        self.vehicles >= other.vehicles
+            && self.samples >= other.samples
+            && self.horizon >= other.horizon
+            && self.obstacles >= other.obstacles
+    }
+
+    fn max(&self, other: &Self) -> Self {
+        Self {
+            vehicles: self.vehicles.max(other.vehicles),
+            samples: self.samples.max(other.samples),
+            horizon: self.horizon.max(other.horizon),
+            obstacles: self.obstacles.max(other.obstacles),
+        }
+    }
+}
+
+/// Buffers for up to `shape`.
 struct Buffers {
-    samples: usize,
-    horizon: usize,
+    shape: FleetShape,
     params: wgpu::Buffer,
     inputs: wgpu::Buffer,
+    rollouts: wgpu::Buffer,
     costs: wgpu::Buffer,
     result: wgpu::Buffer,
     result_staging: wgpu::Buffer,
     bind_group: wgpu::BindGroup,
 }
+
+/// Most compute passes of one step (the adaptive temperature's eight).
+const MAX_STAGES: usize = 8;
 
 /// Errors the device reports asynchronously, collected instead of panicking.
 #[derive(Default)]
@@ -86,15 +144,21 @@ pub struct GpuBackend {
     workgroup_size: u32,
     layout: wgpu::BindGroupLayout,
     pipelines: Pipelines,
+    subgroups: bool,
     buffers: Option<Buffers>,
     errors: Arc<Mutex<ErrorSink>>,
     inputs_scratch: Vec<f32>,
+    rollouts_scratch: Vec<RolloutParams>,
+    result_scratch: Vec<f32>,
     last_samples: usize,
+    last_vehicles: usize,
     timestamps: Option<Timestamps>,
     last_kernel_ms: Option<f64>,
+    last_pass_ms: Vec<(&'static str, f64)>,
 }
 
-/// Timestamp queries around the batch's compute pass, where the adapter has them.
+/// Timestamp queries at the start and end of each compute pass, where the adapter has
+/// them.
 struct Timestamps {
     set: wgpu::QuerySet,
     resolve: wgpu::Buffer,
@@ -102,8 +166,8 @@ struct Timestamps {
     period_ns: f64,
 }
 
-/// Floats at the end of the result staging buffer that carry the two u64 timestamps.
-const TIMESTAMP_FLOATS: usize = 4;
+/// Floats at the end of the result staging buffer that carry the passes' u64 timestamps.
+const TIMESTAMP_FLOATS: usize = 4 * MAX_STAGES;
 
 fn device_error(context: &str, e: impl std::fmt::Display) -> BackendError {
     BackendError::Device(format!("{context}: {e}"))
@@ -158,13 +222,17 @@ impl GpuBackend {
             )));
         }
         let has_timestamps = adapter.features().contains(wgpu::Features::TIMESTAMP_QUERY);
+        let subgroups = options.subgroups && adapter.features().contains(wgpu::Features::SUBGROUP);
+        let mut required_features = wgpu::Features::empty();
+        if has_timestamps {
+            required_features |= wgpu::Features::TIMESTAMP_QUERY;
+        }
+        if subgroups {
+            required_features |= wgpu::Features::SUBGROUP;
+        }
         let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
             label: Some("quadmppi"),
-            required_features: if has_timestamps {
-                wgpu::Features::TIMESTAMP_QUERY
-            } else {
-                wgpu::Features::empty()
-            },
+            required_features,
             required_limits: limits.clone(),
             experimental_features: wgpu::ExperimentalFeatures::disabled(),
             memory_hints: wgpu::MemoryHints::Performance,
@@ -195,7 +263,7 @@ impl GpuBackend {
         let module = |name: &str, main: &str| {
             device.create_shader_module(wgpu::ShaderModuleDescriptor {
                 label: Some(name),
-                source: wgpu::ShaderSource::Wgsl(shaders::assemble(main).into()),
+                source: wgpu::ShaderSource::Wgsl(shaders::assemble(main, subgroups).into()),
             })
         };
         let rollout_module = module("rollout.wgsl", rollout);
@@ -216,16 +284,14 @@ impl GpuBackend {
         };
         let pipelines = Pipelines {
             rollout: pipeline(&rollout_module, "rollout_main"),
-            minmax_partial: pipeline(&reduce_module, "minmax_partial_main"),
-            minmax_final: pipeline(&reduce_module, "minmax_final_main"),
+            rollout_plain: pipeline(&rollout_module, "rollout_plain_main"),
+            range: pipeline(&reduce_module, "range_main"),
             temperature_partial: pipeline(&reduce_module, "temperature_partial_main"),
             temperature_bracket: pipeline(&reduce_module, "temperature_bracket_main"),
             temperature_refine: pipeline(&reduce_module, "temperature_refine_main"),
             temperature_final: pipeline(&reduce_module, "temperature_final_main"),
-            weights_partial: pipeline(&reduce_module, "weights_partial_main"),
-            weights_final: pipeline(&reduce_module, "weights_final_main"),
-            noise_partial: pipeline(&reduce_module, "noise_partial_main"),
-            noise_final: pipeline(&reduce_module, "noise_final_main"),
+            noise: pipeline(&reduce_module, "noise_main"),
+            combine: pipeline(&reduce_module, "combine_main"),
             rk4_probe: pipeline(&rollout_module, "rk4_probe_main"),
             noise_probe: pipeline(&rollout_module, "noise_probe_main"),
             stage_cost_probe: pipeline(&rollout_module, "stage_cost_probe_main"),
@@ -235,13 +301,13 @@ impl GpuBackend {
         }
         let timestamps = has_timestamps.then(|| Timestamps {
             set: device.create_query_set(&wgpu::QuerySetDescriptor {
-                label: Some("batch pass"),
+                label: Some("batch passes"),
                 ty: wgpu::QueryType::Timestamp,
-                count: 2,
+                count: 2 * MAX_STAGES as u32,
             }),
             resolve: device.create_buffer(&wgpu::BufferDescriptor {
                 label: Some("timestamp resolve"),
-                size: 16,
+                size: (TIMESTAMP_FLOATS * 4) as u64,
                 usage: wgpu::BufferUsages::QUERY_RESOLVE | wgpu::BufferUsages::COPY_SRC,
                 mapped_at_creation: false,
             }),
@@ -261,18 +327,29 @@ impl GpuBackend {
             workgroup_size: wg,
             layout,
             pipelines,
+            subgroups,
             buffers: None,
             errors,
             inputs_scratch: Vec::new(),
+            rollouts_scratch: Vec::new(),
+            result_scratch: Vec::new(),
             last_samples: 0,
+            last_vehicles: 0,
             timestamps,
             last_kernel_ms: None,
+            last_pass_ms: Vec::with_capacity(MAX_STAGES),
         })
     }
 
     /// The adapter this backend runs on.
     pub fn adapter_report(&self) -> &adapters::AdapterReport {
         &self.report
+    }
+
+    /// True when the reductions use subgroup operations (the adapter has them and
+    /// [`GpuOptions::subgroups`] allows them), false on the shared-memory path.
+    pub fn uses_subgroups(&self) -> bool {
+        self.subgroups
     }
 
     /// The first error the device reported since the last check, as an `Err`.
@@ -284,57 +361,82 @@ impl GpuBackend {
         }
     }
 
-    /// Checks that K samples at horizon N fit this device; names the limit when not.
-    pub fn check_capacity(&self, samples: usize, horizon: usize) -> Result<(), BackendError> {
+    /// Checks that a fleet of `shape.vehicles` batches fits this device (a single batch is
+    /// the fleet of one); names the limit when not.
+    pub fn check_capacity(&self, shape: FleetShape) -> Result<(), BackendError> {
+        let FleetShape {
+            vehicles,
+            samples,
+            horizon,
+            obstacles,
+        } = shape;
         let max_binding = self
             .limits
             .max_storage_buffer_binding_size
             .min(self.limits.max_buffer_size);
         let groups = samples.div_ceil(self.workgroup_size as usize);
         let max_dim = self.limits.max_compute_workgroups_per_dimension as usize;
+        let name = &self.report.name;
+        let who = if vehicles == 1 {
+            format!("K = {samples} samples")
+        } else {
+            format!("{vehicles} vehicles × K = {samples} samples")
+        };
+        let b = vehicles as u64;
         let need = [
-            ("the cost buffer", samples as u64 * 4),
+            ("the cost buffer", b * samples as u64 * 4),
             (
                 "the partial-sum buffer",
-                partials_len(groups.max(1), horizon, samples) as u64 * 4,
+                b * partials_len(groups.max(1), horizon, samples) as u64 * 4,
+            ),
+            (
+                "the input buffer",
+                b * input_len(horizon, obstacles) as u64 * 4,
             ),
         ];
         for (what, bytes) in need {
             if bytes > max_binding {
                 return Err(BackendError::TooLarge(format!(
-                    "K = {samples} samples need {bytes} bytes for {what}, more than this adapter's \
-                     max_storage_buffer_binding_size of {max_binding} bytes ({})",
-                    self.report.name
+                    "{who} need {bytes} bytes for {what}, more than this adapter's \
+                     max_storage_buffer_binding_size of {max_binding} bytes ({name})"
                 )));
             }
         }
         if groups > max_dim * max_dim {
             return Err(BackendError::TooLarge(format!(
                 "K = {samples} samples need {groups} workgroups, more than {max_dim}² \
-                 (max_compute_workgroups_per_dimension) on {}",
-                self.report.name
+                 (max_compute_workgroups_per_dimension) on {name}"
+            )));
+        }
+        let chunks = samples.div_ceil(TEMPERATURE_CHUNK);
+        if vehicles > max_dim || chunks > max_dim {
+            return Err(BackendError::TooLarge(format!(
+                "{who} need {vehicles} workgroups in z (one per vehicle) and {chunks} in x \
+                 (the temperature search), more than {max_dim} \
+                 (max_compute_workgroups_per_dimension) on {name}"
             )));
         }
         Ok(())
     }
 
-    fn ensure_buffers(&mut self, samples: usize, horizon: usize) -> Result<(), BackendError> {
+    fn ensure_buffers(&mut self, shape: FleetShape) -> Result<(), BackendError> {
         if let Some(b) = &self.buffers {
-            if b.samples >= samples && b.horizon >= horizon {
+            if b.shape.holds(&shape) {
                 return Ok(());
             }
         }
-        let (samples, horizon) = match &self.buffers {
-            Some(b) => (samples.max(b.samples), horizon.max(b.horizon)),
-            None => (samples, horizon),
+        let shape = match &self.buffers {
+            Some(b) => b.shape.max(&shape),
+            None => shape,
         };
-        self.check_capacity(samples, horizon)?;
+        self.check_capacity(shape)?;
+        let FleetShape {
+            vehicles,
+            samples,
+            horizon,
+            obstacles,
+        } = shape;
         let groups = samples.div_ceil(self.workgroup_size as usize);
-        let (gx, gy) = dispatch_grid(
-            groups as u32,
-            self.limits.max_compute_workgroups_per_dimension,
-        );
-        let dispatched = (gx * gy) as usize;
         let scope = self.device.push_error_scope(wgpu::ErrorFilter::OutOfMemory);
         let storage = wgpu::BufferUsages::STORAGE;
         let buffer = |label: &str, floats: usize, usage: wgpu::BufferUsages| {
@@ -352,45 +454,55 @@ impl GpuBackend {
             usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
             mapped_at_creation: false,
         });
-        let result_len = RESULT_UPDATE_OFFSET + 4 * horizon;
+        let results = vehicles * result_len(horizon);
         let inputs = buffer(
             "inputs",
-            input_len(horizon, crate::kernels::obstacles::MAX_OBSTACLES).max(17 * 4),
+            vehicles * input_len(horizon, obstacles),
             storage | copy,
         );
-        let costs = buffer("costs", samples, storage | copy);
-        let weights = buffer("weights", samples, storage | copy);
+        let rollouts = buffer(
+            "vehicles",
+            vehicles * std::mem::size_of::<RolloutParams>() / 4,
+            storage | copy,
+        );
+        let costs = buffer("costs", vehicles * samples, storage | copy);
+        // The batch itself never reads the weights binding (the probes write there).
+        let weights = buffer("weights (probes only)", 4, storage);
         let partials = buffer(
             "partials",
-            partials_len(dispatched, horizon, samples),
+            vehicles * partials_len(groups.max(1), horizon, samples),
             storage,
         );
-        let result = buffer("result", result_len, storage | copy);
+        let result = buffer("result", results, storage | copy);
         let result_staging = buffer(
             "result staging",
-            result_len + TIMESTAMP_FLOATS,
+            results + TIMESTAMP_FLOATS,
             wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
         );
-        let bind_group = self.bind_group(&params, &inputs, &costs, &weights, &partials, &result);
+        let bind_group = self.bind_group(
+            &params, &inputs, &costs, &weights, &partials, &result, &rollouts,
+        );
         if let Some(e) = pollster::block_on(scope.pop()) {
             return Err(device_error(
-                &format!("allocating buffers for K = {samples}"),
+                &format!("allocating buffers for {vehicles} × K = {samples}"),
                 e,
             ));
         }
         self.buffers = Some(Buffers {
-            samples,
-            horizon,
+            shape,
             params,
             inputs,
+            rollouts,
             costs,
             result,
             result_staging,
             bind_group,
         });
+        self.result_scratch.resize(results + TIMESTAMP_FLOATS, 0.0);
         Ok(())
     }
 
+    #[allow(clippy::too_many_arguments)] // One argument per binding, in binding order.
     fn bind_group(
         &self,
         params: &wgpu::Buffer,
@@ -399,15 +511,17 @@ impl GpuBackend {
         weights: &wgpu::Buffer,
         partials: &wgpu::Buffer,
         result: &wgpu::Buffer,
+        vehicles: &wgpu::Buffer,
     ) -> wgpu::BindGroup {
-        let entries: Vec<wgpu::BindGroupEntry> = [params, inputs, costs, weights, partials, result]
-            .iter()
-            .enumerate()
-            .map(|(i, b)| wgpu::BindGroupEntry {
-                binding: i as u32,
-                resource: b.as_entire_binding(),
-            })
-            .collect();
+        let entries: Vec<wgpu::BindGroupEntry> =
+            [params, inputs, costs, weights, partials, result, vehicles]
+                .iter()
+                .enumerate()
+                .map(|(i, b)| wgpu::BindGroupEntry {
+                    binding: i as u32,
+                    resource: b.as_entire_binding(),
+                })
+                .collect();
         self.device.create_bind_group(&wgpu::BindGroupDescriptor {
             label: Some("batch"),
             layout: &self.layout,
@@ -459,10 +573,10 @@ impl GpuBackend {
     fn dispatch(
         pass: &mut wgpu::ComputePass<'_>,
         pipeline: &wgpu::ComputePipeline,
-        grid: (u32, u32),
+        grid: (u32, u32, u32),
     ) {
         pass.set_pipeline(pipeline);
-        pass.dispatch_workgroups(grid.0, grid.1, 1);
+        pass.dispatch_workgroups(grid.0, grid.1, grid.2);
     }
 }
 
@@ -495,11 +609,13 @@ fn bind_group_layout(device: &wgpu::Device) -> wgpu::BindGroupLayout {
             storage(3, false),
             storage(4, false),
             storage(5, false),
+            storage(6, true),
         ],
     })
 }
 
-/// The packed parameters of `batch` for `groups` dispatched workgroups.
+/// The packed parameters of `batch` (a fleet's vehicle 0: what the vehicles share) for
+/// `groups` workgroups per vehicle.
 pub fn batch_params(batch: &RolloutBatch<'_>, groups: u32) -> BatchParams {
     BatchParams {
         rollout: batch.rollout,

@@ -54,7 +54,14 @@ impl GpuBackend {
         self.queue.write_buffer(&p, 0, bytemuck::bytes_of(params));
         self.queue
             .write_buffer(&input, 0, bytemuck::cast_slice(inputs));
-        let bg = self.bind_group(&p, &input, &costs, &weights, &partials, &result);
+        let vehicles = make(
+            "probe vehicles",
+            std::mem::size_of::<crate::kernels::rollout::RolloutParams>() / 4,
+            storage,
+        );
+        self.queue
+            .write_buffer(&vehicles, 0, bytemuck::bytes_of(&params.rollout));
+        let bg = self.bind_group(&p, &input, &costs, &weights, &partials, &result, &vehicles);
         let mut encoder = self
             .device
             .create_command_encoder(&wgpu::CommandEncoderDescriptor {
@@ -67,11 +74,8 @@ impl GpuBackend {
             });
             pass.set_bind_group(0, &bg, &[]);
             let groups = count.div_ceil(self.workgroup_size as usize) as u32;
-            Self::dispatch(
-                &mut pass,
-                pipeline(&self.pipelines),
-                dispatch_grid(groups, self.limits.max_compute_workgroups_per_dimension),
-            );
+            let (x, y) = dispatch_grid(groups, self.limits.max_compute_workgroups_per_dimension);
+            Self::dispatch(&mut pass, pipeline(&self.pipelines), (x, y, 1));
         }
         let src = if out_binding == 2 { &costs } else { &weights };
         encoder.copy_buffer_to_buffer(src, 0, &staging, 0, (out_len * 4) as u64);

@@ -1,0 +1,73 @@
+// Per-workgroup ("block") partial results of the reduction, shared by the rollout pass
+// (which reduces its own costs while they are in registers) and `shaders/reduce.wgsl`.
+//
+// The device half of `src/kernels/reduce.rs`'s block twins (`BlockSums`,
+// `plain_block_sums`, `combine_blocks`). Uses the workgroup primitives `block_range`,
+// `block_sums`, `chunk_store` and `chunk_flush` of whichever of
+// shaders/shared/workgroup_plain.wgsl and shaders/shared/workgroup_subgroups.wgsl the
+// host put into the module.
+//
+// A block record (result_stride() = 8 + 4N floats, block g of vehicle v at
+// block_record(v, g)):
+//   [0] m_b      the weights' reference cost: the block's smallest finite cost (one-pass
+//                plain weighting) or the vehicle's (two passes); +∞ when none is finite
+//   [1] max_b    the block's largest finite cost (−∞ when none is finite)
+//   [2], [3]     its non-finite count, as f32 and as u32 bits
+//   [4], [5]     Σ e, Σ e² over the block, e = exp(−(S − m_b) / T)
+//   [6, 8)       unused
+//   [8, 8 + 4N)  Σ e · δu_j per step j and channel
+// `combine_main` (reduce.wgsl) rescales each block by exp(−(m_b − m) / T), m the vehicle's
+// smallest cost, which is exact in real arithmetic and 1 when m_b = m.
+
+// The smallest and largest of a set of finite costs and how many were not finite.
+struct BlockRange {
+    lo: f32,
+    hi: f32,
+    count: u32,
+}
+
+// vec4 entries of shared memory for one chunk of the weighted noise sum (8 KiB).
+const CHUNK_ENTRIES: u32 = 512u;
+// Most horizon steps of one chunk.
+const MAX_CHUNK_STEPS: u32 = 64u;
+
+// Where block g of vehicle v starts in `partials`.
+fn block_record(v: u32, g: u32) -> u32 {
+    return v * partials_stride() + g * result_stride();
+}
+
+// Writes the range part of a block record ([0, 4)); call from one invocation.
+fn write_block_range(o: u32, r: BlockRange) {
+    partials[o] = r.lo;
+    partials[o + 1u] = r.hi;
+    // Each count is at most WORKGROUP_SIZE, so the f32 is exact.
+    partials[o + 2u] = f32(r.count);
+    partials[o + 3u] = bitcast<f32>(r.count);
+}
+
+// The weights' sums and the weighted noise of the block whose record starts at `o`: this
+// invocation's sample `sample` has weight `e` (0 for none), and its noise is regenerated
+// from its counters step by step, `chunk_steps()` steps per flush. Writes [4, 6) and
+// [8, 8 + 4N) of the record; every invocation of the workgroup calls it.
+fn block_weighted_noise(inv: Invocation, rp: RolloutParams, sample: u32, e: f32, o: u32) {
+    let sums = block_sums(inv, vec2<f32>(e, e * e));
+    if (inv.lid == 0u) {
+        partials[o + 4u] = sums.x;
+        partials[o + 5u] = sums.y;
+    }
+    let horizon = batch.rollout.horizon;
+    let steps = chunk_steps();
+    var du = vec4<f32>(0.0);
+    for (var first = 0u; first < horizon; first += steps) {
+        let slots = min(steps, horizon - first);
+        for (var s = 0u; s < slots; s++) {
+            var x = vec4<f32>(0.0);
+            if (e != 0.0) {
+                du = correlated_noise(rp, sample, first + s, du);
+                x = e * du;
+            }
+            chunk_store(inv, s, x);
+        }
+        chunk_flush(inv, slots, o + RESULT_UPDATE_OFFSET + 4u * first);
+    }
+}
