@@ -49,16 +49,6 @@ struct CostParams {
     obstacle: vec4<f32>,
 }
 
-// Threshold of progressive level `i` (Rust: `CostParams::threshold`).
-fn cost_threshold(c: CostParams, i: u32) -> f32 {
-    return c.progress_thresholds[i / 4u][i % 4u];
-}
-
-// Bonus of progressive level `i` (Rust: `CostParams::bonus`).
-fn cost_bonus(c: CostParams, i: u32) -> f32 {
-    return c.progress_bonuses[i / 4u][i % 4u];
-}
-
 // The reference sample that the state reached after horizon step `step` is compared with.
 fn reference_index(step: u32, c: CostParams) -> u32 {
     if (c.lagged != 0u) {
@@ -66,6 +56,29 @@ fn reference_index(step: u32, c: CostParams) -> u32 {
     } else {
         return step + 1u;
     }
+}
+
+// The bonus of the first (tightest) progressive level in use whose threshold exceeds
+// `dist`, 0 when none does: the Rust twin's loop with a `break`, written as selects with
+// constant indices, last level first (a divergent loop exit costs a software rasteriser
+// like lavapipe about as much as the rest of the rollout). Subtracting the 0 leaves a
+// cost's bits unchanged, as the Rust twin's skipped subtraction does.
+fn progress_bonus(dist: f32, c: CostParams) -> f32 {
+    let levels = vec4<u32>(min(c.progress_levels, MAX_PROGRESS_LEVELS));
+    let hit_lo = (vec4<f32>(dist) < c.progress_thresholds[0]) & (vec4<u32>(0u, 1u, 2u, 3u) < levels);
+    let hit_hi = (vec4<f32>(dist) < c.progress_thresholds[1]) & (vec4<u32>(4u, 5u, 6u, 7u) < levels);
+    let lo = c.progress_bonuses[0];
+    let hi = c.progress_bonuses[1];
+    var bonus = 0.0;
+    bonus = select(bonus, hi[3], hit_hi[3]);
+    bonus = select(bonus, hi[2], hit_hi[2]);
+    bonus = select(bonus, hi[1], hit_hi[1]);
+    bonus = select(bonus, hi[0], hit_hi[0]);
+    bonus = select(bonus, lo[3], hit_lo[3]);
+    bonus = select(bonus, lo[2], hit_lo[2]);
+    bonus = select(bonus, lo[1], hit_lo[1]);
+    bonus = select(bonus, lo[0], hit_lo[0]);
+    return bonus;
 }
 
 // Stage cost of the state `x` reached after horizon step `step` (0-based) under the
@@ -109,14 +122,7 @@ fn stage_cost(x: State, u: Control, r: State, step: u32, horizon: u32, c: CostPa
     if (step + 1u == horizon) {
         cost *= c.terminal_multiplier;
     }
-    let dist = sqrt(dp2);
-    let levels = min(c.progress_levels, MAX_PROGRESS_LEVELS);
-    for (var i = 0u; i < levels; i++) {
-        if (dist < cost_threshold(c, i)) {
-            cost -= cost_bonus(c, i);
-            break;
-        }
-    }
+    cost -= progress_bonus(sqrt(dp2), c);
     let speed = sqrt(x[V] * x[V] + x[V + 1u] * x[V + 1u] + x[V + 2u] * x[V + 2u]);
     let ref_speed = sqrt(r[V] * r[V] + r[V + 1u] * r[V + 1u] + r[V + 2u] * r[V + 2u]);
     if (speed > c.heading_min_speed && ref_speed > c.heading_min_speed) {
