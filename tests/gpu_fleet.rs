@@ -534,3 +534,27 @@ fn a_fleet_beyond_the_device_is_refused_naming_the_limit() {
     let (updates, _) = run_fleet(&mut gpu, &fleet);
     assert!(updates.iter().flatten().all(|v| v.is_finite()));
 }
+
+#[test]
+fn bench_rows_carry_each_passs_median_device_time() {
+    let Some(gpu) = gpu_backend() else { return };
+    let timestamps = gpu.adapter_report().timestamp_query;
+    let (row, backend) =
+        quadmppi::harness::bench::time_controller_steps(Box::new(gpu), "wgsl", 300, 20, 3).unwrap();
+    match &row.pass_ms_median {
+        Some(passes) => {
+            assert!(timestamps);
+            // The circle preset weights normalised: four passes.
+            let names: Vec<&str> = passes.keys().map(String::as_str).collect();
+            assert_eq!(names, ["combine", "noise", "range", "rollout"]);
+            assert!(passes.values().all(|&ms| (0.0..60_000.0).contains(&ms)));
+            println!("{passes:?}, kernel {:?} ms", row.kernel_ms_median);
+        }
+        None => assert!(!timestamps),
+    }
+    // The backend comes back from the log, still usable.
+    let (row, _) =
+        quadmppi::harness::bench::time_controller_steps(backend, "wgsl", 200, 20, 1).unwrap();
+    assert_eq!(row.samples, 200);
+    assert_eq!(row.pass_ms_median.is_some(), timestamps);
+}

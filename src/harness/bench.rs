@@ -33,6 +33,9 @@ pub struct BenchRow {
     /// Median device time of the compute pass (ms) from timestamp queries, beside the wall
     /// times above; absent where the backend or adapter cannot measure it.
     pub kernel_ms_median: Option<f64>,
+    /// Median device time of each compute pass (ms) by stage name (`rollout`, `noise`,
+    /// …), from timestamp queries; absent where the backend or adapter cannot measure it.
+    pub pass_ms_median: Option<std::collections::BTreeMap<String, f64>>,
     /// Peak resident memory of this row (MiB): what the process held before any backend
     /// was made, plus what this row's backend holds, plus the most its steps added on top.
     /// Memory that other backends of the same run hold is not counted. Absent where the OS
@@ -132,6 +135,7 @@ pub fn time_controller_steps(
     scenario.mppi.samples = samples;
     scenario.mppi.horizon = horizon;
     scenario.duration_s = (iters as f64 + 2.0) * scenario.model.dt_s;
+    let (backend, passes) = crate::harness::pass_log::PassLog::wrap(backend);
     let mut controller = Controller::new(&scenario, backend)?;
     let dt = scenario.model.dt_s;
     let mut times = Vec::with_capacity(iters as usize);
@@ -150,6 +154,7 @@ pub fn time_controller_steps(
         }
     }
     let info = controller.backend_info().clone();
+    let (backend, passes) = passes.finish(controller.into_backend());
     let median = quantile(&mut times, 0.5);
     let row = BenchRow {
         backend: info.kind.name().to_string(),
@@ -163,10 +168,11 @@ pub fn time_controller_steps(
         ms_per_iter_p90: quantile(&mut times, 0.9),
         sample_steps_per_s: (samples * horizon) as f64 / (median * 1e-3),
         kernel_ms_median: (!kernel.is_empty()).then(|| quantile(&mut kernel, 0.5)),
+        pass_ms_median: crate::harness::pass_log::median_pass_ms(passes.get(2..).unwrap_or(&[])),
         // Only the caller knows what else the process holds; see `RssLedger`.
         peak_rss_mib: None,
     };
-    Ok((row, controller.into_backend()))
+    Ok((row, backend))
 }
 
 /// One K of a sweep.

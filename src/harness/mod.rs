@@ -7,6 +7,7 @@
 
 pub mod bench;
 pub mod disturbance;
+pub mod pass_log;
 pub mod report;
 pub mod robustness;
 pub mod scenario_file;
