@@ -17,7 +17,7 @@
 // normalised weighting (T = λ·(S_max − S_min) + ε), two passes:
 //   1. rollout_main (rollout.wgsl)        G groups  → costs, block records [0, 4)
 //   2. range_main                         1 group   block records → result[0, 4)
-//   3. noise_main                         G groups  costs, result → block records
+//   3. noise_main                         G/4 groups costs, result → block records
 //   4. combine_main                       1 group   block records → result
 // lambda = "auto": as normalised, with the temperature search between 2. and 3.
 // (T0 = G · (8 + 4N), H = ceil(K / TEMPERATURE_CHUNK) within the vehicle's partials):
@@ -249,35 +249,65 @@ fn temperature_final_main(@builtin(local_invocation_index) lid: u32, @builtin(wo
     }
 }
 
-// Two passes, 3. Per sample k of vehicle v: its weight e = exp(−(S_k − S_min) / T) (0 for
-// a non-finite cost) at the vehicle's temperature, and per workgroup the block record
-// with m_b = S_min: Σe, Σe², Σ e·δu (the noise regenerated from its counters).
+// Workgroups per vehicle of noise_main: NOISE_SAMPLES · WORKGROUP_SIZE samples each.
+fn noise_groups() -> u32 {
+    let per = NOISE_SAMPLES * WORKGROUP_SIZE;
+    return (batch.rollout.samples + per - 1u) / per;
+}
+
+// Block records with weights: every one after the one-pass plain weighting, the first
+// noise_groups() after two passes (noise_main writes those).
+fn weighted_blocks() -> u32 {
+    if (batch.reduce.ess_target == 0.0 && batch.reduce.weighting == 1u) {
+        return batch.reduce.groups;
+    }
+    return noise_groups();
+}
+
+// The weight exp(−(S − S_min)/T) of sample k of vehicle v (0 for a non-finite cost or k ≥ K).
+fn sample_weight(v: u32, k: u32, min_cost: f32, inv_t: f32) -> f32 {
+    if (k >= batch.rollout.samples) {
+        return 0.0;
+    }
+    let s = costs[v * batch.rollout.samples + k];
+    if (!is_finite_f32(s)) {
+        return 0.0;
+    }
+    return exp(-(s - min_cost) * inv_t);
+}
+
+// Two passes, 3. noise_groups() workgroups per vehicle v, NOISE_SAMPLES samples per
+// invocation (k, k + WORKGROUP_SIZE, …): their weights e = exp(−(S_k − S_min) / T) at the
+// vehicle's temperature, and per workgroup g the record g with m_b = S_min: Σe, Σe²,
+// Σ e·δu (the noise regenerated from its counters). Its range ([1, 4)) stays the rollout
+// block g's.
 @compute @workgroup_size(WORKGROUP_SIZE)
 fn noise_main(inv: Invocation, @builtin(workgroup_id) wg: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
     let g = wg.x + wg.y * nwg.x;
-    if (g >= batch.reduce.groups) {
+    if (g >= noise_groups()) {
         return;
     }
     let v = wg.z;
-    let k = g * WORKGROUP_SIZE + inv.lid;
     let r = v * result_stride();
     let min_cost = result[r];
     let inv_t = 1.0 / weight_temperature(min_cost, result[r + 1u], r);
-    var e = 0.0;
-    if (k < batch.rollout.samples) {
-        let s = costs[v * batch.rollout.samples + k];
-        if (is_finite_f32(s)) {
-            e = exp(-(s - min_cost) * inv_t);
-        }
-    }
+    let k = g * NOISE_SAMPLES * WORKGROUP_SIZE + inv.lid;
+    let samples = vec4<u32>(k, k + WORKGROUP_SIZE, k + 2u * WORKGROUP_SIZE, k + 3u * WORKGROUP_SIZE);
+    let e = vec4<f32>(
+        sample_weight(v, samples.x, min_cost, inv_t),
+        sample_weight(v, samples.y, min_cost, inv_t),
+        sample_weight(v, samples.z, min_cost, inv_t),
+        sample_weight(v, samples.w, min_cost, inv_t),
+    );
     let o = block_record(v, g);
     if (inv.lid == 0u) {
         partials[o] = min_cost;
     }
-    block_weighted_noise(inv, vehicles[v], k, e, o);
+    block_weighted_noise4(inv, vehicles[v], samples, e, o);
 }
 
-// Last pass. One workgroup per vehicle: its G block records, each rescaled by
+// Last pass. One workgroup per vehicle: its G block records' ranges, and the weighted
+// ones (weighted_blocks()) each rescaled by
 // f_b = exp(−(m_b − m) / T) to the vehicle's smallest cost m (f_b = 1 after two passes) →
 // result[0, 4) the range as range_main describes it, [4] Σw = Σ f_b Σe_b,
 // [5] Σw² = Σ f_b² Σe²_b, [8 + o] = Σ_b f_b (Σ e·δu)_b[o] / Σw for each output
@@ -299,8 +329,9 @@ fn combine_main(inv: Invocation, @builtin(workgroup_id) wg: vec3<u32>) {
     }
     let range = block_range(inv, lo, hi, count);
     let inv_t = 1.0 / weight_temperature(range.lo, range.hi, r);
+    let weighted = weighted_blocks();
     var sums = vec2<f32>(0.0);
-    for (var g = inv.lid; g < groups; g += WORKGROUP_SIZE) {
+    for (var g = inv.lid; g < weighted; g += WORKGROUP_SIZE) {
         let o = block_record(v, g);
         let sum_e = partials[o + 4u];
         if (sum_e > 0.0) {
@@ -317,7 +348,7 @@ fn combine_main(inv: Invocation, @builtin(workgroup_id) wg: vec3<u32>) {
     let outputs = 4u * batch.rollout.horizon;
     for (var i = inv.lid; i < outputs; i += WORKGROUP_SIZE) {
         var acc = 0.0;
-        for (var g = 0u; g < groups; g++) {
+        for (var g = 0u; g < weighted; g++) {
             let o = block_record(v, g);
             let sum_e = partials[o + 4u];
             if (sum_e > 0.0) {

@@ -71,3 +71,45 @@ fn block_weighted_noise(inv: Invocation, rp: RolloutParams, sample: u32, e: f32,
         chunk_flush(inv, slots, o + RESULT_UPDATE_OFFSET + 4u * first);
     }
 }
+
+// Samples per invocation of `block_weighted_noise4` (Rust: kernels::batch::NOISE_SAMPLES).
+const NOISE_SAMPLES: u32 = 4u;
+
+// The term e · δu of one sample at step `step`, advancing its noise `du` (unchanged and no
+// term for a weight of 0).
+fn noise_term(rp: RolloutParams, sample: u32, step: u32, e: f32, du: ptr<function, vec4<f32>>) -> vec4<f32> {
+    if (e == 0.0) {
+        return vec4<f32>(0.0);
+    }
+    *du = correlated_noise(rp, sample, step, *du);
+    return e * *du;
+}
+
+// `block_weighted_noise` for NOISE_SAMPLES samples per invocation (weights `e`, 0 for
+// none): each invocation sums its samples' terms before the workgroup does, so the
+// workgroup's reductions (and their barriers) are shared by four times as many samples,
+// and the four noise streams are independent work for the same invocation.
+fn block_weighted_noise4(inv: Invocation, rp: RolloutParams, samples: vec4<u32>, e: vec4<f32>, o: u32) {
+    let e2 = e * e;
+    let sums = block_sums(inv, vec2<f32>((e.x + e.y) + (e.z + e.w), (e2.x + e2.y) + (e2.z + e2.w)));
+    if (inv.lid == 0u) {
+        partials[o + 4u] = sums.x;
+        partials[o + 5u] = sums.y;
+    }
+    let horizon = batch.rollout.horizon;
+    let steps = chunk_steps();
+    var du0 = vec4<f32>(0.0);
+    var du1 = vec4<f32>(0.0);
+    var du2 = vec4<f32>(0.0);
+    var du3 = vec4<f32>(0.0);
+    for (var first = 0u; first < horizon; first += steps) {
+        let slots = min(steps, horizon - first);
+        for (var s = 0u; s < slots; s++) {
+            let j = first + s;
+            let x = (noise_term(rp, samples.x, j, e.x, &du0) + noise_term(rp, samples.y, j, e.y, &du1))
+                + (noise_term(rp, samples.z, j, e.z, &du2) + noise_term(rp, samples.w, j, e.w, &du3));
+            chunk_store(inv, s, x);
+        }
+        chunk_flush(inv, slots, o + RESULT_UPDATE_OFFSET + 4u * first);
+    }
+}

@@ -91,6 +91,13 @@ pub fn result_len(n: usize) -> usize {
     RESULT_UPDATE_OFFSET + 4 * n
 }
 
+/// Samples per invocation of the weighted noise pass of the two-pass weightings
+/// (`noise_main`), which therefore runs `ceil(K / (NOISE_SAMPLES · workgroup size))`
+/// workgroups per vehicle.
+///
+/// Keep in sync with `NOISE_SAMPLES` in `shaders/shared/block.wgsl`.
+pub const NOISE_SAMPLES: usize = 4;
+
 /// Samples per workgroup of the adaptive temperature's partial pass.
 ///
 /// Keep in sync with `TEMPERATURE_CHUNK` in `shaders/shared/batch.wgsl`.

@@ -54,7 +54,10 @@ impl GpuBackend {
         self.take_device_error()?;
         self.ensure_buffers(FleetShape::of(batches))?;
         let groups = k.div_ceil(self.workgroup_size as usize) as u32;
-        let (gx, gy) = dispatch_grid(groups, self.limits.max_compute_workgroups_per_dimension);
+        let max_dim = self.limits.max_compute_workgroups_per_dimension;
+        let (gx, gy) = dispatch_grid(groups, max_dim);
+        let noise_groups = k.div_ceil(NOISE_SAMPLES * self.workgroup_size as usize) as u32;
+        let (nx, ny) = dispatch_grid(noise_groups, max_dim);
         let params = batch_params(first, groups);
         self.pack_inputs(batches);
         let b = self.buffers.as_ref().expect("ensured above");
@@ -67,6 +70,7 @@ impl GpuBackend {
         let p = &self.pipelines;
         let z = vehicles as u32;
         let samples = (gx, gy, z);
+        let noise = (nx, ny, z);
         let one = (1, 1, z);
         let chunks = (k.div_ceil(TEMPERATURE_CHUNK) as u32, 1, z);
         let plan: &[Stage<'_>] = if first.ess_target > 0.0 {
@@ -77,14 +81,14 @@ impl GpuBackend {
                 ("temperature_bracket", &p.temperature_bracket, one),
                 ("temperature_round2", &p.temperature_refine, chunks),
                 ("temperature_pick", &p.temperature_final, one),
-                ("noise", &p.noise, samples),
+                ("noise", &p.noise, noise),
                 ("combine", &p.combine, one),
             ]
         } else if first.weighting == Weighting::Normalized {
             &[
                 ("rollout", &p.rollout, samples),
                 ("range", &p.range, one),
-                ("noise", &p.noise, samples),
+                ("noise", &p.noise, noise),
                 ("combine", &p.combine, one),
             ]
         } else {

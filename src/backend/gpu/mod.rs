@@ -22,7 +22,7 @@ pub mod shaders;
 use super::{BackendError, BackendInfo, BackendKind, RolloutBackend, RolloutBatch};
 use crate::kernels::batch::{
     input_len, input_obstacle_offset, input_reference_offset, partials_len, result_len,
-    BatchParams, ReduceParams, INPUT_NOMINAL_OFFSET, RESULT_TEMPERATURE_OFFSET,
+    BatchParams, ReduceParams, INPUT_NOMINAL_OFFSET, NOISE_SAMPLES, RESULT_TEMPERATURE_OFFSET,
     RESULT_UPDATE_OFFSET, TEMPERATURE_CHUNK,
 };
 use crate::kernels::reduce::{WeightStats, Weighting, TEMPERATURE_EPSILON};
