@@ -11,14 +11,17 @@
 // nwg.x · nwg.y ≥ G workgroups per vehicle, 2-D when G > 65535; workgroups past G do
 // nothing):
 //
-// plain weighting with a fixed λ, in one pass over the samples:
-//   1. rollout_plain_main (rollout.wgsl)  G groups  → costs, whole block records
-//   2. combine_main                       1 group   block records → result
-// normalised weighting (T = λ·(S_max − S_min) + ε), two passes:
-//   1. rollout_main (rollout.wgsl)        G groups  → costs, block records [0, 4)
-//   2. range_main                         1 group   block records → result[0, 4)
-//   3. noise_main                         G/4 groups costs, result → block records
-//   4. combine_main                       1 group   block records → result
+// plain weighting with a fixed λ: no pass waits for the smallest cost; the noise pass
+// weights each of its blocks relative to the block's own smallest cost, and the combine
+// rescales the blocks to the vehicle's (the online, max-rescaled softmax):
+//   1. rollout_main (rollout.wgsl)        G groups    → costs, block records [0, 4)
+//   2. noise_main                         G/4 groups  costs → noise block records
+//   3. combine_main                       1 group     block records → result
+// normalised weighting (T = λ·(S_max − S_min) + ε), which needs the range first:
+//   1. rollout_main (rollout.wgsl)        G groups    → costs, block records [0, 4)
+//   2. range_main                         1 group     block records → result[0, 4)
+//   3. noise_main                         G/4 groups  costs, result → noise block records
+//   4. combine_main                       1 group     block records → result
 // lambda = "auto": as normalised, with the temperature search between 2. and 3.
 // (T0 = G · (8 + 4N), H = ceil(K / TEMPERATURE_CHUNK) within the vehicle's partials):
 //   2a. temperature_partial_main  H groups  costs, result → partials[T0, T0 + 2CH)
@@ -255,32 +258,34 @@ fn noise_groups() -> u32 {
     return (batch.rollout.samples + per - 1u) / per;
 }
 
-// Block records with weights: every one after the one-pass plain weighting, the first
-// noise_groups() after two passes (noise_main writes those).
-fn weighted_blocks() -> u32 {
-    if (batch.reduce.ess_target == 0.0 && batch.reduce.weighting == 1u) {
-        return batch.reduce.groups;
-    }
-    return noise_groups();
+// True for the plain weighting with a fixed λ, whose noise pass weights each block
+// relative to its own smallest cost.
+fn block_relative_weights() -> bool {
+    return batch.reduce.ess_target == 0.0 && batch.reduce.weighting == 1u;
 }
 
-// The weight exp(−(S − S_min)/T) of sample k of vehicle v (0 for a non-finite cost or k ≥ K).
-fn sample_weight(v: u32, k: u32, min_cost: f32, inv_t: f32) -> f32 {
+// The cost of sample k of vehicle v; +∞ for k ≥ K.
+fn load_cost(v: u32, k: u32) -> f32 {
     if (k >= batch.rollout.samples) {
-        return 0.0;
+        return f32_infinity();
     }
-    let s = costs[v * batch.rollout.samples + k];
+    return costs[v * batch.rollout.samples + k];
+}
+
+// The weight exp(−(S − m)/T) of cost `s` (0 for a non-finite cost).
+fn cost_weight(s: f32, m: f32, inv_t: f32) -> f32 {
     if (!is_finite_f32(s)) {
         return 0.0;
     }
-    return exp(-(s - min_cost) * inv_t);
+    return exp(-(s - m) * inv_t);
 }
 
-// Two passes, 3. noise_groups() workgroups per vehicle v, NOISE_SAMPLES samples per
-// invocation (k, k + WORKGROUP_SIZE, …): their weights e = exp(−(S_k − S_min) / T) at the
-// vehicle's temperature, and per workgroup g the record g with m_b = S_min: Σe, Σe²,
-// Σ e·δu (the noise regenerated from its counters). Its range ([1, 4)) stays the rollout
-// block g's.
+// The noise pass: noise_groups() workgroups per vehicle v, NOISE_SAMPLES samples per
+// invocation (k, k + WORKGROUP_SIZE, …): their weights e = exp(−(S_k − m_b) / T) at the
+// vehicle's temperature, relative to m_b = the block's own smallest finite cost (plain
+// weighting with a fixed λ) or the vehicle's S_min (result[0], after range_main), and per
+// workgroup g the record g: m_b, Σe, Σe², Σ e·δu (the noise regenerated from its
+// counters). Its [1, 4) stay the rollout block g's.
 @compute @workgroup_size(WORKGROUP_SIZE)
 fn noise_main(inv: Invocation, @builtin(workgroup_id) wg: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
     let g = wg.x + wg.y * nwg.x;
@@ -288,27 +293,36 @@ fn noise_main(inv: Invocation, @builtin(workgroup_id) wg: vec3<u32>, @builtin(nu
         return;
     }
     let v = wg.z;
-    let r = v * result_stride();
-    let min_cost = result[r];
-    let inv_t = 1.0 / weight_temperature(min_cost, result[r + 1u], r);
     let k = g * NOISE_SAMPLES * WORKGROUP_SIZE + inv.lid;
     let samples = vec4<u32>(k, k + WORKGROUP_SIZE, k + 2u * WORKGROUP_SIZE, k + 3u * WORKGROUP_SIZE);
-    let e = vec4<f32>(
-        sample_weight(v, samples.x, min_cost, inv_t),
-        sample_weight(v, samples.y, min_cost, inv_t),
-        sample_weight(v, samples.z, min_cost, inv_t),
-        sample_weight(v, samples.w, min_cost, inv_t),
-    );
+    let s = vec4<f32>(load_cost(v, samples.x), load_cost(v, samples.y), load_cost(v, samples.z), load_cost(v, samples.w));
+    var m = 0.0;
+    var inv_t = 0.0;
+    if (block_relative_weights()) {
+        let lo = min(min(finite_or_inf(s.x), finite_or_inf(s.y)), min(finite_or_inf(s.z), finite_or_inf(s.w)));
+        m = block_range(inv, lo, f32_neg_infinity(), 0u).lo;
+        inv_t = 1.0 / batch.reduce.lambda;
+    } else {
+        let r = v * result_stride();
+        m = result[r];
+        inv_t = 1.0 / weight_temperature(m, result[r + 1u], r);
+    }
+    let e = vec4<f32>(cost_weight(s.x, m, inv_t), cost_weight(s.y, m, inv_t), cost_weight(s.z, m, inv_t), cost_weight(s.w, m, inv_t));
     let o = block_record(v, g);
     if (inv.lid == 0u) {
-        partials[o] = min_cost;
+        partials[o] = m;
     }
-    block_weighted_noise4(inv, vehicles[v], samples, e, o);
+    block_weighted_noise(inv, vehicles[v], samples, e, o);
 }
 
-// Last pass. One workgroup per vehicle: its G block records' ranges, and the weighted
-// ones (weighted_blocks()) each rescaled by
-// f_b = exp(−(m_b − m) / T) to the vehicle's smallest cost m (f_b = 1 after two passes) →
+// `s` when finite, else +∞ (so a minimum skips it).
+fn finite_or_inf(s: f32) -> f32 {
+    return select(f32_infinity(), s, is_finite_f32(s));
+}
+
+// Last pass. One workgroup per vehicle: its G block records' ranges, and the
+// noise_groups() weighted ones each rescaled by
+// f_b = exp(−(m_b − m) / T) to the vehicle's smallest cost m (f_b = 1 when m_b = m) →
 // result[0, 4) the range as range_main describes it, [4] Σw = Σ f_b Σe_b,
 // [5] Σw² = Σ f_b² Σe²_b, [8 + o] = Σ_b f_b (Σ e·δu)_b[o] / Σw for each output
 // o = 4j + channel < 4N (0 when Σw is 0, i.e. no cost was finite). A block without weight
@@ -329,7 +343,7 @@ fn combine_main(inv: Invocation, @builtin(workgroup_id) wg: vec3<u32>) {
     }
     let range = block_range(inv, lo, hi, count);
     let inv_t = 1.0 / weight_temperature(range.lo, range.hi, r);
-    let weighted = weighted_blocks();
+    let weighted = noise_groups();
     var sums = vec2<f32>(0.0);
     for (var g = inv.lid; g < weighted; g += WORKGROUP_SIZE) {
         let o = block_record(v, g);

@@ -1,6 +1,6 @@
 // The MPPI rollouts, one invocation per sample and vehicle: sample the noise, integrate
-// the horizon, accumulate the cost, and reduce the workgroup's costs while they are in
-// hand. Also the parity probes (noise, one RK4 step, one stage cost).
+// the horizon, accumulate the cost, and reduce the workgroup's cost range while the costs
+// are in hand. Also the parity probes (noise, one RK4 step, one stage cost).
 //
 // WGSL twin of `src/kernels/rollout.rs`. The host builds the module by concatenating
 // the shared files (shaders/shared/*.wgsl, one of the two workgroup_*.wgsl) and this file.
@@ -74,8 +74,7 @@ fn cost_range(k: u32, s: f32) -> BlockRange {
 }
 
 // costs[v · K + k] = the total cost of sample k of vehicle v = workgroup_id.z, and each
-// workgroup's range → block record [0, 4). The first pass of the two-pass weightings
-// (normalised, lambda = "auto"), which need every cost before any weight.
+// workgroup's range → block record [0, 4). The first pass of every weighting.
 @compute @workgroup_size(WORKGROUP_SIZE)
 fn rollout_main(inv: Invocation, @builtin(workgroup_id) wg: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
     let g = wg.x + wg.y * nwg.x;
@@ -90,32 +89,6 @@ fn rollout_main(inv: Invocation, @builtin(workgroup_id) wg: vec3<u32>, @builtin(
     if (inv.lid == 0u) {
         write_block_range(block_record(v, g), r);
     }
-}
-
-// The one-pass plain weighting (fixed λ): the costs as in rollout_main, then weights
-// e = exp(−(S − m_b) / λ) relative to the workgroup's smallest cost m_b, their sums and the
-// weighted noise (regenerated) → the whole block record; combine_main (reduce.wgsl)
-// rescales the blocks to the vehicle's smallest cost.
-@compute @workgroup_size(WORKGROUP_SIZE)
-fn rollout_plain_main(inv: Invocation, @builtin(workgroup_id) wg: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
-    let g = wg.x + wg.y * nwg.x;
-    if (g >= batch.reduce.groups) {
-        return;
-    }
-    let v = wg.z;
-    let k = g * WORKGROUP_SIZE + inv.lid;
-    let s = sample_cost(v, k);
-    let c = cost_range(k, s);
-    let r = block_range(inv, c.lo, c.hi, c.count);
-    let o = block_record(v, g);
-    if (inv.lid == 0u) {
-        write_block_range(o, r);
-    }
-    var e = 0.0;
-    if (is_finite_f32(s)) {
-        e = exp(-(s - r.lo) * (1.0 / batch.reduce.lambda));
-    }
-    block_weighted_noise(inv, vehicles[v], k, e, o);
 }
 
 // Parity probe for clip_control + rk4_step: invocation k < samples reads a state from

@@ -426,10 +426,10 @@ fn subgroup_and_shared_memory_reductions_agree() {
 }
 
 #[test]
-fn each_weighting_takes_two_four_or_eight_passes() {
+fn each_weighting_takes_three_four_or_eight_passes() {
     let Some(mut gpu) = gpu_backend() else { return };
     for (mode, expected) in [
-        (Mode::PlainFixed, &["rollout_plain", "combine"][..]),
+        (Mode::PlainFixed, &["rollout", "noise", "combine"][..]),
         (
             Mode::Normalized,
             &["rollout", "range", "noise", "combine"][..],

@@ -23,7 +23,7 @@ const SHARED: [&str; 6] = [
     "shaders/shared/block.wgsl",
 ];
 
-/// The two interchangeable workgroup-reduction files.
+/// The two interchangeable workgroup-reduction files: shared memory alone, subgroups.
 const WORKGROUP: [&str; 2] = [
     "shaders/shared/workgroup_plain.wgsl",
     "shaders/shared/workgroup_subgroups.wgsl",
@@ -280,7 +280,6 @@ fn rollout_module_validates_and_matches_the_rust_layouts() {
             &module,
             &[
                 "rollout_main",
-                "rollout_plain_main",
                 "rk4_probe_main",
                 "noise_probe_main",
                 "stage_cost_probe_main",
@@ -313,18 +312,13 @@ fn reduce_module_validates_and_matches_the_rust_layouts() {
 #[test]
 fn the_assembled_modules_are_the_files_on_disk() {
     // The host assembles from include_str!; this test from the files: the same text.
+    use quadmppi::backend::gpu::shaders;
     for (subgroups, workgroup) in [(false, WORKGROUP[0]), (true, WORKGROUP[1])] {
         for (stage, main) in [
-            (
-                "shaders/rollout.wgsl",
-                quadmppi::backend::gpu::shaders::ROLLOUT,
-            ),
-            (
-                "shaders/reduce.wgsl",
-                quadmppi::backend::gpu::shaders::REDUCE,
-            ),
+            ("shaders/rollout.wgsl", shaders::ROLLOUT),
+            ("shaders/reduce.wgsl", shaders::REDUCE),
         ] {
-            let host = quadmppi::backend::gpu::shaders::assemble(main, subgroups);
+            let host = shaders::assemble(main, subgroups);
             let strip = |s: &str| {
                 s.lines()
                     .filter(|l| !l.starts_with("// ---- "))

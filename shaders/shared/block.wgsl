@@ -1,5 +1,6 @@
 // Per-workgroup ("block") partial results of the reduction, shared by the rollout pass
-// (which reduces its own costs while they are in registers) and `shaders/reduce.wgsl`.
+// (which reduces its workgroup's cost range while the costs are in registers) and
+// `shaders/reduce.wgsl` (the weighted noise pass and the combine).
 //
 // The device half of `src/kernels/reduce.rs`'s block twins (`BlockSums`,
 // `plain_block_sums`, `combine_blocks`). Uses the workgroup primitives `block_range`,
@@ -8,16 +9,20 @@
 // host put into the module.
 //
 // A block record (result_stride() = 8 + 4N floats, block g of vehicle v at
-// block_record(v, g)):
-//   [0] m_b      the weights' reference cost: the block's smallest finite cost (one-pass
-//                plain weighting) or the vehicle's (two passes); +∞ when none is finite
-//   [1] max_b    the block's largest finite cost (−∞ when none is finite)
+// block_record(v, g)). The rollout pass writes [0, 4) of record g for its workgroup g (G
+// per vehicle); the noise pass, whose workgroups hold NOISE_SAMPLES times as many samples,
+// writes [0] and [4, 8 + 4N) of the first G / NOISE_SAMPLES records:
+//   [0] m_b      the block's smallest finite cost (+∞ when none is finite); after the
+//                noise pass the weights' reference cost: its block's own smallest cost
+//                (plain weighting with a fixed λ) or the vehicle's (the others)
+//   [1] max_b    the rollout block's largest finite cost (−∞ when none is finite)
 //   [2], [3]     its non-finite count, as f32 and as u32 bits
-//   [4], [5]     Σ e, Σ e² over the block, e = exp(−(S − m_b) / T)
+//   [4], [5]     Σ e, Σ e² over the noise block, e = exp(−(S − m_b) / T)
 //   [6, 8)       unused
 //   [8, 8 + 4N)  Σ e · δu_j per step j and channel
-// `combine_main` (reduce.wgsl) rescales each block by exp(−(m_b − m) / T), m the vehicle's
-// smallest cost, which is exact in real arithmetic and 1 when m_b = m.
+// `combine_main` (reduce.wgsl) rescales each noise block by exp(−(m_b − m) / T), m the
+// vehicle's smallest cost, which is exact in real arithmetic (the online softmax's
+// rescaling) and 1 when m_b = m. The minimum over [0] of all records is m either way.
 
 // The smallest and largest of a set of finite costs and how many were not finite.
 struct BlockRange {
@@ -45,34 +50,7 @@ fn write_block_range(o: u32, r: BlockRange) {
     partials[o + 3u] = bitcast<f32>(r.count);
 }
 
-// The weights' sums and the weighted noise of the block whose record starts at `o`: this
-// invocation's sample `sample` has weight `e` (0 for none), and its noise is regenerated
-// from its counters step by step, `chunk_steps()` steps per flush. Writes [4, 6) and
-// [8, 8 + 4N) of the record; every invocation of the workgroup calls it.
-fn block_weighted_noise(inv: Invocation, rp: RolloutParams, sample: u32, e: f32, o: u32) {
-    let sums = block_sums(inv, vec2<f32>(e, e * e));
-    if (inv.lid == 0u) {
-        partials[o + 4u] = sums.x;
-        partials[o + 5u] = sums.y;
-    }
-    let horizon = batch.rollout.horizon;
-    let steps = chunk_steps();
-    var du = vec4<f32>(0.0);
-    for (var first = 0u; first < horizon; first += steps) {
-        let slots = min(steps, horizon - first);
-        for (var s = 0u; s < slots; s++) {
-            var x = vec4<f32>(0.0);
-            if (e != 0.0) {
-                du = correlated_noise(rp, sample, first + s, du);
-                x = e * du;
-            }
-            chunk_store(inv, s, x);
-        }
-        chunk_flush(inv, slots, o + RESULT_UPDATE_OFFSET + 4u * first);
-    }
-}
-
-// Samples per invocation of `block_weighted_noise4` (Rust: kernels::batch::NOISE_SAMPLES).
+// Samples per invocation of `block_weighted_noise` (Rust: kernels::batch::NOISE_SAMPLES).
 const NOISE_SAMPLES: u32 = 4u;
 
 // The term e · δu of one sample at step `step`, advancing its noise `du` (unchanged and no
@@ -85,11 +63,14 @@ fn noise_term(rp: RolloutParams, sample: u32, step: u32, e: f32, du: ptr<functio
     return e * *du;
 }
 
-// `block_weighted_noise` for NOISE_SAMPLES samples per invocation (weights `e`, 0 for
-// none): each invocation sums its samples' terms before the workgroup does, so the
-// workgroup's reductions (and their barriers) are shared by four times as many samples,
-// and the four noise streams are independent work for the same invocation.
-fn block_weighted_noise4(inv: Invocation, rp: RolloutParams, samples: vec4<u32>, e: vec4<f32>, o: u32) {
+// The weights' sums and the weighted noise of the block whose record starts at `o`: this
+// invocation's NOISE_SAMPLES samples `samples` have weights `e` (0 for none), and their
+// noise is regenerated from its counters step by step, `chunk_steps()` steps per flush.
+// Each invocation sums its samples' terms before the workgroup does, so the workgroup's
+// reductions (and their barriers) are shared by four times as many samples, and the four
+// noise streams are independent work for the same invocation. Writes [4, 6) and
+// [8, 8 + 4N) of the record; every invocation of the workgroup calls it.
+fn block_weighted_noise(inv: Invocation, rp: RolloutParams, samples: vec4<u32>, e: vec4<f32>, o: u32) {
     let e2 = e * e;
     let sums = block_sums(inv, vec2<f32>((e.x + e.y) + (e.z + e.w), (e2.x + e2.y) + (e2.z + e2.w)));
     if (inv.lid == 0u) {

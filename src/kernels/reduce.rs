@@ -300,8 +300,9 @@ pub fn weighted_noise_sum(weights: &[f32], rp: &RolloutParams, update: &mut [Con
 /// exactly (in real arithmetic) by [`combine_blocks`].
 #[derive(Clone, Debug, PartialEq)]
 pub struct BlockSums {
-    /// `m_b`: the block's smallest finite cost (one pass) or the batch's (two passes);
-    /// +∞ when none is finite.
+    /// `m_b`: the block's smallest finite cost (the device's plain weighting with a fixed
+    /// λ) or the batch's (the weightings that need the range first); +∞ when none is
+    /// finite.
     pub reference_cost: f32,
     /// The block's largest finite cost (−∞ when none is finite).
     pub max_cost: f32,
@@ -315,8 +316,8 @@ pub struct BlockSums {
 
 /// The block of `costs` (samples `first`, `first + 1`, …) at `temperature`, its weights
 /// relative to `reference_cost` or, when that is `None`, to the block's own smallest
-/// finite cost (the device's one-pass plain weighting). The noise is regenerated from its
-/// counters.
+/// finite cost (the device's plain weighting with a fixed λ, whose noise pass need not wait
+/// for the batch's minimum). The noise is regenerated from its counters.
 pub fn block_sums(
     costs: &[f32],
     first: u32,

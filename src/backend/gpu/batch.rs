@@ -93,7 +93,8 @@ impl GpuBackend {
             ]
         } else {
             &[
-                ("rollout_plain", &p.rollout_plain, samples),
+                ("rollout", &p.rollout, samples),
+                ("noise", &p.noise, noise),
                 ("combine", &p.combine, one),
             ]
         };

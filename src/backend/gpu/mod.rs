@@ -7,12 +7,13 @@
 //! vehicles at once (workgroup_id.z is the vehicle), and the reduction is segmented per
 //! vehicle on the device. A single batch is the fleet of one.
 //!
-//! The passes per step (see `shaders/reduce.wgsl`): two for the plain weighting with a
-//! fixed λ (the rollouts reduce their own workgroup's costs, weights and weighted noise in
-//! one pass, blocks rescaled to the common minimum at the end), four for the normalised
+//! The passes per step (see `shaders/reduce.wgsl`): three for the plain weighting with a
+//! fixed λ (rollouts; weighted noise with each block's weights relative to its own smallest
+//! cost; combine, rescaling the blocks to the common minimum), four for the normalised
 //! weighting (rollouts, range, weighted noise, combine) and eight with the adaptive
-//! temperature. Device memory is O(B·K): costs, plus per-workgroup block records; the
-//! noise is regenerated from its counters instead of stored.
+//! temperature (its search between range and noise). Device memory is O(B·K): costs, plus
+//! per-workgroup block records; the noise is regenerated from its counters instead of
+//! stored, four samples per invocation.
 
 pub mod adapters;
 mod batch;
@@ -41,8 +42,11 @@ pub struct GpuOptions {
     /// Invocations per workgroup: a power of two, at most 256 and the adapter's limit.
     /// Default 256.
     pub workgroup_size: u32,
-    /// Reduce within subgroups (`wgpu::Features::SUBGROUP`) where the adapter has them;
-    /// `false` forces the shared-memory path everywhere. Default `true`.
+    /// Reduce the weighted noise and the combine's sums within subgroups
+    /// (`wgpu::Features::SUBGROUP`) where the adapter has them; `false` forces the
+    /// shared-memory path everywhere. (The rollout pass's one range reduction always uses
+    /// shared memory: on lavapipe a rollout shader with subgroup operations runs slower.)
+    /// Default `true`.
     pub subgroups: bool,
 }
 
@@ -57,7 +61,6 @@ impl Default for GpuOptions {
 
 struct Pipelines {
     rollout: wgpu::ComputePipeline,
-    rollout_plain: wgpu::ComputePipeline,
     range: wgpu::ComputePipeline,
     temperature_partial: wgpu::ComputePipeline,
     temperature_bracket: wgpu::ComputePipeline,
@@ -260,14 +263,16 @@ impl GpuBackend {
             bind_group_layouts: &[Some(&layout)],
             immediate_size: 0,
         });
-        let module = |name: &str, main: &str| {
+        let module = |name: &str, main: &str, subgroups: bool| {
             device.create_shader_module(wgpu::ShaderModuleDescriptor {
                 label: Some(name),
                 source: wgpu::ShaderSource::Wgsl(shaders::assemble(main, subgroups).into()),
             })
         };
-        let rollout_module = module("rollout.wgsl", rollout);
-        let reduce_module = module("reduce.wgsl", reduce);
+        // The rollouts reduce one range per workgroup, in shared memory (see
+        // `GpuOptions::subgroups`).
+        let rollout_module = module("rollout.wgsl", rollout, false);
+        let reduce_module = module("reduce.wgsl", reduce, subgroups);
         let constants = [("WORKGROUP_SIZE", wg as f64)];
         let pipeline = |m: &wgpu::ShaderModule, entry: &str| {
             device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
@@ -284,7 +289,6 @@ impl GpuBackend {
         };
         let pipelines = Pipelines {
             rollout: pipeline(&rollout_module, "rollout_main"),
-            rollout_plain: pipeline(&rollout_module, "rollout_plain_main"),
             range: pipeline(&reduce_module, "range_main"),
             temperature_partial: pipeline(&reduce_module, "temperature_partial_main"),
             temperature_bracket: pipeline(&reduce_module, "temperature_bracket_main"),
@@ -346,8 +350,8 @@ impl GpuBackend {
         &self.report
     }
 
-    /// True when the reductions use subgroup operations (the adapter has them and
-    /// [`GpuOptions::subgroups`] allows them), false on the shared-memory path.
+    /// True when the reduce module's reductions use subgroup operations (the adapter has
+    /// them and [`GpuOptions::subgroups`] allows them), false on the shared-memory path.
     pub fn uses_subgroups(&self) -> bool {
         self.subgroups
     }
