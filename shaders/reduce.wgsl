@@ -15,13 +15,15 @@
 // weights each of its blocks relative to the block's own smallest cost, and the combine
 // rescales the blocks to the vehicle's (the online, max-rescaled softmax):
 //   1. rollout_main (rollout.wgsl)        G groups    → costs, block records [0, 4)
-//   2. noise_main                         G/4 groups  costs → noise block records
+//   2. noise_main                         H' groups   costs → noise block records
 //   3. combine_main                       1 group     block records → result
 // normalised weighting (T = λ·(S_max − S_min) + ε), which needs the range first:
 //   1. rollout_main (rollout.wgsl)        G groups    → costs, block records [0, 4)
 //   2. range_main                         1 group     block records → result[0, 4)
-//   3. noise_main                         G/4 groups  costs, result → noise block records
+//   3. noise_main                         H' groups   costs, result → noise block records
 //   4. combine_main                       1 group     block records → result
+// (H' = noise_groups() ≤ G: its workgroups are of NOISE_WORKGROUP_SIZE invocations with
+// NOISE_SAMPLES samples each.)
 // lambda = "auto": as normalised, with the temperature search between 2. and 3.
 // (T0 = G · (8 + 4N), H = ceil(K / TEMPERATURE_CHUNK) within the vehicle's partials):
 //   2a. temperature_partial_main  H groups  costs, result → partials[T0, T0 + 2CH)
@@ -252,9 +254,11 @@ fn temperature_final_main(@builtin(local_invocation_index) lid: u32, @builtin(wo
     }
 }
 
-// Workgroups per vehicle of noise_main: NOISE_SAMPLES · WORKGROUP_SIZE samples each.
+// Workgroups per vehicle of noise_main: NOISE_SAMPLES · NOISE_WORKGROUP_SIZE samples each
+// (at most the G of the rollouts, whose workgroups hold WORKGROUP_SIZE ≤ 4 ·
+// NOISE_WORKGROUP_SIZE samples).
 fn noise_groups() -> u32 {
-    let per = NOISE_SAMPLES * WORKGROUP_SIZE;
+    let per = NOISE_SAMPLES * NOISE_WORKGROUP_SIZE;
     return (batch.rollout.samples + per - 1u) / per;
 }
 
@@ -280,8 +284,8 @@ fn cost_weight(s: f32, m: f32, inv_t: f32) -> f32 {
     return exp(-(s - m) * inv_t);
 }
 
-// The noise pass: noise_groups() workgroups per vehicle v, NOISE_SAMPLES samples per
-// invocation (k, k + WORKGROUP_SIZE, …): their weights e = exp(−(S_k − m_b) / T) at the
+// The noise pass (its pipeline's WORKGROUP_SIZE is NOISE_WORKGROUP_SIZE): noise_groups()
+// workgroups per vehicle v, NOISE_SAMPLES samples per invocation (k, k + WORKGROUP_SIZE, …): their weights e = exp(−(S_k − m_b) / T) at the
 // vehicle's temperature, relative to m_b = the block's own smallest finite cost (plain
 // weighting with a fixed λ) or the vehicle's S_min (result[0], after range_main), and per
 // workgroup g the record g: m_b, Σe, Σe², Σ e·δu (the noise regenerated from its

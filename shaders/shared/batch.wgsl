@@ -90,6 +90,10 @@ struct BatchParams {
 
 // Invocations per workgroup; a power of two, at most MAX_WG.
 override WORKGROUP_SIZE: u32 = 256u;
+// Invocations per workgroup of the weighted noise pass (reduce.wgsl's noise_main, whose
+// pipeline has WORKGROUP_SIZE = NOISE_WORKGROUP_SIZE): min(64, the others'), set by the
+// host in every pipeline (Rust: backend::gpu::noise_workgroup_size).
+override NOISE_WORKGROUP_SIZE: u32 = 64u;
 // Size of the workgroup scratch arrays: the largest WORKGROUP_SIZE the shaders support.
 const MAX_WG: u32 = 256u;
 

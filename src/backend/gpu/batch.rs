@@ -56,7 +56,8 @@ impl GpuBackend {
         let groups = k.div_ceil(self.workgroup_size as usize) as u32;
         let max_dim = self.limits.max_compute_workgroups_per_dimension;
         let (gx, gy) = dispatch_grid(groups, max_dim);
-        let noise_groups = k.div_ceil(NOISE_SAMPLES * self.workgroup_size as usize) as u32;
+        let noise_groups =
+            k.div_ceil(NOISE_SAMPLES * noise_workgroup_size(self.workgroup_size) as usize) as u32;
         let (nx, ny) = dispatch_grid(noise_groups, max_dim);
         let params = batch_params(first, groups);
         self.pack_inputs(batches);

@@ -176,6 +176,15 @@ fn device_error(context: &str, e: impl std::fmt::Display) -> BackendError {
     BackendError::Device(format!("{context}: {e}"))
 }
 
+/// Invocations per workgroup of the weighted noise pass for a backend of `workgroup_size`:
+/// at most 64, so its workgroups (each [`NOISE_SAMPLES`] × this many samples) are never
+/// more than the rollouts' and their reductions are short (on lavapipe the noise pass took
+/// 19 ms instead of 33 at K = 65 536, best of 25). Keep in sync with `NOISE_WORKGROUP_SIZE` in
+/// `shaders/shared/batch.wgsl`, which the host sets to this.
+pub fn noise_workgroup_size(workgroup_size: u32) -> u32 {
+    workgroup_size.min(64)
+}
+
 /// Workgroup grid (x, y) covering `groups` workgroups with at most `max_dim` per dimension.
 pub fn dispatch_grid(groups: u32, max_dim: u32) -> (u32, u32) {
     let x = groups.clamp(1, max_dim);
@@ -273,20 +282,29 @@ impl GpuBackend {
         // `GpuOptions::subgroups`).
         let rollout_module = module("rollout.wgsl", rollout, false);
         let reduce_module = module("reduce.wgsl", reduce, subgroups);
-        let constants = [("WORKGROUP_SIZE", wg as f64)];
-        let pipeline = |m: &wgpu::ShaderModule, entry: &str| {
+        let noise_wg = noise_workgroup_size(wg);
+        let sized = |size: u32| {
+            [
+                ("WORKGROUP_SIZE", size as f64),
+                ("NOISE_WORKGROUP_SIZE", noise_wg as f64),
+            ]
+        };
+        let constants = sized(wg);
+        let noise_constants = sized(noise_wg);
+        let pipeline_with = |m: &wgpu::ShaderModule, entry: &str, constants: &[(&str, f64)]| {
             device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
                 label: Some(entry),
                 layout: Some(&pipeline_layout),
                 module: m,
                 entry_point: Some(entry),
                 compilation_options: wgpu::PipelineCompilationOptions {
-                    constants: &constants,
+                    constants,
                     zero_initialize_workgroup_memory: false,
                 },
                 cache: None,
             })
         };
+        let pipeline = |m: &wgpu::ShaderModule, entry: &str| pipeline_with(m, entry, &constants);
         let pipelines = Pipelines {
             rollout: pipeline(&rollout_module, "rollout_main"),
             range: pipeline(&reduce_module, "range_main"),
@@ -294,7 +312,7 @@ impl GpuBackend {
             temperature_bracket: pipeline(&reduce_module, "temperature_bracket_main"),
             temperature_refine: pipeline(&reduce_module, "temperature_refine_main"),
             temperature_final: pipeline(&reduce_module, "temperature_final_main"),
-            noise: pipeline(&reduce_module, "noise_main"),
+            noise: pipeline_with(&reduce_module, "noise_main", &noise_constants),
             combine: pipeline(&reduce_module, "combine_main"),
             rk4_probe: pipeline(&rollout_module, "rk4_probe_main"),
             noise_probe: pipeline(&rollout_module, "noise_probe_main"),
