@@ -239,6 +239,12 @@ impl Fleet {
         self.backend.last_kernel_ms()
     }
 
+    /// Device time of each compute pass of the last step (stage name, ms), where the
+    /// backend measures it.
+    pub fn last_pass_ms(&self) -> Option<Vec<(&'static str, f64)>> {
+        self.backend.last_pass_ms()
+    }
+
     /// Hands the backend back.
     pub fn into_backend(self) -> Box<dyn RolloutBackend> {
         self.backend

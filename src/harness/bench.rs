@@ -39,6 +39,9 @@ pub struct BenchRow {
     /// Median device time of the compute pass (ms) from timestamp queries, beside the wall
     /// times above; absent where the backend or adapter cannot measure it.
     pub kernel_ms_median: Option<f64>,
+    /// Median device time of each compute pass (ms) by stage name (`rollout`, `noise`,
+    /// …), from timestamp queries; absent where the backend or adapter cannot measure it.
+    pub pass_ms_median: Option<std::collections::BTreeMap<String, f64>>,
     /// Peak resident memory of this row (MiB): what the process held before any backend
     /// was made, plus what this row's backend holds, plus the most its steps added on top.
     /// Memory that other backends of the same run hold is not counted. Absent where the OS
@@ -138,6 +141,7 @@ pub fn time_controller_steps(
     scenario.mppi.samples = samples;
     scenario.mppi.horizon = horizon;
     scenario.duration_s = (iters as f64 + 2.0) * scenario.model.dt_s;
+    let (backend, passes) = crate::harness::pass_log::PassLog::wrap(backend);
     let mut controller = Controller::new(&scenario, backend)?;
     let dt = scenario.model.dt_s;
     let mut times = Vec::with_capacity(iters as usize);
@@ -156,6 +160,7 @@ pub fn time_controller_steps(
         }
     }
     let info = controller.backend_info().clone();
+    let (backend, passes) = passes.finish(controller.into_backend());
     let median = quantile(&mut times, 0.5);
     let row = BenchRow {
         backend: info.kind.name().to_string(),
@@ -171,10 +176,11 @@ pub fn time_controller_steps(
         ms_per_iter_p90: quantile(&mut times, 0.9),
         sample_steps_per_s: (samples * horizon) as f64 / (median * 1e-3),
         kernel_ms_median: (!kernel.is_empty()).then(|| quantile(&mut kernel, 0.5)),
+        pass_ms_median: crate::harness::pass_log::median_pass_ms(passes.get(2..).unwrap_or(&[])),
         // Only the caller knows what else the process holds; see `RssLedger`.
         peak_rss_mib: None,
     };
-    Ok((row, controller.into_backend()))
+    Ok((row, backend))
 }
 
 /// Times `iters` fleet steps (after two warm-up steps) of `vehicles` circle vehicles side
@@ -207,6 +213,7 @@ pub fn time_fleet_steps(
     let mut states = Vec::with_capacity(vehicles);
     let mut times = Vec::with_capacity(iters as usize);
     let mut kernel = Vec::with_capacity(iters as usize);
+    let mut passes = Vec::with_capacity(iters as usize);
     for i in 0..iters as usize + 2 {
         if crate::harness::sim::interrupted() {
             return Err(FleetError {
@@ -222,6 +229,7 @@ pub fn time_fleet_steps(
         if i >= 2 {
             times.push(t0.elapsed().as_secs_f64() * 1e3);
             kernel.extend(fleet.last_kernel_ms());
+            passes.extend(fleet.last_pass_ms());
         }
     }
     let info = fleet.backend_info().clone();
@@ -241,6 +249,11 @@ pub fn time_fleet_steps(
         sample_steps_per_s: (vehicles * samples * horizon) as f64 / (median * 1e-3),
         // With one batch per vehicle the timestamps cover only the last vehicle's pass.
         kernel_ms_median: (batched && !kernel.is_empty()).then(|| quantile(&mut kernel, 0.5)),
+        pass_ms_median: if batched {
+            crate::harness::pass_log::median_pass_ms(&passes)
+        } else {
+            None
+        },
         peak_rss_mib: None,
     };
     Ok((row, fleet.into_backend()))
