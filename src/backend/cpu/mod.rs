@@ -4,10 +4,16 @@
 //!
 //! The reduction is deterministic whatever the thread count: sums are formed per block and
 //! combined in block order.
+//!
+//! A fleet (`run_fleet`) runs as one job per stage over every (vehicle × block) pair, or
+//! per vehicle where a stage is per vehicle (the weights), instead of one fork-join per
+//! vehicle and stage; each vehicle's blocks are the blocks `run_batch` forms for it alone,
+//! reduced by the same functions in the same order, so its results are bit for bit those
+//! of `run_batch` (a single batch is a fleet of one).
 
 pub mod lanes;
 
-use super::{BackendError, BackendInfo, BackendKind, RolloutBackend, RolloutBatch};
+use super::{check_fleet, BackendError, BackendInfo, BackendKind, RolloutBackend, RolloutBatch};
 use crate::config::MAX_HORIZON;
 use crate::kernels::reduce::{
     cost_range, search_temperature, softmax_weights, temperature_sums, weighted_noise_sum,
@@ -32,18 +38,23 @@ pub enum CpuPath {
     Lanes,
 }
 
-/// Runs rollouts on the CPU; buffers grow with K and are reused across steps.
+/// Runs rollouts on the CPU; buffers grow with K (and the fleet's size) and are reused
+/// across steps.
 pub struct CpuBackend {
     info: BackendInfo,
     path: CpuPath,
     threads: usize,
+    /// Per vehicle, [`Layout::stride`] costs: its K samples, then padding to whole blocks.
     costs: Vec<f32>,
+    /// The weights, laid out as `costs`.
     weights: Vec<f32>,
-    /// Per block and step, `Σ w δu` of the block's samples: `blocks × N` entries.
+    /// Per vehicle, block and step, `Σ w δu` of the block's samples: `B × blocks × N`.
     block_sums: Vec<[f64; 4]>,
-    /// Per block, the adaptive temperature's candidate sums.
+    /// Per vehicle and block, the adaptive temperature's candidate sums.
     temperature_sums: Vec<TemperatureSums>,
     constants: StepConstants,
+    /// Where the last batch's costs (the last vehicle's of a fleet) lie in `costs`.
+    last: core::ops::Range<usize>,
 }
 
 impl Default for CpuBackend {
@@ -77,16 +88,13 @@ impl CpuBackend {
             constants: StepConstants {
                 time_weight: Vec::with_capacity(MAX_HORIZON),
             },
+            last: 0..0,
         }
     }
 
     /// The implementation this backend runs.
     pub fn path(&self) -> CpuPath {
         self.path
-    }
-
-    fn parallel(&self, samples: usize) -> bool {
-        self.threads > 1 && samples > BLOCK
     }
 }
 
@@ -101,6 +109,57 @@ fn cpu_model_name() -> String {
                 .map(|m| m.trim().to_string())
         })
         .unwrap_or_else(|| std::env::consts::ARCH.to_string())
+}
+
+/// How a fleet of B vehicles with K samples and horizon N lies in the backend's buffers.
+#[derive(Clone, Copy, Debug)]
+struct Layout {
+    /// Samples K per vehicle.
+    samples: usize,
+    /// Horizon N.
+    horizon: usize,
+    /// Blocks per vehicle, ⌈K / BLOCK⌉.
+    blocks: usize,
+    /// Entries per vehicle in the per-sample buffers: `blocks × BLOCK`, so that the whole
+    /// fleet splits into (vehicle × block) chunks of `BLOCK`.
+    stride: usize,
+}
+
+impl Layout {
+    fn new(samples: usize, horizon: usize) -> Self {
+        let blocks = samples.div_ceil(BLOCK);
+        Self {
+            samples,
+            horizon,
+            blocks,
+            stride: blocks * BLOCK,
+        }
+    }
+
+    /// The samples of block `b` (the last one may be short).
+    fn block_len(&self, b: usize) -> usize {
+        (self.samples - b * BLOCK).min(BLOCK)
+    }
+
+    /// Vehicle `v`'s entries in a per-sample buffer.
+    fn vehicle(&self, v: usize) -> core::ops::Range<usize> {
+        v * self.stride..v * self.stride + self.samples
+    }
+}
+
+/// Calls `f` on each `(index, chunk)` of `data` in chunks of `size`, on rayon's pool when
+/// `parallel` (the results cannot differ: each chunk's work is its own).
+fn for_each_chunk<T: Send>(
+    parallel: bool,
+    data: &mut [T],
+    size: usize,
+    f: impl Fn((usize, &mut [T])) + Send + Sync,
+) {
+    if parallel {
+        data.par_chunks_mut(size).enumerate().for_each(f);
+    } else {
+        data.chunks_mut(size).enumerate().for_each(f);
+    }
 }
 
 /// Costs of samples `first .. first + costs.len()` with the lane kernels (a ragged tail
@@ -124,6 +183,23 @@ fn lane_costs(
             constants,
         );
         chunk.copy_from_slice(&c[..chunk.len()]);
+    }
+}
+
+/// Costs of samples `first .. first + costs.len()` with the scalar twin.
+fn scalar_costs(first: usize, costs: &mut [f32], batch: &RolloutBatch<'_>) {
+    for (i, cost) in costs.iter_mut().enumerate() {
+        *cost = rollout(
+            (first + i) as u32,
+            batch.state,
+            batch.nominal,
+            batch.reference,
+            batch.obstacles,
+            &batch.rollout,
+            &batch.dynamics,
+            &batch.cost,
+            |_, _| {},
+        );
     }
 }
 
@@ -152,60 +228,189 @@ fn lane_block_sum(first: usize, weights: &[f32], rp: &RolloutParams, out: &mut [
     }
 }
 
-impl CpuBackend {
-    /// The weights at the temperature whose effective sample size is `ess_target`: the
-    /// candidates' sums per block (scalar or lanes, as the path), combined in block order,
-    /// so the choice is the same for any thread count.
-    fn auto_weights(&mut self, ess_target: f32, parallel: bool) -> WeightStats {
-        let range = cost_range(&self.costs);
-        let (min, spread) = (range.0, range.1 - range.0);
-        let t = search_temperature(spread, ess_target, |r| {
-            self.temperature_round(min, spread, r, parallel)
-        });
-        weights_at_temperature(&self.costs, range, t as f64, &mut self.weights)
-    }
+/// The weights at the temperature whose effective sample size is `ess_target`: the
+/// candidates' sums per block (scalar or lanes), combined in block order, so the choice is
+/// the same for any thread count. `sums` holds one entry per block.
+fn auto_weights(
+    costs: &[f32],
+    weights: &mut [f32],
+    sums: &mut [TemperatureSums],
+    ess_target: f32,
+    lanes: bool,
+    parallel: bool,
+) -> WeightStats {
+    let range = cost_range(costs);
+    let (min, spread) = (range.0, range.1 - range.0);
+    let t = search_temperature(spread, ess_target, |r| {
+        temperature_round(costs, sums, min, spread, r, lanes, parallel)
+    });
+    weights_at_temperature(costs, range, t as f64, weights)
+}
 
-    /// One round of the temperature search: every candidate's sums over the costs.
-    fn temperature_round(
+/// One round of the temperature search: every candidate's sums over the costs, per block
+/// into `block_sums` and then in block order.
+fn temperature_round(
+    costs: &[f32],
+    block_sums: &mut [TemperatureSums],
+    min: f32,
+    spread: f32,
+    range: TemperatureRange,
+    lanes: bool,
+    parallel: bool,
+) -> TemperatureSums {
+    let sum_block = |(b, sums): (usize, &mut [TemperatureSums])| {
+        let block = &costs[b * BLOCK..((b + 1) * BLOCK).min(costs.len())];
+        let sums = &mut sums[0];
+        *sums = [[0.0; 2]; TEMPERATURE_CANDIDATES];
+        if lanes {
+            temperature_sums_x8(block, min, spread, range, sums);
+        } else {
+            temperature_sums(block, min, spread, range, sums);
+        }
+    };
+    for_each_chunk(parallel, block_sums, 1, sum_block);
+    let mut sums = [[0.0f64; 2]; TEMPERATURE_CANDIDATES];
+    for block in block_sums.iter() {
+        for (s, b) in sums.iter_mut().zip(block) {
+            s[0] += b[0];
+            s[1] += b[1];
+        }
+    }
+    sums
+}
+
+/// One vehicle's share of the weighting stage: its index and weights, its blocks'
+/// temperature sums and its statistics.
+type WeighJob<'a> = (
+    ((usize, &'a mut [f32]), &'a mut [TemperatureSums]),
+    &'a mut WeightStats,
+);
+
+impl CpuBackend {
+    /// Runs a fleet already checked by [`check_fleet`] (one batch is a fleet of one):
+    /// vehicle b's update into `updates[b·N ..][..N]`, its statistics into `stats[b]`.
+    fn run_vehicles(
         &mut self,
-        min: f32,
-        spread: f32,
-        range: TemperatureRange,
-        parallel: bool,
-    ) -> TemperatureSums {
-        let blocks = self.costs.len().div_ceil(BLOCK);
-        self.temperature_sums.clear();
+        batches: &[RolloutBatch<'_>],
+        updates: &mut [ControlF32],
+        stats: &mut [WeightStats],
+    ) {
+        let vehicles = batches.len();
+        let first = &batches[0];
+        let layout = Layout::new(
+            first.rollout.samples as usize,
+            first.rollout.horizon as usize,
+        );
+        let (k, n, blocks) = (layout.samples, layout.horizon, layout.blocks);
+        let total = vehicles * layout.stride;
+        if self.costs.len() != total {
+            self.costs.resize(total, 0.0);
+            self.weights.resize(total, 0.0);
+        }
         self.temperature_sums
-            .resize(blocks, [[0.0; 2]; TEMPERATURE_CANDIDATES]);
+            .resize(vehicles * blocks, [[0.0; 2]; TEMPERATURE_CANDIDATES]);
+        self.block_sums.resize(vehicles * blocks * n, [0.0; 4]);
+        self.last = layout.vehicle(vehicles - 1);
+        let parallel = self.threads > 1 && vehicles * k > BLOCK;
         let lanes = self.path == CpuPath::Lanes;
-        let costs = &self.costs;
-        let sum_block = |(b, sums): (usize, &mut TemperatureSums)| {
-            let block = &costs[b * BLOCK..((b + 1) * BLOCK).min(costs.len())];
+
+        // Costs: one job per (vehicle × block).
+        self.constants.fill(n, &first.cost);
+        let constants = &self.constants;
+        let cost_block = |(i, costs): (usize, &mut [f32])| {
+            let (v, b) = (i / blocks, i % blocks);
+            let costs = &mut costs[..layout.block_len(b)];
             if lanes {
-                temperature_sums_x8(block, min, spread, range, sums);
+                lane_costs(b * BLOCK, costs, &batches[v], constants);
             } else {
-                temperature_sums(block, min, spread, range, sums);
+                scalar_costs(b * BLOCK, costs, &batches[v]);
             }
         };
-        if parallel {
-            self.temperature_sums
-                .par_iter_mut()
+        for_each_chunk(parallel, &mut self.costs[..total], BLOCK, cost_block);
+
+        // Weights: one job per vehicle; a lone vehicle's temperature search spreads its
+        // blocks instead.
+        let inner_parallel = parallel && vehicles < self.threads;
+        let costs = &self.costs;
+        let weigh = |(((v, weights), sums), s): WeighJob<'_>| {
+            let batch = &batches[v];
+            let costs = &costs[layout.vehicle(v)];
+            let weights = &mut weights[..k];
+            *s = if batch.ess_target > 0.0 {
+                auto_weights(
+                    costs,
+                    weights,
+                    sums,
+                    batch.ess_target,
+                    lanes,
+                    inner_parallel,
+                )
+            } else {
+                softmax_weights(costs, batch.weighting, batch.lambda, weights)
+            };
+        };
+        let weights = &mut self.weights[..total];
+        let sums = &mut self.temperature_sums[..];
+        if parallel && vehicles > 1 {
+            weights
+                .par_chunks_mut(layout.stride)
                 .enumerate()
-                .for_each(sum_block);
+                .zip(sums.par_chunks_mut(blocks))
+                .zip(stats.par_iter_mut())
+                .for_each(weigh);
         } else {
-            self.temperature_sums
-                .iter_mut()
+            weights
+                .chunks_mut(layout.stride)
                 .enumerate()
-                .for_each(sum_block);
+                .zip(sums.chunks_mut(blocks))
+                .zip(stats.iter_mut())
+                .for_each(weigh);
         }
-        let mut sums = [[0.0f64; 2]; TEMPERATURE_CANDIDATES];
-        for block in &self.temperature_sums {
-            for (s, b) in sums.iter_mut().zip(block) {
-                s[0] += b[0];
-                s[1] += b[1];
+
+        // The update: the scalar twin's one pass per vehicle, or the lanes' block sums over
+        // every (vehicle × block), combined per vehicle in block order.
+        let stats = &*stats;
+        let weights = &self.weights;
+        if !lanes {
+            let sum = |(v, update): (usize, &mut [ControlF32])| {
+                if stats[v].all_nonfinite(k) {
+                    update.fill([0.0; 4]);
+                } else {
+                    weighted_noise_sum(&weights[layout.vehicle(v)], &batches[v].rollout, update);
+                }
+            };
+            for_each_chunk(parallel, updates, n, sum);
+            return;
+        }
+        let sum_block = |(i, out): (usize, &mut [[f64; 4]])| {
+            let (v, b) = (i / blocks, i % blocks);
+            if stats[v].all_nonfinite(k) {
+                return;
+            }
+            let start = v * layout.stride + b * BLOCK;
+            let w = &weights[start..start + layout.block_len(b)];
+            lane_block_sum(b * BLOCK, w, &batches[v].rollout, out);
+        };
+        for_each_chunk(parallel, &mut self.block_sums[..], n, sum_block);
+        for (v, (update, sums)) in updates
+            .chunks_mut(n)
+            .zip(self.block_sums.chunks(blocks * n))
+            .enumerate()
+        {
+            if stats[v].all_nonfinite(k) {
+                update.fill([0.0; 4]);
+                continue;
+            }
+            for (j, u) in update.iter_mut().enumerate() {
+                let mut acc = [0.0f64; 4];
+                for block in sums.chunks(n) {
+                    for c in 0..4 {
+                        acc[c] += block[j][c];
+                    }
+                }
+                *u = acc.map(|v| v as f32);
             }
         }
-        sums
     }
 }
 
@@ -219,100 +424,28 @@ impl RolloutBackend for CpuBackend {
         batch: &RolloutBatch<'_>,
         update: &mut [ControlF32],
     ) -> Result<WeightStats, BackendError> {
-        let k = batch.rollout.samples as usize;
-        let n = batch.rollout.horizon as usize;
         batch.check_lengths(update.len())?;
-        if self.costs.len() != k {
-            self.costs.resize(k, 0.0);
-            self.weights.resize(k, 0.0);
-        }
-        let parallel = self.parallel(k);
-        match self.path {
-            CpuPath::Scalar => {
-                for (sample, cost) in self.costs.iter_mut().enumerate() {
-                    *cost = rollout(
-                        sample as u32,
-                        batch.state,
-                        batch.nominal,
-                        batch.reference,
-                        batch.obstacles,
-                        &batch.rollout,
-                        &batch.dynamics,
-                        &batch.cost,
-                        |_, _| {},
-                    );
-                }
-            }
-            CpuPath::Lanes => {
-                self.constants.fill(n, &batch.cost);
-                let constants = &self.constants;
-                let cost_block = |(b, costs): (usize, &mut [f32])| {
-                    lane_costs(b * BLOCK, costs, batch, constants)
-                };
-                if parallel {
-                    self.costs
-                        .par_chunks_mut(BLOCK)
-                        .enumerate()
-                        .for_each(cost_block);
-                } else {
-                    self.costs
-                        .chunks_mut(BLOCK)
-                        .enumerate()
-                        .for_each(cost_block);
-                }
-            }
-        }
-        let stats = if batch.ess_target > 0.0 {
-            self.auto_weights(batch.ess_target, parallel)
-        } else {
-            softmax_weights(
-                &self.costs,
-                batch.weighting,
-                batch.lambda,
-                &mut self.weights,
-            )
-        };
-        if stats.all_nonfinite(k) {
-            update[..n].fill([0.0; 4]);
-            return Ok(stats);
-        }
-        if self.path == CpuPath::Scalar {
-            weighted_noise_sum(&self.weights, &batch.rollout, &mut update[..n]);
-            return Ok(stats);
-        }
-        self.block_sums.resize(k.div_ceil(BLOCK) * n, [0.0; 4]);
-        let rp = &batch.rollout;
-        let weights = &self.weights;
-        let sum_block = |(b, out): (usize, &mut [[f64; 4]])| {
-            let end = ((b + 1) * BLOCK).min(k);
-            lane_block_sum(b * BLOCK, &weights[b * BLOCK..end], rp, out);
-        };
-        if parallel {
-            self.block_sums
-                .par_chunks_mut(n)
-                .enumerate()
-                .for_each(sum_block);
-        } else {
-            self.block_sums
-                .chunks_mut(n)
-                .enumerate()
-                .for_each(sum_block);
-        }
-        for (j, u) in update[..n].iter_mut().enumerate() {
-            let mut acc = [0.0f64; 4];
-            for block in self.block_sums.chunks(n) {
-                for c in 0..4 {
-                    acc[c] += block[j][c];
-                }
-            }
-            *u = acc.map(|v| v as f32);
-        }
-        Ok(stats)
+        let n = batch.rollout.horizon as usize;
+        let mut stats = [WeightStats::default()];
+        self.run_vehicles(core::slice::from_ref(batch), &mut update[..n], &mut stats);
+        Ok(stats[0])
+    }
+
+    /// The whole fleet as one job per stage over (vehicle × block); see the module docs.
+    fn run_fleet(
+        &mut self,
+        batches: &[RolloutBatch<'_>],
+        updates: &mut [ControlF32],
+        stats: &mut [WeightStats],
+    ) -> Result<(), BackendError> {
+        check_fleet(batches, updates.len(), stats.len())?;
+        self.run_vehicles(batches, updates, stats);
+        Ok(())
     }
 
     fn last_costs(&mut self, out: &mut [f32]) -> Result<(), BackendError> {
-        super::check_costs_len(self.costs.len(), out.len())?;
-        out.copy_from_slice(&self.costs);
+        super::check_costs_len(self.last.len(), out.len())?;
+        out.copy_from_slice(&self.costs[self.last.clone()]);
         Ok(())
     }
 }

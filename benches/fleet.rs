@@ -1,0 +1,121 @@
+//! A fleet of B vehicles on the CPU backend: `run_fleet` against the same B batches run one
+//! by one through `run_batch`, timed in alternation so that drifting machine load hits both
+//! alike. Prints the median time of each, the throughput in sample-steps/s and the ratio.
+//!
+//! `cargo bench --bench fleet [-- VEHICLES SAMPLES ROUNDS]` (defaults 64, 500, 40).
+
+use quadmppi::backend::cpu::CpuBackend;
+use quadmppi::backend::{RolloutBackend, RolloutBatch};
+use quadmppi::config::Scenario;
+use quadmppi::kernels::reduce::WeightStats;
+use quadmppi::kernels::rng::seed_key;
+use quadmppi::kernels::rollout::RolloutParams;
+use quadmppi::presets::Preset;
+use quadmppi::reference::Reference;
+use quadmppi::state::{ControlF32, StateF32, NX};
+use std::time::Instant;
+
+/// One vehicle's inputs, at its own point of the path.
+struct Vehicle {
+    state: StateF32,
+    nominal: Vec<ControlF32>,
+    reference: Vec<StateF32>,
+}
+
+fn vehicles(scenario: &Scenario, count: usize) -> Vec<Vehicle> {
+    let n = scenario.mppi.horizon;
+    let r = Reference::generate(&scenario.reference, 40.0, scenario.model.dt_s);
+    let hover = scenario.model.hover_thrust_n() as f32;
+    (0..count)
+        .map(|v| {
+            let at = 7 * v;
+            let mut reference = vec![[0.0; NX]; n + 1];
+            r.slice_into(at, &mut reference);
+            let mut state = r.sample(at).to_f32();
+            state[0] += 0.01 * (v % 10) as f32;
+            Vehicle {
+                state,
+                nominal: vec![[hover, 0.0, 0.0, 0.0]; n],
+                reference,
+            }
+        })
+        .collect()
+}
+
+fn batches<'a>(scenario: &Scenario, fleet: &'a [Vehicle], iteration: u64) -> Vec<RolloutBatch<'a>> {
+    let m = &scenario.mppi;
+    fleet
+        .iter()
+        .enumerate()
+        .map(|(v, x)| RolloutBatch {
+            state: &x.state,
+            nominal: &x.nominal,
+            reference: &x.reference,
+            obstacles: &[],
+            rollout: RolloutParams {
+                seed: seed_key(v as u64),
+                ..RolloutParams::from_config(m, &scenario.cost, iteration, x.nominal[0])
+            },
+            dynamics: scenario.model.to_kernel(),
+            cost: scenario.cost_params(),
+            weighting: m.weighting,
+            lambda: m.kernel_temperature().0,
+            ess_target: m.kernel_temperature().1,
+        })
+        .collect()
+}
+
+fn median(v: &mut [f64]) -> f64 {
+    v.sort_by(f64::total_cmp);
+    v[v.len() / 2]
+}
+
+fn main() {
+    let args: Vec<usize> = std::env::args()
+        .skip(1)
+        .filter_map(|a| a.parse().ok())
+        .collect();
+    let count = args.first().copied().unwrap_or(64);
+    let samples = args.get(1).copied().unwrap_or(500);
+    let rounds = args.get(2).copied().unwrap_or(40);
+    for preset in [Preset::Circle, Preset::PreciseCircle] {
+        let mut scenario = preset.scenario();
+        scenario.mppi.samples = samples;
+        let n = scenario.mppi.horizon;
+        let fleet = vehicles(&scenario, count);
+        let mut one_by_one = CpuBackend::new();
+        let mut together = CpuBackend::new();
+        let mut updates = vec![[0.0f32; 4]; count * n];
+        let mut stats = vec![WeightStats::default(); count];
+        let (mut t_batch, mut t_fleet) = (Vec::new(), Vec::new());
+        for round in 0..rounds + 2 {
+            let b = batches(&scenario, &fleet, round as u64);
+            let t0 = Instant::now();
+            for (batch, (u, s)) in b.iter().zip(updates.chunks_mut(n).zip(stats.iter_mut())) {
+                *s = one_by_one.run_batch(batch, u).unwrap();
+            }
+            let batch_s = t0.elapsed().as_secs_f64();
+            let t0 = Instant::now();
+            together.run_fleet(&b, &mut updates, &mut stats).unwrap();
+            let fleet_s = t0.elapsed().as_secs_f64();
+            // Two warm-up rounds.
+            if round >= 2 {
+                t_batch.push(batch_s);
+                t_fleet.push(fleet_s);
+            }
+        }
+        let ratios: Vec<f64> = t_batch.iter().zip(&t_fleet).map(|(b, f)| b / f).collect();
+        let (b, f) = (median(&mut t_batch), median(&mut t_fleet));
+        let steps = (count * samples * n) as f64;
+        println!(
+            "{}: B = {count}, K = {samples}, N = {n}: one by one {:.3} ms ({:.3e} sample-steps/s), fleet {:.3} ms ({:.3e} sample-steps/s); fleet / one by one {:.2}× (median of per-round ratios {:.2}×)",
+            preset.name(),
+            b * 1e3,
+            steps / b,
+            f * 1e3,
+            steps / f,
+            b / f,
+            median(&mut ratios.clone())
+        );
+    }
+}
