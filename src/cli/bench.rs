@@ -1,6 +1,7 @@
 //! `quadmppi bench`: controller-step timings per backend and K.
 
 use super::*;
+use quadmppi::backend::cpu::{CpuBackend, CpuPath};
 
 #[derive(Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
 pub(crate) enum BenchBackend {
@@ -26,6 +27,17 @@ pub(crate) struct BenchArgs {
     #[arg(long, value_name = "N", default_value = "20", allow_negative_numbers = true,
           value_parser = clap::value_parser!(u32).range(1..))]
     iters: u32,
+    /// Comma-separated CPU paths to time side by side: `lanes` (each rollout's noise kept
+    /// for the weighted sum where it fits), `lanes-regen` (the noise regenerated, as before
+    /// the noise buffer), `scalar` (the reference twin, one thread).
+    #[arg(
+        long,
+        value_enum,
+        value_name = "LIST",
+        value_delimiter = ',',
+        default_value = "lanes"
+    )]
+    cpu_path: Vec<CpuPath>,
     /// Also time the scalar CPU path (the reference twin), to show what the lanes buy.
     #[arg(long)]
     with_scalar: bool,
@@ -66,7 +78,6 @@ pub(crate) fn bench_csv(rows: &[quadmppi::harness::bench::BenchRow]) -> String {
 }
 
 pub(crate) fn run_bench(args: BenchArgs) -> Result<(), CliError> {
-    use quadmppi::backend::cpu::{CpuBackend, CpuPath};
     use quadmppi::backend::RolloutBackend;
     use quadmppi::harness::bench::time_controller_steps;
     if let Some(f) = &args.csv {
@@ -85,13 +96,21 @@ pub(crate) fn run_bench(args: BenchArgs) -> Result<(), CliError> {
         };
     // Each backend is made once and reused for every K, as the benches do.
     let mut backends: Vec<(&str, Option<Box<dyn RolloutBackend>>)> = Vec::new();
+    let mut cpu_paths = Vec::new();
     if matches!(args.backend, BenchBackend::Cpu | BenchBackend::All) {
-        let lanes = make(&mut || Ok(Box::new(CpuBackend::with_path(CpuPath::Lanes, threads))))?;
-        backends.push(("lanes", Some(lanes)));
+        cpu_paths.extend(args.cpu_path.iter().copied());
     }
     if args.with_scalar {
-        let scalar = make(&mut || Ok(Box::new(CpuBackend::with_path(CpuPath::Scalar, 1))))?;
-        backends.push(("scalar", Some(scalar)));
+        cpu_paths.push(CpuPath::Scalar);
+    }
+    for (i, &path) in cpu_paths.iter().enumerate() {
+        if cpu_paths[..i].contains(&path) {
+            continue;
+        }
+        // The scalar reference runs on one thread, as the backend matrix's.
+        let threads = if path == CpuPath::Scalar { 1 } else { threads };
+        let cpu = make(&mut || Ok(Box::new(CpuBackend::with_path(path, threads))))?;
+        backends.push((path.name(), Some(cpu)));
     }
     if matches!(args.backend, BenchBackend::Gpu | BenchBackend::All) {
         let gpu = make(&mut || {
@@ -197,6 +216,9 @@ pub(crate) fn run_bench(args: BenchArgs) -> Result<(), CliError> {
         }
         if let Some(r) = ratio("lanes", "scalar", k) {
             parts.push(format!("lanes/scalar {r:.2}×"));
+        }
+        if let Some(r) = ratio("lanes", "lanes-regen", k) {
+            parts.push(format!("lanes/lanes-regen {r:.2}×"));
         }
         if !parts.is_empty() {
             lines.push(format!("K = {k}: {}", parts.join(", ")));

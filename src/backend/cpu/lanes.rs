@@ -93,6 +93,40 @@ pub fn philox4x32_10_x8(counter: [u32x8; 4], key: [u32; 2]) -> [u32x8; 4] {
     c
 }
 
+/// [`philox4x32_10_x8`] for counters that differ only in word 0 (eight consecutive
+/// samples at one step and iteration: `[c0, c1, c2, c3]` with c1..c3 shared).
+///
+/// The first two rounds multiply a shared word, so half of each is one scalar product
+/// instead of eight; integer operations are exact, so the words are the same.
+#[inline(always)]
+fn philox_samples_x8(c0: u32x8, c1: u32, c2: u32, c3: u32, key: [u32; 2]) -> [u32x8; 4] {
+    use crate::kernels::rng::mul_hi_lo;
+    let splat = u32x8::splat;
+    let mut k = key;
+    // Round 0: words 1..3 are shared, so word 2's product and words 0 and 1 are scalars.
+    let (hi0, lo0) = mul_hi_lo_x8(c0, PHILOX_M0);
+    let (hi1, lo1) = mul_hi_lo(PHILOX_M1, c2);
+    let (s0, s1) = (hi1 ^ c1 ^ k[0], lo1);
+    let (v2, v3) = (hi0 ^ splat(c3 ^ k[1]), lo0);
+    // Round 1: now word 0 is shared.
+    k = [k[0].wrapping_add(PHILOX_W0), k[1].wrapping_add(PHILOX_W1)];
+    let (hi0, lo0) = mul_hi_lo(PHILOX_M0, s0);
+    let (hi1, lo1) = mul_hi_lo_x8(v2, PHILOX_M1);
+    let (v0, v1, v2, s3) = (hi1 ^ splat(s1 ^ k[0]), lo1, v3 ^ splat(hi0 ^ k[1]), lo0);
+    // Round 2: word 3 is still shared.
+    k = [k[0].wrapping_add(PHILOX_W0), k[1].wrapping_add(PHILOX_W1)];
+    let (hi0, lo0) = mul_hi_lo_x8(v0, PHILOX_M0);
+    let (hi1, lo1) = mul_hi_lo_x8(v2, PHILOX_M1);
+    let mut c = [hi1 ^ v1 ^ splat(k[0]), lo1, hi0 ^ splat(s3 ^ k[1]), lo0];
+    for _ in 3..10 {
+        k = [k[0].wrapping_add(PHILOX_W0), k[1].wrapping_add(PHILOX_W1)];
+        let (hi0, lo0) = mul_hi_lo_x8(c[0], PHILOX_M0);
+        let (hi1, lo1) = mul_hi_lo_x8(c[2], PHILOX_M1);
+        c = [hi1 ^ c[1] ^ splat(k[0]), lo1, hi0 ^ c[3] ^ splat(k[1]), lo0];
+    }
+    c
+}
+
 /// Words → uniforms: the top 24 bits, exactly converted (they fit an i32).
 #[inline(always)]
 fn top24(word: u32x8) -> f32x8 {
@@ -141,7 +175,9 @@ pub fn sincos_turns_x8(t: f32x8) -> (f32x8, f32x8) {
                 + p2 * (f32x8::splat(-0.001_388_888_9)
                     + p2 * (f32x8::splat(2.480_158_7e-5) - p2 * f32x8::splat(2.755_732e-7)))));
     // Quadrant (q mod 4): 0 → (s, c), 1 → (c, −s), 2 → (−s, −c), 3 → (−c, s).
-    let qi = q.round_int() & i32x8::splat(3);
+    // q is a small whole number (−2 ..= 2), so the plain conversion is exact; `round_int`'s
+    // guards for NaN and overflow are not needed.
+    let qi = q.fast_round_int() & i32x8::splat(3);
     let odd: f32x8 = bytemuck::cast((qi & i32x8::splat(1)).cmp_eq(i32x8::splat(1)));
     let sin_neg: f32x8 = bytemuck::cast((qi & i32x8::splat(2)).cmp_eq(i32x8::splat(2)));
     let cos_neg: f32x8 =
@@ -155,13 +191,11 @@ pub fn sincos_turns_x8(t: f32x8) -> (f32x8, f32x8) {
 #[inline(always)]
 pub fn normal4_x8(key: [u32; 2], iteration: u64, first_sample: u32, step: u32) -> [f32x8; 4] {
     let lane = u32x8::from([0, 1, 2, 3, 4, 5, 6, 7]);
-    let w = philox4x32_10_x8(
-        [
-            u32x8::splat(first_sample) + lane,
-            u32x8::splat(step),
-            u32x8::splat(iteration as u32),
-            u32x8::splat((iteration >> 32) as u32),
-        ],
+    let w = philox_samples_x8(
+        u32x8::splat(first_sample) + lane,
+        step,
+        iteration as u32,
+        (iteration >> 32) as u32,
         key,
     );
     let scale = f32x8::splat(1.0 / 16_777_216.0);
@@ -204,11 +238,40 @@ pub fn correlated_noise_x8(
     core::array::from_fn(|c| a * previous[c] + b * fresh[c])
 }
 
+/// `if x < lo { lo } else { x }` per lane: NaN stays NaN, as the scalar comparison.
+///
+/// On x86 this is one `vmaxps lo, x`, which returns its first operand exactly where
+/// `lo > x` and its second otherwise (NaN and signed zeros included), the same bits as the
+/// compare-and-blend it replaces. Elsewhere the blend itself.
+#[inline(always)]
+fn raise_to(lo: f32x8, x: f32x8) -> f32x8 {
+    #[cfg(target_arch = "x86_64")]
+    {
+        lo.fast_max(x)
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        x.cmp_lt(lo).blend(lo, x)
+    }
+}
+
+/// `if x > hi { hi } else { x }` per lane (one `vminps hi, x` on x86; see [`raise_to`]).
+#[inline(always)]
+fn lower_to(hi: f32x8, x: f32x8) -> f32x8 {
+    #[cfg(target_arch = "x86_64")]
+    {
+        hi.fast_min(x)
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        x.cmp_gt(hi).blend(hi, x)
+    }
+}
+
 /// A NaN-preserving clamp, as `f32::clamp`.
 #[inline(always)]
 fn clamp(x: f32x8, lo: f32x8, hi: f32x8) -> f32x8 {
-    let x = x.cmp_lt(lo).blend(lo, x);
-    x.cmp_gt(hi).blend(hi, x)
+    lower_to(hi, raise_to(lo, x))
 }
 
 /// `clip_control` on eight lanes.
@@ -303,15 +366,24 @@ pub fn project_state_x8(x: &mut StateX8, p: &DynamicsParams) {
 pub fn rk4_step_x8(x: &StateX8, u: &ControlX8, p: &DynamicsParams) -> StateX8 {
     let h = f32x8::splat(p.dt);
     let half_h = f32x8::splat(0.5 * p.dt);
-    let k1 = dynamics_x8(x, u, p);
-    let k2 = dynamics_x8(&add_scaled(x, &k1, half_h), u, p);
-    let k3 = dynamics_x8(&add_scaled(x, &k2, half_h), u, p);
-    let k4 = dynamics_x8(&add_scaled(x, &k3, h), u, p);
     let sixth = f32x8::splat(p.dt / 6.0);
     let two = f32x8::splat(2.0);
+    // `k1 + 2·k2 + 2·k3 + k4` adds left to right, so it is summed as each slope comes: the
+    // same operations in the same order, with one slope less held at a time.
+    let k1 = dynamics_x8(x, u, p);
+    let k2 = dynamics_x8(&add_scaled(x, &k1, half_h), u, p);
+    let mut sum = [f32x8::ZERO; NX];
+    for i in 0..NX {
+        sum[i] = k1[i] + two * k2[i];
+    }
+    let k3 = dynamics_x8(&add_scaled(x, &k2, half_h), u, p);
+    for i in 0..NX {
+        sum[i] += two * k3[i];
+    }
+    let k4 = dynamics_x8(&add_scaled(x, &k3, h), u, p);
     let mut y = [f32x8::ZERO; NX];
     for i in 0..NX {
-        y[i] = x[i] + sixth * (k1[i] + two * k2[i] + two * k3[i] + k4[i]);
+        y[i] = x[i] + sixth * (sum[i] + k4[i]);
     }
     project_state_x8(&mut y, p);
     y
@@ -374,7 +446,7 @@ pub fn stage_cost_x8(
             / (speed * s(ref_speed));
         cost = moving.blend(cost - s(c.heading_weight) * s(0.5) * (cos + s(1.0)), cost);
     }
-    cost.cmp_lt(s(c.stage_floor)).blend(s(c.stage_floor), cost)
+    raise_to(s(c.stage_floor), cost)
 }
 
 /// `smoothness_cost` on eight lanes.
@@ -447,6 +519,9 @@ impl StepConstants {
 }
 
 /// `rollout` for samples `first .. first + 8`: their costs, `f32::INFINITY` where not finite.
+///
+/// `record` sees each step's noise δu (before clipping), so a caller can keep it for the
+/// weighted sum instead of regenerating it; pass `|_, _| {}` to keep none.
 #[inline(always)]
 pub fn rollout_x8(
     first: u32,
@@ -458,6 +533,7 @@ pub fn rollout_x8(
     dp: &DynamicsParams,
     cp: &CostParams,
     constants: &StepConstants,
+    mut record: impl FnMut(usize, &ControlX8),
 ) -> [f32; LANES] {
     let mut x: StateX8 = core::array::from_fn(|i| f32x8::splat(x0[i]));
     let mut total = f32x8::ZERO;
@@ -468,6 +544,7 @@ pub fn rollout_x8(
     for step in 0..rp.horizon {
         let n = nominal[step as usize];
         du = correlated_noise_x8(rp, first, step, &du);
+        record(step as usize, &du);
         let raw: ControlX8 = core::array::from_fn(|c| f32x8::splat(n[c]) + du[c]);
         let u = clip_control_x8(&raw, applied_thrust, dp);
         applied_thrust = u[0];

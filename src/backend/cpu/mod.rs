@@ -21,7 +21,9 @@ use crate::kernels::reduce::{
 };
 use crate::kernels::rollout::{rollout, RolloutParams};
 use crate::state::ControlF32;
-use lanes::{correlated_noise_x8, rollout_x8, temperature_sums_x8, StepConstants, LANES};
+use lanes::{
+    correlated_noise_x8, rollout_x8, temperature_sums_x8, ControlX8, StepConstants, LANES,
+};
 use rayon::prelude::*;
 use wide::f32x8;
 
@@ -29,13 +31,42 @@ use wide::f32x8;
 /// [`LANES`]; small enough that the paper's K = 500 makes two blocks).
 pub const BLOCK: usize = 256;
 
+/// Lane groups per block.
+const GROUPS: usize = BLOCK / LANES;
+
+/// The most memory (bytes) the lanes path spends on keeping each rollout's noise for the
+/// weighted sum: K·N·4 floats (per vehicle of a fleet) up to this are kept, so the noise is
+/// generated once per step instead of twice; above it (K > 104,857 at N = 20) the sum
+/// regenerates it from its counters and memory stays O(K). The same f32 values are read
+/// as would be regenerated, so the result does not depend on which happens.
+pub const NOISE_BUDGET_BYTES: usize = 32 << 20;
+
 /// Which implementation of the kernels runs.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[cfg_attr(feature = "cli", derive(clap::ValueEnum))]
 pub enum CpuPath {
     /// The scalar twins of the WGSL kernels, one sample at a time: the reference.
     Scalar,
-    /// Eight samples per f32x8 lane group.
+    /// Eight samples per f32x8 lane group; each rollout's noise is kept for the weighted
+    /// sum when it fits [`NOISE_BUDGET_BYTES`], and the rollouts run compiled for
+    /// AVX-512VL where the CPU has it ([`has_avx512`]).
     Lanes,
+    /// The lanes as they were before the noise buffer: the weighted sum regenerates the
+    /// noise at any K, and the rollouts run as compiled for the build's target (AVX2 for
+    /// the shipped x86-64-v3). Bit for bit the results of [`CpuPath::Lanes`]; kept to
+    /// measure against.
+    LanesRegen,
+}
+
+impl CpuPath {
+    /// `scalar`, `lanes` or `lanes-regen`.
+    pub fn name(self) -> &'static str {
+        match self {
+            CpuPath::Scalar => "scalar",
+            CpuPath::Lanes => "lanes",
+            CpuPath::LanesRegen => "lanes-regen",
+        }
+    }
 }
 
 /// Runs rollouts on the CPU; buffers grow with K (and the fleet's size) and are reused
@@ -52,7 +83,12 @@ pub struct CpuBackend {
     block_sums: Vec<[f64; 4]>,
     /// Per vehicle and block, the adaptive temperature's candidate sums.
     temperature_sums: Vec<TemperatureSums>,
+    /// Per vehicle, block, lane group and step, the noise its rollouts drew (empty when
+    /// it is regenerated instead, see [`NOISE_BUDGET_BYTES`]).
+    noise: Vec<ControlX8>,
     constants: StepConstants,
+    /// Whether the lane kernels run compiled for AVX-512VL (see [`has_avx512`]).
+    avx512: bool,
     /// Where the last batch's costs (the last vehicle's of a fleet) lie in `costs`.
     last: core::ops::Range<usize>,
 }
@@ -85,9 +121,11 @@ impl CpuBackend {
             weights: Vec::new(),
             block_sums: Vec::new(),
             temperature_sums: Vec::new(),
+            noise: Vec::new(),
             constants: StepConstants {
                 time_weight: Vec::with_capacity(MAX_HORIZON),
             },
+            avx512: path == CpuPath::Lanes && has_avx512(),
             last: 0..0,
         }
     }
@@ -163,16 +201,81 @@ fn for_each_chunk<T: Send>(
 }
 
 /// Costs of samples `first .. first + costs.len()` with the lane kernels (a ragged tail
-/// runs full lanes and keeps only the samples that exist).
+/// runs full lanes and keeps only the samples that exist); with `noise` (one block's),
+/// lane group g's noise at step j goes to `noise[j·GROUPS + g]`.
+///
+/// With `avx512`, the same code compiled for AVX-512VL runs (see [`has_avx512`]).
 fn lane_costs(
     first: usize,
     costs: &mut [f32],
+    noise: Option<&mut [ControlX8]>,
+    batch: &RolloutBatch<'_>,
+    constants: &StepConstants,
+    avx512: bool,
+) {
+    #[cfg(target_arch = "x86_64")]
+    if avx512 {
+        // SAFETY: `avx512` is only set where `has_avx512` found the features.
+        unsafe { lane_costs_avx512(first, costs, noise, batch, constants) };
+        return;
+    }
+    let _ = avx512;
+    lane_costs_body(first, costs, noise, batch, constants);
+}
+
+/// True where the CPU has AVX-512 F, VL, DQ and BW (x86-64-v4).
+///
+/// The lanes stay eight wide, but code compiled for these features has 32 vector registers
+/// instead of 16 (a rollout step holds four 13-vectors of RK4 slopes, so with 16 it spills
+/// to the stack), folds broadcast constants into the arithmetic and keeps masks in mask
+/// registers. The arithmetic is the same IEEE operations in the same order, so the results
+/// are bit for bit those of the AVX2 build.
+pub fn has_avx512() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        std::arch::is_x86_feature_detected!("avx512f")
+            && std::arch::is_x86_feature_detected!("avx512vl")
+            && std::arch::is_x86_feature_detected!("avx512dq")
+            && std::arch::is_x86_feature_detected!("avx512bw")
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        false
+    }
+}
+
+/// [`lane_costs_body`] compiled for AVX-512VL.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,avx512vl,avx512dq,avx512bw")]
+fn lane_costs_avx512(
+    first: usize,
+    costs: &mut [f32],
+    noise: Option<&mut [ControlX8]>,
     batch: &RolloutBatch<'_>,
     constants: &StepConstants,
 ) {
-    for (g, chunk) in costs.chunks_mut(LANES).enumerate() {
-        let c = rollout_x8(
-            (first + g * LANES) as u32,
+    lane_costs_body(first, costs, noise, batch, constants);
+}
+
+/// See [`lane_costs`].
+#[inline(always)]
+fn lane_costs_body(
+    first: usize,
+    costs: &mut [f32],
+    noise: Option<&mut [ControlX8]>,
+    batch: &RolloutBatch<'_>,
+    constants: &StepConstants,
+) {
+    // Generic rather than `dyn`, so the recording (or none) inlines into the rollout.
+    #[inline(always)]
+    fn run(
+        first: usize,
+        batch: &RolloutBatch<'_>,
+        constants: &StepConstants,
+        record: impl FnMut(usize, &ControlX8),
+    ) -> [f32; LANES] {
+        rollout_x8(
+            first as u32,
             batch.state,
             batch.nominal,
             batch.reference,
@@ -181,8 +284,24 @@ fn lane_costs(
             &batch.dynamics,
             &batch.cost,
             constants,
-        );
-        chunk.copy_from_slice(&c[..chunk.len()]);
+            record,
+        )
+    }
+    match noise {
+        Some(noise) => {
+            for (g, chunk) in costs.chunks_mut(LANES).enumerate() {
+                let c = run(first + g * LANES, batch, constants, |j, du| {
+                    noise[j * GROUPS + g] = *du
+                });
+                chunk.copy_from_slice(&c[..chunk.len()]);
+            }
+        }
+        None => {
+            for (g, chunk) in costs.chunks_mut(LANES).enumerate() {
+                let c = run(first + g * LANES, batch, constants, |_, _| {});
+                chunk.copy_from_slice(&c[..chunk.len()]);
+            }
+        }
     }
 }
 
@@ -225,6 +344,34 @@ fn lane_block_sum(first: usize, weights: &[f32], rp: &RolloutParams, out: &mut [
     }
     for (o, a) in out.iter_mut().zip(&acc).take(n) {
         *o = core::array::from_fn(|c| a[c].to_array().iter().map(|&v| v as f64).sum());
+    }
+}
+
+/// [`lane_block_sum`] reading the noise the rollouts kept (`noise[j·GROUPS + g]` for lane
+/// group g at step j) instead of regenerating it: the same values summed in the same order
+/// (each step's accumulators over the groups in turn), so the same bits. Step by step, the
+/// four accumulators stay in registers.
+fn lane_block_sum_kept(weights: &[f32], noise: &[ControlX8], n: usize, out: &mut [[f64; 4]]) {
+    let mut w = [f32x8::ZERO; GROUPS];
+    let mut used = [false; GROUPS];
+    let groups = weights.len().div_ceil(LANES);
+    for (g, chunk) in weights.chunks(LANES).enumerate() {
+        let mut lanes = [0.0f32; LANES];
+        lanes[..chunk.len()].copy_from_slice(chunk);
+        used[g] = lanes.iter().any(|&v| v != 0.0);
+        w[g] = f32x8::from(lanes);
+    }
+    for (j, o) in out.iter_mut().enumerate().take(n) {
+        let step = &noise[j * GROUPS..j * GROUPS + groups];
+        let mut acc = [f32x8::ZERO; 4];
+        for ((du, &w), &used) in step.iter().zip(&w).zip(&used) {
+            if used {
+                for c in 0..4 {
+                    acc[c] += w * du[c];
+                }
+            }
+        }
+        *o = core::array::from_fn(|c| acc[c].to_array().iter().map(|&v| v as f64).sum());
     }
 }
 
@@ -312,21 +459,52 @@ impl CpuBackend {
         self.block_sums.resize(vehicles * blocks * n, [0.0; 4]);
         self.last = layout.vehicle(vehicles - 1);
         let parallel = self.threads > 1 && vehicles * k > BLOCK;
-        let lanes = self.path == CpuPath::Lanes;
+        let lanes = self.path != CpuPath::Scalar;
+        let keep = self.path == CpuPath::Lanes
+            && total * n * core::mem::size_of::<[f32; 4]>() <= NOISE_BUDGET_BYTES;
+        let kept = vehicles * blocks * GROUPS * n;
+        if keep {
+            self.noise.resize(kept, [f32x8::ZERO; 4]);
+        } else {
+            self.noise = Vec::new();
+        }
 
         // Costs: one job per (vehicle × block).
         self.constants.fill(n, &first.cost);
         let constants = &self.constants;
-        let cost_block = |(i, costs): (usize, &mut [f32])| {
+        let avx512 = self.avx512;
+        let cost_block = |(i, (costs, noise)): (usize, (&mut [f32], Option<&mut [ControlX8]>))| {
             let (v, b) = (i / blocks, i % blocks);
             let costs = &mut costs[..layout.block_len(b)];
             if lanes {
-                lane_costs(b * BLOCK, costs, &batches[v], constants);
+                lane_costs(b * BLOCK, costs, noise, &batches[v], constants, avx512);
             } else {
                 scalar_costs(b * BLOCK, costs, &batches[v]);
             }
         };
-        for_each_chunk(parallel, &mut self.costs[..total], BLOCK, cost_block);
+        let costs = &mut self.costs[..total];
+        match (keep, parallel) {
+            (true, true) => costs
+                .par_chunks_mut(BLOCK)
+                .zip(self.noise.par_chunks_mut(GROUPS * n).map(Some))
+                .enumerate()
+                .for_each(cost_block),
+            (true, false) => costs
+                .chunks_mut(BLOCK)
+                .zip(self.noise.chunks_mut(GROUPS * n).map(Some))
+                .enumerate()
+                .for_each(cost_block),
+            (false, true) => costs
+                .par_chunks_mut(BLOCK)
+                .map(|c| (c, None))
+                .enumerate()
+                .for_each(cost_block),
+            (false, false) => costs
+                .chunks_mut(BLOCK)
+                .map(|c| (c, None))
+                .enumerate()
+                .for_each(cost_block),
+        }
 
         // Weights: one job per vehicle; a lone vehicle's temperature search spreads its
         // blocks instead.
@@ -382,6 +560,7 @@ impl CpuBackend {
             for_each_chunk(parallel, updates, n, sum);
             return;
         }
+        let noise = &self.noise;
         let sum_block = |(i, out): (usize, &mut [[f64; 4]])| {
             let (v, b) = (i / blocks, i % blocks);
             if stats[v].all_nonfinite(k) {
@@ -389,7 +568,11 @@ impl CpuBackend {
             }
             let start = v * layout.stride + b * BLOCK;
             let w = &weights[start..start + layout.block_len(b)];
-            lane_block_sum(b * BLOCK, w, &batches[v].rollout, out);
+            if keep {
+                lane_block_sum_kept(w, &noise[i * GROUPS * n..(i + 1) * GROUPS * n], n, out);
+            } else {
+                lane_block_sum(b * BLOCK, w, &batches[v].rollout, out);
+            }
         };
         for_each_chunk(parallel, &mut self.block_sums[..], n, sum_block);
         for (v, (update, sums)) in updates

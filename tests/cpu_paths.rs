@@ -1,0 +1,71 @@
+//! The CPU lanes with the noise kept for the weighted sum (and, where the CPU has it, the
+//! AVX-512VL build of the rollouts) give bit for bit the lanes that regenerate the noise
+//! (built for AVX2): every weighting, ragged K, fleets, and K or fleets beyond the noise
+//! budget, where the kept-noise path falls back to regenerating.
+
+mod cpu_fixture;
+
+use cpu_fixture::{scenarios, stats_bits, update_bits, Vehicle};
+use quadmppi::backend::cpu::{has_avx512, CpuBackend, CpuPath, NOISE_BUDGET_BYTES};
+use quadmppi::backend::{RolloutBackend, RolloutBatch};
+use quadmppi::kernels::reduce::WeightStats;
+
+/// Runs the fleet of `vehicles` on both paths and demands equal bits in the updates, the
+/// statistics and the last vehicle's costs.
+fn check(samples: usize, vehicles: usize, obstacles: bool) {
+    let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
+    for (name, scenario) in scenarios(samples) {
+        let fleet: Vec<Vehicle> = (0..vehicles)
+            .map(|v| Vehicle::new(&scenario, v, obstacles))
+            .collect();
+        let batches: Vec<RolloutBatch<'_>> = fleet.iter().map(|v| v.batch(&scenario)).collect();
+        let n = scenario.mppi.horizon;
+        let run = |path: CpuPath| {
+            let mut b = CpuBackend::with_path(path, threads);
+            let mut updates = vec![[0.0f32; 4]; vehicles * n];
+            let mut stats = vec![WeightStats::default(); vehicles];
+            // Twice, so the second run reuses the buffers the first one grew.
+            for _ in 0..2 {
+                b.run_fleet(&batches, &mut updates, &mut stats).unwrap();
+            }
+            let mut costs = vec![0.0f32; samples];
+            b.last_costs(&mut costs).unwrap();
+            (
+                update_bits(&updates),
+                stats.iter().map(stats_bits).collect::<Vec<_>>(),
+                costs.iter().map(|c| c.to_bits()).collect::<Vec<_>>(),
+            )
+        };
+        let what = format!("K = {samples}, B = {vehicles}, {name}, obstacles {obstacles}");
+        let (kept_u, kept_s, kept_c) = run(CpuPath::Lanes);
+        let (regen_u, regen_s, regen_c) = run(CpuPath::LanesRegen);
+        assert_eq!(kept_c, regen_c, "{what}: costs differ");
+        assert_eq!(kept_s, regen_s, "{what}: statistics differ");
+        assert_eq!(kept_u, regen_u, "{what}: updates differ");
+    }
+}
+
+#[test]
+fn kept_noise_gives_the_regenerated_bits() {
+    println!("AVX-512VL rollouts: {}", has_avx512());
+    for (k, b, obstacles) in [
+        (500, 1, false),
+        (1000, 3, true),
+        (4096, 1, false),
+        (13, 5, true),
+    ] {
+        check(k, b, obstacles);
+    }
+}
+
+#[test]
+fn beyond_the_noise_budget_the_lanes_regenerate_with_the_same_bits() {
+    // One vehicle whose noise alone exceeds the budget, and a fleet whose vehicles fit it
+    // one by one but not together.
+    let per_sample = 20 * 16;
+    let k = NOISE_BUDGET_BYTES / per_sample + 1000;
+    check(k, 1, false);
+    let k = 10_000;
+    let b = NOISE_BUDGET_BYTES / (k * per_sample) + 2;
+    check(k, b, false);
+}
