@@ -65,6 +65,19 @@ fn batches<'a>(scenario: &Scenario, fleet: &'a [Vehicle], iteration: u64) -> Vec
         .collect()
 }
 
+/// CPU time of the whole process so far (s), where /proc reports it: what the threads ran,
+/// spinning included, whatever else the machine runs.
+fn cpu_s() -> f64 {
+    std::fs::read_to_string("/proc/self/stat")
+        .ok()
+        .and_then(|s| {
+            let rest = &s[s.rfind(')')? + 2..];
+            let f: Vec<&str> = rest.split_whitespace().collect();
+            Some((f.get(11)?.parse::<f64>().ok()? + f.get(12)?.parse::<f64>().ok()?) / 100.0)
+        })
+        .unwrap_or(f64::NAN)
+}
+
 fn median(v: &mut [f64]) -> f64 {
     v.sort_by(f64::total_cmp);
     v[v.len() / 2]
@@ -88,34 +101,40 @@ fn main() {
         let mut updates = vec![[0.0f32; 4]; count * n];
         let mut stats = vec![WeightStats::default(); count];
         let (mut t_batch, mut t_fleet) = (Vec::new(), Vec::new());
+        let (mut cpu_batch, mut cpu_fleet) = (0.0, 0.0);
         for round in 0..rounds + 2 {
             let b = batches(&scenario, &fleet, round as u64);
-            let t0 = Instant::now();
+            let (t0, c0) = (Instant::now(), cpu_s());
             for (batch, (u, s)) in b.iter().zip(updates.chunks_mut(n).zip(stats.iter_mut())) {
                 *s = one_by_one.run_batch(batch, u).unwrap();
             }
             let batch_s = t0.elapsed().as_secs_f64();
-            let t0 = Instant::now();
+            let (t0, c1) = (Instant::now(), cpu_s());
             together.run_fleet(&b, &mut updates, &mut stats).unwrap();
             let fleet_s = t0.elapsed().as_secs_f64();
+            let c2 = cpu_s();
             // Two warm-up rounds.
             if round >= 2 {
                 t_batch.push(batch_s);
                 t_fleet.push(fleet_s);
+                cpu_batch += c1 - c0;
+                cpu_fleet += c2 - c1;
             }
         }
         let ratios: Vec<f64> = t_batch.iter().zip(&t_fleet).map(|(b, f)| b / f).collect();
         let (b, f) = (median(&mut t_batch), median(&mut t_fleet));
         let steps = (count * samples * n) as f64;
         println!(
-            "{}: B = {count}, K = {samples}, N = {n}: one by one {:.3} ms ({:.3e} sample-steps/s), fleet {:.3} ms ({:.3e} sample-steps/s); fleet / one by one {:.2}× (median of per-round ratios {:.2}×)",
+            "{}: B = {count}, K = {samples}, N = {n}: one by one {:.3} ms ({:.3e} sample-steps/s), fleet {:.3} ms ({:.3e} sample-steps/s); fleet / one by one {:.2}× (median of per-round ratios {:.2}×); CPU time per round one by one {:.2} ms, fleet {:.2} ms",
             preset.name(),
             b * 1e3,
             steps / b,
             f * 1e3,
             steps / f,
             b / f,
-            median(&mut ratios.clone())
+            median(&mut ratios.clone()),
+            cpu_batch / rounds as f64 * 1e3,
+            cpu_fleet / rounds as f64 * 1e3
         );
     }
 }

@@ -86,24 +86,20 @@ fn check_fleet_equals_batches(path: CpuPath, threads: usize, samples: usize, veh
     }
 }
 
-fn threads() -> usize {
-    std::thread::available_parallelism()
-        .map_or(1, |n| n.get())
-        .max(2)
-}
-
 #[test]
 fn lane_fleet_equals_its_batches_alone() {
-    for (k, b) in [(500, 5), (1000, 3), (13, 7)] {
-        check_fleet_equals_batches(CpuPath::Lanes, threads(), k, b);
+    // Two threads: five vehicles fill them (each vehicle one job), three do not (each
+    // vehicle's blocks spread too); many threads spread the blocks of seven; one thread
+    // runs everything in turn.
+    for (k, b, threads) in [(500, 5, 2), (1000, 3, 2), (13, 7, 64), (500, 3, 1)] {
+        check_fleet_equals_batches(CpuPath::Lanes, threads, k, b);
     }
-    check_fleet_equals_batches(CpuPath::Lanes, 1, 500, 3);
 }
 
 #[test]
 fn scalar_fleet_equals_its_batches_alone() {
     check_fleet_equals_batches(CpuPath::Scalar, 1, 500, 3);
-    check_fleet_equals_batches(CpuPath::Scalar, threads(), 300, 5);
+    check_fleet_equals_batches(CpuPath::Scalar, 2, 300, 5);
 }
 
 #[test]

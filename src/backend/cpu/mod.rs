@@ -5,11 +5,15 @@
 //! The reduction is deterministic whatever the thread count: sums are formed per block and
 //! combined in block order.
 //!
-//! A fleet (`run_fleet`) runs as one job per stage over every (vehicle × block) pair, or
-//! per vehicle where a stage is per vehicle (the weights), instead of one fork-join per
-//! vehicle and stage; each vehicle's blocks are the blocks `run_batch` forms for it alone,
-//! reduced by the same functions in the same order, so its results are bit for bit those
-//! of `run_batch` (a single batch is a fleet of one).
+//! A fleet (`run_fleet`) runs as one parallel job over its vehicles, each vehicle's batch
+//! whole (costs, weights, update) on one core with its own buffers, so its noise and
+//! weights stay in that core's cache and no stage waits for another vehicle; a fleet too
+//! small to fill the cores also spreads each vehicle's blocks. A vehicle's blocks are the
+//! blocks `run_batch` forms for it alone, reduced by the same functions in the same order,
+//! so its results are bit for bit those of `run_batch` (a single batch is a fleet of one).
+//!
+//! Where it fits [`NOISE_BUDGET_BYTES`], the lanes keep the noise each rollout drew for the
+//! weighted sum instead of generating it a second time.
 
 pub mod lanes;
 
@@ -75,22 +79,15 @@ pub struct CpuBackend {
     info: BackendInfo,
     path: CpuPath,
     threads: usize,
-    /// Per vehicle, [`Layout::stride`] costs: its K samples, then padding to whole blocks.
-    costs: Vec<f32>,
-    /// The weights, laid out as `costs`.
-    weights: Vec<f32>,
-    /// Per vehicle, block and step, `Σ w δu` of the block's samples: `B × blocks × N`.
-    block_sums: Vec<[f64; 4]>,
-    /// Per vehicle and block, the adaptive temperature's candidate sums.
-    temperature_sums: Vec<TemperatureSums>,
-    /// Per vehicle, block, lane group and step, the noise its rollouts drew (empty when
-    /// it is regenerated instead, see [`NOISE_BUDGET_BYTES`]).
-    noise: Vec<ControlX8>,
+    /// One set of buffers per vehicle of the largest fleet so far (one for `run_batch`).
+    vehicles: Vec<VehicleBuffers>,
     constants: StepConstants,
     /// Whether the lane kernels run compiled for AVX-512VL (see [`has_avx512`]).
     avx512: bool,
-    /// Where the last batch's costs (the last vehicle's of a fleet) lie in `costs`.
-    last: core::ops::Range<usize>,
+    /// The vehicle whose costs `last_costs` gives: the last of the last fleet.
+    last: usize,
+    /// The sample count of the last batch.
+    last_samples: usize,
 }
 
 impl Default for CpuBackend {
@@ -117,16 +114,13 @@ impl CpuBackend {
             },
             path,
             threads: threads.max(1),
-            costs: Vec::new(),
-            weights: Vec::new(),
-            block_sums: Vec::new(),
-            temperature_sums: Vec::new(),
-            noise: Vec::new(),
+            vehicles: Vec::new(),
             constants: StepConstants {
                 time_weight: Vec::with_capacity(MAX_HORIZON),
             },
             avx512: path == CpuPath::Lanes && has_avx512(),
-            last: 0..0,
+            last: 0,
+            last_samples: 0,
         }
     }
 
@@ -149,39 +143,24 @@ fn cpu_model_name() -> String {
         .unwrap_or_else(|| std::env::consts::ARCH.to_string())
 }
 
-/// How a fleet of B vehicles with K samples and horizon N lies in the backend's buffers.
+/// The shape of one vehicle's batch: K samples in blocks, horizon N.
 #[derive(Clone, Copy, Debug)]
 struct Layout {
-    /// Samples K per vehicle.
+    /// Samples K.
     samples: usize,
     /// Horizon N.
     horizon: usize,
-    /// Blocks per vehicle, ⌈K / BLOCK⌉.
+    /// Blocks, ⌈K / BLOCK⌉.
     blocks: usize,
-    /// Entries per vehicle in the per-sample buffers: `blocks × BLOCK`, so that the whole
-    /// fleet splits into (vehicle × block) chunks of `BLOCK`.
-    stride: usize,
 }
 
 impl Layout {
     fn new(samples: usize, horizon: usize) -> Self {
-        let blocks = samples.div_ceil(BLOCK);
         Self {
             samples,
             horizon,
-            blocks,
-            stride: blocks * BLOCK,
+            blocks: samples.div_ceil(BLOCK),
         }
-    }
-
-    /// The samples of block `b` (the last one may be short).
-    fn block_len(&self, b: usize) -> usize {
-        (self.samples - b * BLOCK).min(BLOCK)
-    }
-
-    /// Vehicle `v`'s entries in a per-sample buffer.
-    fn vehicle(&self, v: usize) -> core::ops::Range<usize> {
-        v * self.stride..v * self.stride + self.samples
     }
 }
 
@@ -426,72 +405,90 @@ fn temperature_round(
     sums
 }
 
-/// One vehicle's share of the weighting stage: its index and weights, its blocks'
-/// temperature sums and its statistics.
-type WeighJob<'a> = (
-    ((usize, &'a mut [f32]), &'a mut [TemperatureSums]),
-    &'a mut WeightStats,
-);
+/// One vehicle's buffers, reused from step to step (and by vehicle b of the next fleet).
+#[derive(Default)]
+struct VehicleBuffers {
+    /// The K costs of the vehicle's last batch.
+    costs: Vec<f32>,
+    /// Their weights.
+    weights: Vec<f32>,
+    /// Per block, step and lane group (`[b][j·GROUPS + g]`), the noise the rollouts drew;
+    /// empty when it is regenerated instead (see [`NOISE_BUDGET_BYTES`]).
+    noise: Vec<ControlX8>,
+    /// Per block, the adaptive temperature's candidate sums.
+    temperature_sums: Vec<TemperatureSums>,
+    /// Per block and step, `Σ w δu` of the block's samples: `blocks × N`.
+    block_sums: Vec<[f64; 4]>,
+}
 
-impl CpuBackend {
-    /// Runs a fleet already checked by [`check_fleet`] (one batch is a fleet of one):
-    /// vehicle b's update into `updates[b·N ..][..N]`, its statistics into `stats[b]`.
-    fn run_vehicles(
-        &mut self,
-        batches: &[RolloutBatch<'_>],
-        updates: &mut [ControlF32],
-        stats: &mut [WeightStats],
-    ) {
-        let vehicles = batches.len();
-        let first = &batches[0];
-        let layout = Layout::new(
-            first.rollout.samples as usize,
-            first.rollout.horizon as usize,
-        );
+/// What every vehicle of a run shares.
+struct Shared<'a> {
+    /// The kernels: lanes (true) or the scalar twin.
+    lanes: bool,
+    /// Whether the lanes keep their noise for the sum.
+    keep: bool,
+    /// Whether the lane kernels run compiled for AVX-512VL.
+    avx512: bool,
+    /// Whether one vehicle's blocks run on rayon's pool.
+    parallel_blocks: bool,
+    constants: &'a StepConstants,
+}
+
+impl VehicleBuffers {
+    /// Sizes the buffers for `layout` (keeping the noise only with `keep`).
+    fn fit(&mut self, layout: &Layout, keep: bool) {
         let (k, n, blocks) = (layout.samples, layout.horizon, layout.blocks);
-        let total = vehicles * layout.stride;
-        if self.costs.len() != total {
-            self.costs.resize(total, 0.0);
-            self.weights.resize(total, 0.0);
-        }
-        self.temperature_sums
-            .resize(vehicles * blocks, [[0.0; 2]; TEMPERATURE_CANDIDATES]);
-        self.block_sums.resize(vehicles * blocks * n, [0.0; 4]);
-        self.last = layout.vehicle(vehicles - 1);
-        let parallel = self.threads > 1 && vehicles * k > BLOCK;
-        let lanes = self.path != CpuPath::Scalar;
-        let keep = self.path == CpuPath::Lanes
-            && total * n * core::mem::size_of::<[f32; 4]>() <= NOISE_BUDGET_BYTES;
-        let kept = vehicles * blocks * GROUPS * n;
+        self.costs.resize(k, 0.0);
+        self.weights.resize(k, 0.0);
         if keep {
-            self.noise.resize(kept, [f32x8::ZERO; 4]);
+            self.noise.resize(blocks * GROUPS * n, [f32x8::ZERO; 4]);
         } else {
             self.noise = Vec::new();
         }
+        self.temperature_sums
+            .resize(blocks, [[0.0; 2]; TEMPERATURE_CANDIDATES]);
+        self.block_sums.resize(blocks * n, [0.0; 4]);
+    }
 
-        // Costs: one job per (vehicle × block).
-        self.constants.fill(n, &first.cost);
-        let constants = &self.constants;
-        let avx512 = self.avx512;
-        let cost_block = |(i, (costs, noise)): (usize, (&mut [f32], Option<&mut [ControlX8]>))| {
-            let (v, b) = (i / blocks, i % blocks);
-            let costs = &mut costs[..layout.block_len(b)];
+    /// One vehicle's batch, as `run_batch` does it: the costs per block, the weights, the
+    /// update from per-block sums combined in block order (or the scalar twin's one pass).
+    fn run(
+        &mut self,
+        batch: &RolloutBatch<'_>,
+        layout: &Layout,
+        shared: &Shared<'_>,
+        update: &mut [ControlF32],
+    ) -> WeightStats {
+        let (k, n) = (layout.samples, layout.horizon);
+        let parallel = shared.parallel_blocks;
+        let lanes = shared.lanes;
+        let per_block = GROUPS * n;
+
+        // Costs, block by block.
+        let cost_block = |(b, (costs, noise)): (usize, (&mut [f32], Option<&mut [ControlX8]>))| {
             if lanes {
-                lane_costs(b * BLOCK, costs, noise, &batches[v], constants, avx512);
+                lane_costs(
+                    b * BLOCK,
+                    costs,
+                    noise,
+                    batch,
+                    shared.constants,
+                    shared.avx512,
+                );
             } else {
-                scalar_costs(b * BLOCK, costs, &batches[v]);
+                scalar_costs(b * BLOCK, costs, batch);
             }
         };
-        let costs = &mut self.costs[..total];
-        match (keep, parallel) {
+        let costs = &mut self.costs[..];
+        match (shared.keep, parallel) {
             (true, true) => costs
                 .par_chunks_mut(BLOCK)
-                .zip(self.noise.par_chunks_mut(GROUPS * n).map(Some))
+                .zip(self.noise.par_chunks_mut(per_block).map(Some))
                 .enumerate()
                 .for_each(cost_block),
             (true, false) => costs
                 .chunks_mut(BLOCK)
-                .zip(self.noise.chunks_mut(GROUPS * n).map(Some))
+                .zip(self.noise.chunks_mut(per_block).map(Some))
                 .enumerate()
                 .for_each(cost_block),
             (false, true) => costs
@@ -506,93 +503,140 @@ impl CpuBackend {
                 .for_each(cost_block),
         }
 
-        // Weights: one job per vehicle; a lone vehicle's temperature search spreads its
-        // blocks instead.
-        let inner_parallel = parallel && vehicles < self.threads;
-        let costs = &self.costs;
-        let weigh = |(((v, weights), sums), s): WeighJob<'_>| {
-            let batch = &batches[v];
-            let costs = &costs[layout.vehicle(v)];
-            let weights = &mut weights[..k];
-            *s = if batch.ess_target > 0.0 {
-                auto_weights(
-                    costs,
-                    weights,
-                    sums,
-                    batch.ess_target,
-                    lanes,
-                    inner_parallel,
-                )
-            } else {
-                softmax_weights(costs, batch.weighting, batch.lambda, weights)
-            };
-        };
-        let weights = &mut self.weights[..total];
-        let sums = &mut self.temperature_sums[..];
-        if parallel && vehicles > 1 {
-            weights
-                .par_chunks_mut(layout.stride)
-                .enumerate()
-                .zip(sums.par_chunks_mut(blocks))
-                .zip(stats.par_iter_mut())
-                .for_each(weigh);
+        // Weights.
+        let stats = if batch.ess_target > 0.0 {
+            auto_weights(
+                &self.costs,
+                &mut self.weights,
+                &mut self.temperature_sums,
+                batch.ess_target,
+                lanes,
+                parallel,
+            )
         } else {
-            weights
-                .chunks_mut(layout.stride)
-                .enumerate()
-                .zip(sums.chunks_mut(blocks))
-                .zip(stats.iter_mut())
-                .for_each(weigh);
+            softmax_weights(
+                &self.costs,
+                batch.weighting,
+                batch.lambda,
+                &mut self.weights,
+            )
+        };
+        if stats.all_nonfinite(k) {
+            update.fill([0.0; 4]);
+            return stats;
         }
 
-        // The update: the scalar twin's one pass per vehicle, or the lanes' block sums over
-        // every (vehicle × block), combined per vehicle in block order.
-        let stats = &*stats;
-        let weights = &self.weights;
+        // The update.
         if !lanes {
-            let sum = |(v, update): (usize, &mut [ControlF32])| {
-                if stats[v].all_nonfinite(k) {
-                    update.fill([0.0; 4]);
-                } else {
-                    weighted_noise_sum(&weights[layout.vehicle(v)], &batches[v].rollout, update);
-                }
-            };
-            for_each_chunk(parallel, updates, n, sum);
-            return;
+            weighted_noise_sum(&self.weights, &batch.rollout, update);
+            return stats;
         }
-        let noise = &self.noise;
-        let sum_block = |(i, out): (usize, &mut [[f64; 4]])| {
-            let (v, b) = (i / blocks, i % blocks);
-            if stats[v].all_nonfinite(k) {
-                return;
-            }
-            let start = v * layout.stride + b * BLOCK;
-            let w = &weights[start..start + layout.block_len(b)];
+        let (weights, noise) = (&self.weights, &self.noise);
+        let keep = shared.keep;
+        let sum_block = |(b, out): (usize, &mut [[f64; 4]])| {
+            let w = &weights[b * BLOCK..((b + 1) * BLOCK).min(k)];
             if keep {
-                lane_block_sum_kept(w, &noise[i * GROUPS * n..(i + 1) * GROUPS * n], n, out);
+                lane_block_sum_kept(w, &noise[b * per_block..(b + 1) * per_block], n, out);
             } else {
-                lane_block_sum(b * BLOCK, w, &batches[v].rollout, out);
+                lane_block_sum(b * BLOCK, w, &batch.rollout, out);
             }
         };
-        for_each_chunk(parallel, &mut self.block_sums[..], n, sum_block);
-        for (v, (update, sums)) in updates
-            .chunks_mut(n)
-            .zip(self.block_sums.chunks(blocks * n))
-            .enumerate()
-        {
-            if stats[v].all_nonfinite(k) {
-                update.fill([0.0; 4]);
-                continue;
-            }
-            for (j, u) in update.iter_mut().enumerate() {
-                let mut acc = [0.0f64; 4];
-                for block in sums.chunks(n) {
-                    for c in 0..4 {
-                        acc[c] += block[j][c];
-                    }
+        for_each_chunk(parallel, &mut self.block_sums, n, sum_block);
+        for (j, u) in update.iter_mut().enumerate() {
+            let mut acc = [0.0f64; 4];
+            for block in self.block_sums.chunks(n) {
+                for c in 0..4 {
+                    acc[c] += block[j][c];
                 }
-                *u = acc.map(|v| v as f32);
             }
+            *u = acc.map(|v| v as f32);
+        }
+        stats
+    }
+}
+
+impl CpuBackend {
+    /// Runs a fleet already checked by [`check_fleet`] (one batch is a fleet of one):
+    /// vehicle b's update into `updates[b·N ..][..N]`, its statistics into `stats[b]`.
+    ///
+    /// Each vehicle runs its whole batch as one job, on its own buffers, so its noise and
+    /// weights stay in the cache of the core that made them; a fleet too small to fill the
+    /// cores also spreads each vehicle's blocks. On more than one thread the run starts
+    /// inside rayon's pool, so its stages fork and join there rather than each waking the
+    /// pool from outside.
+    fn run_vehicles(
+        &mut self,
+        batches: &[RolloutBatch<'_>],
+        updates: &mut [ControlF32],
+        stats: &mut [WeightStats],
+    ) {
+        if self.threads > 1 && rayon::current_thread_index().is_none() {
+            rayon::scope(|_| self.run_vehicles_here(batches, updates, stats));
+        } else {
+            self.run_vehicles_here(batches, updates, stats);
+        }
+    }
+
+    fn run_vehicles_here(
+        &mut self,
+        batches: &[RolloutBatch<'_>],
+        updates: &mut [ControlF32],
+        stats: &mut [WeightStats],
+    ) {
+        let count = batches.len();
+        let first = &batches[0];
+        let layout = Layout::new(
+            first.rollout.samples as usize,
+            first.rollout.horizon as usize,
+        );
+        let (k, n) = (layout.samples, layout.horizon);
+        let parallel = self.threads > 1 && count * k > BLOCK;
+        let keep = self.path == CpuPath::Lanes
+            && count * layout.blocks * BLOCK * n * core::mem::size_of::<[f32; 4]>()
+                <= NOISE_BUDGET_BYTES;
+        if self.vehicles.len() < count {
+            self.vehicles.resize_with(count, VehicleBuffers::default);
+        }
+        // Vehicles beyond this fleet keep their buffers (for the next, larger fleet)
+        // unless the noise no longer fits.
+        for (v, buffers) in self.vehicles.iter_mut().enumerate() {
+            if v < count {
+                buffers.fit(&layout, keep);
+            } else if !keep {
+                buffers.noise = Vec::new();
+            }
+        }
+        self.last = count - 1;
+        self.last_samples = k;
+        self.constants.fill(n, &first.cost);
+        let shared = Shared {
+            lanes: self.path != CpuPath::Scalar,
+            keep,
+            avx512: self.avx512,
+            parallel_blocks: parallel && count < 2 * self.threads,
+            constants: &self.constants,
+        };
+        let run = |(((buffers, batch), update), s): (
+            ((&mut VehicleBuffers, &RolloutBatch<'_>), &mut [ControlF32]),
+            &mut WeightStats,
+        )| {
+            *s = buffers.run(batch, &layout, &shared, update);
+        };
+        let vehicles = &mut self.vehicles[..count];
+        if parallel && count > 1 {
+            vehicles
+                .par_iter_mut()
+                .zip(batches.par_iter())
+                .zip(updates.par_chunks_mut(n))
+                .zip(stats.par_iter_mut())
+                .for_each(run);
+        } else {
+            vehicles
+                .iter_mut()
+                .zip(batches)
+                .zip(updates.chunks_mut(n))
+                .zip(stats.iter_mut())
+                .for_each(run);
         }
     }
 }
@@ -627,8 +671,10 @@ impl RolloutBackend for CpuBackend {
     }
 
     fn last_costs(&mut self, out: &mut [f32]) -> Result<(), BackendError> {
-        super::check_costs_len(self.last.len(), out.len())?;
-        out.copy_from_slice(&self.costs[self.last.clone()]);
+        super::check_costs_len(self.last_samples, out.len())?;
+        if let Some(v) = self.vehicles.get(self.last) {
+            out.copy_from_slice(&v.costs[..self.last_samples]);
+        }
         Ok(())
     }
 }
