@@ -126,7 +126,7 @@ pub(crate) fn fly_scenario(
     let stills: Vec<usize> = (1..=4).map(|i| i * steps / 5).collect();
     let top_n = |i: usize| {
         let wanted = out.is_some()
-            && (stills.contains(&i) || (animate && i % figures::STEPS_PER_FRAME == 0));
+            && (stills.contains(&i) || (animate && i.is_multiple_of(figures::STEPS_PER_FRAME)));
         wanted.then_some(figures::TOP_ROLLOUTS)
     };
     let mut records = Vec::with_capacity(if out.is_some() { steps } else { 0 });

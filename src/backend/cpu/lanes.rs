@@ -1,9 +1,13 @@
-//! The rollout kernels over 8 samples at once (f32x8 lanes, structure of arrays).
+//! The rollout kernels over several samples at once (one per lane, structure of arrays):
+//! generic over the lane type ([`Lanes`]: `wide`'s f32x8 everywhere, sixteen lanes on
+//! AVX-512), with eight-lane entry points (`*_x8`) for the backend and tests.
 //!
-//! A line-for-line vectorisation of `kernels::{rng, dynamics, cost, rollout}`: the same
-//! operations in the same order, so results equal the scalar twins to rounding (the scalar
-//! twins stay the reference; `tests/backend_parity.rs` holds them to 1e-5). Branches become
-//! masks and blends; a lane that goes non-finite is caught at the end as in the scalar code.
+//! A line-for-line vectorisation of `kernels::{rng, dynamics, cost, rollout}` with the same
+//! function names: the same operations in the same order, so results equal the scalar
+//! twins to rounding (the scalar twins stay the reference; `tests/backend_parity.rs` holds
+//! them to 1e-5), and a lane computes the same bits whatever the lane width. Branches
+//! become masks and blends; a lane that goes non-finite is caught at the end as in the
+//! scalar code.
 
 // Index loops and long argument lists mirror the scalar twins line for line.
 #![allow(clippy::needless_range_loop, clippy::too_many_arguments)]
@@ -16,7 +20,9 @@ use crate::kernels::reduce::{
 };
 use crate::kernels::rollout::RolloutParams;
 use crate::state::{ControlF32, StateF32, NX, P, Q, V, W};
-use wide::{f32x8, i32x8, u32x8, CmpEq, CmpGt, CmpLe, CmpLt};
+use wide::{f32x8, u32x8};
+
+pub use super::simd::{LaneInts, LaneWords, Lanes};
 
 /// Samples per lane group.
 pub const LANES: usize = 8;
@@ -31,47 +37,6 @@ const PHILOX_M1: u32 = 0xCD9E_8D57;
 const PHILOX_W0: u32 = 0x9E37_79B9;
 const PHILOX_W1: u32 = 0xBB67_AE85;
 
-#[inline(always)]
-fn bits(x: f32x8) -> u32x8 {
-    bytemuck::cast(x)
-}
-
-#[inline(always)]
-fn from_bits(x: u32x8) -> f32x8 {
-    bytemuck::cast(x)
-}
-
-/// High and low words of `a · m` per lane.
-///
-/// On AVX2, two `vpmuludq` and a blend give both halves; `wide`'s `mul_keep_high` shuffles
-/// through memory and the low half would cost a slow `vpmulld`.
-#[inline(always)]
-fn mul_hi_lo_x8(a: u32x8, m: u32) -> (u32x8, u32x8) {
-    #[cfg(all(target_arch = "x86_64", target_feature = "avx2"))]
-    {
-        use core::arch::x86_64::*;
-        // SAFETY: the avx2 target feature is enabled at compile time (cfg above), and
-        // u32x8 and __m256i are both 32 bytes of plain integer data.
-        unsafe {
-            let av: __m256i = core::mem::transmute::<u32x8, __m256i>(a);
-            let mv = _mm256_set1_epi64x(m as i64);
-            let even = _mm256_mul_epu32(av, mv);
-            let odd = _mm256_mul_epu32(_mm256_srli_epi64::<32>(av), mv);
-            let hi = _mm256_blend_epi32::<0b1010_1010>(_mm256_srli_epi64::<32>(even), odd);
-            let lo = _mm256_blend_epi32::<0b1010_1010>(even, _mm256_slli_epi64::<32>(odd));
-            (
-                core::mem::transmute::<__m256i, u32x8>(hi),
-                core::mem::transmute::<__m256i, u32x8>(lo),
-            )
-        }
-    }
-    #[cfg(not(all(target_arch = "x86_64", target_feature = "avx2")))]
-    {
-        let mv = u32x8::splat(m);
-        (a.mul_keep_high(mv), a * mv)
-    }
-}
-
 /// Philox4x32-10 on eight counters (the key is shared).
 #[inline(always)]
 pub fn philox4x32_10_x8(counter: [u32x8; 4], key: [u32; 2]) -> [u32x8; 4] {
@@ -81,8 +46,8 @@ pub fn philox4x32_10_x8(counter: [u32x8; 4], key: [u32; 2]) -> [u32x8; 4] {
         if round > 0 {
             k = [k[0].wrapping_add(PHILOX_W0), k[1].wrapping_add(PHILOX_W1)];
         }
-        let (hi0, lo0) = mul_hi_lo_x8(c[0], PHILOX_M0);
-        let (hi1, lo1) = mul_hi_lo_x8(c[2], PHILOX_M1);
+        let (hi0, lo0) = c[0].mul_hi_lo(PHILOX_M0);
+        let (hi1, lo1) = c[2].mul_hi_lo(PHILOX_M1);
         c = [
             hi1 ^ c[1] ^ u32x8::splat(k[0]),
             lo1,
@@ -99,29 +64,29 @@ pub fn philox4x32_10_x8(counter: [u32x8; 4], key: [u32; 2]) -> [u32x8; 4] {
 /// The first two rounds multiply a shared word, so half of each is one scalar product
 /// instead of eight; integer operations are exact, so the words are the same.
 #[inline(always)]
-fn philox_samples_x8(c0: u32x8, c1: u32, c2: u32, c3: u32, key: [u32; 2]) -> [u32x8; 4] {
+fn philox_samples<U: LaneWords>(c0: U, c1: u32, c2: u32, c3: u32, key: [u32; 2]) -> [U; 4] {
     use crate::kernels::rng::mul_hi_lo;
-    let splat = u32x8::splat;
+    let splat = U::splat;
     let mut k = key;
     // Round 0: words 1..3 are shared, so word 2's product and words 0 and 1 are scalars.
-    let (hi0, lo0) = mul_hi_lo_x8(c0, PHILOX_M0);
+    let (hi0, lo0) = c0.mul_hi_lo(PHILOX_M0);
     let (hi1, lo1) = mul_hi_lo(PHILOX_M1, c2);
     let (s0, s1) = (hi1 ^ c1 ^ k[0], lo1);
     let (v2, v3) = (hi0 ^ splat(c3 ^ k[1]), lo0);
     // Round 1: now word 0 is shared.
     k = [k[0].wrapping_add(PHILOX_W0), k[1].wrapping_add(PHILOX_W1)];
     let (hi0, lo0) = mul_hi_lo(PHILOX_M0, s0);
-    let (hi1, lo1) = mul_hi_lo_x8(v2, PHILOX_M1);
+    let (hi1, lo1) = v2.mul_hi_lo(PHILOX_M1);
     let (v0, v1, v2, s3) = (hi1 ^ splat(s1 ^ k[0]), lo1, v3 ^ splat(hi0 ^ k[1]), lo0);
     // Round 2: word 3 is still shared.
     k = [k[0].wrapping_add(PHILOX_W0), k[1].wrapping_add(PHILOX_W1)];
-    let (hi0, lo0) = mul_hi_lo_x8(v0, PHILOX_M0);
-    let (hi1, lo1) = mul_hi_lo_x8(v2, PHILOX_M1);
+    let (hi0, lo0) = v0.mul_hi_lo(PHILOX_M0);
+    let (hi1, lo1) = v2.mul_hi_lo(PHILOX_M1);
     let mut c = [hi1 ^ v1 ^ splat(k[0]), lo1, hi0 ^ splat(s3 ^ k[1]), lo0];
     for _ in 3..10 {
         k = [k[0].wrapping_add(PHILOX_W0), k[1].wrapping_add(PHILOX_W1)];
-        let (hi0, lo0) = mul_hi_lo_x8(c[0], PHILOX_M0);
-        let (hi1, lo1) = mul_hi_lo_x8(c[2], PHILOX_M1);
+        let (hi0, lo0) = c[0].mul_hi_lo(PHILOX_M0);
+        let (hi1, lo1) = c[2].mul_hi_lo(PHILOX_M1);
         c = [hi1 ^ c[1] ^ splat(k[0]), lo1, hi0 ^ c[3] ^ splat(k[1]), lo0];
     }
     c
@@ -129,59 +94,58 @@ fn philox_samples_x8(c0: u32x8, c1: u32, c2: u32, c3: u32, key: [u32; 2]) -> [u3
 
 /// Words → uniforms: the top 24 bits, exactly converted (they fit an i32).
 #[inline(always)]
-fn top24(word: u32x8) -> f32x8 {
-    let w: i32x8 = bytemuck::cast(word >> 8);
-    w.round_float()
+fn top24<F: Lanes>(word: F::U) -> F {
+    word.shr::<8>().to_ints().round_float()
 }
 
 /// `ln_f32` on eight lanes.
 #[inline(always)]
-pub fn ln_x8(x: f32x8) -> f32x8 {
-    let b = bits(x);
-    let e: i32x8 = bytemuck::cast((b >> 23) & u32x8::splat(0xff));
-    let e = e - i32x8::splat(127);
-    let m = from_bits((b & u32x8::splat(0x007f_ffff)) | u32x8::splat(0x3f80_0000));
-    let big = m.cmp_gt(f32x8::splat(core::f32::consts::SQRT_2));
-    let m = big.blend(m * f32x8::splat(0.5), m);
-    let e = e + (bytemuck::cast::<f32x8, i32x8>(big) & i32x8::splat(1));
-    let one = f32x8::splat(1.0);
+pub fn ln<F: Lanes>(x: F) -> F {
+    let b = x.to_bits();
+    let e = (b.shr::<23>() & F::U::splat(0xff)).to_ints();
+    let e = e - F::I::splat(127);
+    let m = F::from_bits((b & F::U::splat(0x007f_ffff)) | F::U::splat(0x3f80_0000));
+    let big = m.cmp_gt(F::splat(core::f32::consts::SQRT_2));
+    let m = big.blend(m * F::splat(0.5), m);
+    let e = e + (big.to_ints() & F::I::splat(1));
+    let one = F::splat(1.0);
     let s = (m - one) / (m + one);
     let s2 = s * s;
-    let series = f32x8::splat(2.0)
+    let series = F::splat(2.0)
         * s
         * (one
-            + s2 * (f32x8::splat(0.333_333_34)
-                + s2 * (f32x8::splat(0.2)
-                    + s2 * (f32x8::splat(0.142_857_15) + s2 * f32x8::splat(0.111_111_11)))));
+            + s2 * (F::splat(0.333_333_34)
+                + s2 * (F::splat(0.2)
+                    + s2 * (F::splat(0.142_857_15) + s2 * F::splat(0.111_111_11)))));
     let ef = e.round_float();
-    ef * f32x8::splat(0.693_145_75) + (series + ef * f32x8::splat(1.428_606_8e-6))
+    ef * F::splat(0.693_145_75) + (series + ef * F::splat(1.428_606_8e-6))
 }
 
 /// `sincos_turns` on eight lanes: (sin 2πt, cos 2πt) for t in [−½, ½).
 #[inline(always)]
-pub fn sincos_turns_x8(t: f32x8) -> (f32x8, f32x8) {
-    let q = (f32x8::splat(4.0) * t + f32x8::splat(0.5)).floor();
-    let phi = f32x8::splat(core::f32::consts::TAU) * (t - f32x8::splat(0.25) * q);
+pub fn sincos_turns<F: Lanes>(t: F) -> (F, F) {
+    let q = (F::splat(4.0) * t + F::splat(0.5)).floor();
+    let phi = F::splat(core::f32::consts::TAU) * (t - F::splat(0.25) * q);
     let p2 = phi * phi;
-    let one = f32x8::splat(1.0);
+    let one = F::splat(1.0);
     let s = phi
         * (one
-            + p2 * (f32x8::splat(-0.166_666_67)
-                + p2 * (f32x8::splat(0.008_333_333)
-                    + p2 * (f32x8::splat(-0.000_198_412_7) + p2 * f32x8::splat(2.755_731_9e-6)))));
+            + p2 * (F::splat(-0.166_666_67)
+                + p2 * (F::splat(0.008_333_333)
+                    + p2 * (F::splat(-0.000_198_412_7) + p2 * F::splat(2.755_731_9e-6)))));
     let c = one
-        + p2 * (f32x8::splat(-0.5)
-            + p2 * (f32x8::splat(0.041_666_668)
-                + p2 * (f32x8::splat(-0.001_388_888_9)
-                    + p2 * (f32x8::splat(2.480_158_7e-5) - p2 * f32x8::splat(2.755_732e-7)))));
+        + p2 * (F::splat(-0.5)
+            + p2 * (F::splat(0.041_666_668)
+                + p2 * (F::splat(-0.001_388_888_9)
+                    + p2 * (F::splat(2.480_158_7e-5) - p2 * F::splat(2.755_732e-7)))));
     // Quadrant (q mod 4): 0 → (s, c), 1 → (c, −s), 2 → (−s, −c), 3 → (−c, s).
     // q is a small whole number (−2 ..= 2), so the plain conversion is exact; `round_int`'s
     // guards for NaN and overflow are not needed.
-    let qi = q.fast_round_int() & i32x8::splat(3);
-    let odd: f32x8 = bytemuck::cast((qi & i32x8::splat(1)).cmp_eq(i32x8::splat(1)));
-    let sin_neg: f32x8 = bytemuck::cast((qi & i32x8::splat(2)).cmp_eq(i32x8::splat(2)));
-    let cos_neg: f32x8 =
-        bytemuck::cast(((qi + i32x8::splat(1)) & i32x8::splat(2)).cmp_eq(i32x8::splat(2)));
+    let i = F::I::splat;
+    let qi = q.fast_round_int() & i(3);
+    let odd = (qi & i(1)).cmp_eq_mask(i(1));
+    let sin_neg = (qi & i(2)).cmp_eq_mask(i(2));
+    let cos_neg = ((qi + i(1)) & i(2)).cmp_eq_mask(i(2));
     let sin = odd.blend(c, s);
     let cos = odd.blend(s, c);
     (sin_neg.blend(-sin, sin), cos_neg.blend(-cos, cos))
@@ -190,21 +154,26 @@ pub fn sincos_turns_x8(t: f32x8) -> (f32x8, f32x8) {
 /// Eight lanes of four normals: channel-major, `[channel][lane]`.
 #[inline(always)]
 pub fn normal4_x8(key: [u32; 2], iteration: u64, first_sample: u32, step: u32) -> [f32x8; 4] {
-    let lane = u32x8::from([0, 1, 2, 3, 4, 5, 6, 7]);
-    let w = philox_samples_x8(
-        u32x8::splat(first_sample) + lane,
+    normal4(key, iteration, first_sample, step)
+}
+
+/// Four normals per lane for samples `first_sample ..` (one per lane): channel-major.
+#[inline(always)]
+pub fn normal4<F: Lanes>(key: [u32; 2], iteration: u64, first_sample: u32, step: u32) -> [F; 4] {
+    let w = philox_samples(
+        F::U::splat(first_sample) + F::U::iota(),
         step,
         iteration as u32,
         (iteration >> 32) as u32,
         key,
     );
-    let scale = f32x8::splat(1.0 / 16_777_216.0);
-    let mut out = [f32x8::ZERO; 4];
+    let scale = F::splat(1.0 / 16_777_216.0);
+    let mut out = [F::ZERO; 4];
     for pair in 0..2 {
-        let u1 = (top24(w[2 * pair]) + f32x8::splat(1.0)) * scale;
-        let u2 = top24(w[2 * pair + 1]) * scale;
-        let r = (f32x8::splat(-2.0) * ln_x8(u1)).sqrt();
-        let (sin, cos) = sincos_turns_x8(u2 - f32x8::splat(0.5));
+        let u1 = (top24::<F>(w[2 * pair]) + F::splat(1.0)) * scale;
+        let u2 = top24::<F>(w[2 * pair + 1]) * scale;
+        let r = (F::splat(-2.0) * ln(u1)).sqrt();
+        let (sin, cos) = sincos_turns(u2 - F::splat(0.5));
         out[2 * pair] = r * cos;
         out[2 * pair + 1] = r * sin;
     }
@@ -221,20 +190,31 @@ pub fn correlated_noise_x8(
     step: u32,
     previous: &ControlX8,
 ) -> ControlX8 {
-    let z = normal4_x8(rp.seed, rp.iteration(), first, step);
-    let fresh: ControlX8 = core::array::from_fn(|c| z[c] * f32x8::splat(rp.sigma[c]));
+    correlated_noise(rp, first, step, previous)
+}
+
+/// [`correlated_noise_x8`] on any lane width.
+#[inline(always)]
+pub fn correlated_noise<F: Lanes>(
+    rp: &RolloutParams,
+    first: u32,
+    step: u32,
+    previous: &[F; 4],
+) -> [F; 4] {
+    let z = normal4::<F>(rp.seed, rp.iteration(), first, step);
+    let fresh: [F; 4] = core::array::from_fn(|c| z[c] * F::splat(rp.sigma[c]));
     if step == 0 {
         if rp.first_step_noise == 1.0 {
             return fresh;
         }
-        let s = f32x8::splat(rp.first_step_noise);
+        let s = F::splat(rp.first_step_noise);
         return core::array::from_fn(|c| fresh[c] * s);
     }
     let a = rp.noise_correlation;
     if a == 0.0 {
         return fresh;
     }
-    let (a, b) = (f32x8::splat(a), f32x8::splat((1.0 - a * a).sqrt()));
+    let (a, b) = (F::splat(a), F::splat((1.0 - a * a).sqrt()));
     core::array::from_fn(|c| a * previous[c] + b * fresh[c])
 }
 
@@ -244,7 +224,7 @@ pub fn correlated_noise_x8(
 /// `lo > x` and its second otherwise (NaN and signed zeros included), the same bits as the
 /// compare-and-blend it replaces. Elsewhere the blend itself.
 #[inline(always)]
-fn raise_to(lo: f32x8, x: f32x8) -> f32x8 {
+fn raise_to<F: Lanes>(lo: F, x: F) -> F {
     #[cfg(target_arch = "x86_64")]
     {
         lo.fast_max(x)
@@ -257,7 +237,7 @@ fn raise_to(lo: f32x8, x: f32x8) -> f32x8 {
 
 /// `if x > hi { hi } else { x }` per lane (one `vminps hi, x` on x86; see [`raise_to`]).
 #[inline(always)]
-fn lower_to(hi: f32x8, x: f32x8) -> f32x8 {
+fn lower_to<F: Lanes>(hi: F, x: F) -> F {
     #[cfg(target_arch = "x86_64")]
     {
         hi.fast_min(x)
@@ -270,25 +250,21 @@ fn lower_to(hi: f32x8, x: f32x8) -> f32x8 {
 
 /// A NaN-preserving clamp, as `f32::clamp`.
 #[inline(always)]
-fn clamp(x: f32x8, lo: f32x8, hi: f32x8) -> f32x8 {
+fn clamp<F: Lanes>(x: F, lo: F, hi: F) -> F {
     lower_to(hi, raise_to(lo, x))
 }
 
 /// `clip_control` on eight lanes.
 #[inline(always)]
-pub fn clip_control_x8(u: &ControlX8, previous_thrust: f32x8, p: &DynamicsParams) -> ControlX8 {
+pub fn clip_control<F: Lanes>(u: &[F; 4], previous_thrust: F, p: &DynamicsParams) -> [F; 4] {
     let mut thrust = u[0];
     if p.max_thrust_rate > 0.0 {
-        let step = f32x8::splat(p.max_thrust_rate * p.dt);
+        let step = F::splat(p.max_thrust_rate * p.dt);
         thrust = clamp(thrust, previous_thrust - step, previous_thrust + step);
     }
-    let r = f32x8::splat(p.rate_command_limit);
+    let r = F::splat(p.rate_command_limit);
     [
-        clamp(
-            thrust,
-            f32x8::splat(p.thrust_min),
-            f32x8::splat(p.thrust_max),
-        ),
+        clamp(thrust, F::splat(p.thrust_min), F::splat(p.thrust_max)),
         clamp(u[1], -r, r),
         clamp(u[2], -r, r),
         clamp(u[3], -r, r),
@@ -297,15 +273,15 @@ pub fn clip_control_x8(u: &ControlX8, previous_thrust: f32x8, p: &DynamicsParams
 
 /// `dynamics` on eight lanes.
 #[inline(always)]
-pub fn dynamics_x8(x: &StateX8, u: &ControlX8, p: &DynamicsParams) -> StateX8 {
+pub fn dynamics<F: Lanes>(x: &[F; NX], u: &[F; 4], p: &DynamicsParams) -> [F; NX] {
     let (qw, qx, qy, qz) = (x[Q], x[Q + 1], x[Q + 2], x[Q + 3]);
     let (wx, wy, wz) = (x[W], x[W + 1], x[W + 2]);
-    let half = f32x8::splat(0.5);
-    let two = f32x8::splat(2.0);
-    let thrust_acc = u[0] / f32x8::splat(p.mass);
-    let drag = f32x8::splat(p.linear_drag / p.mass);
-    let inv_tau = f32x8::splat(1.0 / p.rate_time_constant);
-    let damping = f32x8::splat(p.rate_damping);
+    let half = F::splat(0.5);
+    let two = F::splat(2.0);
+    let thrust_acc = u[0] / F::splat(p.mass);
+    let drag = F::splat(p.linear_drag / p.mass);
+    let inv_tau = F::splat(1.0 / p.rate_time_constant);
+    let damping = F::splat(p.rate_damping);
     [
         x[V],
         x[V + 1],
@@ -316,8 +292,8 @@ pub fn dynamics_x8(x: &StateX8, u: &ControlX8, p: &DynamicsParams) -> StateX8 {
         half * (qw * wz + qx * wy - qy * wx),
         thrust_acc * two * (qx * qz + qw * qy) - drag * x[V],
         thrust_acc * two * (qy * qz - qw * qx) - drag * x[V + 1],
-        thrust_acc * (f32x8::splat(1.0) - two * (qx * qx + qy * qy))
-            - f32x8::splat(p.gravity)
+        thrust_acc * (F::splat(1.0) - two * (qx * qx + qy * qy))
+            - F::splat(p.gravity)
             - drag * x[V + 2],
         (u[1] - wx) * inv_tau - damping * wx,
         (u[2] - wy) * inv_tau - damping * wy,
@@ -326,8 +302,8 @@ pub fn dynamics_x8(x: &StateX8, u: &ControlX8, p: &DynamicsParams) -> StateX8 {
 }
 
 #[inline(always)]
-fn add_scaled(x: &StateX8, k: &StateX8, h: f32x8) -> StateX8 {
-    let mut y = [f32x8::ZERO; NX];
+fn add_scaled<F: Lanes>(x: &[F; NX], k: &[F; NX], h: F) -> [F; NX] {
+    let mut y = [F::ZERO; NX];
     for i in 0..NX {
         y[i] = x[i] + h * k[i];
     }
@@ -336,25 +312,25 @@ fn add_scaled(x: &StateX8, k: &StateX8, h: f32x8) -> StateX8 {
 
 /// `project_state` on eight lanes.
 #[inline(always)]
-pub fn project_state_x8(x: &mut StateX8, p: &DynamicsParams) {
+pub fn project_state<F: Lanes>(x: &mut [F; NX], p: &DynamicsParams) {
     let qn = (x[Q] * x[Q] + x[Q + 1] * x[Q + 1] + x[Q + 2] * x[Q + 2] + x[Q + 3] * x[Q + 3]).sqrt();
     for i in 0..4 {
         x[Q + i] /= qn;
     }
-    let max_speed = f32x8::splat(p.max_speed);
+    let max_speed = F::splat(p.max_speed);
     let speed = (x[V] * x[V] + x[V + 1] * x[V + 1] + x[V + 2] * x[V + 2]).sqrt();
     let fast = speed.cmp_gt(max_speed);
     if fast.any() {
-        let s = fast.blend(max_speed / speed, f32x8::splat(1.0));
+        let s = fast.blend(max_speed / speed, F::splat(1.0));
         for i in 0..3 {
             x[V + i] = fast.blend(x[V + i] * s, x[V + i]);
         }
     }
-    let max_rate = f32x8::splat(p.max_rate);
+    let max_rate = F::splat(p.max_rate);
     let rate = (x[W] * x[W] + x[W + 1] * x[W + 1] + x[W + 2] * x[W + 2]).sqrt();
     let spinning = rate.cmp_gt(max_rate);
     if spinning.any() {
-        let s = spinning.blend(max_rate / rate, f32x8::splat(1.0));
+        let s = spinning.blend(max_rate / rate, F::splat(1.0));
         for i in 0..3 {
             x[W + i] = spinning.blend(x[W + i] * s, x[W + i]);
         }
@@ -363,44 +339,44 @@ pub fn project_state_x8(x: &mut StateX8, p: &DynamicsParams) {
 
 /// `rk4_step` on eight lanes.
 #[inline(always)]
-pub fn rk4_step_x8(x: &StateX8, u: &ControlX8, p: &DynamicsParams) -> StateX8 {
-    let h = f32x8::splat(p.dt);
-    let half_h = f32x8::splat(0.5 * p.dt);
-    let sixth = f32x8::splat(p.dt / 6.0);
-    let two = f32x8::splat(2.0);
+pub fn rk4_step<F: Lanes>(x: &[F; NX], u: &[F; 4], p: &DynamicsParams) -> [F; NX] {
+    let h = F::splat(p.dt);
+    let half_h = F::splat(0.5 * p.dt);
+    let sixth = F::splat(p.dt / 6.0);
+    let two = F::splat(2.0);
     // `k1 + 2·k2 + 2·k3 + k4` adds left to right, so it is summed as each slope comes: the
     // same operations in the same order, with one slope less held at a time.
-    let k1 = dynamics_x8(x, u, p);
-    let k2 = dynamics_x8(&add_scaled(x, &k1, half_h), u, p);
-    let mut sum = [f32x8::ZERO; NX];
+    let k1 = dynamics(x, u, p);
+    let k2 = dynamics(&add_scaled(x, &k1, half_h), u, p);
+    let mut sum = [F::ZERO; NX];
     for i in 0..NX {
         sum[i] = k1[i] + two * k2[i];
     }
-    let k3 = dynamics_x8(&add_scaled(x, &k2, half_h), u, p);
+    let k3 = dynamics(&add_scaled(x, &k2, half_h), u, p);
     for i in 0..NX {
         sum[i] += two * k3[i];
     }
-    let k4 = dynamics_x8(&add_scaled(x, &k3, h), u, p);
-    let mut y = [f32x8::ZERO; NX];
+    let k4 = dynamics(&add_scaled(x, &k3, h), u, p);
+    let mut y = [F::ZERO; NX];
     for i in 0..NX {
         y[i] = x[i] + sixth * (sum[i] + k4[i]);
     }
-    project_state_x8(&mut y, p);
+    project_state(&mut y, p);
     y
 }
 
 /// `stage_cost` on eight lanes; `time_weight` is exp(−decay·step), the same for all lanes.
 #[inline(always)]
-pub fn stage_cost_x8(
-    x: &StateX8,
-    u: &ControlX8,
+pub fn stage_cost<F: Lanes>(
+    x: &[F; NX],
+    u: &[F; 4],
     r: &StateF32,
     step: u32,
     horizon: u32,
     time_weight: f32,
     c: &CostParams,
-) -> f32x8 {
-    let s = f32x8::splat;
+) -> F {
+    let s = F::splat;
     let dpx = x[P] - s(r[P]);
     let dpy = x[P + 1] - s(r[P + 1]);
     let dpz = x[P + 2] - s(r[P + 2]);
@@ -422,7 +398,7 @@ pub fn stage_cost_x8(
         + s(c.tracking[1]) * theta * s(core::f32::consts::FRAC_1_PI)
         + s(c.tracking[2]) * (dvx * dvx + dvy * dvy + dvz * dvz)
         + s(c.tracking[3]) * (dwx * dwx + dwy * dwy + dwz * dwz);
-    let mut control = f32x8::ZERO;
+    let mut control = F::ZERO;
     for i in 0..4 {
         let d = u[i] - s(c.hover[i]);
         control += s(c.control[i]) * d * d;
@@ -432,7 +408,7 @@ pub fn stage_cost_x8(
         cost *= s(c.terminal_multiplier);
     }
     let dist = dp2.sqrt();
-    let mut rewarded = f32x8::ZERO; // all-false mask
+    let mut rewarded = F::ZERO; // all-false mask
     for i in 0..c.progress_levels as usize {
         let under = dist.cmp_lt(s(c.threshold(i))) & !rewarded;
         cost = under.blend(cost - s(c.bonus(i)), cost);
@@ -451,19 +427,19 @@ pub fn stage_cost_x8(
 
 /// `smoothness_cost` on eight lanes.
 #[inline(always)]
-pub fn smoothness_cost_x8(u: &ControlX8, u_prev: &ControlX8, c: &CostParams) -> f32x8 {
-    let mut s = f32x8::ZERO;
+pub fn smoothness_cost<F: Lanes>(u: &[F; 4], u_prev: &[F; 4], c: &CostParams) -> F {
+    let mut s = F::ZERO;
     for i in 0..4 {
         let d = u[i] - u_prev[i];
-        s += f32x8::splat(c.smoothness[i]) * d * d;
+        s += F::splat(c.smoothness[i]) * d * d;
     }
     s
 }
 
 /// `obstacle_distance` on eight lanes.
 #[inline(always)]
-fn obstacle_distance_x8(p: [f32x8; 3], t: f32, o: &Obstacle) -> f32x8 {
-    let s = f32x8::splat;
+fn obstacle_distance<F: Lanes>(p: [F; 3], t: f32, o: &Obstacle) -> F {
+    let s = F::splat;
     let cx = o.position[0] + o.velocity[0] * t;
     let cy = o.position[1] + o.velocity[1] * t;
     let cz = o.position[2] + o.velocity[2] * t;
@@ -474,30 +450,30 @@ fn obstacle_distance_x8(p: [f32x8; 3], t: f32, o: &Obstacle) -> f32x8 {
     }
     let radial = (dx * dx + dy * dy).sqrt() - r;
     let vertical = (-dz).max(dz - s(o.size[0]));
-    let inside = radial.cmp_le(f32x8::ZERO) & vertical.cmp_le(f32x8::ZERO);
-    let a = radial.max(f32x8::ZERO);
-    let b = vertical.max(f32x8::ZERO);
+    let inside = radial.cmp_le(F::ZERO) & vertical.cmp_le(F::ZERO);
+    let a = radial.max(F::ZERO);
+    let b = vertical.max(F::ZERO);
     inside.blend(radial.max(vertical), (a * a + b * b).sqrt())
 }
 
 /// `obstacle_cost` on eight lanes: the cost and the lanes that collide (a mask).
 #[inline(always)]
-pub fn obstacle_cost_x8(
-    p: [f32x8; 3],
+pub fn obstacle_cost<F: Lanes>(
+    p: [F; 3],
     t: f32,
     obstacles: &[Obstacle],
     c: &CostParams,
-) -> (f32x8, f32x8) {
-    let s = f32x8::splat;
+) -> (F, F) {
+    let s = F::splat;
     let (vehicle_radius, margin, weight) = (s(c.obstacle[0]), s(c.obstacle[1]), s(c.obstacle[2]));
-    let mut cost = f32x8::ZERO;
-    let mut collided = f32x8::ZERO;
+    let mut cost = F::ZERO;
+    let mut collided = F::ZERO;
     for o in obstacles.iter().take(c.obstacle_count as usize) {
-        let d = obstacle_distance_x8(p, t, o) - vehicle_radius;
-        let hit = d.cmp_lt(f32x8::ZERO);
+        let d = obstacle_distance(p, t, o) - vehicle_radius;
+        let hit = d.cmp_lt(F::ZERO);
         let near = !hit & d.cmp_lt(margin);
         let x = s(1.0) - d / margin;
-        cost += near.blend(weight * x * x, f32x8::ZERO);
+        cost += near.blend(weight * x * x, F::ZERO);
         collided |= hit;
     }
     (cost, collided)
@@ -533,24 +509,43 @@ pub fn rollout_x8(
     dp: &DynamicsParams,
     cp: &CostParams,
     constants: &StepConstants,
-    mut record: impl FnMut(usize, &ControlX8),
+    record: impl FnMut(usize, &ControlX8),
 ) -> [f32; LANES] {
-    let mut x: StateX8 = core::array::from_fn(|i| f32x8::splat(x0[i]));
-    let mut total = f32x8::ZERO;
-    let mut collided = f32x8::ZERO;
-    let mut previous = [f32x8::ZERO; 4];
-    let mut applied_thrust = f32x8::splat(rp.previous_control[0]);
-    let mut du = [f32x8::ZERO; 4];
+    rollout::<f32x8>(
+        first, x0, nominal, reference, obstacles, rp, dp, cp, constants, record,
+    )
+}
+
+/// [`rollout_x8`] on any lane width: samples `first .. first + F::WIDTH`.
+#[inline(always)]
+pub fn rollout<F: Lanes>(
+    first: u32,
+    x0: &StateF32,
+    nominal: &[ControlF32],
+    reference: &[StateF32],
+    obstacles: &[Obstacle],
+    rp: &RolloutParams,
+    dp: &DynamicsParams,
+    cp: &CostParams,
+    constants: &StepConstants,
+    mut record: impl FnMut(usize, &[F; 4]),
+) -> F::Array {
+    let mut x: [F; NX] = core::array::from_fn(|i| F::splat(x0[i]));
+    let mut total = F::ZERO;
+    let mut collided = F::ZERO;
+    let mut previous = [F::ZERO; 4];
+    let mut applied_thrust = F::splat(rp.previous_control[0]);
+    let mut du = [F::ZERO; 4];
     for step in 0..rp.horizon {
         let n = nominal[step as usize];
-        du = correlated_noise_x8(rp, first, step, &du);
+        du = correlated_noise(rp, first, step, &du);
         record(step as usize, &du);
-        let raw: ControlX8 = core::array::from_fn(|c| f32x8::splat(n[c]) + du[c]);
-        let u = clip_control_x8(&raw, applied_thrust, dp);
+        let raw: [F; 4] = core::array::from_fn(|c| F::splat(n[c]) + du[c]);
+        let u = clip_control(&raw, applied_thrust, dp);
         applied_thrust = u[0];
-        x = rk4_step_x8(&x, &u, dp);
+        x = rk4_step(&x, &u, dp);
         let r = &reference[reference_index(step, cp)];
-        total += stage_cost_x8(
+        total += stage_cost(
             &x,
             &u,
             r,
@@ -560,13 +555,13 @@ pub fn rollout_x8(
             cp,
         );
         if step > 0 {
-            total += smoothness_cost_x8(&u, &previous, cp);
+            total += smoothness_cost(&u, &previous, cp);
         } else if rp.first_step_smoothness > 0.0 {
-            let applied: ControlX8 = core::array::from_fn(|c| f32x8::splat(rp.previous_control[c]));
-            total += f32x8::splat(rp.first_step_smoothness) * smoothness_cost_x8(&u, &applied, cp);
+            let applied: [F; 4] = core::array::from_fn(|c| F::splat(rp.previous_control[c]));
+            total += F::splat(rp.first_step_smoothness) * smoothness_cost(&u, &applied, cp);
         }
         if cp.obstacle_count > 0 {
-            let (c, hit) = obstacle_cost_x8(
+            let (c, hit) = obstacle_cost(
                 [x[P], x[P + 1], x[P + 2]],
                 (step + 1) as f32 * dp.dt,
                 obstacles,
@@ -581,7 +576,7 @@ pub fn rollout_x8(
     for xi in &x {
         finite &= xi.is_finite();
     }
-    finite.blend(total, f32x8::splat(f32::INFINITY)).to_array()
+    finite.blend(total, F::splat(f32::INFINITY)).to_array()
 }
 
 /// `kernels::reduce::temperature_sums` eight costs at a time: each candidate's

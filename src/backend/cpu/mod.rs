@@ -16,6 +16,9 @@
 //! weighted sum instead of generating it a second time.
 
 pub mod lanes;
+pub mod simd;
+#[cfg(target_arch = "x86_64")]
+mod simd16;
 
 use super::{check_fleet, BackendError, BackendInfo, BackendKind, RolloutBackend, RolloutBatch};
 use crate::config::MAX_HORIZON;
@@ -52,13 +55,13 @@ pub enum CpuPath {
     /// The scalar twins of the WGSL kernels, one sample at a time: the reference.
     Scalar,
     /// Eight samples per f32x8 lane group; each rollout's noise is kept for the weighted
-    /// sum when it fits [`NOISE_BUDGET_BYTES`], and the rollouts run compiled for
-    /// AVX-512VL where the CPU has it ([`has_avx512`]).
+    /// sum when it fits [`NOISE_BUDGET_BYTES`], and the rollouts run sixteen samples per
+    /// register where the CPU has AVX-512 ([`has_avx512`]).
     Lanes,
-    /// The lanes as they were before the noise buffer: the weighted sum regenerates the
-    /// noise at any K, and the rollouts run as compiled for the build's target (AVX2 for
-    /// the shipped x86-64-v3). Bit for bit the results of [`CpuPath::Lanes`]; kept to
-    /// measure against.
+    /// The lanes as they were before the noise buffer and AVX-512: the weighted sum
+    /// regenerates the noise at any K, and the rollouts run eight wide as compiled for the
+    /// build's target (AVX2 for the shipped x86-64-v3). Bit for bit the results of
+    /// [`CpuPath::Lanes`]; kept to measure against.
     LanesRegen,
 }
 
@@ -82,7 +85,7 @@ pub struct CpuBackend {
     /// One set of buffers per vehicle of the largest fleet so far (one for `run_batch`).
     vehicles: Vec<VehicleBuffers>,
     constants: StepConstants,
-    /// Whether the lane kernels run compiled for AVX-512VL (see [`has_avx512`]).
+    /// Whether the lane kernels run sixteen wide on AVX-512 (see [`has_avx512`]).
     avx512: bool,
     /// The vehicle whose costs `last_costs` gives: the last of the last fleet.
     last: usize,
@@ -183,7 +186,7 @@ fn for_each_chunk<T: Send>(
 /// runs full lanes and keeps only the samples that exist); with `noise` (one block's),
 /// lane group g's noise at step j goes to `noise[j·GROUPS + g]`.
 ///
-/// With `avx512`, the same code compiled for AVX-512VL runs (see [`has_avx512`]).
+/// With `avx512`, sixteen samples run per AVX-512 register (see [`has_avx512`]).
 fn lane_costs(
     first: usize,
     costs: &mut [f32],
@@ -204,11 +207,11 @@ fn lane_costs(
 
 /// True where the CPU has AVX-512 F, VL, DQ and BW (x86-64-v4).
 ///
-/// The lanes stay eight wide, but code compiled for these features has 32 vector registers
-/// instead of 16 (a rollout step holds four 13-vectors of RK4 slopes, so with 16 it spills
-/// to the stack), folds broadcast constants into the arithmetic and keeps masks in mask
-/// registers. The arithmetic is the same IEEE operations in the same order, so the results
-/// are bit for bit those of the AVX2 build.
+/// There the lanes path runs its rollouts sixteen samples per 512-bit register (two lane
+/// groups at once; `simd16`), in code compiled for these features at run time's choice.
+/// Every lane runs the same IEEE operations in the same order as the eight-wide kernels
+/// of the build's target, so the results are bit for bit the same (tests/cpu_paths.rs
+/// holds the two paths to it).
 pub fn has_avx512() -> bool {
     #[cfg(target_arch = "x86_64")]
     {
@@ -223,7 +226,7 @@ pub fn has_avx512() -> bool {
     }
 }
 
-/// [`lane_costs_body`] compiled for AVX-512VL.
+/// [`lane_costs_body`] sixteen samples per AVX-512 register ([`lane_costs_16`]).
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f,avx512vl,avx512dq,avx512bw")]
 fn lane_costs_avx512(
@@ -233,7 +236,64 @@ fn lane_costs_avx512(
     batch: &RolloutBatch<'_>,
     constants: &StepConstants,
 ) {
-    lane_costs_body(first, costs, noise, batch, constants);
+    lane_costs_16(first, costs, noise, batch, constants);
+}
+
+/// [`lane_costs_body`] sixteen samples at a time (two lane groups per AVX-512 register):
+/// each lane computes what the eight-wide kernel computes for its sample, and the noise
+/// is kept per eight-lane group as there.
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+fn lane_costs_16(
+    first: usize,
+    costs: &mut [f32],
+    noise: Option<&mut [ControlX8]>,
+    batch: &RolloutBatch<'_>,
+    constants: &StepConstants,
+) {
+    use simd16::F32x16;
+    #[inline(always)]
+    fn run(
+        first: usize,
+        batch: &RolloutBatch<'_>,
+        constants: &StepConstants,
+        record: impl FnMut(usize, &[F32x16; 4]),
+    ) -> [f32; 16] {
+        lanes::rollout::<F32x16>(
+            first as u32,
+            batch.state,
+            batch.nominal,
+            batch.reference,
+            batch.obstacles,
+            &batch.rollout,
+            &batch.dynamics,
+            &batch.cost,
+            constants,
+            record,
+        )
+    }
+    match noise {
+        Some(noise) => {
+            for (p, chunk) in costs.chunks_mut(2 * LANES).enumerate() {
+                let g = 2 * p;
+                let c = run(first + g * LANES, batch, constants, |j, du| {
+                    let [a0, b0] = du[0].halves();
+                    let [a1, b1] = du[1].halves();
+                    let [a2, b2] = du[2].halves();
+                    let [a3, b3] = du[3].halves();
+                    noise[j * GROUPS + g] = [a0, a1, a2, a3];
+                    noise[j * GROUPS + g + 1] = [b0, b1, b2, b3];
+                });
+                chunk.copy_from_slice(&c[..chunk.len()]);
+            }
+        }
+        None => {
+            for (p, chunk) in costs.chunks_mut(2 * LANES).enumerate() {
+                let c = run(first + 2 * p * LANES, batch, constants, |_, _| {});
+                chunk.copy_from_slice(&c[..chunk.len()]);
+            }
+        }
+    }
 }
 
 /// See [`lane_costs`].
@@ -427,7 +487,7 @@ struct Shared<'a> {
     lanes: bool,
     /// Whether the lanes keep their noise for the sum.
     keep: bool,
-    /// Whether the lane kernels run compiled for AVX-512VL.
+    /// Whether the lane kernels run sixteen wide on AVX-512.
     avx512: bool,
     /// Whether one vehicle's blocks run on rayon's pool.
     parallel_blocks: bool,
