@@ -4,10 +4,23 @@
 //!
 //! The reduction is deterministic whatever the thread count: sums are formed per block and
 //! combined in block order.
+//!
+//! A fleet (`run_fleet`) runs as one parallel job over its vehicles, each vehicle's batch
+//! whole (costs, weights, update) on one core with its own buffers, so its noise and
+//! weights stay in that core's cache and no stage waits for another vehicle; a fleet too
+//! small to fill the cores also spreads each vehicle's blocks. A vehicle's blocks are the
+//! blocks `run_batch` forms for it alone, reduced by the same functions in the same order,
+//! so its results are bit for bit those of `run_batch` (a single batch is a fleet of one).
+//!
+//! Where it fits [`NOISE_BUDGET_BYTES`], the lanes keep the noise each rollout drew for the
+//! weighted sum instead of generating it a second time.
 
 pub mod lanes;
+pub mod simd;
+#[cfg(target_arch = "x86_64")]
+mod simd16;
 
-use super::{BackendError, BackendInfo, BackendKind, RolloutBackend, RolloutBatch};
+use super::{check_fleet, BackendError, BackendInfo, BackendKind, RolloutBackend, RolloutBatch};
 use crate::config::MAX_HORIZON;
 use crate::kernels::reduce::{
     cost_range, search_temperature, softmax_weights, temperature_sums, weighted_noise_sum,
@@ -15,7 +28,9 @@ use crate::kernels::reduce::{
 };
 use crate::kernels::rollout::{rollout, RolloutParams};
 use crate::state::ControlF32;
-use lanes::{correlated_noise_x8, rollout_x8, temperature_sums_x8, StepConstants, LANES};
+use lanes::{
+    correlated_noise_x8, rollout_x8, temperature_sums_x8, ControlX8, StepConstants, LANES,
+};
 use rayon::prelude::*;
 use wide::f32x8;
 
@@ -23,27 +38,59 @@ use wide::f32x8;
 /// [`LANES`]; small enough that the paper's K = 500 makes two blocks).
 pub const BLOCK: usize = 256;
 
+/// Lane groups per block.
+const GROUPS: usize = BLOCK / LANES;
+
+/// The most memory (bytes) the lanes path spends on keeping each rollout's noise for the
+/// weighted sum: K·N·4 floats (per vehicle of a fleet) up to this are kept, so the noise is
+/// generated once per step instead of twice; above it (K > 104,857 at N = 20) the sum
+/// regenerates it from its counters and memory stays O(K). The same f32 values are read
+/// as would be regenerated, so the result does not depend on which happens.
+pub const NOISE_BUDGET_BYTES: usize = 32 << 20;
+
 /// Which implementation of the kernels runs.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[cfg_attr(feature = "cli", derive(clap::ValueEnum))]
 pub enum CpuPath {
     /// The scalar twins of the WGSL kernels, one sample at a time: the reference.
     Scalar,
-    /// Eight samples per f32x8 lane group.
+    /// Eight samples per f32x8 lane group; each rollout's noise is kept for the weighted
+    /// sum when it fits [`NOISE_BUDGET_BYTES`], and the rollouts run sixteen samples per
+    /// register where the CPU has AVX-512 ([`has_avx512`]).
     Lanes,
+    /// The lanes as they were before the noise buffer and AVX-512: the weighted sum
+    /// regenerates the noise at any K, and the rollouts run eight wide as compiled for the
+    /// build's target (AVX2 for the shipped x86-64-v3). Bit for bit the results of
+    /// [`CpuPath::Lanes`]; kept to measure against.
+    LanesRegen,
 }
 
-/// Runs rollouts on the CPU; buffers grow with K and are reused across steps.
+impl CpuPath {
+    /// `scalar`, `lanes` or `lanes-regen`.
+    pub fn name(self) -> &'static str {
+        match self {
+            CpuPath::Scalar => "scalar",
+            CpuPath::Lanes => "lanes",
+            CpuPath::LanesRegen => "lanes-regen",
+        }
+    }
+}
+
+/// Runs rollouts on the CPU; buffers grow with K (and the fleet's size) and are reused
+/// across steps.
 pub struct CpuBackend {
     info: BackendInfo,
     path: CpuPath,
     threads: usize,
-    costs: Vec<f32>,
-    weights: Vec<f32>,
-    /// Per block and step, `Σ w δu` of the block's samples: `blocks × N` entries.
-    block_sums: Vec<[f64; 4]>,
-    /// Per block, the adaptive temperature's candidate sums.
-    temperature_sums: Vec<TemperatureSums>,
+    /// One set of buffers per vehicle of the largest fleet so far (one for `run_batch`).
+    vehicles: Vec<VehicleBuffers>,
     constants: StepConstants,
+    /// Whether the lane kernels run sixteen wide on AVX-512 (see [`has_avx512`]).
+    avx512: bool,
+    /// The vehicle whose costs `last_costs` gives: the last of the last fleet.
+    last: usize,
+    /// The sample count of the last batch.
+    last_samples: usize,
 }
 
 impl Default for CpuBackend {
@@ -70,23 +117,19 @@ impl CpuBackend {
             },
             path,
             threads: threads.max(1),
-            costs: Vec::new(),
-            weights: Vec::new(),
-            block_sums: Vec::new(),
-            temperature_sums: Vec::new(),
+            vehicles: Vec::new(),
             constants: StepConstants {
                 time_weight: Vec::with_capacity(MAX_HORIZON),
             },
+            avx512: path == CpuPath::Lanes && has_avx512(),
+            last: 0,
+            last_samples: 0,
         }
     }
 
     /// The implementation this backend runs.
     pub fn path(&self) -> CpuPath {
         self.path
-    }
-
-    fn parallel(&self, samples: usize) -> bool {
-        self.threads > 1 && samples > BLOCK
     }
 }
 
@@ -103,17 +146,121 @@ fn cpu_model_name() -> String {
         .unwrap_or_else(|| std::env::consts::ARCH.to_string())
 }
 
+/// The shape of one vehicle's batch: K samples in blocks, horizon N.
+#[derive(Clone, Copy, Debug)]
+struct Layout {
+    /// Samples K.
+    samples: usize,
+    /// Horizon N.
+    horizon: usize,
+    /// Blocks, ⌈K / BLOCK⌉.
+    blocks: usize,
+}
+
+impl Layout {
+    fn new(samples: usize, horizon: usize) -> Self {
+        Self {
+            samples,
+            horizon,
+            blocks: samples.div_ceil(BLOCK),
+        }
+    }
+}
+
+/// Calls `f` on each `(index, chunk)` of `data` in chunks of `size`, on rayon's pool when
+/// `parallel` (the results cannot differ: each chunk's work is its own).
+fn for_each_chunk<T: Send>(
+    parallel: bool,
+    data: &mut [T],
+    size: usize,
+    f: impl Fn((usize, &mut [T])) + Send + Sync,
+) {
+    if parallel {
+        data.par_chunks_mut(size).enumerate().for_each(f);
+    } else {
+        data.chunks_mut(size).enumerate().for_each(f);
+    }
+}
+
 /// Costs of samples `first .. first + costs.len()` with the lane kernels (a ragged tail
-/// runs full lanes and keeps only the samples that exist).
+/// runs full lanes and keeps only the samples that exist); with `noise` (one block's),
+/// lane group g's noise at step j goes to `noise[j·GROUPS + g]`.
+///
+/// With `avx512`, sixteen samples run per AVX-512 register (see [`has_avx512`]).
 fn lane_costs(
     first: usize,
     costs: &mut [f32],
+    noise: Option<&mut [ControlX8]>,
+    batch: &RolloutBatch<'_>,
+    constants: &StepConstants,
+    avx512: bool,
+) {
+    #[cfg(target_arch = "x86_64")]
+    if avx512 {
+        // SAFETY: `avx512` is only set where `has_avx512` found the features.
+        unsafe { lane_costs_avx512(first, costs, noise, batch, constants) };
+        return;
+    }
+    let _ = avx512;
+    lane_costs_body(first, costs, noise, batch, constants);
+}
+
+/// True where the CPU has AVX-512 F, VL, DQ and BW (x86-64-v4).
+///
+/// There the lanes path runs its rollouts sixteen samples per 512-bit register (two lane
+/// groups at once; `simd16`), in code compiled for these features at run time's choice.
+/// Every lane runs the same IEEE operations in the same order as the eight-wide kernels
+/// of the build's target, so the results are bit for bit the same (tests/cpu_paths.rs
+/// holds the two paths to it).
+pub fn has_avx512() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        std::arch::is_x86_feature_detected!("avx512f")
+            && std::arch::is_x86_feature_detected!("avx512vl")
+            && std::arch::is_x86_feature_detected!("avx512dq")
+            && std::arch::is_x86_feature_detected!("avx512bw")
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        false
+    }
+}
+
+/// [`lane_costs_body`] sixteen samples per AVX-512 register ([`lane_costs_16`]).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,avx512vl,avx512dq,avx512bw")]
+fn lane_costs_avx512(
+    first: usize,
+    costs: &mut [f32],
+    noise: Option<&mut [ControlX8]>,
     batch: &RolloutBatch<'_>,
     constants: &StepConstants,
 ) {
-    for (g, chunk) in costs.chunks_mut(LANES).enumerate() {
-        let c = rollout_x8(
-            (first + g * LANES) as u32,
+    lane_costs_16(first, costs, noise, batch, constants);
+}
+
+/// [`lane_costs_body`] sixteen samples at a time (two lane groups per AVX-512 register):
+/// each lane computes what the eight-wide kernel computes for its sample, and the noise
+/// is kept per eight-lane group as there.
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+fn lane_costs_16(
+    first: usize,
+    costs: &mut [f32],
+    noise: Option<&mut [ControlX8]>,
+    batch: &RolloutBatch<'_>,
+    constants: &StepConstants,
+) {
+    use simd16::F32x16;
+    #[inline(always)]
+    fn run(
+        first: usize,
+        batch: &RolloutBatch<'_>,
+        constants: &StepConstants,
+        record: impl FnMut(usize, &[F32x16; 4]),
+    ) -> [f32; 16] {
+        lanes::rollout::<F32x16>(
+            first as u32,
             batch.state,
             batch.nominal,
             batch.reference,
@@ -122,8 +269,95 @@ fn lane_costs(
             &batch.dynamics,
             &batch.cost,
             constants,
+            record,
+        )
+    }
+    match noise {
+        Some(noise) => {
+            for (p, chunk) in costs.chunks_mut(2 * LANES).enumerate() {
+                let g = 2 * p;
+                let c = run(first + g * LANES, batch, constants, |j, du| {
+                    let [a0, b0] = du[0].halves();
+                    let [a1, b1] = du[1].halves();
+                    let [a2, b2] = du[2].halves();
+                    let [a3, b3] = du[3].halves();
+                    noise[j * GROUPS + g] = [a0, a1, a2, a3];
+                    noise[j * GROUPS + g + 1] = [b0, b1, b2, b3];
+                });
+                chunk.copy_from_slice(&c[..chunk.len()]);
+            }
+        }
+        None => {
+            for (p, chunk) in costs.chunks_mut(2 * LANES).enumerate() {
+                let c = run(first + 2 * p * LANES, batch, constants, |_, _| {});
+                chunk.copy_from_slice(&c[..chunk.len()]);
+            }
+        }
+    }
+}
+
+/// See [`lane_costs`].
+#[inline(always)]
+fn lane_costs_body(
+    first: usize,
+    costs: &mut [f32],
+    noise: Option<&mut [ControlX8]>,
+    batch: &RolloutBatch<'_>,
+    constants: &StepConstants,
+) {
+    // Generic rather than `dyn`, so the recording (or none) inlines into the rollout.
+    #[inline(always)]
+    fn run(
+        first: usize,
+        batch: &RolloutBatch<'_>,
+        constants: &StepConstants,
+        record: impl FnMut(usize, &ControlX8),
+    ) -> [f32; LANES] {
+        rollout_x8(
+            first as u32,
+            batch.state,
+            batch.nominal,
+            batch.reference,
+            batch.obstacles,
+            &batch.rollout,
+            &batch.dynamics,
+            &batch.cost,
+            constants,
+            record,
+        )
+    }
+    match noise {
+        Some(noise) => {
+            for (g, chunk) in costs.chunks_mut(LANES).enumerate() {
+                let c = run(first + g * LANES, batch, constants, |j, du| {
+                    noise[j * GROUPS + g] = *du
+                });
+                chunk.copy_from_slice(&c[..chunk.len()]);
+            }
+        }
+        None => {
+            for (g, chunk) in costs.chunks_mut(LANES).enumerate() {
+                let c = run(first + g * LANES, batch, constants, |_, _| {});
+                chunk.copy_from_slice(&c[..chunk.len()]);
+            }
+        }
+    }
+}
+
+/// Costs of samples `first .. first + costs.len()` with the scalar twin.
+fn scalar_costs(first: usize, costs: &mut [f32], batch: &RolloutBatch<'_>) {
+    for (i, cost) in costs.iter_mut().enumerate() {
+        *cost = rollout(
+            (first + i) as u32,
+            batch.state,
+            batch.nominal,
+            batch.reference,
+            batch.obstacles,
+            &batch.rollout,
+            &batch.dynamics,
+            &batch.cost,
+            |_, _| {},
         );
-        chunk.copy_from_slice(&c[..chunk.len()]);
     }
 }
 
@@ -152,60 +386,318 @@ fn lane_block_sum(first: usize, weights: &[f32], rp: &RolloutParams, out: &mut [
     }
 }
 
-impl CpuBackend {
-    /// The weights at the temperature whose effective sample size is `ess_target`: the
-    /// candidates' sums per block (scalar or lanes, as the path), combined in block order,
-    /// so the choice is the same for any thread count.
-    fn auto_weights(&mut self, ess_target: f32, parallel: bool) -> WeightStats {
-        let range = cost_range(&self.costs);
-        let (min, spread) = (range.0, range.1 - range.0);
-        let t = search_temperature(spread, ess_target, |r| {
-            self.temperature_round(min, spread, r, parallel)
-        });
-        weights_at_temperature(&self.costs, range, t as f64, &mut self.weights)
+/// [`lane_block_sum`] reading the noise the rollouts kept (`noise[j·GROUPS + g]` for lane
+/// group g at step j) instead of regenerating it: the same values summed in the same order
+/// (each step's accumulators over the groups in turn), so the same bits. Step by step, the
+/// four accumulators stay in registers.
+fn lane_block_sum_kept(weights: &[f32], noise: &[ControlX8], n: usize, out: &mut [[f64; 4]]) {
+    let mut w = [f32x8::ZERO; GROUPS];
+    let mut used = [false; GROUPS];
+    let groups = weights.len().div_ceil(LANES);
+    for (g, chunk) in weights.chunks(LANES).enumerate() {
+        let mut lanes = [0.0f32; LANES];
+        lanes[..chunk.len()].copy_from_slice(chunk);
+        used[g] = lanes.iter().any(|&v| v != 0.0);
+        w[g] = f32x8::from(lanes);
     }
+    for (j, o) in out.iter_mut().enumerate().take(n) {
+        let step = &noise[j * GROUPS..j * GROUPS + groups];
+        let mut acc = [f32x8::ZERO; 4];
+        for ((du, &w), &used) in step.iter().zip(&w).zip(&used) {
+            if used {
+                for c in 0..4 {
+                    acc[c] += w * du[c];
+                }
+            }
+        }
+        *o = core::array::from_fn(|c| acc[c].to_array().iter().map(|&v| v as f64).sum());
+    }
+}
 
-    /// One round of the temperature search: every candidate's sums over the costs.
-    fn temperature_round(
-        &mut self,
-        min: f32,
-        spread: f32,
-        range: TemperatureRange,
-        parallel: bool,
-    ) -> TemperatureSums {
-        let blocks = self.costs.len().div_ceil(BLOCK);
-        self.temperature_sums.clear();
+/// The weights at the temperature whose effective sample size is `ess_target`: the
+/// candidates' sums per block (scalar or lanes), combined in block order, so the choice is
+/// the same for any thread count. `sums` holds one entry per block.
+fn auto_weights(
+    costs: &[f32],
+    weights: &mut [f32],
+    sums: &mut [TemperatureSums],
+    ess_target: f32,
+    lanes: bool,
+    parallel: bool,
+) -> WeightStats {
+    let range = cost_range(costs);
+    let (min, spread) = (range.0, range.1 - range.0);
+    let t = search_temperature(spread, ess_target, |r| {
+        temperature_round(costs, sums, min, spread, r, lanes, parallel)
+    });
+    weights_at_temperature(costs, range, t as f64, weights)
+}
+
+/// One round of the temperature search: every candidate's sums over the costs, per block
+/// into `block_sums` and then in block order.
+fn temperature_round(
+    costs: &[f32],
+    block_sums: &mut [TemperatureSums],
+    min: f32,
+    spread: f32,
+    range: TemperatureRange,
+    lanes: bool,
+    parallel: bool,
+) -> TemperatureSums {
+    let sum_block = |(b, sums): (usize, &mut [TemperatureSums])| {
+        let block = &costs[b * BLOCK..((b + 1) * BLOCK).min(costs.len())];
+        let sums = &mut sums[0];
+        *sums = [[0.0; 2]; TEMPERATURE_CANDIDATES];
+        if lanes {
+            temperature_sums_x8(block, min, spread, range, sums);
+        } else {
+            temperature_sums(block, min, spread, range, sums);
+        }
+    };
+    for_each_chunk(parallel, block_sums, 1, sum_block);
+    let mut sums = [[0.0f64; 2]; TEMPERATURE_CANDIDATES];
+    for block in block_sums.iter() {
+        for (s, b) in sums.iter_mut().zip(block) {
+            s[0] += b[0];
+            s[1] += b[1];
+        }
+    }
+    sums
+}
+
+/// One vehicle's buffers, reused from step to step (and by vehicle b of the next fleet).
+#[derive(Default)]
+struct VehicleBuffers {
+    /// The K costs of the vehicle's last batch.
+    costs: Vec<f32>,
+    /// Their weights.
+    weights: Vec<f32>,
+    /// Per block, step and lane group (`[b][j·GROUPS + g]`), the noise the rollouts drew;
+    /// empty when it is regenerated instead (see [`NOISE_BUDGET_BYTES`]).
+    noise: Vec<ControlX8>,
+    /// Per block, the adaptive temperature's candidate sums.
+    temperature_sums: Vec<TemperatureSums>,
+    /// Per block and step, `Σ w δu` of the block's samples: `blocks × N`.
+    block_sums: Vec<[f64; 4]>,
+}
+
+/// What every vehicle of a run shares.
+struct Shared<'a> {
+    /// The kernels: lanes (true) or the scalar twin.
+    lanes: bool,
+    /// Whether the lanes keep their noise for the sum.
+    keep: bool,
+    /// Whether the lane kernels run sixteen wide on AVX-512.
+    avx512: bool,
+    /// Whether one vehicle's blocks run on rayon's pool.
+    parallel_blocks: bool,
+    constants: &'a StepConstants,
+}
+
+impl VehicleBuffers {
+    /// Sizes the buffers for `layout` (keeping the noise only with `keep`).
+    fn fit(&mut self, layout: &Layout, keep: bool) {
+        let (k, n, blocks) = (layout.samples, layout.horizon, layout.blocks);
+        self.costs.resize(k, 0.0);
+        self.weights.resize(k, 0.0);
+        if keep {
+            self.noise.resize(blocks * GROUPS * n, [f32x8::ZERO; 4]);
+        } else {
+            self.noise = Vec::new();
+        }
         self.temperature_sums
             .resize(blocks, [[0.0; 2]; TEMPERATURE_CANDIDATES]);
-        let lanes = self.path == CpuPath::Lanes;
-        let costs = &self.costs;
-        let sum_block = |(b, sums): (usize, &mut TemperatureSums)| {
-            let block = &costs[b * BLOCK..((b + 1) * BLOCK).min(costs.len())];
+        self.block_sums.resize(blocks * n, [0.0; 4]);
+    }
+
+    /// One vehicle's batch, as `run_batch` does it: the costs per block, the weights, the
+    /// update from per-block sums combined in block order (or the scalar twin's one pass).
+    fn run(
+        &mut self,
+        batch: &RolloutBatch<'_>,
+        layout: &Layout,
+        shared: &Shared<'_>,
+        update: &mut [ControlF32],
+    ) -> WeightStats {
+        let (k, n) = (layout.samples, layout.horizon);
+        let parallel = shared.parallel_blocks;
+        let lanes = shared.lanes;
+        let per_block = GROUPS * n;
+
+        // Costs, block by block.
+        let cost_block = |(b, (costs, noise)): (usize, (&mut [f32], Option<&mut [ControlX8]>))| {
             if lanes {
-                temperature_sums_x8(block, min, spread, range, sums);
+                lane_costs(
+                    b * BLOCK,
+                    costs,
+                    noise,
+                    batch,
+                    shared.constants,
+                    shared.avx512,
+                );
             } else {
-                temperature_sums(block, min, spread, range, sums);
+                scalar_costs(b * BLOCK, costs, batch);
             }
         };
-        if parallel {
-            self.temperature_sums
-                .par_iter_mut()
+        let costs = &mut self.costs[..];
+        match (shared.keep, parallel) {
+            (true, true) => costs
+                .par_chunks_mut(BLOCK)
+                .zip(self.noise.par_chunks_mut(per_block).map(Some))
                 .enumerate()
-                .for_each(sum_block);
-        } else {
-            self.temperature_sums
-                .iter_mut()
+                .for_each(cost_block),
+            (true, false) => costs
+                .chunks_mut(BLOCK)
+                .zip(self.noise.chunks_mut(per_block).map(Some))
                 .enumerate()
-                .for_each(sum_block);
+                .for_each(cost_block),
+            (false, true) => costs
+                .par_chunks_mut(BLOCK)
+                .map(|c| (c, None))
+                .enumerate()
+                .for_each(cost_block),
+            (false, false) => costs
+                .chunks_mut(BLOCK)
+                .map(|c| (c, None))
+                .enumerate()
+                .for_each(cost_block),
         }
-        let mut sums = [[0.0f64; 2]; TEMPERATURE_CANDIDATES];
-        for block in &self.temperature_sums {
-            for (s, b) in sums.iter_mut().zip(block) {
-                s[0] += b[0];
-                s[1] += b[1];
+
+        // Weights.
+        let stats = if batch.ess_target > 0.0 {
+            auto_weights(
+                &self.costs,
+                &mut self.weights,
+                &mut self.temperature_sums,
+                batch.ess_target,
+                lanes,
+                parallel,
+            )
+        } else {
+            softmax_weights(
+                &self.costs,
+                batch.weighting,
+                batch.lambda,
+                &mut self.weights,
+            )
+        };
+        if stats.all_nonfinite(k) {
+            update.fill([0.0; 4]);
+            return stats;
+        }
+
+        // The update.
+        if !lanes {
+            weighted_noise_sum(&self.weights, &batch.rollout, update);
+            return stats;
+        }
+        let (weights, noise) = (&self.weights, &self.noise);
+        let keep = shared.keep;
+        let sum_block = |(b, out): (usize, &mut [[f64; 4]])| {
+            let w = &weights[b * BLOCK..((b + 1) * BLOCK).min(k)];
+            if keep {
+                lane_block_sum_kept(w, &noise[b * per_block..(b + 1) * per_block], n, out);
+            } else {
+                lane_block_sum(b * BLOCK, w, &batch.rollout, out);
+            }
+        };
+        for_each_chunk(parallel, &mut self.block_sums, n, sum_block);
+        for (j, u) in update.iter_mut().enumerate() {
+            let mut acc = [0.0f64; 4];
+            for block in self.block_sums.chunks(n) {
+                for c in 0..4 {
+                    acc[c] += block[j][c];
+                }
+            }
+            *u = acc.map(|v| v as f32);
+        }
+        stats
+    }
+}
+
+impl CpuBackend {
+    /// Runs a fleet already checked by [`check_fleet`] (one batch is a fleet of one):
+    /// vehicle b's update into `updates[b·N ..][..N]`, its statistics into `stats[b]`.
+    ///
+    /// Each vehicle runs its whole batch as one job, on its own buffers, so its noise and
+    /// weights stay in the cache of the core that made them; a fleet too small to fill the
+    /// cores also spreads each vehicle's blocks. On more than one thread the run starts
+    /// inside rayon's pool, so its stages fork and join there rather than each waking the
+    /// pool from outside.
+    fn run_vehicles(
+        &mut self,
+        batches: &[RolloutBatch<'_>],
+        updates: &mut [ControlF32],
+        stats: &mut [WeightStats],
+    ) {
+        if self.threads > 1 && rayon::current_thread_index().is_none() {
+            rayon::scope(|_| self.run_vehicles_here(batches, updates, stats));
+        } else {
+            self.run_vehicles_here(batches, updates, stats);
+        }
+    }
+
+    fn run_vehicles_here(
+        &mut self,
+        batches: &[RolloutBatch<'_>],
+        updates: &mut [ControlF32],
+        stats: &mut [WeightStats],
+    ) {
+        let count = batches.len();
+        let first = &batches[0];
+        let layout = Layout::new(
+            first.rollout.samples as usize,
+            first.rollout.horizon as usize,
+        );
+        let (k, n) = (layout.samples, layout.horizon);
+        let parallel = self.threads > 1 && count * k > BLOCK;
+        let keep = self.path == CpuPath::Lanes
+            && count * layout.blocks * BLOCK * n * core::mem::size_of::<[f32; 4]>()
+                <= NOISE_BUDGET_BYTES;
+        if self.vehicles.len() < count {
+            self.vehicles.resize_with(count, VehicleBuffers::default);
+        }
+        // Vehicles beyond this fleet keep their buffers (for the next, larger fleet)
+        // unless the noise no longer fits.
+        for (v, buffers) in self.vehicles.iter_mut().enumerate() {
+            if v < count {
+                buffers.fit(&layout, keep);
+            } else if !keep {
+                buffers.noise = Vec::new();
             }
         }
-        sums
+        self.last = count - 1;
+        self.last_samples = k;
+        self.constants.fill(n, &first.cost);
+        let shared = Shared {
+            lanes: self.path != CpuPath::Scalar,
+            keep,
+            avx512: self.avx512,
+            parallel_blocks: parallel && count < 2 * self.threads,
+            constants: &self.constants,
+        };
+        let run = |(((buffers, batch), update), s): (
+            ((&mut VehicleBuffers, &RolloutBatch<'_>), &mut [ControlF32]),
+            &mut WeightStats,
+        )| {
+            *s = buffers.run(batch, &layout, &shared, update);
+        };
+        let vehicles = &mut self.vehicles[..count];
+        if parallel && count > 1 {
+            vehicles
+                .par_iter_mut()
+                .zip(batches.par_iter())
+                .zip(updates.par_chunks_mut(n))
+                .zip(stats.par_iter_mut())
+                .for_each(run);
+        } else {
+            vehicles
+                .iter_mut()
+                .zip(batches)
+                .zip(updates.chunks_mut(n))
+                .zip(stats.iter_mut())
+                .for_each(run);
+        }
     }
 }
 
@@ -219,100 +711,30 @@ impl RolloutBackend for CpuBackend {
         batch: &RolloutBatch<'_>,
         update: &mut [ControlF32],
     ) -> Result<WeightStats, BackendError> {
-        let k = batch.rollout.samples as usize;
-        let n = batch.rollout.horizon as usize;
         batch.check_lengths(update.len())?;
-        if self.costs.len() != k {
-            self.costs.resize(k, 0.0);
-            self.weights.resize(k, 0.0);
-        }
-        let parallel = self.parallel(k);
-        match self.path {
-            CpuPath::Scalar => {
-                for (sample, cost) in self.costs.iter_mut().enumerate() {
-                    *cost = rollout(
-                        sample as u32,
-                        batch.state,
-                        batch.nominal,
-                        batch.reference,
-                        batch.obstacles,
-                        &batch.rollout,
-                        &batch.dynamics,
-                        &batch.cost,
-                        |_, _| {},
-                    );
-                }
-            }
-            CpuPath::Lanes => {
-                self.constants.fill(n, &batch.cost);
-                let constants = &self.constants;
-                let cost_block = |(b, costs): (usize, &mut [f32])| {
-                    lane_costs(b * BLOCK, costs, batch, constants)
-                };
-                if parallel {
-                    self.costs
-                        .par_chunks_mut(BLOCK)
-                        .enumerate()
-                        .for_each(cost_block);
-                } else {
-                    self.costs
-                        .chunks_mut(BLOCK)
-                        .enumerate()
-                        .for_each(cost_block);
-                }
-            }
-        }
-        let stats = if batch.ess_target > 0.0 {
-            self.auto_weights(batch.ess_target, parallel)
-        } else {
-            softmax_weights(
-                &self.costs,
-                batch.weighting,
-                batch.lambda,
-                &mut self.weights,
-            )
-        };
-        if stats.all_nonfinite(k) {
-            update[..n].fill([0.0; 4]);
-            return Ok(stats);
-        }
-        if self.path == CpuPath::Scalar {
-            weighted_noise_sum(&self.weights, &batch.rollout, &mut update[..n]);
-            return Ok(stats);
-        }
-        self.block_sums.resize(k.div_ceil(BLOCK) * n, [0.0; 4]);
-        let rp = &batch.rollout;
-        let weights = &self.weights;
-        let sum_block = |(b, out): (usize, &mut [[f64; 4]])| {
-            let end = ((b + 1) * BLOCK).min(k);
-            lane_block_sum(b * BLOCK, &weights[b * BLOCK..end], rp, out);
-        };
-        if parallel {
-            self.block_sums
-                .par_chunks_mut(n)
-                .enumerate()
-                .for_each(sum_block);
-        } else {
-            self.block_sums
-                .chunks_mut(n)
-                .enumerate()
-                .for_each(sum_block);
-        }
-        for (j, u) in update[..n].iter_mut().enumerate() {
-            let mut acc = [0.0f64; 4];
-            for block in self.block_sums.chunks(n) {
-                for c in 0..4 {
-                    acc[c] += block[j][c];
-                }
-            }
-            *u = acc.map(|v| v as f32);
-        }
-        Ok(stats)
+        let n = batch.rollout.horizon as usize;
+        let mut stats = [WeightStats::default()];
+        self.run_vehicles(core::slice::from_ref(batch), &mut update[..n], &mut stats);
+        Ok(stats[0])
+    }
+
+    /// The whole fleet as one job per stage over (vehicle × block); see the module docs.
+    fn run_fleet(
+        &mut self,
+        batches: &[RolloutBatch<'_>],
+        updates: &mut [ControlF32],
+        stats: &mut [WeightStats],
+    ) -> Result<(), BackendError> {
+        check_fleet(batches, updates.len(), stats.len())?;
+        self.run_vehicles(batches, updates, stats);
+        Ok(())
     }
 
     fn last_costs(&mut self, out: &mut [f32]) -> Result<(), BackendError> {
-        super::check_costs_len(self.costs.len(), out.len())?;
-        out.copy_from_slice(&self.costs);
+        super::check_costs_len(self.last_samples, out.len())?;
+        if let Some(v) = self.vehicles.get(self.last) {
+            out.copy_from_slice(&v.costs[..self.last_samples]);
+        }
         Ok(())
     }
 }
