@@ -1,7 +1,7 @@
 //! `quadmppi._quadmppi`, the native module behind the `quadmppi` Python package: the
-//! controller (`Controller`), many at once (`Fleet`), the harness's flights and benchmarks (`fly`, `bench`), the
-//! adapters and the presets. The package's `__init__.py` re-exports it; `_quadmppi.pyi`
-//! types it.
+//! controller (`Controller`), many of them at once (`Fleet`), the harness's flights and
+//! benchmarks (`fly`, `bench`), the adapters and the presets. The package's `__init__.py`
+//! re-exports it; `_quadmppi.pyi` types it.
 //!
 //! Every long call (a step, a flight, a benchmark, building a GPU backend) releases the
 //! GIL. Bad input is refused with a `ValueError` or `TypeError` before anything runs,
