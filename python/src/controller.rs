@@ -28,7 +28,12 @@ pub fn make_backend(
     let backend = match choice {
         BackendChoice::Gpu => quadmppi::backend::gpu::GpuBackend::new_best(Default::default())
             .and_then(|b| {
-                b.check_capacity(samples, horizon)?;
+                b.check_capacity(quadmppi::backend::gpu::FleetShape {
+                    vehicles: 1,
+                    samples,
+                    horizon,
+                    obstacles: 0,
+                })?;
                 Ok(Box::new(b) as Box<dyn RolloutBackend>)
             }),
         other => quadmppi::backend::select_backend(other, |w| warnings.push(w.to_string())),
