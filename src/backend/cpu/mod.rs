@@ -630,7 +630,8 @@ impl CpuBackend {
         updates: &mut [ControlF32],
         stats: &mut [WeightStats],
     ) {
-        if self.threads > 1 && rayon::current_thread_index().is_none() {
+        let work = batches.len() * batches[0].rollout.samples as usize;
+        if self.threads > 1 && work > BLOCK && rayon::current_thread_index().is_none() {
             rayon::scope(|_| self.run_vehicles_here(batches, updates, stats));
         } else {
             self.run_vehicles_here(batches, updates, stats);

@@ -3,7 +3,7 @@
 //! the precise circle (λ = auto). Prints each path's median sample-steps/s and the ratio to
 //! `lanes-regen`, the lanes before the noise buffer.
 //!
-//! `cargo bench --bench cpu_paths [-- SAMPLES ROUNDS]` (defaults 4096, 60).
+//! `cargo bench --bench cpu_speed [-- SAMPLES ROUNDS]` (defaults 4096, 60).
 
 use quadmppi::backend::cpu::{CpuBackend, CpuPath};
 use quadmppi::backend::{RolloutBackend, RolloutBatch};
