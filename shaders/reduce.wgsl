@@ -66,7 +66,7 @@ fn range_main(inv: Invocation, @builtin(workgroup_id) wg: vec3<u32>) {
         hi = max(hi, partials[o + 1u]);
         count += u32(partials[o + 2u]);
     }
-    let range = block_range(inv, lo, hi, count);
+    let range = workgroup_range(inv, lo, hi, count);
     if (inv.lid == 0u) {
         write_range(v * result_stride(), range);
     }
@@ -285,11 +285,12 @@ fn cost_weight(s: f32, m: f32, inv_t: f32) -> f32 {
 }
 
 // The noise pass (its pipeline's WORKGROUP_SIZE is NOISE_WORKGROUP_SIZE): noise_groups()
-// workgroups per vehicle v, NOISE_SAMPLES samples per invocation (k, k + WORKGROUP_SIZE, …): their weights e = exp(−(S_k − m_b) / T) at the
-// vehicle's temperature, relative to m_b = the block's own smallest finite cost (plain
-// weighting with a fixed λ) or the vehicle's S_min (result[0], after range_main), and per
-// workgroup g the record g: m_b, Σe, Σe², Σ e·δu (the noise regenerated from its
-// counters). Its [1, 4) stay the rollout block g's.
+// workgroups per vehicle v, NOISE_SAMPLES samples per invocation (k, k + WORKGROUP_SIZE,
+// …): their weights e = exp(−(S_k − m_b) / T) at the vehicle's temperature, relative to
+// m_b = the block's own smallest finite cost (plain weighting with a fixed λ) or the
+// vehicle's S_min (result[0], after range_main), and per workgroup g the record g: m_b,
+// Σe, Σe², Σ e·δu (the noise regenerated from its counters). Its [1, 4) stay the rollout
+// block g's.
 @compute @workgroup_size(WORKGROUP_SIZE)
 fn noise_main(inv: Invocation, @builtin(workgroup_id) wg: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
     let g = wg.x + wg.y * nwg.x;
@@ -304,7 +305,7 @@ fn noise_main(inv: Invocation, @builtin(workgroup_id) wg: vec3<u32>, @builtin(nu
     var inv_t = 0.0;
     if (block_relative_weights()) {
         let lo = min(min(finite_or_inf(s.x), finite_or_inf(s.y)), min(finite_or_inf(s.z), finite_or_inf(s.w)));
-        m = block_range(inv, lo, f32_neg_infinity(), 0u).lo;
+        m = workgroup_range(inv, lo, f32_neg_infinity(), 0u).lo;
         inv_t = 1.0 / batch.reduce.lambda;
     } else {
         let r = v * result_stride();
@@ -324,9 +325,9 @@ fn finite_or_inf(s: f32) -> f32 {
     return select(f32_infinity(), s, is_finite_f32(s));
 }
 
-// Last pass. One workgroup per vehicle: its G block records' ranges, and the
-// noise_groups() weighted ones each rescaled by
-// f_b = exp(−(m_b − m) / T) to the vehicle's smallest cost m (f_b = 1 when m_b = m) →
+// Last pass (Rust: `combine_blocks`). One workgroup per vehicle: its G block records'
+// ranges, and the noise_groups() weighted ones each rescaled by f_b = exp(−(m_b − m) / T)
+// to the vehicle's smallest cost m (f_b = 1 when m_b = m) →
 // result[0, 4) the range as range_main describes it, [4] Σw = Σ f_b Σe_b,
 // [5] Σw² = Σ f_b² Σe²_b, [8 + o] = Σ_b f_b (Σ e·δu)_b[o] / Σw for each output
 // o = 4j + channel < 4N (0 when Σw is 0, i.e. no cost was finite). A block without weight
@@ -345,7 +346,7 @@ fn combine_main(inv: Invocation, @builtin(workgroup_id) wg: vec3<u32>) {
         hi = max(hi, partials[o + 1u]);
         count += u32(partials[o + 2u]);
     }
-    let range = block_range(inv, lo, hi, count);
+    let range = workgroup_range(inv, lo, hi, count);
     let inv_t = 1.0 / weight_temperature(range.lo, range.hi, r);
     let weighted = noise_groups();
     var sums = vec2<f32>(0.0);
@@ -357,7 +358,7 @@ fn combine_main(inv: Invocation, @builtin(workgroup_id) wg: vec3<u32>) {
             sums += vec2<f32>(f * sum_e, f * f * partials[o + 5u]);
         }
     }
-    let total = block_sums(inv, sums);
+    let total = workgroup_sum(inv, sums);
     if (inv.lid == 0u) {
         write_range(r, range);
         result[r + 4u] = total.x;

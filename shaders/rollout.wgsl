@@ -85,7 +85,7 @@ fn rollout_main(inv: Invocation, @builtin(workgroup_id) wg: vec3<u32>, @builtin(
     let k = g * WORKGROUP_SIZE + inv.lid;
     let s = sample_cost(v, k);
     let c = cost_range(k, s);
-    let r = block_range(inv, c.lo, c.hi, c.count);
+    let r = workgroup_range(inv, c.lo, c.hi, c.count);
     if (inv.lid == 0u) {
         write_block_range(block_record(v, g), r);
     }

@@ -2,9 +2,10 @@
 // (which reduces its workgroup's cost range while the costs are in registers) and
 // `shaders/reduce.wgsl` (the weighted noise pass and the combine).
 //
-// The device half of `src/kernels/reduce.rs`'s block twins (`BlockSums`,
-// `plain_block_sums`, `combine_blocks`). Uses the workgroup primitives `block_range`,
-// `block_sums`, `chunk_store` and `chunk_flush` of whichever of
+// The device half of `src/kernels/reduce.rs`'s block twins: `BlockRecord` (a record),
+// `reduce_block` (rollout_main's range and noise_main's `block_weighted_noise`) and
+// `combine_blocks` (combine_main). Uses the workgroup primitives `workgroup_range`,
+// `workgroup_sum`, `chunk_store` and `chunk_flush` of whichever of
 // shaders/shared/workgroup_plain.wgsl and shaders/shared/workgroup_subgroups.wgsl the
 // host put into the module.
 //
@@ -72,7 +73,7 @@ fn noise_term(rp: RolloutParams, sample: u32, step: u32, e: f32, du: ptr<functio
 // [8, 8 + 4N) of the record; every invocation of the workgroup calls it.
 fn block_weighted_noise(inv: Invocation, rp: RolloutParams, samples: vec4<u32>, e: vec4<f32>, o: u32) {
     let e2 = e * e;
-    let sums = block_sums(inv, vec2<f32>((e.x + e.y) + (e.z + e.w), (e2.x + e2.y) + (e2.z + e2.w)));
+    let sums = workgroup_sum(inv, vec2<f32>((e.x + e.y) + (e.z + e.w), (e2.x + e2.y) + (e2.z + e2.w)));
     if (inv.lid == 0u) {
         partials[o + 4u] = sums.x;
         partials[o + 5u] = sums.y;

@@ -1,8 +1,8 @@
 // Workgroup-wide reductions in shared memory alone: the path for adapters without subgroup
 // operations (and the one `GpuOptions::subgroups = false` forces).
 //
-// One of the two interchangeable files that define `Invocation`, `block_range`,
-// `block_sums`, `chunk_store` and `chunk_flush` (the other is
+// One of the two interchangeable files that define `Invocation`, `workgroup_range`,
+// `workgroup_sum`, `chunk_store` and `chunk_flush` (the other is
 // shaders/shared/workgroup_subgroups.wgsl); the host puts exactly one of them into each
 // module. Every function here except `chunk_store` holds barriers: every invocation of the
 // workgroup calls it, in uniform control flow.
@@ -37,7 +37,7 @@ var<workgroup> wg_sum: array<vec2<f32>, MAX_WG>;
 var<workgroup> wg_seg_sum: array<vec2<f32>, MAX_SEGMENTS>;
 
 // The smallest `lo`, largest `hi` and total `count` over the workgroup, to every invocation.
-fn block_range(inv: Invocation, lo: f32, hi: f32, count: u32) -> BlockRange {
+fn workgroup_range(inv: Invocation, lo: f32, hi: f32, count: u32) -> BlockRange {
     let lid = inv.lid;
     wg_lo[lid] = lo;
     wg_hi[lid] = hi;
@@ -70,7 +70,7 @@ fn block_range(inv: Invocation, lo: f32, hi: f32, count: u32) -> BlockRange {
 }
 
 // The sum of `x` over the workgroup, to every invocation.
-fn block_sums(inv: Invocation, x: vec2<f32>) -> vec2<f32> {
+fn workgroup_sum(inv: Invocation, x: vec2<f32>) -> vec2<f32> {
     let lid = inv.lid;
     wg_sum[lid] = x;
     workgroupBarrier();

@@ -1,8 +1,8 @@
 // Workgroup-wide reductions with subgroup operations (wgpu::Features::SUBGROUP): each
 // subgroup reduces in registers, and shared memory carries one value per subgroup.
 //
-// One of the two interchangeable files that define `Invocation`, `block_range`,
-// `block_sums`, `chunk_store` and `chunk_flush` (the other, for adapters without
+// One of the two interchangeable files that define `Invocation`, `workgroup_range`,
+// `workgroup_sum`, `chunk_store` and `chunk_flush` (the other, for adapters without
 // subgroups, is shaders/shared/workgroup_plain.wgsl); the host puts exactly one of them
 // into each module. Every function here holds barriers or subgroup operations: every
 // invocation of the workgroup calls it, in uniform control flow.
@@ -24,7 +24,7 @@ var<workgroup> sg_count: array<u32, MAX_SUBGROUPS>;
 var<workgroup> sg_sum: array<vec2<f32>, MAX_SUBGROUPS>;
 
 // The smallest `lo`, largest `hi` and total `count` over the workgroup, to every invocation.
-fn block_range(inv: Invocation, lo: f32, hi: f32, count: u32) -> BlockRange {
+fn workgroup_range(inv: Invocation, lo: f32, hi: f32, count: u32) -> BlockRange {
     let a = subgroupMin(lo);
     let b = subgroupMax(hi);
     let c = subgroupAdd(count);
@@ -46,7 +46,7 @@ fn block_range(inv: Invocation, lo: f32, hi: f32, count: u32) -> BlockRange {
 }
 
 // The sum of `x` over the workgroup, to every invocation.
-fn block_sums(inv: Invocation, x: vec2<f32>) -> vec2<f32> {
+fn workgroup_sum(inv: Invocation, x: vec2<f32>) -> vec2<f32> {
     let a = subgroupAdd(x);
     if (inv.lane == 0u) {
         sg_sum[inv.subgroup] = a;

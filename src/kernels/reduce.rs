@@ -299,7 +299,7 @@ pub fn weighted_noise_sum(weights: &[f32], rp: &RolloutParams, update: &mut [Con
 /// reference cost `m_b`, so blocks reduced before the batch's minimum is known combine
 /// exactly (in real arithmetic) by [`combine_blocks`].
 #[derive(Clone, Debug, PartialEq)]
-pub struct BlockSums {
+pub struct BlockRecord {
     /// `m_b`: the block's smallest finite cost (the device's plain weighting with a fixed
     /// λ) or the batch's (the weightings that need the range first); +∞ when none is
     /// finite.
@@ -318,17 +318,17 @@ pub struct BlockSums {
 /// relative to `reference_cost` or, when that is `None`, to the block's own smallest
 /// finite cost (the device's plain weighting with a fixed λ, whose noise pass need not wait
 /// for the batch's minimum). The noise is regenerated from its counters.
-pub fn block_sums(
+pub fn reduce_block(
     costs: &[f32],
     first: u32,
     reference_cost: Option<f32>,
     temperature: f64,
     rp: &RolloutParams,
-) -> BlockSums {
+) -> BlockRecord {
     let (min, max, nonfinite) = cost_range(costs);
     let m = reference_cost.unwrap_or(min);
     let horizon = rp.horizon as usize;
-    let mut block = BlockSums {
+    let mut block = BlockRecord {
         reference_cost: m,
         max_cost: max,
         nonfinite,
@@ -359,7 +359,7 @@ pub fn block_sums(
 /// already relative to it). A block without weight adds nothing. The twin of `combine_main`
 /// in `shaders/reduce.wgsl`.
 pub fn combine_blocks(
-    blocks: &[BlockSums],
+    blocks: &[BlockRecord],
     temperature: f64,
     update: &mut [ControlF32],
 ) -> WeightStats {
@@ -583,10 +583,10 @@ mod tests {
         weighted_noise_sum(&w, &rp, &mut expected);
         let t = two_pass.temperature as f64;
         let (min, _, _) = cost_range(costs);
-        let blocks: Vec<BlockSums> = costs
+        let blocks: Vec<BlockRecord> = costs
             .chunks(256)
             .enumerate()
-            .map(|(b, c)| block_sums(c, 256 * b as u32, (!own).then_some(min), t, &rp))
+            .map(|(b, c)| reduce_block(c, 256 * b as u32, (!own).then_some(min), t, &rp))
             .collect();
         let mut update = [[0.0f32; 4]; 7];
         let stats = combine_blocks(&blocks, t, &mut update);
@@ -642,10 +642,10 @@ mod tests {
             pad1: 0.0,
             pad2: 0.0,
         };
-        let blocks: Vec<BlockSums> = costs
+        let blocks: Vec<BlockRecord> = costs
             .chunks(256)
             .enumerate()
-            .map(|(b, c)| block_sums(c, 256 * b as u32, None, 1.0, &rp))
+            .map(|(b, c)| reduce_block(c, 256 * b as u32, None, 1.0, &rp))
             .collect();
         let mut update = [[1.0f32; 4]; 3];
         let stats = combine_blocks(&blocks, 1.0, &mut update);
