@@ -66,17 +66,7 @@ const MAX_VEHICLES: u32 = 4096;
 const PICTURE_STRIDE: usize = 2;
 
 pub(crate) fn run_fleet(args: FleetArgs) -> Result<(), CliError> {
-    let mut base = match &args.config {
-        Some(file) => {
-            let mut s =
-                quadmppi::harness::scenario_file::load(file).map_err(|e| usage(e.to_string()))?;
-            if let Some(t) = args.trajectory {
-                s.reference.shape = t.shape();
-            }
-            s
-        }
-        None => args.trajectory.unwrap_or(Preset::Circle).scenario(),
-    };
+    let mut base = super::fly::base_scenario(args.config.as_deref(), args.trajectory)?;
     if let Some(d) = args.duration {
         base.duration_s = d;
     }

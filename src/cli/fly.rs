@@ -261,18 +261,27 @@ impl FlyArgs {
     }
 }
 
-pub(crate) fn run_fly(args: FlyArgs) -> Result<(), CliError> {
-    let mut scenario = match &args.config {
+/// The scenario a run starts from: the `--config` file (its shape replaced by
+/// `--trajectory`'s, when given), else the `--trajectory` preset, else the circle.
+pub(crate) fn base_scenario(
+    config: Option<&Path>,
+    trajectory: Option<Preset>,
+) -> Result<Scenario, CliError> {
+    Ok(match config {
         Some(file) => {
             let mut s =
                 quadmppi::harness::scenario_file::load(file).map_err(|e| usage(e.to_string()))?;
-            if let Some(t) = args.trajectory {
+            if let Some(t) = trajectory {
                 s.reference.shape = t.shape();
             }
             s
         }
-        None => args.trajectory.unwrap_or(Preset::Circle).scenario(),
-    };
+        None => trajectory.unwrap_or(Preset::Circle).scenario(),
+    })
+}
+
+pub(crate) fn run_fly(args: FlyArgs) -> Result<(), CliError> {
+    let mut scenario = base_scenario(args.config.as_deref(), args.trajectory)?;
     if let Some(file) = &args.obstacles {
         scenario.obstacles = quadmppi::harness::scenario_file::load_obstacles(file)
             .map_err(|e| usage(format!("--obstacles: {e}")))?;

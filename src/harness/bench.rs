@@ -127,6 +127,45 @@ impl RssLedger {
     }
 }
 
+/// What one bench row timed: the path's name, K, N, B and whether the fleet was batched.
+struct RowShape<'a> {
+    path: &'a str,
+    samples: usize,
+    horizon: usize,
+    vehicles: usize,
+    batched: bool,
+}
+
+/// The row of `iters` timed steps (wall `times` and device `kernel` times, ms).
+fn bench_row(
+    info: &crate::backend::BackendInfo,
+    shape: RowShape<'_>,
+    mut times: Vec<f64>,
+    mut kernel: Vec<f64>,
+    pass_ms_median: Option<std::collections::BTreeMap<String, f64>>,
+) -> BenchRow {
+    let median = quantile(&mut times, 0.5);
+    BenchRow {
+        backend: info.kind.name().to_string(),
+        path: shape.path.to_string(),
+        adapter: info.adapter.clone(),
+        device_type: info.device_type.clone(),
+        samples: shape.samples,
+        horizon: shape.horizon,
+        vehicles: shape.vehicles,
+        batched: shape.batched,
+        iters: times.len() as u32,
+        ms_per_iter_median: median,
+        ms_per_iter_p90: quantile(&mut times, 0.9),
+        sample_steps_per_s: (shape.vehicles * shape.samples * shape.horizon) as f64
+            / (median * 1e-3),
+        kernel_ms_median: (!kernel.is_empty()).then(|| quantile(&mut kernel, 0.5)),
+        pass_ms_median,
+        // Only the caller knows what else the process holds; see `RssLedger`.
+        peak_rss_mib: None,
+    }
+}
+
 /// Times `iters` controller steps (after two warm-up steps) of the circle scenario with
 /// K = `samples`, N = `horizon` on `backend`, each from the reference state; hands the
 /// backend back so the next K reuses its device.
@@ -161,25 +200,15 @@ pub fn time_controller_steps(
     }
     let info = controller.backend_info().clone();
     let (backend, passes) = passes.finish(controller.into_backend());
-    let median = quantile(&mut times, 0.5);
-    let row = BenchRow {
-        backend: info.kind.name().to_string(),
-        path: path.to_string(),
-        adapter: info.adapter,
-        device_type: info.device_type,
+    let shape = RowShape {
+        path,
         samples,
         horizon,
         vehicles: 1,
         batched: true,
-        iters,
-        ms_per_iter_median: median,
-        ms_per_iter_p90: quantile(&mut times, 0.9),
-        sample_steps_per_s: (samples * horizon) as f64 / (median * 1e-3),
-        kernel_ms_median: (!kernel.is_empty()).then(|| quantile(&mut kernel, 0.5)),
-        pass_ms_median: crate::harness::pass_log::median_pass_ms(passes.get(2..).unwrap_or(&[])),
-        // Only the caller knows what else the process holds; see `RssLedger`.
-        peak_rss_mib: None,
     };
+    let pass_ms = crate::harness::pass_log::median_pass_ms(passes.get(2..).unwrap_or(&[]));
+    let row = bench_row(&info, shape, times, kernel, pass_ms);
     Ok((row, backend))
 }
 
@@ -233,29 +262,20 @@ pub fn time_fleet_steps(
         }
     }
     let info = fleet.backend_info().clone();
-    let median = quantile(&mut times, 0.5);
-    let row = BenchRow {
-        backend: info.kind.name().to_string(),
-        path: path.to_string(),
-        adapter: info.adapter,
-        device_type: info.device_type,
+    let shape = RowShape {
+        path,
         samples,
         horizon,
         vehicles,
         batched,
-        iters,
-        ms_per_iter_median: median,
-        ms_per_iter_p90: quantile(&mut times, 0.9),
-        sample_steps_per_s: (vehicles * samples * horizon) as f64 / (median * 1e-3),
-        // With one batch per vehicle the timestamps cover only the last vehicle's pass.
-        kernel_ms_median: (batched && !kernel.is_empty()).then(|| quantile(&mut kernel, 0.5)),
-        pass_ms_median: if batched {
-            crate::harness::pass_log::median_pass_ms(&passes)
-        } else {
-            None
-        },
-        peak_rss_mib: None,
     };
+    // With one batch per vehicle the device times cover only the last vehicle's passes.
+    if !batched {
+        kernel.clear();
+        passes.clear();
+    }
+    let pass_ms = crate::harness::pass_log::median_pass_ms(&passes);
+    let row = bench_row(&info, shape, times, kernel, pass_ms);
     Ok((row, fleet.into_backend()))
 }
 
