@@ -22,8 +22,8 @@
 //   2. range_main                         1 group     block records → result[0, 4)
 //   3. noise_main                         H' groups   costs, result → noise block records
 //   4. combine_main                       1 group     block records → result
-// (H' = noise_groups() ≤ G: its workgroups are of NOISE_WORKGROUP_SIZE invocations with
-// NOISE_SAMPLES samples each.)
+// (H' = batch.reduce.noise_groups ≤ G: its workgroups are of NOISE_WORKGROUP_SIZE
+// invocations with NOISE_SAMPLES samples each.)
 // lambda = "auto": as normalised, with the temperature search between 2. and 3.
 // (T0 = G · (8 + 4N), H = ceil(K / TEMPERATURE_CHUNK) within the vehicle's partials):
 //   2a. temperature_partial_main  H groups  costs, result → partials[T0, T0 + 2CH)
@@ -124,11 +124,16 @@ fn temperature_partial(lid: u32, g: u32, v: u32, range: vec2<f32>) {
     let lanes = max(WORKGROUP_SIZE / TEMPERATURE_CANDIDATES, 1u);
     let lane = lid / TEMPERATURE_CANDIDATES;
     let first = g * TEMPERATURE_CHUNK;
-    let end = min(first + TEMPERATURE_CHUNK, batch.rollout.samples);
     for (var c = lid % TEMPERATURE_CANDIDATES; c < TEMPERATURE_CANDIDATES; c += WORKGROUP_SIZE) {
         let inv = candidate_inverse_temperature(spread, range, c);
         var acc = vec2<f32>(0.0);
-        for (var k = first + lane; k < end; k += lanes) {
+        // Over the whole chunk (a trip count fixed at pipeline creation; see ReduceParams),
+        // samples past K skipped.
+        for (var i = lane; i < TEMPERATURE_CHUNK; i += lanes) {
+            let k = first + i;
+            if (k >= batch.rollout.samples) {
+                break;
+            }
             let s = costs[costs_base + k];
             if (is_finite_f32(s)) {
                 let e = exp(-(s - min_cost) * inv);
@@ -152,11 +157,10 @@ fn temperature_partial(lid: u32, g: u32, v: u32, range: vec2<f32>) {
 // Each candidate's sums over vehicle v's chunks into wg_pair[c]; every invocation must
 // call it.
 fn temperature_total(lid: u32, v: u32) {
-    let chunks = (batch.rollout.samples + TEMPERATURE_CHUNK - 1u) / TEMPERATURE_CHUNK;
     let base = partial_temperature_offset(v);
     for (var c = lid; c < TEMPERATURE_CANDIDATES; c += WORKGROUP_SIZE) {
         var acc = vec2<f32>(0.0);
-        for (var g = 0u; g < chunks; g++) {
+        for (var g = 0u; g < batch.reduce.temperature_chunks; g++) {
             let o = base + 2u * (g * TEMPERATURE_CANDIDATES + c);
             acc += vec2<f32>(partials[o], partials[o + 1u]);
         }
@@ -254,14 +258,6 @@ fn temperature_final_main(@builtin(local_invocation_index) lid: u32, @builtin(wo
     }
 }
 
-// Workgroups per vehicle of noise_main: NOISE_SAMPLES · NOISE_WORKGROUP_SIZE samples each
-// (at most the G of the rollouts, whose workgroups hold WORKGROUP_SIZE ≤ 4 ·
-// NOISE_WORKGROUP_SIZE samples).
-fn noise_groups() -> u32 {
-    let per = NOISE_SAMPLES * NOISE_WORKGROUP_SIZE;
-    return (batch.rollout.samples + per - 1u) / per;
-}
-
 // True for the plain weighting with a fixed λ, whose noise pass weights each block
 // relative to its own smallest cost.
 fn block_relative_weights() -> bool {
@@ -284,7 +280,7 @@ fn cost_weight(s: f32, m: f32, inv_t: f32) -> f32 {
     return exp(-(s - m) * inv_t);
 }
 
-// The noise pass (its pipeline's WORKGROUP_SIZE is NOISE_WORKGROUP_SIZE): noise_groups()
+// The noise pass (its pipeline's WORKGROUP_SIZE is NOISE_WORKGROUP_SIZE): batch.reduce.noise_groups
 // workgroups per vehicle v, NOISE_SAMPLES samples per invocation (k, k + WORKGROUP_SIZE,
 // …): their weights e = exp(−(S_k − m_b) / T) at the vehicle's temperature, relative to
 // m_b = the block's own smallest finite cost (plain weighting with a fixed λ) or the
@@ -294,7 +290,7 @@ fn cost_weight(s: f32, m: f32, inv_t: f32) -> f32 {
 @compute @workgroup_size(WORKGROUP_SIZE)
 fn noise_main(inv: Invocation, @builtin(workgroup_id) wg: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
     let g = wg.x + wg.y * nwg.x;
-    if (g >= noise_groups()) {
+    if (g >= batch.reduce.noise_groups) {
         return;
     }
     let v = wg.z;
@@ -326,8 +322,8 @@ fn finite_or_inf(s: f32) -> f32 {
 }
 
 // Last pass (Rust: `combine_blocks`). One workgroup per vehicle: its G block records'
-// ranges, and the noise_groups() weighted ones each rescaled by f_b = exp(−(m_b − m) / T)
-// to the vehicle's smallest cost m (f_b = 1 when m_b = m) →
+// ranges, and the batch.reduce.noise_groups weighted ones each rescaled by
+// f_b = exp(−(m_b − m) / T) to the vehicle's smallest cost m (f_b = 1 when m_b = m) →
 // result[0, 4) the range as range_main describes it, [4] Σw = Σ f_b Σe_b,
 // [5] Σw² = Σ f_b² Σe²_b, [8 + o] = Σ_b f_b (Σ e·δu)_b[o] / Σw for each output
 // o = 4j + channel < 4N (0 when Σw is 0, i.e. no cost was finite). A block without weight
@@ -348,9 +344,8 @@ fn combine_main(inv: Invocation, @builtin(workgroup_id) wg: vec3<u32>) {
     }
     let range = workgroup_range(inv, lo, hi, count);
     let inv_t = 1.0 / weight_temperature(range.lo, range.hi, r);
-    let weighted = noise_groups();
     var sums = vec2<f32>(0.0);
-    for (var g = inv.lid; g < weighted; g += WORKGROUP_SIZE) {
+    for (var g = inv.lid; g < batch.reduce.noise_groups; g += WORKGROUP_SIZE) {
         let o = block_record(v, g);
         let sum_e = partials[o + 4u];
         if (sum_e > 0.0) {
@@ -367,7 +362,7 @@ fn combine_main(inv: Invocation, @builtin(workgroup_id) wg: vec3<u32>) {
     let outputs = 4u * batch.rollout.horizon;
     for (var i = inv.lid; i < outputs; i += WORKGROUP_SIZE) {
         var acc = 0.0;
-        for (var g = 0u; g < weighted; g++) {
+        for (var g = 0u; g < batch.reduce.noise_groups; g++) {
             let o = block_record(v, g);
             let sum_e = partials[o + 4u];
             if (sum_e > 0.0) {

@@ -169,7 +169,16 @@ fn check_shared_layouts(module: &naga::Module) {
         module,
         "ReduceParams",
         ReduceParams,
-        [weighting, lambda, groups, ess_target]
+        [
+            weighting,
+            lambda,
+            groups,
+            ess_target,
+            noise_groups,
+            temperature_chunks,
+            pad0,
+            pad1
+        ]
     );
     assert_same_layout!(
         module,
@@ -196,8 +205,8 @@ fn check_shared_layouts(module: &naga::Module) {
         offset_of_member(module, "RolloutParams", "previous_control"),
         48
     );
-    assert_eq!(struct_layout(module, "ReduceParams").0, 16);
-    assert_eq!(struct_layout(module, "BatchParams").0, 320);
+    assert_eq!(struct_layout(module, "ReduceParams").0, 32);
+    assert_eq!(struct_layout(module, "BatchParams").0, 336);
     assert_eq!(offset_of_member(module, "BatchParams", "dynamics"), 80);
     assert_eq!(offset_of_member(module, "BatchParams", "cost"), 128);
     assert_eq!(offset_of_member(module, "BatchParams", "reduce"), 304);

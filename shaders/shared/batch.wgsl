@@ -7,7 +7,7 @@
 // each: workgroup_id.z is the vehicle v, and (x, y) span its G = batch.reduce.groups
 // workgroups of samples (2-D when G > 65535). Per-vehicle regions lie one after another:
 //
-//   binding 0  uniform             BatchParams (320 bytes): what the vehicles share
+//   binding 0  uniform             BatchParams (336 bytes): what the vehicles share
 //   binding 1  storage, read       inputs, input_stride() floats per vehicle:
 //                                  [0, 13) start state, [13, 16) unused,
 //                                  [16, 16 + 4N) nominal controls (4 per step),
@@ -58,7 +58,7 @@ struct RolloutParams {
     pad2: f32,
 }
 
-// Weighting parameters (16 bytes).
+// Weighting parameters and the reduction's workgroup counts (32 bytes).
 struct ReduceParams {
     // 0: normalised temperature λ·(S_max − S_min) + ε; 1: plain temperature λ.
     weighting: u32,
@@ -70,9 +70,19 @@ struct ReduceParams {
     // With lambda = "auto", the effective sample size (samples) the temperature search
     // aims for; 0 for a fixed λ.
     ess_target: f32,
+    // Workgroups per vehicle of the weighted noise pass, ceil(K / (NOISE_SAMPLES ·
+    // NOISE_WORKGROUP_SIZE)) ≤ groups. Loop bounds come from here, not computed in the
+    // shader: on lavapipe a loop whose trip count is computed from K ran up to 50× slower.
+    noise_groups: u32,
+    // Chunks of TEMPERATURE_CHUNK samples per vehicle of the temperature search,
+    // ceil(K / TEMPERATURE_CHUNK).
+    temperature_chunks: u32,
+    // Padding to a 16-byte multiple.
+    pad0: u32,
+    pad1: u32,
 }
 
-// Everything one batch reads (320 bytes).
+// Everything one batch reads (336 bytes).
 struct BatchParams {
     rollout: RolloutParams,
     dynamics: DynamicsParams,
@@ -116,8 +126,7 @@ fn result_stride() -> u32 {
 
 // Floats per vehicle in `partials`: the block records, then the temperature sums.
 fn partials_stride() -> u32 {
-    let chunks = (batch.rollout.samples + TEMPERATURE_CHUNK - 1u) / TEMPERATURE_CHUNK;
-    return batch.reduce.groups * result_stride() + 2u * TEMPERATURE_CANDIDATES * chunks;
+    return batch.reduce.groups * result_stride() + 2u * TEMPERATURE_CANDIDATES * batch.reduce.temperature_chunks;
 }
 
 // Samples per workgroup of the temperature search's partial passes (Rust:

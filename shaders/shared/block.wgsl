@@ -12,7 +12,7 @@
 // A block record (result_stride() = 8 + 4N floats, block g of vehicle v at
 // block_record(v, g)). The rollout pass writes [0, 4) of record g for its workgroup g (G
 // per vehicle); the noise pass, whose workgroups hold NOISE_SAMPLES · NOISE_WORKGROUP_SIZE
-// samples, writes [0] and [4, 8 + 4N) of the first noise_groups() ≤ G records:
+// samples, writes [0] and [4, 8 + 4N) of the first batch.reduce.noise_groups ≤ G records:
 //   [0] m_b      the block's smallest finite cost (+∞ when none is finite); after the
 //                noise pass the weights' reference cost: its block's own smallest cost
 //                (plain weighting with a fixed λ) or the vehicle's (the others)

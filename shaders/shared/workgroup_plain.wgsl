@@ -48,7 +48,8 @@ fn workgroup_range(inv: Invocation, lo: f32, hi: f32, count: u32) -> BlockRange 
         var a = f32_infinity();
         var b = f32_neg_infinity();
         var c = 0u;
-        for (var i = lid * len; i < lid * len + len; i++) {
+        for (var j = 0u; j < len; j++) {
+            let i = lid * len + j;
             a = min(a, wg_lo[i]);
             b = max(b, wg_hi[i]);
             c += wg_count[i];
@@ -77,8 +78,8 @@ fn workgroup_sum(inv: Invocation, x: vec2<f32>) -> vec2<f32> {
     let len = segment_len();
     if (lid < segments()) {
         var a = vec2<f32>(0.0);
-        for (var i = lid * len; i < lid * len + len; i++) {
-            a += wg_sum[i];
+        for (var j = 0u; j < len; j++) {
+            a += wg_sum[lid * len + j];
         }
         wg_seg_sum[lid] = a;
     }
@@ -116,16 +117,16 @@ fn chunk_flush(inv: Invocation, slots: u32, out: u32) {
         let slot = lid / n;
         let first = slot * WORKGROUP_SIZE + (lid % n) * len;
         var a = vec4<f32>(0.0);
-        for (var i = first; i < first + len; i++) {
-            a += wg_chunk[i];
+        for (var j = 0u; j < len; j++) {
+            a += wg_chunk[first + j];
         }
         wg_chunk_seg[lid] = a;
     }
     workgroupBarrier();
     if (lid < slots) {
         var a = vec4<f32>(0.0);
-        for (var s = lid * n; s < lid * n + n; s++) {
-            a += wg_chunk_seg[s];
+        for (var s = 0u; s < n; s++) {
+            a += wg_chunk_seg[lid * n + s];
         }
         let o = out + 4u * lid;
         partials[o] = a[0];

@@ -28,7 +28,19 @@ pub struct ReduceParams {
     /// With `lambda = "auto"`, the effective sample size (samples) the temperature search
     /// aims for; 0 for a fixed λ.
     pub ess_target: f32,
+    /// Workgroups per vehicle of the weighted noise pass, `ceil(K / (NOISE_SAMPLES · its
+    /// workgroup size))` (≤ `groups`).
+    pub noise_groups: u32,
+    /// Chunks of [`TEMPERATURE_CHUNK`] samples per vehicle of the temperature search,
+    /// `ceil(K / TEMPERATURE_CHUNK)`.
+    pub temperature_chunks: u32,
+    /// Padding to a 16-byte multiple.
+    pub pad0: u32,
+    /// Padding.
+    pub pad1: u32,
 }
+
+const _: () = assert!(core::mem::size_of::<ReduceParams>() == 32);
 
 impl ReduceParams {
     /// The packed weighting mode.
@@ -56,7 +68,7 @@ pub struct BatchParams {
     pub reduce: ReduceParams,
 }
 
-const _: () = assert!(core::mem::size_of::<BatchParams>() == 320);
+const _: () = assert!(core::mem::size_of::<BatchParams>() == 336);
 const _: () = assert!(core::mem::offset_of!(BatchParams, dynamics) == 80);
 const _: () = assert!(core::mem::offset_of!(BatchParams, cost) == 128);
 const _: () = assert!(core::mem::offset_of!(BatchParams, reduce) == 304);

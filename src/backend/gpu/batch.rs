@@ -53,13 +53,10 @@ impl GpuBackend {
         let vehicles = batches.len();
         self.take_device_error()?;
         self.ensure_buffers(FleetShape::of(batches))?;
-        let groups = k.div_ceil(self.workgroup_size as usize) as u32;
+        let params = fleet_params(first, self.workgroup_size);
         let max_dim = self.limits.max_compute_workgroups_per_dimension;
-        let (gx, gy) = dispatch_grid(groups, max_dim);
-        let noise_groups =
-            k.div_ceil(NOISE_SAMPLES * noise_workgroup_size(self.workgroup_size) as usize) as u32;
-        let (nx, ny) = dispatch_grid(noise_groups, max_dim);
-        let params = batch_params(first, groups);
+        let (gx, gy) = dispatch_grid(params.reduce.groups, max_dim);
+        let (nx, ny) = dispatch_grid(params.reduce.noise_groups, max_dim);
         self.pack_inputs(batches);
         let b = self.buffers.as_ref().expect("ensured above");
         self.queue

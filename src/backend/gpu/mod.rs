@@ -637,7 +637,8 @@ fn bind_group_layout(device: &wgpu::Device) -> wgpu::BindGroupLayout {
 }
 
 /// The packed parameters of `batch` (a fleet's vehicle 0: what the vehicles share) for
-/// `groups` workgroups per vehicle.
+/// `groups` workgroups per vehicle (and as many of the noise pass; the backend sets its
+/// own count, see [`fleet_params`]).
 pub fn batch_params(batch: &RolloutBatch<'_>, groups: u32) -> BatchParams {
     BatchParams {
         rollout: batch.rollout,
@@ -648,6 +649,20 @@ pub fn batch_params(batch: &RolloutBatch<'_>, groups: u32) -> BatchParams {
             lambda: batch.lambda,
             groups,
             ess_target: batch.ess_target,
+            noise_groups: groups,
+            temperature_chunks: (batch.rollout.samples as usize).div_ceil(TEMPERATURE_CHUNK) as u32,
+            pad0: 0,
+            pad1: 0,
         },
     }
+}
+
+/// The packed parameters of `batch` (a fleet's vehicle 0) for a backend of
+/// `workgroup_size` invocations per workgroup: its workgroup counts per vehicle.
+pub fn fleet_params(batch: &RolloutBatch<'_>, workgroup_size: u32) -> BatchParams {
+    let k = batch.rollout.samples as usize;
+    let mut p = batch_params(batch, k.div_ceil(workgroup_size as usize) as u32);
+    p.reduce.noise_groups =
+        k.div_ceil(NOISE_SAMPLES * noise_workgroup_size(workgroup_size) as usize) as u32;
+    p
 }
