@@ -70,7 +70,7 @@ impl GpuBackend {
         let samples = (gx, gy, z);
         let noise = (nx, ny, z);
         let one = (1, 1, z);
-        let chunks = (k.div_ceil(TEMPERATURE_CHUNK) as u32, 1, z);
+        let chunks = (params.reduce.temperature_chunks, 1, z);
         let plan: &[Stage<'_>] = if first.ess_target > 0.0 {
             &[
                 ("rollout", &p.rollout, samples),
