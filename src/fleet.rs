@@ -1,6 +1,6 @@
 //! Many vehicles, one backend: B controllers stepped in lockstep, their rollouts run as
 //! one job per control step ([`RolloutBackend::run_fleet`]: one submission and one
-//! readback on the GPU, vehicle × block work on the CPU).
+//! readback on the GPU, one thread-pool job per vehicle on the CPU).
 //!
 //! The vehicles share the model, the cost and the sampling settings (K, N, σ, weighting,
 //! temperature); each has its own state, nominal sequence, PID, reference, obstacles and
@@ -48,6 +48,8 @@ pub struct Fleet {
     vehicles: Vec<VehicleControl>,
     active: Vec<bool>,
     batched: bool,
+    /// The active vehicles' indices of the step in progress (kept to reuse its memory).
+    stepping: Vec<usize>,
     /// `Σ_k w_k δu_k` of the active vehicles, N per vehicle, in vehicle order.
     updates: Vec<ControlF32>,
     stats: Vec<WeightStats>,
@@ -139,6 +141,7 @@ impl Fleet {
             backend,
             active: vec![true; b],
             batched: true,
+            stepping: Vec::with_capacity(b),
             updates: Vec::with_capacity(b * vehicles[0].horizon()),
             stats: Vec::with_capacity(b),
             vehicles,
@@ -279,8 +282,11 @@ impl Fleet {
                     .map_err(FleetError::of(v))?;
             }
         }
-        let active: Vec<usize> = (0..b).filter(|&v| self.active[v]).collect();
+        let mut active = std::mem::take(&mut self.stepping);
+        active.clear();
+        active.extend((0..b).filter(|&v| self.active[v]));
         if active.is_empty() {
+            self.stepping = active;
             return Ok(());
         }
         let n = self.vehicles[0].horizon();
@@ -301,7 +307,10 @@ impl Fleet {
             )
         };
         drop(batches);
-        ran.map_err(FleetError::fleet)?;
+        if let Err(e) = ran {
+            self.stepping = active;
+            return Err(FleetError::fleet(e));
+        }
         for (i, &v) in active.iter().enumerate() {
             out[v] = self.vehicles[v].finish(
                 &measured[v],
@@ -310,6 +319,7 @@ impl Fleet {
                 &self.updates[i * n..(i + 1) * n],
             );
         }
+        self.stepping = active;
         Ok(())
     }
 }

@@ -133,6 +133,25 @@ pub fn run_one_by_one<B: RolloutBackend + ?Sized>(
     Ok(())
 }
 
+/// One batch run as the fleet of one by `run_fleet_body` (a backend's own fleet runner,
+/// called with checked lengths): the `run_batch` of a backend whose fleet path is its
+/// only path.
+pub fn run_as_fleet_of_one(
+    batch: &RolloutBatch<'_>,
+    update: &mut [ControlF32],
+    run_fleet_body: impl FnOnce(
+        &[RolloutBatch<'_>],
+        &mut [ControlF32],
+        &mut [WeightStats],
+    ) -> Result<(), BackendError>,
+) -> Result<WeightStats, BackendError> {
+    batch.check_lengths(update.len())?;
+    let n = batch.rollout.horizon as usize;
+    let mut stats = [WeightStats::default()];
+    run_fleet_body(std::slice::from_ref(batch), &mut update[..n], &mut stats)?;
+    Ok(stats[0])
+}
+
 /// Checks that a costs buffer of `got` matches the last batch's `samples`.
 pub fn check_costs_len(samples: usize, got: usize) -> Result<(), BackendError> {
     if samples == got {
@@ -208,7 +227,7 @@ pub trait RolloutBackend: Send {
     /// into `stats[b]`. Vehicle b's results equal `run_batch` of its batch alone.
     ///
     /// The default runs the batches one after another; backends override it to run the
-    /// whole fleet as one job (one submission on the GPU, vehicle × block work on the CPU).
+    /// whole fleet as one job (one submission on the GPU, one pool job per vehicle on the CPU).
     fn run_fleet(
         &mut self,
         batches: &[RolloutBatch<'_>],

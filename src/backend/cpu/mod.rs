@@ -712,14 +712,13 @@ impl RolloutBackend for CpuBackend {
         batch: &RolloutBatch<'_>,
         update: &mut [ControlF32],
     ) -> Result<WeightStats, BackendError> {
-        batch.check_lengths(update.len())?;
-        let n = batch.rollout.horizon as usize;
-        let mut stats = [WeightStats::default()];
-        self.run_vehicles(core::slice::from_ref(batch), &mut update[..n], &mut stats);
-        Ok(stats[0])
+        crate::backend::run_as_fleet_of_one(batch, update, |b, u, st| {
+            self.run_vehicles(b, u, st);
+            Ok(())
+        })
     }
 
-    /// The whole fleet as one job per stage over (vehicle × block); see the module docs.
+    /// The whole fleet, each vehicle's batch one job of the pool; see the module docs.
     fn run_fleet(
         &mut self,
         batches: &[RolloutBatch<'_>],

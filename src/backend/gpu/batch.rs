@@ -219,11 +219,7 @@ impl RolloutBackend for GpuBackend {
         batch: &RolloutBatch<'_>,
         update: &mut [ControlF32],
     ) -> Result<WeightStats, BackendError> {
-        batch.check_lengths(update.len())?;
-        let n = batch.rollout.horizon as usize;
-        let mut stats = [WeightStats::default()];
-        self.run_vehicles(std::slice::from_ref(batch), &mut update[..n], &mut stats)?;
-        Ok(stats[0])
+        crate::backend::run_as_fleet_of_one(batch, update, |b, u, st| self.run_vehicles(b, u, st))
     }
 
     /// Every vehicle in the same passes: one submission and one readback per call.
