@@ -6,8 +6,7 @@
 //! `cargo bench --bench cpu_speed [-- SAMPLES ROUNDS]` (defaults 4096, 60).
 
 use quadmppi::backend::cpu::{CpuBackend, CpuPath};
-use quadmppi::backend::{RolloutBackend, RolloutBatch};
-use quadmppi::kernels::rollout::RolloutParams;
+use quadmppi::backend::{BatchPlan, RolloutBackend};
 use quadmppi::presets::Preset;
 use quadmppi::reference::Reference;
 use quadmppi::state::NX;
@@ -37,7 +36,7 @@ fn main() {
         let state = r.sample(40).to_f32();
         let hover = scenario.model.hover_thrust_n() as f32;
         let nominal = vec![[hover, 0.0, 0.0, 0.0]; n];
-        let m = &scenario.mppi;
+        let plan = BatchPlan::from_config(&scenario.controller_config());
         let mut backends: Vec<CpuBackend> = paths
             .iter()
             .map(|&p| CpuBackend::with_path(p, threads))
@@ -45,18 +44,7 @@ fn main() {
         let mut times = vec![Vec::new(); paths.len()];
         let mut update = vec![[0.0f32; 4]; n];
         for round in 0..rounds + 2 {
-            let batch = RolloutBatch {
-                state: &state,
-                nominal: &nominal,
-                reference: &reference,
-                obstacles: &[],
-                rollout: RolloutParams::from_config(m, &scenario.cost, round as u64, nominal[0]),
-                dynamics: scenario.model.to_kernel(),
-                cost: scenario.cost_params(),
-                weighting: m.weighting,
-                lambda: m.kernel_temperature().0,
-                ess_target: m.kernel_temperature().1,
-            };
+            let batch = plan.batch(&state, &nominal, &reference, &[], round as u64, nominal[0]);
             for (b, t) in backends.iter_mut().zip(times.iter_mut()) {
                 let t0 = Instant::now();
                 b.run_batch(&batch, &mut update).unwrap();

@@ -5,11 +5,10 @@
 //! `cargo bench --bench fleet [-- VEHICLES SAMPLES ROUNDS]` (defaults 64, 500, 40).
 
 use quadmppi::backend::cpu::CpuBackend;
-use quadmppi::backend::{RolloutBackend, RolloutBatch};
+use quadmppi::backend::{BatchPlan, RolloutBackend, RolloutBatch};
 use quadmppi::config::Scenario;
 use quadmppi::kernels::reduce::WeightStats;
 use quadmppi::kernels::rng::seed_key;
-use quadmppi::kernels::rollout::RolloutParams;
 use quadmppi::presets::Preset;
 use quadmppi::reference::Reference;
 use quadmppi::state::{ControlF32, StateF32, NX};
@@ -43,24 +42,20 @@ fn vehicles(scenario: &Scenario, count: usize) -> Vec<Vehicle> {
 }
 
 fn batches<'a>(scenario: &Scenario, fleet: &'a [Vehicle], iteration: u64) -> Vec<RolloutBatch<'a>> {
-    let m = &scenario.mppi;
+    let mut plan = BatchPlan::from_config(&scenario.controller_config());
     fleet
         .iter()
         .enumerate()
-        .map(|(v, x)| RolloutBatch {
-            state: &x.state,
-            nominal: &x.nominal,
-            reference: &x.reference,
-            obstacles: &[],
-            rollout: RolloutParams {
-                seed: seed_key(v as u64),
-                ..RolloutParams::from_config(m, &scenario.cost, iteration, x.nominal[0])
-            },
-            dynamics: scenario.model.to_kernel(),
-            cost: scenario.cost_params(),
-            weighting: m.weighting,
-            lambda: m.kernel_temperature().0,
-            ess_target: m.kernel_temperature().1,
+        .map(|(v, x)| {
+            plan.rollout.seed = seed_key(v as u64);
+            plan.batch(
+                &x.state,
+                &x.nominal,
+                &x.reference,
+                &[],
+                iteration,
+                x.nominal[0],
+            )
         })
         .collect()
 }

@@ -5,9 +5,8 @@
 
 use quadmppi::backend::cpu::CpuBackend;
 use quadmppi::backend::gpu::{GpuBackend, GpuOptions};
-use quadmppi::backend::{RolloutBackend, RolloutBatch};
+use quadmppi::backend::{BatchPlan, RolloutBackend};
 use quadmppi::config::ControllerConfig;
-use quadmppi::kernels::rollout::RolloutParams;
 use quadmppi::reference::{Reference, ReferenceSource};
 use quadmppi::state::{ControlF32, NX};
 
@@ -18,7 +17,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     };
     let mut config = ControllerConfig::default();
     config.mppi.samples = samples;
-    let (m, n) = (&config.mppi, config.mppi.horizon);
+    let n = config.mppi.horizon;
     let hover = config.model.hover_thrust_n() as f32;
     // Inputs: the circle 2 s in, the vehicle on it, the nominal at hover.
     let reference = Reference::generate(&Default::default(), 10.0, config.model.dt_s);
@@ -26,19 +25,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     reference.horizon_into(2.0, config.model.dt_s, &mut slice);
     let state = reference.state_at(2.0).to_f32();
     let nominal: Vec<ControlF32> = vec![[hover, 0.0, 0.0, 0.0]; n];
-    let (lambda, ess_target) = m.kernel_temperature();
-    let batch = RolloutBatch {
-        state: &state,
-        nominal: &nominal,
-        reference: &slice,
-        obstacles: &[],
-        rollout: RolloutParams::from_config(m, &config.cost, 0, nominal[0]),
-        dynamics: config.model.to_kernel(),
-        cost: config.cost.to_kernel(config.model.hover_thrust_n()),
-        weighting: m.weighting,
-        lambda,
-        ess_target,
-    };
+    // What the configuration fixes about every batch, then this step's inputs.
+    let plan = BatchPlan::from_config(&config);
+    let batch = plan.batch(&state, &nominal, &slice, &[], 0, nominal[0]);
 
     let mut backends: Vec<Box<dyn RolloutBackend>> = vec![Box::new(CpuBackend::new())];
     match GpuBackend::new_best(GpuOptions::default()) {

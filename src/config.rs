@@ -1,20 +1,22 @@
 //! Run configuration as plain data: every field public, documented with its meaning, unit
 //! and default, and checked by `validate()`, which names the offending field.
 //!
-//! Defaults are the paper's model and its Circle preset (`crate::presets`).
+//! Defaults are the paper's model and its circle preset; `crate::presets` builds the others
+//! from them and checks that its circle is these defaults.
 
 use crate::kernels::cost::{CostParams, MAX_PROGRESS_LEVELS};
 use crate::kernels::dynamics::DynamicsParams;
 use crate::kernels::reduce::Weighting;
-use crate::reference::Shape;
+use crate::kernels::rollout::RolloutParams;
+use crate::state::ControlF32;
 use serde::{Deserialize, Serialize};
 
 /// Largest magnitude accepted for values the f32 kernels use (σ, λ): well inside f32's
 /// range, so squares and sums stay finite.
 pub const MAX_KERNEL_VALUE: f64 = 1e6;
 
-/// Longest horizon a controller accepts (steps).
-pub const MAX_HORIZON: usize = 256;
+/// Longest horizon a controller accepts (steps): the kernels' fixed-size buffers.
+pub use crate::kernels::MAX_HORIZON;
 /// Most samples a controller accepts (the CPU backend's memory is 8 bytes per sample).
 pub const MAX_SAMPLES: usize = 1 << 26;
 
@@ -63,6 +65,54 @@ fn finite(field: &str, v: f64) -> Result<(), ConfigError> {
     } else {
         Err(bad(field, format!("must be finite (got {v})")))
     }
+}
+
+/// The shape of a reference path.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[cfg_attr(feature = "cli", derive(clap::ValueEnum))]
+#[serde(rename_all = "kebab-case")]
+pub enum Shape {
+    /// (s cos ω₀t, s sin ω₀t, h).
+    Circle,
+    /// (s sin ω₀t, ½ s sin 2ω₀t, h).
+    #[cfg_attr(feature = "cli", value(name = "figure8"))]
+    Figure8,
+    /// (s cos ω₀t, s sin ω₀t, h + 0.3 s sin ω₀t).
+    TiltedCircle,
+    /// A straight line from (−s, 0, h) to (s, 0, h) flown once in one period, then held at
+    /// its end (for obstacle courses between two waypoints).
+    Line,
+}
+
+impl Shape {
+    /// The name used on the command line and in files.
+    pub fn name(self) -> &'static str {
+        match self {
+            Shape::Circle => "circle",
+            Shape::Figure8 => "figure8",
+            Shape::TiltedCircle => "tilted-circle",
+            Shape::Line => "line",
+        }
+    }
+}
+
+impl std::fmt::Display for Shape {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+/// Which backend to use.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[cfg_attr(feature = "cli", derive(clap::ValueEnum))]
+#[serde(rename_all = "lowercase")]
+pub enum BackendChoice {
+    /// A hardware GPU when there is one, else the native CPU backend.
+    Auto,
+    /// The native CPU backend.
+    Cpu,
+    /// The WGSL backend on the best adapter of any type.
+    Gpu,
 }
 
 /// The quadrotor model, shared by the plant and the rollouts.
@@ -237,9 +287,30 @@ pub struct CostConfig {
     pub obstacle_weight: f64,
 }
 
+/// The paper's circle preset (its Table V); `crate::presets` holds the other rows, and a test
+/// there checks that `Preset::Circle` is exactly these defaults.
 impl Default for CostConfig {
     fn default() -> Self {
-        crate::presets::Preset::Circle.scenario().cost
+        Self {
+            position_weight: 250.0,
+            attitude_weight: 10.0,
+            velocity_weight: 25.0,
+            rate_weight: 4.0,
+            control_weight: [0.003, 0.04, 0.04, 0.08],
+            smoothness_weight: [0.008, 0.08, 0.08, 0.15],
+            terminal_multiplier: 2.0,
+            first_step_smoothness: 0.0,
+            progress_thresholds_m: vec![0.2, 0.5, 1.0, 1.5, 2.0],
+            progress_bonuses: vec![100.0, 50.0, 25.0, 10.0, 5.0],
+            heading_weight: 15.0,
+            time_decay: 0.05,
+            stage_floor: 0.1,
+            heading_min_speed_m_s: 0.1,
+            time_alignment: TimeAlignment::Aligned,
+            vehicle_radius_m: 0.25,
+            obstacle_margin_m: 0.5,
+            obstacle_weight: 1000.0,
+        }
     }
 }
 
@@ -454,9 +525,22 @@ pub struct MppiConfig {
     pub seed: u64,
 }
 
+/// The paper's circle preset (its Table V and Section IV).
 impl Default for MppiConfig {
     fn default() -> Self {
-        crate::presets::Preset::Circle.scenario().mppi
+        Self {
+            samples: 500,
+            horizon: 20,
+            lambda: Lambda::Fixed(0.05),
+            ess_target: 0.02,
+            ess_min_samples: 32.0,
+            weighting: Weighting::Normalized,
+            noise_sigma: [2.8, 0.7, 0.7, 0.5],
+            noise_correlation: 0.0,
+            first_step_noise: 1.0,
+            recovery: false,
+            seed: 0,
+        }
     }
 }
 
@@ -868,7 +952,7 @@ pub struct Scenario {
     /// Default 5.
     pub divergence_threshold_m: f64,
     /// Where the rollouts run: `auto`, `cpu` or `gpu`. Default `auto`.
-    pub backend: crate::backend::BackendChoice,
+    pub backend: BackendChoice,
     /// The vehicle model (plant and rollouts).
     pub model: ModelConfig,
     /// The MPPI cost.
@@ -886,9 +970,22 @@ pub struct Scenario {
     pub obstacles: Vec<ObstacleConfig>,
 }
 
+/// The paper's circle preset, 400 s.
 impl Default for Scenario {
     fn default() -> Self {
-        crate::presets::Preset::Circle.scenario()
+        Self {
+            name: "circle".to_string(),
+            duration_s: 400.0,
+            divergence_threshold_m: 5.0,
+            backend: BackendChoice::Auto,
+            model: ModelConfig::default(),
+            cost: CostConfig::default(),
+            mppi: MppiConfig::default(),
+            pid: PidConfig::default(),
+            reference: ReferenceConfig::default(),
+            disturbance: DisturbanceConfig::default(),
+            obstacles: Vec::new(),
+        }
     }
 }
 
@@ -937,6 +1034,35 @@ impl Scenario {
             obstacle_count: self.obstacles.len() as u32,
             ..self.cost.to_kernel(self.model.hover_thrust_n())
         }
+    }
+}
+
+/// The kernels' sampling parameters are packed from the configuration here, so the kernels
+/// import nothing from it.
+impl RolloutParams {
+    /// The sampling parameters `mppi` and `cost` give for control step `iteration`, after
+    /// `previous_control` was applied: the one place they are packed.
+    pub fn from_config(
+        mppi: &MppiConfig,
+        cost: &CostConfig,
+        iteration: u64,
+        previous_control: ControlF32,
+    ) -> Self {
+        Self {
+            samples: mppi.samples as u32,
+            horizon: mppi.horizon as u32,
+            seed: crate::kernels::rng::seed_key(mppi.seed),
+            iteration: [0, 0],
+            first_step_smoothness: cost.first_step_smoothness as f32,
+            noise_correlation: mppi.noise_correlation as f32,
+            sigma: mppi.noise_sigma.map(|s| s as f32),
+            previous_control: [0.0; 4],
+            first_step_noise: mppi.first_step_noise as f32,
+            pad0: 0.0,
+            pad1: 0.0,
+            pad2: 0.0,
+        }
+        .at_step(iteration, previous_control)
     }
 }
 

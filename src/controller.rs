@@ -5,11 +5,11 @@
 //! per `model.dt_s` with the measured state and the time, and apply the control it returns.
 //! Obstacles can be replaced between steps ([`Controller::set_obstacles`]).
 
-use crate::backend::{BackendError, BackendInfo, RolloutBackend, RolloutBatch};
+use crate::backend::{BackendError, BackendInfo, BatchPlan, RolloutBackend, RolloutBatch};
 use crate::config::{ConfigError, ControllerConfig, ObstacleConfig, Scenario};
 use crate::kernels::cost::CostParams;
-use crate::kernels::dynamics::{clip_control, DynamicsParams};
-use crate::kernels::reduce::{WeightStats, Weighting};
+use crate::kernels::dynamics::clip_control;
+use crate::kernels::reduce::WeightStats;
 use crate::kernels::rollout::RolloutParams;
 use crate::pid::AltitudePid;
 use crate::reference::{Reference, ReferenceSource};
@@ -84,11 +84,8 @@ pub struct Controller {
 /// [`Controller`] owns one and a backend; a [`crate::fleet::Fleet`] owns many and shares
 /// one backend among them.
 pub(crate) struct VehicleControl {
-    dynamics: DynamicsParams,
-    cost: CostParams,
-    weighting: Weighting,
-    lambda: f32,
-    ess_target: f32,
+    /// What the configuration fixes about each batch, packed once.
+    plan: BatchPlan,
     recovery: bool,
     /// True while the vehicle is lost and the recovery controller flies it.
     recovering: bool,
@@ -100,9 +97,6 @@ pub(crate) struct VehicleControl {
     reference_slice: Vec<StateF32>,
     /// The control applied at the last step.
     previous_control: ControlF32,
-    /// The sampling parameters packed once from the configuration; each batch takes them
-    /// with its own iteration and previous control.
-    sampling: RolloutParams,
     pid: AltitudePid,
     /// What the controller tracks, sampled each step over the horizon.
     reference: Box<dyn ReferenceSource>,
@@ -160,13 +154,8 @@ impl VehicleControl {
         config.validate()?;
         let m = &config.mppi;
         let hover = config.model.hover_thrust_n() as f32;
-        let (lambda, ess_target) = m.kernel_temperature();
         Ok(Self {
-            dynamics: config.model.to_kernel(),
-            cost: config.cost.to_kernel(config.model.hover_thrust_n()),
-            weighting: m.weighting,
-            lambda,
-            ess_target,
+            plan: BatchPlan::from_config(config),
             recovery: m.recovery,
             recovering: false,
             model: config.model.clone(),
@@ -176,7 +165,6 @@ impl VehicleControl {
             nominal: vec![[hover, 0.0, 0.0, 0.0]; m.horizon],
             reference_slice: vec![[0.0; crate::state::NX]; m.horizon + 1],
             previous_control: [hover, 0.0, 0.0, 0.0],
-            sampling: RolloutParams::from_config(m, &config.cost, 0, [hover, 0.0, 0.0, 0.0]),
             pid: AltitudePid::new(config.pid.clone(), config.model.dt_s),
             reference,
             last_batch: None,
@@ -224,7 +212,6 @@ impl VehicleControl {
         }
         self.obstacle_configs = obstacles.iter().map(|o| (o.clone(), seen_at_s)).collect();
         self.obstacles = obstacles.iter().map(|o| o.at(0.0)).collect();
-        self.cost.obstacle_count = obstacles.len() as u32;
         Ok(())
     }
 
@@ -250,7 +237,9 @@ impl VehicleControl {
 
     /// The packed sampling parameters of the next batch.
     pub(crate) fn rollout_params(&self) -> RolloutParams {
-        self.sampling.at_step(self.iteration, self.previous_control)
+        self.plan
+            .rollout
+            .at_step(self.iteration, self.previous_control)
     }
 
     /// Checks the inputs of a step and samples what its batch reads at `t_s`: the
@@ -273,18 +262,14 @@ impl VehicleControl {
 
     /// The batch of the step [`VehicleControl::prepare`] began.
     pub(crate) fn batch(&self) -> RolloutBatch<'_> {
-        RolloutBatch {
-            state: &self.measured_f32,
-            nominal: &self.nominal,
-            reference: &self.reference_slice,
-            obstacles: &self.obstacles,
-            rollout: self.rollout_params(),
-            dynamics: self.dynamics,
-            cost: self.cost,
-            weighting: self.weighting,
-            lambda: self.lambda,
-            ess_target: self.ess_target,
-        }
+        self.plan.batch(
+            &self.measured_f32,
+            &self.nominal,
+            &self.reference_slice,
+            &self.obstacles,
+            self.iteration,
+            self.previous_control,
+        )
     }
 
     /// Keeps the prepared batch's inputs while recording is on.
@@ -343,15 +328,15 @@ impl VehicleControl {
             // Restart the nominal from the recovery command, so the next step samples
             // around a sane control instead of the one that failed.
             self.nominal.fill(r);
-            clip_control(&r, self.previous_control[0], &self.dynamics)
+            clip_control(&r, self.previous_control[0], &self.plan.dynamics)
         } else {
             let mut u0 = self.nominal[0];
             u0[0] += pid_thrust as f32;
-            clip_control(&u0, self.previous_control[0], &self.dynamics)
+            clip_control(&u0, self.previous_control[0], &self.plan.dynamics)
         };
         let safe_action = u.iter().any(|v| !v.is_finite());
         if safe_action {
-            u = [self.cost.hover[0], 0.0, 0.0, 0.0];
+            u = [self.plan.cost.hover[0], 0.0, 0.0, 0.0];
         }
         self.previous_control = u;
         self.nominal.rotate_left(1);
@@ -463,6 +448,10 @@ impl Controller {
         self.backend.last_costs(&mut costs)?;
         let mut order: Vec<u32> = (0..v.samples as u32).collect();
         order.sort_by(|&a, &c| costs[a as usize].total_cmp(&costs[c as usize]));
+        let cost = CostParams {
+            obstacle_count: b.obstacles.len() as u32,
+            ..v.plan.cost
+        };
         let replay = |sample: u32, rp: &RolloutParams| {
             let mut positions = Vec::with_capacity(v.horizon);
             let cost = crate::kernels::rollout::rollout(
@@ -472,8 +461,8 @@ impl Controller {
                 &b.reference,
                 &b.obstacles,
                 rp,
-                &v.dynamics,
-                &v.cost,
+                &v.plan.dynamics,
+                &cost,
                 |_, x: &StateF32| positions.push([x[0], x[1], x[2]]),
             );
             RolloutTrace {
@@ -510,6 +499,12 @@ impl Controller {
     /// measures it (timestamp queries on the GPU).
     pub fn last_kernel_ms(&self) -> Option<f64> {
         self.backend.last_kernel_ms()
+    }
+
+    /// Device time of each compute pass of the last step (stage name, ms), where the
+    /// backend measures it (timestamp queries on the GPU); `None` elsewhere.
+    pub fn last_pass_ms(&self) -> Option<Vec<(&'static str, f64)>> {
+        self.backend.last_pass_ms()
     }
 
     /// What the rollouts run on.

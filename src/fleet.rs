@@ -267,13 +267,16 @@ impl Fleet {
     ) -> Result<(), FleetError> {
         let b = self.vehicles.len();
         if measured.len() != b || out.len() != b {
-            return Err(FleetError::fleet(crate::backend::BackendError::TooLarge(
-                format!(
-                    "a fleet of {b} vehicles needs {b} states and {b} outputs (got {} and {})",
-                    measured.len(),
-                    out.len()
-                ),
-            )));
+            return Err(FleetError::fleet(
+                crate::backend::BackendError::InvalidInput {
+                    field: "states",
+                    reason: format!(
+                        "a fleet of {b} vehicles needs {b} states and {b} outputs (got {} and {})",
+                        measured.len(),
+                        out.len()
+                    ),
+                },
+            ));
         }
         for (v, vehicle) in self.vehicles.iter_mut().enumerate() {
             if self.active[v] {

@@ -2,11 +2,10 @@
 //! published, and our precise mode over the same shapes and vehicle.
 
 use crate::config::{
-    CostConfig, Lambda, ModelConfig, MppiConfig, PidConfig, ReferenceConfig, Scenario,
-    TimeAlignment,
+    BackendChoice, CostConfig, DisturbanceConfig, Lambda, ModelConfig, MppiConfig, PidConfig,
+    ReferenceConfig, Scenario, Shape, TimeAlignment,
 };
 use crate::kernels::reduce::Weighting;
-use crate::reference::Shape;
 
 /// A named preset: the paper's three (faithful, for reproduction) and their precise twins.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -159,7 +158,7 @@ impl Preset {
             name: self.name().to_string(),
             duration_s: 400.0,
             divergence_threshold_m: 5.0,
-            backend: crate::backend::BackendChoice::Auto,
+            backend: BackendChoice::Auto,
             model: ModelConfig::default(),
             cost: CostConfig {
                 position_weight: tracking[0],
@@ -199,7 +198,7 @@ impl Preset {
                 shape: self.shape(),
                 ..ReferenceConfig::default()
             },
-            disturbance: crate::config::DisturbanceConfig::default(),
+            disturbance: DisturbanceConfig::default(),
             obstacles: Vec::new(),
         }
     }
@@ -248,4 +247,18 @@ fn precise(paper: Scenario, name: &str) -> Scenario {
         }
     }
     s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The configuration's defaults are the paper's circle, written out there so that config
+    /// needs nothing from here; this keeps the two the same.
+    #[test]
+    fn the_circle_preset_is_the_configuration_default() {
+        assert_eq!(Preset::Circle.scenario(), Scenario::default());
+        assert_eq!(Preset::Circle.scenario().cost, CostConfig::default());
+        assert_eq!(Preset::Circle.scenario().mppi, MppiConfig::default());
+    }
 }

@@ -8,43 +8,19 @@
 //! hemisphere, and each difference takes the shortest rotation.
 
 use crate::config::ReferenceConfig;
+/// The shapes are configuration (`crate::config::Shape`); re-exported here, where they are drawn.
+pub use crate::config::Shape;
 use crate::state::{State, StateF32};
 use nalgebra::{Quaternion, Vector3};
-use serde::{Deserialize, Serialize};
 
 /// Vertical amplitude of the tilted circle, as a fraction of its scale.
 pub const TILT_RATIO: f64 = 0.3;
 /// Below this horizontal speed (m/s) the reference yaw holds its previous value.
 pub const YAW_MIN_SPEED: f64 = 0.1;
 
-/// The shape of a reference path.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
-#[cfg_attr(feature = "cli", derive(clap::ValueEnum))]
-#[serde(rename_all = "kebab-case")]
-pub enum Shape {
-    /// (s cos ω₀t, s sin ω₀t, h).
-    Circle,
-    /// (s sin ω₀t, ½ s sin 2ω₀t, h).
-    #[cfg_attr(feature = "cli", value(name = "figure8"))]
-    Figure8,
-    /// (s cos ω₀t, s sin ω₀t, h + 0.3 s sin ω₀t).
-    TiltedCircle,
-    /// A straight line from (−s, 0, h) to (s, 0, h) flown once in one period, then held at
-    /// its end (for obstacle courses between two waypoints).
-    Line,
-}
-
+/// Where a shape puts the vehicle: the sampling half of [`Shape`], which the configuration
+/// names and this module draws.
 impl Shape {
-    /// The name used on the command line and in files.
-    pub fn name(self) -> &'static str {
-        match self {
-            Shape::Circle => "circle",
-            Shape::Figure8 => "figure8",
-            Shape::TiltedCircle => "tilted-circle",
-            Shape::Line => "line",
-        }
-    }
-
     /// Position (m) and velocity (m/s) at time `t` (s).
     pub fn position_velocity(self, cfg: &ReferenceConfig, t: f64) -> (Vector3<f64>, Vector3<f64>) {
         let (mut p, v) = self.centred(cfg, t + cfg.phase_s);
@@ -91,12 +67,6 @@ impl Shape {
                 )
             }
         }
-    }
-}
-
-impl std::fmt::Display for Shape {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(self.name())
     }
 }
 

@@ -6,7 +6,7 @@ mod common;
 use common::{assert_all_close, gpu_backend};
 use quadmppi::backend::cpu::CpuBackend;
 use quadmppi::backend::gpu::batch_params;
-use quadmppi::backend::{RolloutBackend, RolloutBatch};
+use quadmppi::backend::{BatchPlan, RolloutBackend, RolloutBatch};
 use quadmppi::config::Lambda;
 use quadmppi::controller::Controller;
 use quadmppi::kernels::cost::stage_cost;
@@ -15,7 +15,7 @@ use quadmppi::kernels::reduce::{
     auto_softmax_weights, softmax_weights, weighted_noise_sum, Weighting,
 };
 use quadmppi::kernels::rng::{normal4, seed_key};
-use quadmppi::kernels::rollout::{rollout, RolloutParams};
+use quadmppi::kernels::rollout::rollout;
 use quadmppi::presets::Preset;
 use quadmppi::reference::Reference;
 use quadmppi::sim::fly;
@@ -99,27 +99,16 @@ impl Fixture {
     }
 
     fn batch(&self, iteration: u64) -> RolloutBatch<'_> {
-        let m = &self.scenario.mppi;
-        RolloutBatch {
-            state: &self.state,
-            nominal: &self.nominal,
-            reference: &self.reference,
-            obstacles: &self.obstacles,
-            rollout: RolloutParams {
-                seed: seed_key(m.seed ^ 0xABCD_EF01_2345),
-                ..RolloutParams::from_config(
-                    m,
-                    &self.scenario.cost,
-                    iteration,
-                    [12.0, 0.0, 0.0, 0.0],
-                )
-            },
-            dynamics: self.scenario.model.to_kernel(),
-            cost: self.scenario.cost_params(),
-            weighting: m.weighting,
-            lambda: m.kernel_temperature().0,
-            ess_target: m.kernel_temperature().1,
-        }
+        let mut plan = BatchPlan::from_config(&self.scenario.controller_config());
+        plan.rollout.seed = seed_key(self.scenario.mppi.seed ^ 0xABCD_EF01_2345);
+        plan.batch(
+            &self.state,
+            &self.nominal,
+            &self.reference,
+            &self.obstacles,
+            iteration,
+            [12.0, 0.0, 0.0, 0.0],
+        )
     }
 }
 

@@ -8,7 +8,7 @@ mod common;
 use common::{assert_all_close, gpu_backend};
 use quadmppi::backend::cpu::CpuBackend;
 use quadmppi::backend::gpu::{GpuBackend, GpuOptions};
-use quadmppi::backend::{BackendError, RolloutBackend, RolloutBatch};
+use quadmppi::backend::{BackendError, BatchPlan, RolloutBackend, RolloutBatch};
 use quadmppi::config::{Lambda, ObstacleConfig, ObstacleKind, Scenario};
 use quadmppi::kernels::obstacles::Obstacle;
 use quadmppi::kernels::reduce::{WeightStats, Weighting};
@@ -160,20 +160,23 @@ impl Fleet {
     }
 
     fn batches(&self) -> Vec<RolloutBatch<'_>> {
-        let m = &self.scenario.mppi;
+        let plan = BatchPlan::from_config(&self.scenario.controller_config());
         self.vehicles
             .iter()
-            .map(|v| RolloutBatch {
-                state: &v.state,
-                nominal: &v.nominal,
-                reference: &v.reference,
-                obstacles: &v.obstacles,
-                rollout: v.rollout,
-                dynamics: self.scenario.model.to_kernel(),
-                cost: self.scenario.cost_params(),
-                weighting: m.weighting,
-                lambda: m.kernel_temperature().0,
-                ess_target: m.kernel_temperature().1,
+            .map(|v| {
+                // Each vehicle's own seed stream, iteration and previous control.
+                let batch = plan.batch(
+                    &v.state,
+                    &v.nominal,
+                    &v.reference,
+                    &v.obstacles,
+                    0,
+                    [0.0; 4],
+                );
+                RolloutBatch {
+                    rollout: v.rollout,
+                    ..batch
+                }
             })
             .collect()
     }
@@ -496,7 +499,14 @@ fn a_fleet_beyond_the_device_is_refused_naming_the_limit() {
         3 * k * 4,
         gpu.info().adapter
     );
-    assert_eq!(err, BackendError::TooLarge(expected));
+    assert_eq!(
+        err,
+        BackendError::TooLarge {
+            what: "mppi.samples",
+            limit,
+            reason: expected
+        }
+    );
     // More vehicles than one dispatch dimension holds.
     let max_dim = gpu.adapter_report().max_compute_workgroups_per_dimension as usize;
     let one = &fleet.batches()[0];
@@ -528,7 +538,7 @@ fn a_fleet_beyond_the_device_is_refused_naming_the_limit() {
     let mut stats = vec![WeightStats::default(); 3];
     assert!(matches!(
         gpu.run_fleet(&mixed, &mut updates, &mut stats),
-        Err(BackendError::TooLarge(_))
+        Err(BackendError::InvalidInput { field: "fleet", .. })
     ));
     // The backend is still usable afterwards.
     let (updates, _) = run_fleet(&mut gpu, &fleet);

@@ -5,9 +5,8 @@ mod common;
 
 use common::gpu_backend;
 use quadmppi::backend::gpu::{adapters, shaders, GpuBackend, GpuOptions};
-use quadmppi::backend::{BackendError, RolloutBackend, RolloutBatch};
+use quadmppi::backend::{BackendError, BatchPlan, RolloutBackend, RolloutBatch};
 use quadmppi::kernels::rng::seed_key;
-use quadmppi::kernels::rollout::RolloutParams;
 use quadmppi::presets::Preset;
 use quadmppi::reference::Reference;
 use quadmppi::state::NX;
@@ -19,22 +18,10 @@ fn batch_for<'a>(
     reference: &'a [[f32; NX]],
     samples: usize,
 ) -> RolloutBatch<'a> {
-    RolloutBatch {
-        state,
-        nominal,
-        reference,
-        obstacles: &[],
-        rollout: RolloutParams {
-            samples: samples as u32,
-            seed: seed_key(1),
-            ..RolloutParams::from_config(&scenario.mppi, &scenario.cost, 0, [11.87, 0.0, 0.0, 0.0])
-        },
-        dynamics: scenario.model.to_kernel(),
-        cost: scenario.cost_params(),
-        weighting: scenario.mppi.weighting,
-        lambda: scenario.mppi.kernel_temperature().0,
-        ess_target: scenario.mppi.kernel_temperature().1,
-    }
+    let mut plan = BatchPlan::from_config(&scenario.controller_config());
+    plan.rollout.samples = samples as u32;
+    plan.rollout.seed = seed_key(1);
+    plan.batch(state, nominal, reference, &[], 0, [11.87, 0.0, 0.0, 0.0])
 }
 
 #[test]
@@ -88,7 +75,14 @@ fn a_sample_count_beyond_the_binding_limit_is_refused_before_any_work() {
         k * 4,
         gpu.info().adapter
     );
-    assert_eq!(err, BackendError::TooLarge(expected));
+    assert_eq!(
+        err,
+        BackendError::TooLarge {
+            what: "mppi.samples",
+            limit,
+            reason: expected
+        }
+    );
     // The backend is still usable afterwards.
     let small = batch_for(&scenario, &state, &nominal, &reference, 64);
     gpu.run_batch(&small, &mut update).unwrap();

@@ -4,8 +4,7 @@
 
 use quadmppi::backend::cpu::{CpuBackend, CpuPath};
 use quadmppi::backend::gpu::{GpuBackend, GpuOptions};
-use quadmppi::backend::{RolloutBackend, RolloutBatch};
-use quadmppi::kernels::rollout::RolloutParams;
+use quadmppi::backend::{BatchPlan, RolloutBackend, RolloutBatch};
 use quadmppi::presets::Preset;
 use quadmppi::reference::Reference;
 use quadmppi::state::{ControlF32, StateF32, NX};
@@ -35,23 +34,17 @@ impl Inputs {
     }
 
     pub fn batch(&self, samples: usize, iteration: u64) -> RolloutBatch<'_> {
-        let m = &self.scenario.mppi;
-        RolloutBatch {
-            state: &self.state,
-            nominal: &self.nominal,
-            reference: &self.reference,
-            obstacles: &[],
-            rollout: RolloutParams {
-                samples: samples as u32,
-                horizon: self.nominal.len() as u32,
-                ..RolloutParams::from_config(m, &self.scenario.cost, iteration, self.nominal[0])
-            },
-            dynamics: self.scenario.model.to_kernel(),
-            cost: self.scenario.cost_params(),
-            weighting: m.weighting,
-            lambda: m.kernel_temperature().0,
-            ess_target: m.kernel_temperature().1,
-        }
+        let mut plan = BatchPlan::from_config(&self.scenario.controller_config());
+        plan.rollout.samples = samples as u32;
+        plan.rollout.horizon = self.nominal.len() as u32;
+        plan.batch(
+            &self.state,
+            &self.nominal,
+            &self.reference,
+            &[],
+            iteration,
+            self.nominal[0],
+        )
     }
 }
 

@@ -59,8 +59,20 @@ pub fn emit_warnings(py: Python<'_>, warnings: &[String]) -> PyResult<()> {
 pub fn backend_error(e: BackendError) -> PyErr {
     match e {
         BackendError::Device(m) => PyRuntimeError::new_err(format!("backend: GPU error: {m}")),
-        BackendError::TooLarge(m) => value_error(format!("samples: {m}")),
+        BackendError::TooLarge { what, reason, .. } => {
+            value_error(format!("{}: {reason}", keyword_for_key(what)))
+        }
         other => value_error(format!("backend: {other}")),
+    }
+}
+
+/// The keyword argument that sets configuration key `key` (`samples=` for `mppi.samples`),
+/// or the key itself where none does.
+fn keyword_for_key(key: &str) -> &str {
+    match key {
+        "mppi.samples" => "samples",
+        "mppi.horizon" => "horizon",
+        other => other,
     }
 }
 
@@ -79,8 +91,11 @@ impl Failure {
     /// hold, an invalid value) is [`Failure::Input`], a device failure [`Failure::Run`].
     pub fn of(e: ControlError) -> Self {
         match e {
-            ControlError::Backend(BackendError::TooLarge(m)) => {
-                Failure::Input(format!("samples: {m}"))
+            ControlError::Backend(BackendError::TooLarge { what, reason, .. }) => {
+                Failure::Input(format!("{}: {reason}", keyword_for_key(what)))
+            }
+            ControlError::Backend(BackendError::InvalidInput { field, reason }) => {
+                Failure::Input(format!("{field}: {reason}"))
             }
             ControlError::Backend(other) => Failure::Run(other.to_string()),
             ControlError::Interrupted => Failure::Interrupted,

@@ -9,7 +9,12 @@
 pub mod cpu;
 #[cfg(feature = "gpu")]
 pub mod gpu;
+mod plan;
 
+pub use plan::BatchPlan;
+
+/// Which backend to use is configuration (`crate::config::BackendChoice`); re-exported here.
+pub use crate::config::BackendChoice;
 use crate::kernels::cost::CostParams;
 use crate::kernels::dynamics::DynamicsParams;
 use crate::kernels::reduce::{WeightStats, Weighting};
@@ -49,27 +54,44 @@ impl RolloutBatch<'_> {
     pub fn check_lengths(&self, update_len: usize) -> Result<(), BackendError> {
         let n = self.rollout.horizon as usize;
         let max_obstacles = crate::kernels::obstacles::MAX_OBSTACLES;
-        if self.obstacles.len() < self.cost.obstacle_count as usize
-            || self.obstacles.len() > max_obstacles
-        {
-            return Err(BackendError::TooLarge(format!(
-                "batch counts {} obstacles but holds {} (at most {max_obstacles})",
-                self.cost.obstacle_count,
-                self.obstacles.len()
-            )));
+        if self.obstacles.len() > max_obstacles {
+            return Err(BackendError::TooLarge {
+                what: "obstacles",
+                limit: max_obstacles as u64,
+                reason: format!(
+                    "batch holds {} obstacles, at most {max_obstacles}",
+                    self.obstacles.len()
+                ),
+            });
         }
-        if n > crate::config::MAX_HORIZON
-            || self.nominal.len() < n
-            || self.reference.len() < n + 1
-            || update_len < n
-        {
-            return Err(BackendError::TooLarge(format!(
-                "batch needs a horizon of at most {}, {n} nominal controls, {} reference samples and an update of {n} (got {}, {} and {update_len})",
-                crate::config::MAX_HORIZON,
-                n + 1,
-                self.nominal.len(),
-                self.reference.len()
-            )));
+        if self.obstacles.len() < self.cost.obstacle_count as usize {
+            return Err(BackendError::InvalidInput {
+                field: "obstacles",
+                reason: format!(
+                    "batch counts {} obstacles but holds {}",
+                    self.cost.obstacle_count,
+                    self.obstacles.len()
+                ),
+            });
+        }
+        let max_horizon = crate::kernels::MAX_HORIZON;
+        if n > max_horizon {
+            return Err(BackendError::TooLarge {
+                what: "mppi.horizon",
+                limit: max_horizon as u64,
+                reason: format!("a horizon of {n} steps is more than {max_horizon}"),
+            });
+        }
+        if self.nominal.len() < n || self.reference.len() < n + 1 || update_len < n {
+            return Err(BackendError::InvalidInput {
+                field: "batch",
+                reason: format!(
+                    "a horizon of {n} needs {n} nominal controls, {} reference samples and an update of {n} (got {}, {} and {update_len})",
+                    n + 1,
+                    self.nominal.len(),
+                    self.reference.len()
+                ),
+            });
         }
         Ok(())
     }
@@ -86,17 +108,21 @@ pub fn check_fleet(
     stats_len: usize,
 ) -> Result<(), BackendError> {
     let Some(first) = batches.first() else {
-        return Err(BackendError::TooLarge(
-            "a fleet needs at least one vehicle".to_string(),
-        ));
+        return Err(BackendError::InvalidInput {
+            field: "fleet",
+            reason: "a fleet needs at least one vehicle".to_string(),
+        });
     };
     let n = first.rollout.horizon as usize;
     let b = batches.len();
     if updates_len != b * n || stats_len != b {
-        return Err(BackendError::TooLarge(format!(
-            "a fleet of {b} vehicles at horizon {n} needs {} updates and {b} statistics (got {updates_len} and {stats_len})",
-            b * n
-        )));
+        return Err(BackendError::InvalidInput {
+            field: "fleet",
+            reason: format!(
+                "a fleet of {b} vehicles at horizon {n} needs {} updates and {b} statistics (got {updates_len} and {stats_len})",
+                b * n
+            ),
+        });
     }
     for (v, batch) in batches.iter().enumerate() {
         batch.check_lengths(n)?;
@@ -108,9 +134,12 @@ pub fn check_fleet(
             && batch.lambda.to_bits() == first.lambda.to_bits()
             && batch.ess_target.to_bits() == first.ess_target.to_bits();
         if !same {
-            return Err(BackendError::TooLarge(format!(
-                "vehicle {v} of the fleet differs from vehicle 0 in its sample count, horizon, model, cost or weighting; a fleet shares them"
-            )));
+            return Err(BackendError::InvalidInput {
+                field: "fleet",
+                reason: format!(
+                    "vehicle {v} of the fleet differs from vehicle 0 in its sample count, horizon, model, cost or weighting; a fleet shares them"
+                ),
+            });
         }
     }
     Ok(())
@@ -157,9 +186,10 @@ pub fn check_costs_len(samples: usize, got: usize) -> Result<(), BackendError> {
     if samples == got {
         Ok(())
     } else {
-        Err(BackendError::TooLarge(format!(
-            "last batch had {samples} samples, buffer holds {got}"
-        )))
+        Err(BackendError::InvalidInput {
+            field: "costs",
+            reason: format!("last batch had {samples} samples, buffer holds {got}"),
+        })
     }
 }
 
@@ -200,9 +230,27 @@ pub enum BackendError {
     /// The requested backend does not exist in this build or on this machine.
     #[error("{0}")]
     Unavailable(String),
-    /// The batch does not fit the backend (too many samples, a horizon too long).
-    #[error("{0}")]
-    TooLarge(String),
+    /// A batch or fleet call whose inputs do not fit together (slice lengths, counts, a
+    /// fleet's shared settings): a mistake of the code that built the call.
+    #[error("{reason}")]
+    InvalidInput {
+        /// The input at fault: `batch`, `obstacles`, `fleet`, `states`, `costs`.
+        field: &'static str,
+        /// What is wrong with it, with the values given.
+        reason: String,
+    },
+    /// The batch does not fit the backend: it asks more than `limit` of what the
+    /// configuration key `what` sets (`mppi.samples`, `mppi.horizon`, `obstacles`,
+    /// `vehicles`).
+    #[error("{reason}")]
+    TooLarge {
+        /// The configuration key whose value is too large.
+        what: &'static str,
+        /// The most the backend holds, in the unit `reason` gives (a count or bytes).
+        limit: u64,
+        /// The whole story: what was asked, of what, and the limit.
+        reason: String,
+    },
     /// The device reported an error.
     #[error("GPU error: {0}")]
     Device(String),
@@ -253,19 +301,6 @@ pub trait RolloutBackend: Send {
     fn last_pass_ms(&self) -> Option<Vec<(&'static str, f64)>> {
         None
     }
-}
-
-/// Which backend to use.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
-#[cfg_attr(feature = "cli", derive(clap::ValueEnum))]
-#[serde(rename_all = "lowercase")]
-pub enum BackendChoice {
-    /// A hardware GPU when there is one, else the native CPU backend.
-    Auto,
-    /// The native CPU backend.
-    Cpu,
-    /// The WGSL backend on the best adapter of any type.
-    Gpu,
 }
 
 /// Builds the backend `choice` asks for; `auto` warns on stderr when it falls back.

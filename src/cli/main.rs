@@ -227,10 +227,23 @@ fn control_failure(e: quadmppi::controller::ControlError) -> CliError {
     use quadmppi::backend::BackendError;
     use quadmppi::controller::ControlError;
     match e {
-        ControlError::Backend(BackendError::TooLarge(m)) => usage(format!("--samples: {m}")),
+        ControlError::Backend(BackendError::TooLarge { what, reason, .. }) => {
+            usage(format!("{}: {reason}", flag_for_key(what)))
+        }
         ControlError::Config(c) => usage(c.to_string()),
         ControlError::Interrupted => CliError::Interrupted,
         other => runtime(other.to_string()),
+    }
+}
+
+/// The command-line flag that sets configuration key `key`, or the key itself where no
+/// flag does (a scenario file's `obstacles`).
+fn flag_for_key(key: &str) -> &str {
+    match key {
+        "mppi.samples" => "--samples",
+        "mppi.horizon" => "--horizon",
+        "vehicles" => "--vehicles",
+        other => other,
     }
 }
 

@@ -7,6 +7,7 @@ use crate::controller::{ControlError, Controller};
 use crate::fleet::{Fleet, FleetError};
 use crate::harness::sim::{fly, quantile, FlightSummary};
 use serde::Serialize;
+use std::collections::BTreeMap;
 
 /// One backend at one K.
 #[derive(Clone, Debug, Serialize)]
@@ -180,11 +181,11 @@ pub fn time_controller_steps(
     scenario.mppi.samples = samples;
     scenario.mppi.horizon = horizon;
     scenario.duration_s = (iters as f64 + 2.0) * scenario.model.dt_s;
-    let (backend, passes) = crate::harness::pass_log::PassLog::wrap(backend);
     let mut controller = Controller::new(&scenario, backend)?;
     let dt = scenario.model.dt_s;
     let mut times = Vec::with_capacity(iters as usize);
     let mut kernel = Vec::with_capacity(iters as usize);
+    let mut passes = Vec::with_capacity(iters as usize);
     for i in 0..iters as usize + 2 {
         if crate::harness::sim::interrupted() {
             return Err(ControlError::Interrupted);
@@ -196,10 +197,11 @@ pub fn time_controller_steps(
         if i >= 2 {
             times.push(t0.elapsed().as_secs_f64() * 1e3);
             kernel.extend(controller.last_kernel_ms());
+            passes.extend(controller.last_pass_ms());
         }
     }
     let info = controller.backend_info().clone();
-    let (backend, passes) = passes.finish(controller.into_backend());
+    let backend = controller.into_backend();
     let shape = RowShape {
         path,
         samples,
@@ -207,7 +209,7 @@ pub fn time_controller_steps(
         vehicles: 1,
         batched: true,
     };
-    let pass_ms = crate::harness::pass_log::median_pass_ms(passes.get(2..).unwrap_or(&[]));
+    let pass_ms = median_pass_ms(&passes);
     let row = bench_row(&info, shape, times, kernel, pass_ms);
     Ok((row, backend))
 }
@@ -274,9 +276,24 @@ pub fn time_fleet_steps(
         kernel.clear();
         passes.clear();
     }
-    let pass_ms = crate::harness::pass_log::median_pass_ms(&passes);
+    let pass_ms = median_pass_ms(&passes);
     let row = bench_row(&info, shape, times, kernel, pass_ms);
     Ok((row, fleet.into_backend()))
+}
+
+/// Each stage's median time (ms) over the steps' per-pass times (stage name, ms); `None`
+/// when none was measured.
+pub fn median_pass_ms(steps: &[Vec<(&'static str, f64)>]) -> Option<BTreeMap<String, f64>> {
+    let mut by_stage: BTreeMap<String, Vec<f64>> = BTreeMap::new();
+    for (name, ms) in steps.iter().flatten() {
+        by_stage.entry(name.to_string()).or_default().push(*ms);
+    }
+    (!by_stage.is_empty()).then(|| {
+        by_stage
+            .into_iter()
+            .map(|(name, mut v)| (name, quantile(&mut v, 0.5)))
+            .collect()
+    })
 }
 
 /// One K of a sweep.
@@ -348,5 +365,25 @@ impl Spread {
             min: v[0],
             max: v[n - 1],
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::median_pass_ms;
+
+    #[test]
+    fn each_stage_takes_its_median_over_the_steps() {
+        let steps = vec![
+            vec![("rollout", 1.0), ("combine", 0.5)],
+            vec![("rollout", 3.0), ("combine", 0.5)],
+            vec![("rollout", 2.0)],
+        ];
+        let medians = median_pass_ms(&steps).unwrap();
+        assert_eq!(medians["rollout"], 2.0);
+        assert_eq!(medians["combine"], 0.5);
+        assert_eq!(medians.len(), 2);
+        assert_eq!(median_pass_ms(&[]), None);
+        assert_eq!(median_pass_ms(&[vec![]]), None);
     }
 }

@@ -8,7 +8,6 @@
 pub mod bench;
 pub mod disturbance;
 pub mod fleet;
-pub mod pass_log;
 pub mod report;
 pub mod robustness;
 pub mod scenario_file;

@@ -14,6 +14,9 @@
 #![allow(clippy::needless_range_loop)]
 #![allow(clippy::too_many_arguments)]
 
+/// Longest horizon a controller accepts (steps): the size of the kernels' per-step buffers.
+pub const MAX_HORIZON: usize = 256;
+
 pub mod batch;
 pub mod cost;
 pub mod dynamics;

@@ -275,7 +275,7 @@ pub fn weights_at_temperature(
 
 /// `update[j] = Σ_k w_k δu_{k,j}`, regenerating each sample's noise from its counters.
 pub fn weighted_noise_sum(weights: &[f32], rp: &RolloutParams, update: &mut [ControlF32]) {
-    let mut acc = [[0.0f64; 4]; crate::config::MAX_HORIZON];
+    let mut acc = [[0.0f64; 4]; crate::kernels::MAX_HORIZON];
     let horizon = rp.horizon as usize;
     for (k, &w) in weights.iter().enumerate() {
         if w == 0.0 {

@@ -53,31 +53,6 @@ pub struct RolloutParams {
 const _: () = assert!(core::mem::size_of::<RolloutParams>() == 80);
 
 impl RolloutParams {
-    /// The sampling parameters `mppi` and `cost` give for control step `iteration`, after
-    /// `previous_control` was applied: the one place they are packed.
-    pub fn from_config(
-        mppi: &crate::config::MppiConfig,
-        cost: &crate::config::CostConfig,
-        iteration: u64,
-        previous_control: ControlF32,
-    ) -> Self {
-        Self {
-            samples: mppi.samples as u32,
-            horizon: mppi.horizon as u32,
-            seed: super::rng::seed_key(mppi.seed),
-            iteration: [0, 0],
-            first_step_smoothness: cost.first_step_smoothness as f32,
-            noise_correlation: mppi.noise_correlation as f32,
-            sigma: mppi.noise_sigma.map(|s| s as f32),
-            previous_control: [0.0; 4],
-            first_step_noise: mppi.first_step_noise as f32,
-            pad0: 0.0,
-            pad1: 0.0,
-            pad2: 0.0,
-        }
-        .at_step(iteration, previous_control)
-    }
-
     /// These parameters for control step `iteration`, after `previous_control` was applied.
     pub fn at_step(self, iteration: u64, previous_control: ControlF32) -> Self {
         Self {

@@ -4,12 +4,11 @@
 
 #![allow(dead_code)] // Each test binary uses its own subset.
 
-use quadmppi::backend::RolloutBatch;
+use quadmppi::backend::{BatchPlan, RolloutBatch};
 use quadmppi::config::{Lambda, ObstacleConfig, ObstacleKind, Scenario};
 use quadmppi::kernels::obstacles::Obstacle;
 use quadmppi::kernels::reduce::{WeightStats, Weighting};
 use quadmppi::kernels::rng::seed_key;
-use quadmppi::kernels::rollout::RolloutParams;
 use quadmppi::presets::Preset;
 use quadmppi::reference::Reference;
 use quadmppi::state::{ControlF32, StateF32, NX};
@@ -97,24 +96,16 @@ impl Vehicle {
     }
 
     pub fn batch<'a>(&'a self, scenario: &Scenario) -> RolloutBatch<'a> {
-        let m = &scenario.mppi;
-        let mut cost = scenario.cost_params();
-        cost.obstacle_count = self.obstacles.len() as u32;
-        RolloutBatch {
-            state: &self.state,
-            nominal: &self.nominal,
-            reference: &self.reference,
-            obstacles: &self.obstacles,
-            rollout: RolloutParams {
-                seed: seed_key(self.seed),
-                ..RolloutParams::from_config(m, &scenario.cost, self.iteration, self.previous)
-            },
-            dynamics: scenario.model.to_kernel(),
-            cost,
-            weighting: m.weighting,
-            lambda: m.kernel_temperature().0,
-            ess_target: m.kernel_temperature().1,
-        }
+        let mut plan = BatchPlan::from_config(&scenario.controller_config());
+        plan.rollout.seed = seed_key(self.seed);
+        plan.batch(
+            &self.state,
+            &self.nominal,
+            &self.reference,
+            &self.obstacles,
+            self.iteration,
+            self.previous,
+        )
     }
 }
 

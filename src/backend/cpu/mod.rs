@@ -21,12 +21,12 @@ pub mod simd;
 mod simd16;
 
 use super::{check_fleet, BackendError, BackendInfo, BackendKind, RolloutBackend, RolloutBatch};
-use crate::config::MAX_HORIZON;
 use crate::kernels::reduce::{
     cost_range, search_temperature, softmax_weights, temperature_sums, weighted_noise_sum,
     weights_at_temperature, TemperatureRange, TemperatureSums, WeightStats, TEMPERATURE_CANDIDATES,
 };
 use crate::kernels::rollout::{rollout, RolloutParams};
+use crate::kernels::MAX_HORIZON;
 use crate::state::ControlF32;
 use lanes::{
     correlated_noise_x8, rollout_x8, temperature_sums_x8, ControlX8, StepConstants, LANES,

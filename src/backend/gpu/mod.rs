@@ -418,25 +418,41 @@ impl GpuBackend {
         ];
         for (what, bytes) in need {
             if bytes > max_binding {
-                return Err(BackendError::TooLarge(format!(
-                    "{who} need {bytes} bytes for {what}, more than this adapter's \
-                     max_storage_buffer_binding_size of {max_binding} bytes ({name})"
-                )));
+                return Err(BackendError::TooLarge {
+                    what: "mppi.samples",
+                    limit: max_binding,
+                    reason: format!(
+                        "{who} need {bytes} bytes for {what}, more than this adapter's \
+                         max_storage_buffer_binding_size of {max_binding} bytes ({name})"
+                    ),
+                });
             }
         }
         if groups > max_dim * max_dim {
-            return Err(BackendError::TooLarge(format!(
-                "K = {samples} samples need {groups} workgroups, more than {max_dim}² \
-                 (max_compute_workgroups_per_dimension) on {name}"
-            )));
+            return Err(BackendError::TooLarge {
+                what: "mppi.samples",
+                limit: (max_dim * max_dim) as u64,
+                reason: format!(
+                    "K = {samples} samples need {groups} workgroups, more than {max_dim}² \
+                     (max_compute_workgroups_per_dimension) on {name}"
+                ),
+            });
         }
         let chunks = samples.div_ceil(TEMPERATURE_CHUNK);
         if vehicles > max_dim || chunks > max_dim {
-            return Err(BackendError::TooLarge(format!(
-                "{who} need {vehicles} workgroups in z (one per vehicle) and {chunks} in x \
-                 (the temperature search), more than {max_dim} \
-                 (max_compute_workgroups_per_dimension) on {name}"
-            )));
+            return Err(BackendError::TooLarge {
+                what: if vehicles > max_dim {
+                    "vehicles"
+                } else {
+                    "mppi.samples"
+                },
+                limit: max_dim as u64,
+                reason: format!(
+                    "{who} need {vehicles} workgroups in z (one per vehicle) and {chunks} in x \
+                     (the temperature search), more than {max_dim} \
+                     (max_compute_workgroups_per_dimension) on {name}"
+                ),
+            });
         }
         Ok(())
     }
