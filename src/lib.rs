@@ -11,6 +11,8 @@
 //! The loop is yours: each period `model.dt_s`, hand it the measured state and the time,
 //! and apply the control it returns to your vehicle.
 //! ```
+//! # #[cfg(feature = "harness")]
+//! # fn main() -> Result<(), Box<dyn std::error::Error>> {
 //! use quadmppi::backend::{create_backend, BackendChoice};
 //! use quadmppi::config::{ControllerConfig, ReferenceConfig};
 //! use quadmppi::controller::Controller;
@@ -31,7 +33,10 @@
 //! }
 //! let error = (plant.state.p - controller.reference().state_at(2.0).p).norm();
 //! assert!(error < 1.0, "{error}");
-//! # Ok::<(), Box<dyn std::error::Error>>(())
+//! # Ok(())
+//! # }
+//! # #[cfg(not(feature = "harness"))]
+//! # fn main() {}
 //! ```
 //! Obstacles seen between steps go in with [`controller::Controller::set_obstacles`].
 //! Many vehicles at once go in a [`fleet::Fleet`]: one backend, every vehicle's rollouts
@@ -40,10 +45,11 @@
 //! length.
 //!
 //! ## Cargo features
-//! `gpu` (the wgpu backend, [`backend::gpu`]), `plots` (figures and the animation) and
-//! `cli` (the `quadmppi` binary) are on by default. Without them
-//! (`default-features = false`) the crate is the CPU-only controller and its harness,
-//! with no clap, indicatif, ctrlc, plotters or wgpu among its dependencies.
+//! `gpu` (the wgpu backend, `backend::gpu`), `harness` (the plant, closed loop,
+//! disturbances, scenario files, bench and robustness: `harness`), `plots` (figures and the
+//! animation) and `cli` (the `quadmppi` binary) are on by default. Without them
+//! (`default-features = false`) the crate is the CPU-only controller and nothing else,
+//! with no rand, toml, clap, indicatif, ctrlc, plotters or wgpu among its dependencies.
 //!
 //! ## Frames, units, layout
 //! - World frame: x, y horizontal, z up; gravity (0, 0, −9.81) m/s².
@@ -66,6 +72,7 @@
 //!
 //! ## Flying a scenario with the harness
 //! ```
+//! # #[cfg(feature = "harness")] {
 //! use quadmppi::{backend, controller::Controller, presets::Preset, sim};
 //!
 //! let mut scenario = Preset::Circle.scenario();
@@ -76,6 +83,7 @@
 //! let summary = sim::fly(&scenario, &mut controller, |_| {}).unwrap();
 //! assert!(!summary.diverged);
 //! assert_eq!(summary.steps, 40);
+//! # }
 //! ```
 
 #![warn(missing_docs)]
@@ -93,13 +101,15 @@ pub mod reference;
 pub mod state;
 
 // The harness that flies, measures and draws it.
+#[cfg(feature = "harness")]
 pub mod harness;
 
 /// The harness's modules at their earlier paths (`quadmppi::harness::sim`, …), so code written
 /// before the split keeps compiling.
+#[cfg(feature = "harness")]
 pub use harness::{bench, disturbance, report, robustness, scenario_file, sim};
 
 /// Compiles and runs the examples in README.md as doctests.
 #[doc = include_str!("../README.md")]
-#[cfg(doctest)]
+#[cfg(all(doctest, feature = "harness"))]
 pub struct ReadmeDoctests;

@@ -124,7 +124,6 @@ pub fn recovery_control(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::harness::sim::Plant;
 
     #[test]
     fn lost_has_hysteresis() {
@@ -155,7 +154,9 @@ mod tests {
     }
 
     #[test]
+    #[cfg(feature = "harness")]
     fn it_rights_a_tumbling_vehicle_and_brings_it_back() {
+        use crate::harness::sim::Plant;
         // 2 m off, banked 69°, turned 115° from the reference heading, spinning and falling
         // at 3 m/s: the recovery alone loses under 6 m of height while it rights the
         // vehicle (it may ask for only 0.5 g of net climb), and within 8 s holds it within

@@ -1,10 +1,10 @@
 //! Cargo features: without the defaults the library is a CPU-only controller, and none of
-//! the CLI, plotting or GPU crates is in its dependency tree.
+//! the harness, CLI, plotting or GPU crates is in its dependency tree.
 
 use std::process::Command;
 
 #[test]
-fn no_default_features_leaves_out_the_cli_plot_and_gpu_crates() {
+fn no_default_features_leaves_out_the_harness_cli_plot_and_gpu_crates() {
     let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".to_string());
     let out = Command::new(cargo)
         .current_dir(env!("CARGO_MANIFEST_DIR"))
@@ -39,6 +39,9 @@ fn no_default_features_leaves_out_the_cli_plot_and_gpu_crates() {
         "wgpu",
         "naga",
         "pollster",
+        "rand",
+        "rand_distr",
+        "toml",
     ] {
         assert!(
             !names.contains(&banned),
