@@ -103,3 +103,13 @@ pub use harness::{bench, disturbance, report, robustness, scenario_file, sim};
 #[doc = include_str!("../README.md")]
 #[cfg(doctest)]
 pub struct ReadmeDoctests;
+
+/// Compiles and runs the Rust examples of docs/embedding.md as doctests.
+#[doc = include_str!("../docs/embedding.md")]
+#[cfg(doctest)]
+pub struct EmbeddingDoctests;
+
+/// Compiles and runs the Rust examples of docs/fleets.md as doctests.
+#[doc = include_str!("../docs/fleets.md")]
+#[cfg(doctest)]
+pub struct FleetsDoctests;
