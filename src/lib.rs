@@ -116,10 +116,10 @@ pub struct ReadmeDoctests;
 
 /// Compiles and runs the Rust examples of docs/embedding.md as doctests.
 #[doc = include_str!("../docs/embedding.md")]
-#[cfg(doctest)]
+#[cfg(all(doctest, feature = "harness"))]
 pub struct EmbeddingDoctests;
 
 /// Compiles and runs the Rust examples of docs/fleets.md as doctests.
 #[doc = include_str!("../docs/fleets.md")]
-#[cfg(doctest)]
+#[cfg(all(doctest, feature = "harness"))]
 pub struct FleetsDoctests;

@@ -226,7 +226,7 @@ fn precise(paper: Scenario, name: &str) -> Scenario {
     // The paper's integral gain needs minutes to learn a 20 % mass error (its ±5 m·s bound
     // caps it at 1 N); five times it cancels one within seconds at no cost undisturbed.
     s.pid.ki = 1.0;
-    // Measured per shape (README, "Precise mode"): the circles need little exploration,
+    // Measured per shape (docs/precise.md): the circles need little exploration,
     // and a third of the paper's σ halves the chatter with better tracking; the tighter
     // position weights pull the last centimetres in (the tilted circle, whose paper preset
     // weighs the horizon uniformly, also takes the others' time decay). The figure-8's

@@ -3,7 +3,7 @@
 //!
 //! The bounds below are what the faithful system (paper Table V parameters, with the two
 //! fixes of docs/paper-system.md: aligned time and the paper's PID sign) achieves with seed 0,
-//! plus a margin; README.md gives the measured numbers. The paper's own claim, a max error
+//! plus a margin; docs/measurements/ gives the measured numbers. The paper's own claim, a max error
 //! below 0.5 m, is checked by the ignored `paper_claim_*` test: this system meets it on the
 //! circle and the tilted circle but not on the figure-8, whose lobes exceed the thrust
 //! limit (measured max after loop 1: circle 0.48 m, figure-8 1.12 m, tilted circle
@@ -79,7 +79,7 @@ fn circle_flies_400_s() {
 #[test]
 fn figure8_flies_400_s() {
     // Measured: RMS 0.499 m, max 1.119 m after loop 1, 15.4 km/h. With seed 3 this preset
-    // diverges (README); seed 0 is the one pinned here. The lobes ask for
+    // diverges (docs/measurements/); seed 0 is the one pinned here. The lobes ask for
     // 13.4 m/s² of lateral acceleration where the thrust limit allows 12.3.
     assert_flight(&fly_preset(Preset::Figure8, 400.0), 0.6, 1.6);
 }
@@ -92,7 +92,7 @@ fn tilted_circle_flies_400_s() {
 }
 
 #[test]
-#[ignore = "the paper's claim (max error < 0.5 m on all shapes) is not met by the faithful figure-8 (1.12 m at its thrust-limited lobes); see README"]
+#[ignore = "the paper's claim (max error < 0.5 m on all shapes) is not met by the faithful figure-8 (1.12 m at its thrust-limited lobes); see docs/reproducing.md"]
 fn paper_claim_max_error_below_half_a_metre() {
     for preset in Preset::ALL {
         let s = fly_preset(preset, 400.0);

@@ -20,8 +20,9 @@ fn cpu() -> Box<dyn RolloutBackend> {
     create_backend(BackendChoice::Cpu).unwrap()
 }
 
-/// Bounds from `quadmppi fly --trajectory P --seed S` over seeds 0–19 (README, "Precise
-/// mode"), with a margin: (RMS after loop 1, max after loop 1, mean |Δω_d|, mean |ΔF|).
+/// Bounds from `quadmppi fly --trajectory P --seed S` over seeds 0–19
+/// (docs/measurements/2026-12-13-precise.md), with a margin: (RMS after loop 1, max after
+/// loop 1, mean |Δω_d|, mean |ΔF|).
 /// Measured medians: circle 0.0152 / 0.024 m, 0.129 rad/s, 0.288 N; tilted circle
 /// 0.0175 / 0.028 m, 0.131 rad/s, 0.303 N; figure-8 0.0333 / 0.066 m, 0.454 rad/s,
 /// 0.697 N (its path alone asks 0.27 rad/s and 0.57 N per step).

@@ -10,7 +10,7 @@ use quadmppi::sim::fly;
 use std::process::Command;
 
 /// RMS error after loop 1 the disturbed circle must stay under (m). The undisturbed
-/// faithful circle flies 0.38 m (README), so the goal of 0.3 m is not met; this
+/// faithful circle flies 0.38 m (docs/measurements/), so the goal of 0.3 m is not met; this
 /// bound allows the measured 0.41–0.43 m plus a margin.
 const DISTURBED_RMS_BOUND_M: f64 = 0.5;
 
