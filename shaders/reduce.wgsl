@@ -35,7 +35,8 @@
 // Σw ≥ 1 whenever a cost is finite) and the sums are f32; the update is divided by Σw at
 // the end, and the host forms the effective sample size (Σw)² / Σw².
 
-// Guards the normalised temperature against a zero spread (Rust: TEMPERATURE_EPSILON).
+// Guards the normalised temperature against a zero spread (Rust: TEMPERATURE_EPSILON; the
+// twin of weight_temperature below is fixed_temperature in src/kernels/reduce.rs).
 const TEMPERATURE_EPSILON: f32 = 1e-10;
 
 // The temperature of the weights of the vehicle whose result starts at `r`, given its

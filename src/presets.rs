@@ -3,7 +3,7 @@
 
 use crate::config::{
     BackendChoice, CostConfig, DisturbanceConfig, Lambda, ModelConfig, MppiConfig, PidConfig,
-    ReferenceConfig, Scenario, Shape, TimeAlignment,
+    ReferenceConfig, Scenario, Shape,
 };
 use crate::kernels::reduce::Weighting;
 
@@ -168,30 +168,18 @@ impl Preset {
                 control_weight: control,
                 smoothness_weight: smooth,
                 terminal_multiplier: terminal,
-                first_step_smoothness: 0.0,
                 progress_thresholds_m: thresholds.to_vec(),
                 progress_bonuses: bonuses.to_vec(),
                 heading_weight: heading,
                 time_decay: decay,
-                stage_floor: 0.1,
-                heading_min_speed_m_s: 0.1,
-                time_alignment: TimeAlignment::Aligned,
-                vehicle_radius_m: 0.25,
-                obstacle_margin_m: 0.5,
-                obstacle_weight: 1000.0,
+                // What the three rows share (the stage floor, our aligned time, the
+                // obstacle terms) is the configuration's default, which is the circle.
+                ..CostConfig::default()
             },
+            // K = 500, N = 20, λ = 0.05 normalised, white noise: the default, but for σ.
             mppi: MppiConfig {
-                samples: 500,
-                horizon: 20,
-                lambda: Lambda::Fixed(0.05),
-                ess_target: 0.02,
-                ess_min_samples: 32.0,
-                weighting: Weighting::Normalized,
                 noise_sigma: sigma,
-                noise_correlation: 0.0,
-                first_step_noise: 1.0,
-                recovery: false,
-                seed: 0,
+                ..MppiConfig::default()
             },
             pid: PidConfig::default(),
             reference: ReferenceConfig {

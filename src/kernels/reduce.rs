@@ -204,11 +204,18 @@ pub fn softmax_weights(
     weights: &mut [f32],
 ) -> WeightStats {
     let (min, max, nonfinite) = cost_range(costs);
-    let temperature = match mode {
+    let temperature = fixed_temperature(mode, lambda, min, max);
+    weights_at_temperature(costs, (min, max, nonfinite), temperature, weights)
+}
+
+/// The temperature of a fixed λ over costs from `min` to `max` (the smallest and largest
+/// finite): λ·(max − min) + ε when normalised, λ when plain. The one place the host forms
+/// it; `weight_temperature` in `shaders/reduce.wgsl` is its twin.
+pub fn fixed_temperature(mode: Weighting, lambda: f32, min: f32, max: f32) -> f64 {
+    match mode {
         Weighting::Normalized => lambda as f64 * (max as f64 - min as f64) + TEMPERATURE_EPSILON,
         Weighting::Plain => lambda as f64,
-    };
-    weights_at_temperature(costs, (min, max, nonfinite), temperature, weights)
+    }
 }
 
 /// [`softmax_weights`] with the temperature chosen for an effective sample size of

@@ -3,7 +3,7 @@
 //! [`super::GpuBackend`].
 
 use super::*;
-use crate::kernels::reduce::effective_sample_size;
+use crate::kernels::reduce::{effective_sample_size, fixed_temperature};
 
 /// One compute pass of a step: its name (for the per-pass timings), pipeline and grid.
 type Stage<'a> = (&'static str, &'a wgpu::ComputePipeline, (u32, u32, u32));
@@ -197,13 +197,7 @@ fn vehicle_stats(result: &[f32], samples: usize, batch: &RolloutBatch<'_>) -> We
         temperature: if batch.ess_target > 0.0 {
             result[RESULT_TEMPERATURE_OFFSET]
         } else {
-            match batch.weighting {
-                Weighting::Plain => batch.lambda,
-                Weighting::Normalized => {
-                    (batch.lambda as f64 * (result[1] as f64 - result[0] as f64)
-                        + TEMPERATURE_EPSILON) as f32
-                }
-            }
+            fixed_temperature(batch.weighting, batch.lambda, result[0], result[1]) as f32
         },
     }
 }

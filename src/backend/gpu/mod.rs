@@ -26,7 +26,7 @@ use crate::kernels::batch::{
     BatchParams, ReduceParams, INPUT_NOMINAL_OFFSET, NOISE_SAMPLES, RESULT_TEMPERATURE_OFFSET,
     RESULT_UPDATE_OFFSET, TEMPERATURE_CHUNK,
 };
-use crate::kernels::reduce::{WeightStats, Weighting, TEMPERATURE_EPSILON};
+use crate::kernels::reduce::{WeightStats, Weighting};
 use crate::kernels::rollout::RolloutParams;
 use crate::state::{ControlF32, NX};
 use std::sync::{Arc, Mutex};
