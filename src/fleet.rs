@@ -1,10 +1,12 @@
 //! Many vehicles, one backend: B controllers stepped in lockstep, their rollouts run as
-//! one job per control step ([`RolloutBackend::run_fleet`]: one submission and one
-//! readback on the GPU, one thread-pool job per vehicle on the CPU).
+//! one job per control step and settings group ([`RolloutBackend::run_fleet`]: one
+//! submission and one readback on the GPU, one thread-pool job per vehicle on the CPU).
 //!
-//! The vehicles share the model, the cost and the sampling settings (K, N, σ, weighting,
-//! temperature); each has its own state, nominal sequence, PID, reference, obstacles and
-//! seed stream. Vehicle b of a fleet computes what the same vehicle flown alone by a
+//! The vehicles share the model, K and N. Vehicles whose cost and sampling settings (σ,
+//! weighting, temperature) also agree form a group, run as one job; a fleet of the circle
+//! preset's and the figure-8 preset's vehicles runs two jobs per step. Each vehicle has its
+//! own state, nominal sequence, PID, reference, obstacles and seed stream. Vehicle b of
+//! a fleet computes what the same vehicle flown alone by a
 //! [`Controller`](crate::controller::Controller) computes: bit for bit on the CPU backend,
 //! to within float rounding of a reordered reduction on the GPU.
 
@@ -46,18 +48,22 @@ impl FleetError {
 pub struct Fleet {
     backend: Box<dyn RolloutBackend>,
     vehicles: Vec<VehicleControl>,
+    /// Each vehicle's settings group (see [`settings_groups`]).
+    groups: Vec<usize>,
     active: Vec<bool>,
     batched: bool,
-    /// The active vehicles' indices of the step in progress (kept to reuse its memory).
+    /// The active vehicles' indices of the step in progress, group after group (kept to
+    /// reuse its memory).
     stepping: Vec<usize>,
     /// `Σ_k w_k δu_k` of the active vehicles, N per vehicle, in vehicle order.
     updates: Vec<ControlF32>,
     stats: Vec<WeightStats>,
 }
 
-/// Checks that `configs` differ at most in their seeds, which a fleet's vehicles keep
-/// apart; everything else the batch reads once for all of them.
-fn check_shared(configs: &[ControllerConfig]) -> Result<(), FleetError> {
+/// The settings group of each of `configs`: vehicles whose cost and `mppi` settings agree
+/// but for the seed share a group (numbered in order of first appearance), and run as one
+/// job. Every vehicle must share vehicle 0's model, K and N, which a fleet steps in lockstep.
+fn settings_groups(configs: &[ControllerConfig]) -> Result<Vec<usize>, FleetError> {
     let Some(first) = configs.first() else {
         return Err(FleetError::fleet(ControlError::Config(
             crate::config::ConfigError {
@@ -66,48 +72,62 @@ fn check_shared(configs: &[ControllerConfig]) -> Result<(), FleetError> {
             },
         )));
     };
-    let unseeded = |c: &ControllerConfig| {
-        let mut c = c.clone();
-        c.mppi.seed = 0;
-        c
+    let lockstep = |c: &ControllerConfig| (c.model.clone(), c.mppi.samples, c.mppi.horizon);
+    let batch_settings = |c: &ControllerConfig| {
+        let mut mppi = c.mppi.clone();
+        mppi.seed = 0;
+        (c.cost.clone(), mppi)
     };
-    let shared = unseeded(first);
-    for (b, c) in configs.iter().enumerate().skip(1) {
-        if unseeded(c) != shared {
+    let mut keys: Vec<(crate::config::CostConfig, crate::config::MppiConfig)> = Vec::new();
+    let mut groups = Vec::with_capacity(configs.len());
+    for (b, c) in configs.iter().enumerate() {
+        if lockstep(c) != lockstep(first) {
             return Err(FleetError::of(b)(ControlError::Config(
                 crate::config::ConfigError {
-                    field: "its controller settings".to_string(),
-                    reason: "differ from vehicle 0's (model, cost, mppi or pid); a fleet's \
-                             vehicles share them, and only mppi.seed may differ"
+                    field: "its model, mppi.samples or mppi.horizon".to_string(),
+                    reason: "differ from vehicle 0's; a fleet's vehicles step in lockstep \
+                             and share them"
                         .to_string(),
                 },
             )));
         }
+        let key = batch_settings(c);
+        let group = match keys.iter().position(|k| *k == key) {
+            Some(g) => g,
+            None => {
+                keys.push(key);
+                keys.len() - 1
+            }
+        };
+        groups.push(group);
     }
-    Ok(())
+    Ok(groups)
 }
 
 impl Fleet {
-    /// A fleet with one vehicle per `(config, reference)`: the configurations may differ
-    /// only in `mppi.seed`. Each configuration is validated; the error names the vehicle.
+    /// A fleet with one vehicle per `(config, reference)`: the configurations must share
+    /// the model, `mppi.samples` and `mppi.horizon`; vehicles whose cost and other `mppi`
+    /// settings agree (but for the seed) run as one job. Each configuration is validated;
+    /// the error names the vehicle.
     pub fn from_configs(
         vehicles: Vec<(ControllerConfig, Box<dyn ReferenceSource>)>,
         backend: Box<dyn RolloutBackend>,
     ) -> Result<Self, FleetError> {
         let configs: Vec<ControllerConfig> = vehicles.iter().map(|(c, _)| c.clone()).collect();
-        check_shared(&configs)?;
+        let groups = settings_groups(&configs)?;
         let vehicles = vehicles
             .into_iter()
             .enumerate()
             .map(|(b, (c, r))| VehicleControl::from_config(&c, r).map_err(FleetError::of(b)))
             .collect::<Result<Vec<_>, _>>()?;
-        Ok(Self::with_vehicles(vehicles, backend))
+        Ok(Self::with_vehicles(vehicles, groups, backend))
     }
 
     /// The harness's constructor: one vehicle per scenario, each tracking its scenario's
     /// reference for the whole flight with its obstacles (as [`crate::controller::Controller::new`]).
-    /// The scenarios' controller settings may differ only in `mppi.seed`, and they must
-    /// have as many obstacles each; durations, references, obstacles and disturbances
+    /// The scenarios must share the model, `mppi.samples` and `mppi.horizon` and have as
+    /// many obstacles each; vehicles whose cost and other `mppi` settings agree (but for
+    /// the seed) run as one job. Durations, references, PIDs, obstacles and disturbances
     /// are each vehicle's own.
     pub fn from_scenarios(
         scenarios: &[Scenario],
@@ -115,7 +135,7 @@ impl Fleet {
     ) -> Result<Self, FleetError> {
         let configs: Vec<ControllerConfig> =
             scenarios.iter().map(Scenario::controller_config).collect();
-        check_shared(&configs)?;
+        let groups = settings_groups(&configs)?;
         let count = scenarios[0].obstacles.len();
         if let Some(b) = scenarios.iter().position(|s| s.obstacles.len() != count) {
             return Err(FleetError::of(b)(ControlError::Config(
@@ -132,13 +152,18 @@ impl Fleet {
             .enumerate()
             .map(|(b, s)| VehicleControl::for_scenario(s).map_err(FleetError::of(b)))
             .collect::<Result<Vec<_>, _>>()?;
-        Ok(Self::with_vehicles(vehicles, backend))
+        Ok(Self::with_vehicles(vehicles, groups, backend))
     }
 
-    fn with_vehicles(vehicles: Vec<VehicleControl>, backend: Box<dyn RolloutBackend>) -> Self {
+    fn with_vehicles(
+        vehicles: Vec<VehicleControl>,
+        groups: Vec<usize>,
+        backend: Box<dyn RolloutBackend>,
+    ) -> Self {
         let b = vehicles.len();
         Self {
             backend,
+            groups,
             active: vec![true; b],
             batched: true,
             stepping: Vec::with_capacity(b),
@@ -177,9 +202,21 @@ impl Fleet {
         self.batched = on;
     }
 
-    /// True when each step runs the whole fleet as one job (the default).
+    /// True when each step runs the whole fleet as one job per settings group (the
+    /// default).
     pub fn is_batched(&self) -> bool {
         self.batched
+    }
+
+    /// The settings groups: how many jobs a batched step runs. 1 when every vehicle shares
+    /// the cost and sampling settings.
+    pub fn group_count(&self) -> usize {
+        self.groups.iter().max().map_or(0, |g| g + 1)
+    }
+
+    /// Vehicle `b`'s settings group (0 for vehicle 0, numbered in order of appearance).
+    pub fn group(&self, b: usize) -> usize {
+        self.groups[b]
     }
 
     /// Replaces vehicle `b`'s reference from the next step on.
@@ -284,7 +321,9 @@ impl Fleet {
         }
         let mut active = std::mem::take(&mut self.stepping);
         active.clear();
-        active.extend((0..b).filter(|&v| self.active[v]));
+        for g in 0..self.group_count() {
+            active.extend((0..b).filter(|&v| self.active[v] && self.groups[v] == g));
+        }
         if active.is_empty() {
             self.stepping = active;
             return Ok(());
@@ -295,17 +334,28 @@ impl Fleet {
         self.stats.clear();
         self.stats.resize(active.len(), WeightStats::default());
         let batches: Vec<_> = active.iter().map(|&v| self.vehicles[v].batch()).collect();
-        let ran = if self.batched {
-            self.backend
-                .run_fleet(&batches, &mut self.updates, &mut self.stats)
-        } else {
-            run_one_by_one(
-                self.backend.as_mut(),
-                &batches,
-                &mut self.updates,
-                &mut self.stats,
-            )
-        };
+        // One job per settings group: `active` holds each group's vehicles together.
+        let mut ran: Result<(), crate::backend::BackendError> = Ok(());
+        let mut start = 0;
+        while start < active.len() && ran.is_ok() {
+            let g = self.groups[active[start]];
+            let end = start
+                + active[start..]
+                    .iter()
+                    .take_while(|&&v| self.groups[v] == g)
+                    .count();
+            let (group, updates, stats) = (
+                &batches[start..end],
+                &mut self.updates[start * n..end * n],
+                &mut self.stats[start..end],
+            );
+            ran = if self.batched {
+                self.backend.run_fleet(group, updates, stats)
+            } else {
+                run_one_by_one(self.backend.as_mut(), group, updates, stats)
+            };
+            start = end;
+        }
         drop(batches);
         if let Err(e) = ran {
             self.stepping = active;

@@ -89,6 +89,18 @@ impl Preset {
         }
     }
 
+    /// The preset of the same kind (the paper's, or precise) over `shape`: `figure8` for
+    /// the circle and a figure-8, `precise-figure8` for `precise-circle`. `None` for a shape
+    /// no preset flies (the line).
+    pub fn over(self, shape: Shape) -> Option<Preset> {
+        let faithful = Preset::ALL.into_iter().find(|p| p.shape() == shape)?;
+        Some(if self.is_precise() {
+            faithful.precise()
+        } else {
+            faithful
+        })
+    }
+
     fn paper_shape(self) -> Shape {
         match self {
             Preset::Figure8 => Shape::Figure8,

@@ -9,7 +9,7 @@ use quadmppi::backend::RolloutBackend;
 use quadmppi::config::Scenario;
 use quadmppi::controller::Controller;
 use quadmppi::fleet::Fleet;
-use quadmppi::harness::fleet::{fleet_scenarios, fly_fleet};
+use quadmppi::harness::fleet::{fleet_scenarios, fleet_scenarios_from, fly_fleet};
 use quadmppi::harness::sim::{fly, FlightSummary};
 use quadmppi::presets::Preset;
 use quadmppi::reference::Shape;
@@ -102,8 +102,8 @@ fn the_one_by_one_baseline_computes_the_same_flights() {
 backend_tests! {
     fn a_fleet_on_different_references_tracks_each_of_them(make) {
         let Some(backend) = make() else { return };
-        // The circle preset's cost and noise suit the circles; a figure-8 needs its own
-        // (a fleet shares them), so here the references differ in shape, offset and phase.
+        // One preset's settings for every vehicle, which suit the circles (a figure-8 needs
+        // its own preset's); the references differ in shape, offset and phase.
         let mut base = Preset::Circle.scenario();
         base.duration_s = 6.0;
         let mut scenarios = fleet_scenarios(&base, 3, 12.0, &[Shape::Circle, Shape::TiltedCircle]);
@@ -157,14 +157,18 @@ fn fleet_scenarios_spread_vehicles_on_a_grid_and_along_the_loop() {
 }
 
 #[test]
-fn a_fleet_refuses_vehicles_that_do_not_share_the_controller() {
+fn a_fleet_refuses_vehicles_that_do_not_share_the_model_k_or_n() {
     let mut s = fleet_scenarios(&Preset::Circle.scenario(), 3, 10.0, &[]);
     s[2].mppi.samples = 256;
     let e = Fleet::from_scenarios(&s, lanes()).err().expect("refused");
     assert_eq!(
         e.to_string(),
-        "vehicle 2: its controller settings differ from vehicle 0's (model, cost, mppi or pid); a fleet's vehicles share them, and only mppi.seed may differ"
+        "vehicle 2: its model, mppi.samples or mppi.horizon differ from vehicle 0's; a fleet's vehicles step in lockstep and share them"
     );
+    let mut s = fleet_scenarios(&Preset::Circle.scenario(), 2, 10.0, &[]);
+    s[1].model.dt_s = 0.02;
+    let e = Fleet::from_scenarios(&s, lanes()).err().expect("refused");
+    assert_eq!(e.vehicle, Some(1));
     let e = Fleet::from_scenarios(&[], lanes()).err().expect("refused");
     assert_eq!(e.to_string(), "a fleet needs at least one vehicle");
 }
@@ -224,4 +228,112 @@ fn obstacles_must_be_as_many_on_every_vehicle() {
         e.to_string(),
         "vehicle 1: its 0 obstacles differ in number from vehicle 0's 1; a fleet's vehicles have as many each"
     );
+}
+
+/// A fleet of the precise circle's and the precise figure-8's vehicles side by side, each
+/// shape with its own preset's settings, at a small K.
+fn two_preset_fleet(vehicles: usize, duration_s: f64, samples: usize) -> Vec<Scenario> {
+    let bases: Vec<Scenario> = [Shape::Circle, Shape::Figure8]
+        .map(|shape| {
+            let mut s = Preset::PreciseCircle
+                .over(shape)
+                .expect("a preset flies it")
+                .scenario();
+            s.duration_s = duration_s;
+            s.mppi.samples = samples;
+            s
+        })
+        .to_vec();
+    fleet_scenarios_from(&bases, vehicles, 12.0)
+}
+
+#[test]
+fn presets_over_a_shape_keep_their_kind() {
+    assert_eq!(
+        Preset::PreciseCircle.over(Shape::Figure8),
+        Some(Preset::PreciseFigure8)
+    );
+    assert_eq!(Preset::Circle.over(Shape::Figure8), Some(Preset::Figure8));
+    assert_eq!(
+        Preset::PreciseFigure8.over(Shape::TiltedCircle),
+        Some(Preset::PreciseTiltedCircle)
+    );
+    assert_eq!(
+        Preset::TiltedCircle.over(Shape::Circle),
+        Some(Preset::Circle)
+    );
+    assert_eq!(Preset::PreciseCircle.over(Shape::Line), None);
+}
+
+#[test]
+fn vehicles_with_their_own_presets_settings_fly_as_they_would_alone() {
+    // Two settings groups, run as two jobs per step; each vehicle still flies bit for bit
+    // as it would alone, on its own preset's cost and noise.
+    let scenarios = two_preset_fleet(3, 2.0, 128);
+    assert_eq!(scenarios[1].name, "precise-figure8#1");
+    assert_ne!(scenarios[0].mppi.noise_sigma, scenarios[1].mppi.noise_sigma);
+    for batched in [true, false] {
+        let mut fleet = Fleet::from_scenarios(&scenarios, lanes()).expect("fleet");
+        fleet.set_batched(batched);
+        assert_eq!(fleet.group_count(), 2);
+        assert_eq!(
+            (0..3).map(|b| fleet.group(b)).collect::<Vec<_>>(),
+            [0, 1, 0]
+        );
+        let together = fly_fleet(&scenarios, &mut fleet, |_, _| {}).expect("fleet flies");
+        assert_eq!(together.settings_groups, 2);
+        for (b, s) in scenarios.iter().enumerate() {
+            let mut alone = Controller::new(s, lanes()).expect("controller");
+            let solo = fly(s, &mut alone, |_| {}).expect("flies");
+            assert_eq!(
+                flown(&together.flights[b]),
+                flown(&solo),
+                "vehicle {b} (batched {batched}) differs from its solo flight"
+            );
+        }
+    }
+}
+
+#[test]
+fn fleet_scenarios_shift_each_vehicles_obstacles_with_its_path() {
+    let base = quadmppi::harness::scenario_file::load(std::path::Path::new(
+        "scenarios/obstacles-forest.toml",
+    ))
+    .expect("the forest loads");
+    let s = fleet_scenarios(&base, 4, 10.0, &[]);
+    for v in &s {
+        assert_eq!(v.obstacles.len(), base.obstacles.len());
+        for (o, b) in v.obstacles.iter().zip(&base.obstacles) {
+            let shift = v.reference.offset_m;
+            assert_eq!(
+                o.position_m,
+                [
+                    b.position_m[0] + shift[0],
+                    b.position_m[1] + shift[1],
+                    b.position_m[2]
+                ]
+            );
+            assert_eq!((o.radius_m, o.height_m), (b.radius_m, b.height_m));
+        }
+        // A line is flown once: every vehicle starts at its start, not inside its forest.
+        assert_eq!(v.reference.phase_s, 0.0);
+    }
+    assert_eq!(s[3].reference.offset_m, [5.0, 5.0]);
+}
+
+#[test]
+fn fleet_scenarios_start_figure8s_at_a_centre_crossing() {
+    // Started on a lobe, at speed and level, a precise figure-8 fell into a cycle 2.2 m off
+    // its path; from either centre crossing it settles (tests/cli.rs measures the fleet).
+    let s = fleet_scenarios(&Preset::PreciseFigure8.scenario(), 8, 10.0, &[]);
+    let phases: Vec<f64> = s.iter().map(|s| s.reference.phase_s).collect();
+    assert_eq!(phases, [0.0, 0.0, 2.5, 2.5, 2.5, 2.5, 0.0, 0.0]);
+    let s = fleet_scenarios(
+        &Preset::Circle.scenario(),
+        4,
+        10.0,
+        &[Shape::Circle, Shape::Figure8],
+    );
+    let phases: Vec<f64> = s.iter().map(|s| s.reference.phase_s).collect();
+    assert_eq!(phases, [0.0, 2.5, 2.5, 0.0]);
 }

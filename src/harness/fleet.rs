@@ -22,6 +22,9 @@ pub struct FleetSummary {
     /// True when each step ran the whole fleet as one job; false for the one-by-one
     /// baseline (`--separate`).
     pub batched: bool,
+    /// Settings groups: vehicles sharing the cost and sampling settings run as one job, so
+    /// a batched step runs this many (1 when all share them).
+    pub settings_groups: usize,
     /// Rollouts per vehicle and step K.
     pub samples: usize,
     /// Horizon N.
@@ -51,6 +54,13 @@ pub struct FleetSummary {
     pub mean_rms_position_error_after_first_loop_m: f64,
     /// Largest RMS error after loop 1 of any vehicle (m).
     pub worst_rms_position_error_after_first_loop_m: f64,
+    /// Plant steps inside an obstacle (grown by the vehicle radius), over every vehicle.
+    pub collisions: u64,
+    /// Vehicles that collided at least once.
+    pub vehicles_collided: usize,
+    /// Least clearance of any vehicle to its obstacles (m, its radius included); absent
+    /// without obstacles.
+    pub min_clearance_m: Option<f64>,
     /// Each vehicle's flight, in fleet order. Its `ms_per_step_*` are the fleet's step
     /// times, which all vehicles share, and its `wall_time_s` the fleet's.
     pub flights: Vec<FlightSummary>,
@@ -141,6 +151,7 @@ pub fn fly_fleet(
         backend: info.kind.name().to_string(),
         adapter: info.adapter.clone(),
         batched: fleet.is_batched(),
+        settings_groups: fleet.group_count(),
         samples: scenarios[0].mppi.samples,
         horizon: scenarios[0].mppi.horizon,
         steps: step_ms.len(),
@@ -162,39 +173,92 @@ pub fn fly_fleet(
         worst_rms_position_error_after_first_loop_m: worst(|s| {
             s.rms_position_error_after_first_loop_m
         }),
+        collisions: summaries.iter().map(|s| s.collisions).sum(),
+        vehicles_collided: summaries.iter().filter(|s| s.collisions > 0).count(),
+        min_clearance_m: summaries
+            .iter()
+            .filter_map(|s| s.min_clearance_m)
+            .reduce(f64::min),
         flights: summaries,
     })
 }
 
 /// The scenarios of a fleet of `vehicles` built from `base`: vehicle b flies shape
-/// `shapes[b % len]` (the base's shape when `shapes` is empty) with seed `base + b`,
-/// its path shifted onto a square grid `spread_m` apart (row-major, centred on the base
-/// path) and started `b / vehicles` of a loop further along it, so the fleet spreads out
-/// along the paths as well as across them. Names are `<base>#b`.
+/// `shapes[b % len]` (the base's shape when `shapes` is empty) with the base's settings;
+/// otherwise as [`fleet_scenarios_from`]. Names are `<base>#b`.
 pub fn fleet_scenarios(
     base: &Scenario,
     vehicles: usize,
     spread_m: f64,
     shapes: &[Shape],
 ) -> Vec<Scenario> {
+    let bases: Vec<Scenario> = shapes
+        .iter()
+        .map(|&shape| {
+            let mut s = base.clone();
+            s.reference.shape = shape;
+            s
+        })
+        .collect();
+    if bases.is_empty() {
+        fleet_scenarios_from(std::slice::from_ref(base), vehicles, spread_m)
+    } else {
+        fleet_scenarios_from(&bases, vehicles, spread_m)
+    }
+}
+
+/// The scenarios of a fleet of `vehicles`, vehicle b built from `bases[b % len]` (each shape
+/// with its own preset's settings, say): seed `base + b`, its path and its obstacles shifted
+/// together onto a square grid `spread_m` apart (row-major, centred on the base path), so
+/// every vehicle flies its base's course beside the others, and started further along its
+/// path ([`start_fraction`]), so the fleet spreads out along the paths as well as across
+/// them. Names are `<base>#b`.
+///
+/// # Panics
+/// When `bases` is empty.
+pub fn fleet_scenarios_from(bases: &[Scenario], vehicles: usize, spread_m: f64) -> Vec<Scenario> {
+    assert!(
+        !bases.is_empty(),
+        "a fleet needs at least one base scenario"
+    );
     let columns = (vehicles as f64).sqrt().ceil().max(1.0) as usize;
     let rows = vehicles.div_ceil(columns);
     let centre = |count: usize, i: usize| (i as f64 - (count as f64 - 1.0) / 2.0) * spread_m;
     (0..vehicles)
         .map(|b| {
+            let base = &bases[b % bases.len()];
             let mut s = base.clone();
             s.name = format!("{}#{b}", base.name);
             s.mppi.seed = base.mppi.seed.wrapping_add(b as u64);
-            if !shapes.is_empty() {
-                s.reference.shape = shapes[b % shapes.len()];
-            }
+            let shift = [centre(columns, b % columns), centre(rows, b / columns)];
             s.reference.offset_m = [
-                base.reference.offset_m[0] + centre(columns, b % columns),
-                base.reference.offset_m[1] + centre(rows, b / columns),
+                base.reference.offset_m[0] + shift[0],
+                base.reference.offset_m[1] + shift[1],
             ];
-            s.reference.phase_s =
-                base.reference.phase_s + base.reference.period_s * b as f64 / vehicles as f64;
+            for o in &mut s.obstacles {
+                o.position_m[0] += shift[0];
+                o.position_m[1] += shift[1];
+            }
+            s.reference.phase_s = base.reference.phase_s
+                + base.reference.period_s * start_fraction(base.reference.shape, b, vehicles);
             s
         })
         .collect()
+}
+
+/// How far along its path (a fraction of a loop) vehicle `b` of a fleet of `vehicles`
+/// starts: `b / vehicles` on a circle or tilted circle, whose points are all alike; on a
+/// figure-8, the centre crossing nearest that (0 or ½), its only straight points; 0 on a
+/// line, which is flown once.
+///
+/// A figure-8 started on a lobe begins at full speed, level, where the path asks for up to
+/// 51° of tilt: the vehicle falls over 1.5 m behind, and the precise presets' recovery
+/// (`mppi.recovery`) then holds it in a cycle about 2.3 m off the path.
+pub fn start_fraction(shape: Shape, b: usize, vehicles: usize) -> f64 {
+    let along = b as f64 / vehicles.max(1) as f64;
+    match shape {
+        Shape::Circle | Shape::TiltedCircle => along,
+        Shape::Figure8 => ((2.0 * along + 0.5).floor() as u64 % 2) as f64 * 0.5,
+        Shape::Line => 0.0,
+    }
 }

@@ -903,11 +903,20 @@ pub struct FleetTrack {
     pub reference: Vec<(f64, f64)>,
     /// True when the flight diverged; its last position is marked with a cross.
     pub diverged: bool,
+    /// The vehicle's obstacles (its own course, shifted with its path), drawn where they
+    /// stand at t = 0 in a light shade of the vehicle's colour.
+    pub obstacles: Vec<ObstacleConfig>,
 }
 
 /// Every vehicle of a fleet from above (`fleet.png`): each flown path in its own colour
-/// over its dashed reference, equal metres per pixel, and a cross where a flight diverged.
+/// over its dashed reference and its obstacles (a light shade of the same colour), equal
+/// metres per pixel, and a cross where a flight diverged.
 pub fn fleet_paths(target: &Path, title: &str, tracks: &[FleetTrack]) -> Result<(), String> {
+    /// `c` mixed with white: `amount` of the colour, the rest white (0.3 is a light shade).
+    fn lighter(c: RGBColor, amount: f64) -> RGBColor {
+        let mix = |v: u8| (255.0 - (255.0 - v as f64) * amount).round() as u8;
+        RGBColor(mix(c.0), mix(c.1), mix(c.2))
+    }
     let (w, h) = FIGURE_SIZE;
     render_png(target, FIGURE_SIZE, |root| {
         let mut keys = vec![
@@ -917,6 +926,12 @@ pub fn fleet_paths(target: &Path, title: &str, tracks: &[FleetTrack]) -> Result<
             ),
             key_of("reference", BLACK, true),
         ];
+        if tracks.iter().any(|t| !t.obstacles.is_empty()) {
+            keys.push(KeyEntry::new(
+                KeyMark::Ramp(COLORS.iter().map(|&c| lighter(c, 0.3)).collect()),
+                "obstacles (at t = 0 s), each vehicle's in its colour",
+            ));
+        }
         if tracks.iter().any(|t| t.diverged) {
             keys.push(KeyEntry::new(
                 KeyMark::Cross(RED),
@@ -927,11 +942,21 @@ pub fn fleet_paths(target: &Path, title: &str, tracks: &[FleetTrack]) -> Result<
         draw_key(&key, &keys, 15, false)?;
         let area = titled(&view, title, 20)?;
         let refs: Vec<Vec<(f64, f64)>> = tracks.iter().map(|t| one_loop(&t.reference)).collect();
+        let outlines: Vec<Vec<Vec<(f64, f64)>>> = tracks
+            .iter()
+            .map(|t| {
+                t.obstacles
+                    .iter()
+                    .map(|o| obstacle_outline(o, 0.0, false))
+                    .collect()
+            })
+            .collect();
         let all = || {
             tracks
                 .iter()
                 .flat_map(|t| t.flown.iter())
                 .chain(refs.iter().flatten())
+                .chain(outlines.iter().flatten().flatten())
         };
         let mut chart = chart_on(
             &area,
@@ -942,6 +967,23 @@ pub fn fleet_paths(target: &Path, title: &str, tracks: &[FleetTrack]) -> Result<
         )?;
         mesh(&mut chart, ("x (m)", "y (m)"), 14)?;
         let (x, y) = (chart.x_range(), chart.y_range());
+        // Under the paths: a light fill and a lighter outline, so overlapping courses of
+        // neighbouring vehicles stay apart by colour and the paths read on top.
+        for (b, vehicle) in outlines.iter().enumerate() {
+            let colour = COLORS[b % COLORS.len()];
+            for outline in vehicle {
+                let fill = clip_polygon(outline, &x, &y);
+                if fill.len() > 2 {
+                    chart
+                        .draw_series(std::iter::once(Polygon::new(
+                            fill,
+                            lighter(colour, 0.3).filled(),
+                        )))
+                        .map_err(err)?;
+                }
+                draw_clipped(&mut chart, outline, lighter(colour, 0.7).stroke_width(1))?;
+            }
+        }
         for r in &refs {
             draw_line(&mut chart, BLACK, true, r)?;
         }
