@@ -940,7 +940,8 @@ fn fleet_flies_every_vehicle_and_writes_its_summary_table_and_picture() {
     );
     for (b, f) in flights.iter().enumerate() {
         assert_eq!(f["seed"], b);
-        assert_eq!(f["scenario"], format!("circle#{b}"));
+        // Each shape flies its own preset: the tilted circles the tilted-circle preset's.
+        assert_eq!(f["scenario"], format!("{}#{b}", shapes[b]));
         let rms = f["rms_position_error_m"].as_f64().unwrap();
         assert!(rms > 0.0 && rms < 0.5, "vehicle {b}: {rms}");
     }
@@ -957,7 +958,7 @@ fn fleet_flies_every_vehicle_and_writes_its_summary_table_and_picture() {
         .lines()
         .nth(2)
         .unwrap()
-        .starts_with("1,circle#1,tilted-circle,1,120,false,"));
+        .starts_with("1,tilted-circle#1,tilted-circle,1,120,false,"));
     common::assert_image(&dir.join("fleet.png"), (1200, 900), 100.0);
     for name in ["fleet.json", "fleet.csv", "fleet.png"] {
         assert!(
@@ -984,6 +985,190 @@ fn fleet_flies_every_vehicle_and_writes_its_summary_table_and_picture() {
     );
     assert!(text.contains("| 1 | circle | 1 |"), "{text}");
     let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn a_fleet_flies_each_vehicle_through_its_own_course_and_reports_its_clearance() {
+    let dir = temp_dir("fleet-forest");
+    let out = quadmppi(&[
+        "fleet",
+        "--config",
+        "scenarios/obstacles-forest.toml",
+        "--vehicles",
+        "4",
+        "--samples",
+        "256",
+        "--backend",
+        "cpu",
+        "--out",
+        dir.to_str().unwrap(),
+        "--json",
+    ]);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{stderr}");
+    assert!(!stderr.contains("warning"), "{stderr}");
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let flights = v["flights"].as_array().unwrap();
+    assert_eq!(flights.len(), 4);
+    // Each vehicle's forest moves with its path, so every vehicle threads its trunks (2 m
+    // apart: at most 0.5 m clear of the nearest between two of them), as a lone `fly` of
+    // the forest does (0.26 m clearance, no collision); measured 0.21-0.26 m at K = 256. A
+    // forest left where it stands would leave vehicles 0 and 1 1.5 m clear beside it.
+    let mut least = f64::INFINITY;
+    for (b, f) in flights.iter().enumerate() {
+        let clearance = f["min_clearance_m"].as_f64().unwrap();
+        assert!(
+            clearance > 0.0 && clearance < 0.5,
+            "vehicle {b}: min clearance {clearance} m"
+        );
+        assert_eq!(f["collisions"], 0, "vehicle {b}");
+        least = least.min(clearance);
+    }
+    assert_eq!(v["collisions"], 0);
+    assert_eq!(v["vehicles_collided"], 0);
+    assert_eq!(v["min_clearance_m"].as_f64().unwrap(), least);
+    let csv = std::fs::read_to_string(dir.join("fleet.csv")).unwrap();
+    assert!(
+        csv.lines()
+            .next()
+            .unwrap()
+            .ends_with(",recovery_steps,collisions,min_clearance_m"),
+        "{csv}"
+    );
+    assert!(csv.lines().nth(1).unwrap().contains(",0,0."), "{csv}");
+    // fleet.png draws each vehicle's forest in a light shade of its colour: vehicle 1's
+    // (red) 32 trunks cover 4758 pixels, vehicle 0's (blue) 2391, half of them under vehicle
+    // 1's; the legend's swatch of each shade is a few dozen.
+    let png = image::open(dir.join("fleet.png")).unwrap().to_rgb8();
+    for (b, shade) in [(0, [188u8, 214, 233]), (1, [243, 190, 191])] {
+        let count = png.pixels().filter(|p| p.0 == shade).count();
+        assert!(count > 1000, "vehicle {b}'s obstacles: {count} pixels");
+    }
+    // The table gets collisions and clearance columns.
+    let text = quadmppi(&[
+        "fleet",
+        "--config",
+        "scenarios/obstacles-forest.toml",
+        "--vehicles",
+        "2",
+        "--duration",
+        "0.5",
+        "--samples",
+        "64",
+        "--backend",
+        "cpu",
+    ]);
+    let text = String::from_utf8_lossy(&text.stdout);
+    assert!(
+        text.contains("\n  obstacles: 0 collisions on 0/2 vehicles; min clearance "),
+        "{text}"
+    );
+    assert!(
+        text.contains("| vehicle | trajectory | seed | RMS | max | RMS after loop 1 | diverged | collisions | min clearance |\n|---|---|---|---|---|---|---|---|---|\n| 0 | line | 0 | "),
+        "{text}"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn a_mixed_precise_fleet_flies_each_shape_with_its_own_presets_settings() {
+    let out = quadmppi(&[
+        "fleet",
+        "--trajectory",
+        "precise-circle",
+        "--shapes",
+        "circle,figure8",
+        "--vehicles",
+        "4",
+        "--duration",
+        "20",
+        "--samples",
+        "512",
+        "--backend",
+        "cpu",
+        "--json",
+    ]);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{stderr}");
+    assert!(
+        !stderr.contains("warning"),
+        "every shape has its preset: {stderr}"
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(v["settings_groups"], 2);
+    for (b, f) in v["flights"].as_array().unwrap().iter().enumerate() {
+        let preset = if b % 2 == 0 {
+            "precise-circle"
+        } else {
+            "precise-figure8"
+        };
+        assert_eq!(f["scenario"], format!("{preset}#{b}"));
+        let rms = f["rms_position_error_m"].as_f64().unwrap();
+        // With the circle's cost and started on a lobe, the figure-8s flew 2.2 m RMS; with
+        // their own preset's, started at a centre crossing, 0.27-0.29 m (the circles 0.27-0.28
+        // m) over seeds 0, 10 and 20, the start transient included.
+        assert!(rms < 0.4, "vehicle {b} ({preset}): RMS {rms} m");
+    }
+}
+
+/// Runs a short, cheap flight and returns its stderr's warning lines.
+fn warnings_of(args: &[&str]) -> Vec<String> {
+    let mut all = args.to_vec();
+    all.extend([
+        "--duration",
+        "0.2",
+        "--samples",
+        "32",
+        "--backend",
+        "cpu",
+        "--quiet",
+    ]);
+    let out = quadmppi(&all);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{args:?}: {stderr}");
+    stderr
+        .lines()
+        .filter(|l| l.starts_with("warning"))
+        .map(str::to_string)
+        .collect()
+}
+
+#[test]
+fn a_scenario_file_keeps_its_settings_over_a_preset_and_warns_once_naming_them() {
+    assert_eq!(
+        warnings_of(&["fly", "--config", "scenarios/circle.toml", "--trajectory", "precise-circle"]),
+        ["warning: --trajectory precise-circle with --config scenarios/circle.toml sets only the reference shape (circle) and keeps the file's [cost], [mppi] and [pid], not precise-circle's; drop --config to fly precise-circle's own settings"]
+    );
+    assert_eq!(
+        warnings_of(&["fly", "--config", "scenarios/circle.toml", "--trajectory", "figure8"]),
+        ["warning: --trajectory figure8 with --config scenarios/circle.toml sets only the reference shape (figure8) and keeps the file's [cost] and [mppi], not figure8's; drop --config to fly figure8's own settings"]
+    );
+    // The file is the preset: nothing is kept over it.
+    assert!(warnings_of(&[
+        "fly",
+        "--config",
+        "scenarios/circle.toml",
+        "--trajectory",
+        "circle"
+    ])
+    .is_empty());
+    assert_eq!(
+        warnings_of(&["fleet", "--vehicles", "2", "--config", "scenarios/obstacles-forest.toml", "--shapes", "line,figure8,circle"]),
+        ["warning: --shapes figure8, circle with --config scenarios/obstacles-forest.toml: every vehicle keeps the file's model, cost, sampling and PID, not its shape's preset's; drop --config to fly each shape with its preset's"]
+    );
+    // With --shapes the file's settings warning comes once, not once for --trajectory too.
+    assert_eq!(
+        warnings_of(&["fleet", "--vehicles", "2", "--config", "scenarios/circle.toml", "--trajectory", "precise-circle", "--shapes", "circle,figure8"]),
+        ["warning: --shapes figure8 with --config scenarios/circle.toml: every vehicle keeps the file's model, cost, sampling and PID, not its shape's preset's; drop --config to fly each shape with its preset's"]
+    );
+    assert_eq!(
+        warnings_of(&["fleet", "--vehicles", "2", "--config", "scenarios/circle.toml", "--trajectory", "precise-circle"]),
+        ["warning: --trajectory precise-circle with --config scenarios/circle.toml sets only the reference shape (circle) and keeps the file's [cost], [mppi] and [pid], not precise-circle's; drop --config to fly precise-circle's own settings"]
+    );
+    assert_eq!(
+        warnings_of(&["fleet", "--vehicles", "2", "--trajectory", "precise-circle", "--shapes", "circle,line"]),
+        ["warning: --shapes line: no preset flies it, so its vehicles keep precise-circle's settings"]
+    );
 }
 
 #[test]

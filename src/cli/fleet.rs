@@ -1,8 +1,9 @@
 //! `quadmppi fleet`: B vehicles flown in lockstep over one backend.
 
+use super::fly::BaseSource;
 use super::*;
 use quadmppi::fleet::Fleet;
-use quadmppi::harness::fleet::{fleet_scenarios, fly_fleet, FleetSummary};
+use quadmppi::harness::fleet::{fleet_scenarios_from, fly_fleet, FleetSummary};
 use quadmppi::harness::report::figures::{fleet_paths, FleetTrack};
 use quadmppi::reference::Shape;
 
@@ -16,12 +17,14 @@ pub(crate) struct FleetArgs {
     /// [default: none, the --trajectory preset]
     #[arg(long, value_name = "FILE")]
     config: Option<PathBuf>,
-    /// The preset every vehicle starts from [default: circle]
+    /// The preset every vehicle starts from; with --config, only the reference shape, as
+    /// for `fly` [default: circle]
     #[arg(long, value_enum)]
     trajectory: Option<Preset>,
-    /// Comma-separated shapes the vehicles fly in turn (vehicle b flies the (b mod n)-th);
-    /// the cost and noise stay the preset's, which a fleet shares [default: the
-    /// scenario's shape for every vehicle]
+    /// Comma-separated shapes the vehicles fly in turn (vehicle b flies the (b mod n)-th),
+    /// each with its own preset's settings (precise-figure8's for figure8 under
+    /// --trajectory precise-circle); with --config, every shape keeps the file's
+    /// [default: the scenario's shape for every vehicle]
     #[arg(long, value_name = "LIST", value_enum, value_delimiter = ',')]
     shapes: Vec<Shape>,
     /// Distance between neighbouring vehicles' paths (m): the paths are shifted onto a
@@ -66,34 +69,54 @@ const MAX_VEHICLES: u32 = 4096;
 const PICTURE_STRIDE: usize = 2;
 
 pub(crate) fn run_fleet(args: FleetArgs) -> Result<(), CliError> {
-    let mut base = super::fly::base_scenario(args.config.as_deref(), args.trajectory)?;
-    if let Some(d) = args.duration {
-        base.duration_s = d;
-    }
-    if let Some(k) = args.samples {
-        base.mppi.samples = k as usize;
-    }
-    if let Some(seed) = args.seed {
-        base.mppi.seed = seed;
-    }
-    if let Some(b) = args.backend {
-        base.backend = b;
-    }
+    let (mut base, source) = super::fly::base_scenario(args.config.as_deref(), args.trajectory)?;
+    let overrides = |s: &mut Scenario| {
+        if let Some(d) = args.duration {
+            s.duration_s = d;
+        }
+        if let Some(k) = args.samples {
+            s.mppi.samples = k as usize;
+        }
+        if let Some(seed) = args.seed {
+            s.mppi.seed = seed;
+        }
+        if let Some(b) = args.backend {
+            s.backend = b;
+        }
+    };
+    overrides(&mut base);
     base.validate().map_err(|e| usage(e.to_string()))?;
+    let (bases, warning) = shape_bases(&base, &source, &args, overrides);
+    for s in &bases {
+        s.validate().map_err(|e| usage(e.to_string()))?;
+    }
     if let Some(dir) = &args.out {
         prepare_out_dir(dir)?;
     }
     let b = args.vehicles as usize;
-    let scenarios = fleet_scenarios(&base, b, args.spread, &args.shapes);
+    let scenarios = fleet_scenarios_from(&bases, b, args.spread);
     let backend = create_backend(base.backend).map_err(|e| usage(format!("--backend: {e}")))?;
     let mut fleet = Fleet::from_scenarios(&scenarios, backend).map_err(fleet_failure)?;
     fleet.set_batched(!args.separate);
+    // Once the fleet stands, so that bad input gets its one line of error alone.
+    if let Some(w) = warning {
+        eprintln!("warning: {w}");
+    }
     if let Some(dir) = &args.out {
         clear_earlier_run(dir)?;
     }
     let steps = base.steps();
     let bar = progress_bar(steps, args.quiet, "fleet");
-    let mut tracks = vec![FleetTrack::default(); if args.out.is_some() { b } else { 0 }];
+    let mut tracks: Vec<FleetTrack> = match args.out {
+        Some(_) => scenarios
+            .iter()
+            .map(|s| FleetTrack {
+                obstacles: s.obstacles.clone(),
+                ..FleetTrack::default()
+            })
+            .collect(),
+        None => Vec::new(),
+    };
     let summary = fly_fleet(&scenarios, &mut fleet, |v, r| {
         if let Some(t) = tracks.get_mut(v) {
             if r.step % PICTURE_STRIDE == 0 {
@@ -139,12 +162,95 @@ pub(crate) fn run_fleet(args: FleetArgs) -> Result<(), CliError> {
     Ok(())
 }
 
+/// The scenario each shape of `--shapes` starts from (the base alone without `--shapes`),
+/// the run's `overrides` applied, and the warning naming what was kept: a preset's shapes
+/// fly their own presets' settings (a shape without one, the line, keeps the base
+/// preset's), a scenario file's keep the file's.
+fn shape_bases(
+    base: &Scenario,
+    source: &BaseSource,
+    args: &FleetArgs,
+    overrides: impl Fn(&mut Scenario),
+) -> (Vec<Scenario>, Option<String>) {
+    let with_shape = |shape: Shape| {
+        let mut s = base.clone();
+        s.reference.shape = shape;
+        s
+    };
+    let names = |shapes: &[Shape]| {
+        let mut seen: Vec<&str> = Vec::new();
+        for s in shapes {
+            if !seen.contains(&s.name()) {
+                seen.push(s.name());
+            }
+        }
+        seen.join(", ")
+    };
+    match source {
+        BaseSource::File { warning } => {
+            let others: Vec<Shape> = args
+                .shapes
+                .iter()
+                .copied()
+                .filter(|&s| s != base.reference.shape)
+                .collect();
+            let bases = args.shapes.iter().map(|&s| with_shape(s)).collect();
+            if others.is_empty() {
+                return (bases_or(base, bases), warning.clone());
+            }
+            let file = args.config.as_deref().unwrap_or(Path::new("")).display();
+            let warning = format!(
+                "--shapes {} with --config {file}: every vehicle keeps the file's model, \
+                 cost, sampling and PID, not its shape's preset's; drop --config to fly \
+                 each shape with its preset's",
+                names(&others)
+            );
+            (bases_or(base, bases), Some(warning))
+        }
+        BaseSource::Preset(preset) => {
+            let mut unpreset = Vec::new();
+            let bases = args
+                .shapes
+                .iter()
+                .map(|&shape| match preset.over(shape) {
+                    Some(p) => {
+                        let mut s = p.scenario();
+                        overrides(&mut s);
+                        s
+                    }
+                    None => {
+                        unpreset.push(shape);
+                        with_shape(shape)
+                    }
+                })
+                .collect();
+            let warning = (!unpreset.is_empty()).then(|| {
+                format!(
+                    "--shapes {}: no preset flies it, so its vehicles keep {}'s settings",
+                    names(&unpreset),
+                    preset.name()
+                )
+            });
+            (bases_or(base, bases), warning)
+        }
+    }
+}
+
+/// `bases`, or the base alone when there are none (no `--shapes`).
+fn bases_or(base: &Scenario, bases: Vec<Scenario>) -> Vec<Scenario> {
+    if bases.is_empty() {
+        vec![base.clone()]
+    } else {
+        bases
+    }
+}
+
 /// One row per vehicle.
 fn fleet_csv(s: &FleetSummary) -> String {
-    let mut csv = String::from("vehicle,scenario,trajectory,seed,steps,diverged,rms_position_error_m,max_position_error_m,rms_position_error_after_first_loop_m,max_position_error_after_first_loop_m,mean_speed_kmh,recovery_steps\n");
+    let mut csv = String::from("vehicle,scenario,trajectory,seed,steps,diverged,rms_position_error_m,max_position_error_m,rms_position_error_after_first_loop_m,max_position_error_after_first_loop_m,mean_speed_kmh,recovery_steps,collisions,min_clearance_m\n");
     for (b, f) in s.flights.iter().enumerate() {
         csv.push_str(&format!(
-            "{b},{},{},{},{},{},{},{},{},{},{},{}\n",
+            "{b},{},{},{},{},{},{},{},{},{},{},{},{},{}\n",
             f.scenario,
             f.trajectory,
             f.seed,
@@ -155,7 +261,9 @@ fn fleet_csv(s: &FleetSummary) -> String {
             f.rms_position_error_after_first_loop_m,
             f.max_position_error_after_first_loop_m,
             f.mean_speed_kmh,
-            f.recovery_steps
+            f.recovery_steps,
+            f.collisions,
+            f.min_clearance_m.map_or(String::new(), |c| c.to_string())
         ));
     }
     csv
@@ -171,10 +279,10 @@ fn fleet_text(s: &FleetSummary) -> String {
         s.adapter,
         s.samples,
         s.horizon,
-        if s.batched {
-            "one batched job per step"
-        } else {
-            "one batch per vehicle per step (--separate)"
+        match (s.batched, s.settings_groups) {
+            (true, 1) => "one batched job per step".to_string(),
+            (true, g) => format!("{g} batched jobs per step, one per settings group"),
+            (false, _) => "one batch per vehicle per step (--separate)".to_string(),
         }
     );
     t.push_str(&format!(
@@ -186,7 +294,7 @@ fn fleet_text(s: &FleetSummary) -> String {
         s.wall_time_s
     ));
     t.push_str(&format!(
-        "  RMS error: {:.3} m mean, {:.3} m worst; max error {:.3} m worst; after loop 1: {} mean, {} worst\n  diverged: {}/{}\n\n",
+        "  RMS error: {:.3} m mean, {:.3} m worst; max error {:.3} m worst; after loop 1: {} mean, {} worst\n  diverged: {}/{}\n",
         s.mean_rms_position_error_m,
         s.worst_rms_position_error_m,
         s.worst_max_position_error_m,
@@ -195,7 +303,26 @@ fn fleet_text(s: &FleetSummary) -> String {
         s.diverged,
         s.vehicles
     ));
-    t.push_str("| vehicle | trajectory | seed | RMS | max | RMS after loop 1 | diverged |\n|---|---|---|---|---|---|---|\n");
+    // Obstacle courses get each vehicle's collisions and clearance, as `fly` reports them.
+    let obstacles = s.min_clearance_m.is_some();
+    if obstacles {
+        t.push_str(&format!(
+            "  obstacles: {} on {}/{} vehicles; min clearance {:.3} m\n",
+            plural(s.collisions, "collision"),
+            s.vehicles_collided,
+            s.vehicles,
+            s.min_clearance_m.unwrap_or(f64::NAN)
+        ));
+    }
+    t.push('\n');
+    let (head, rule, blank) = if obstacles {
+        (" collisions | min clearance |", "---|---|", " | |")
+    } else {
+        ("", "", "")
+    };
+    t.push_str(&format!(
+        "| vehicle | trajectory | seed | RMS | max | RMS after loop 1 | diverged |{head}\n|---|---|---|---|---|---|---|{rule}\n"
+    ));
     let shown: Vec<usize> = if s.vehicles <= 16 {
         (0..s.vehicles).collect()
     } else {
@@ -204,13 +331,23 @@ fn fleet_text(s: &FleetSummary) -> String {
     for (i, &b) in shown.iter().enumerate() {
         if i > 0 && b != shown[i - 1] + 1 {
             t.push_str(&format!(
-                "| … {} more (fleet.csv has every vehicle) | | | | | | |\n",
+                "| … {} more (fleet.csv has every vehicle) | | | | | | |{blank}\n",
                 b - shown[i - 1] - 1
             ));
         }
         let f = &s.flights[b];
+        let clearance = if obstacles {
+            format!(
+                " {} | {} |",
+                f.collisions,
+                f.min_clearance_m
+                    .map_or("n/a".to_string(), |c| format!("{c:.3} m"))
+            )
+        } else {
+            String::new()
+        };
         t.push_str(&format!(
-            "| {b} | {} | {} | {:.3} m | {:.3} m | {} | {} |\n",
+            "| {b} | {} | {} | {:.3} m | {:.3} m | {} | {} |{clearance}\n",
             f.trajectory,
             f.seed,
             f.rms_position_error_m,

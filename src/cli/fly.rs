@@ -8,8 +8,9 @@ pub(crate) struct FlyArgs {
     /// [default: none, the --trajectory preset]
     #[arg(long, value_name = "FILE")]
     config: Option<PathBuf>,
-    /// The paper preset to fly (its shape and its cost, noise and PID parameters); with
-    /// --config, only the reference shape [default: circle, or the file's shape]
+    /// The preset to fly (its shape and its cost, noise and PID parameters); with --config,
+    /// only the reference shape: the file's settings are kept, and a warning names those
+    /// that differ from the preset's [default: circle, or the file's shape]
     #[arg(long, value_enum)]
     trajectory: Option<Preset>,
     /// A CSV file of the path to fly instead of the shape: a header naming t,x,y,z (and
@@ -262,26 +263,78 @@ impl FlyArgs {
 }
 
 /// The scenario a run starts from: the `--config` file (its shape replaced by
-/// `--trajectory`'s, when given), else the `--trajectory` preset, else the circle.
+/// `--trajectory`'s, when given), else the `--trajectory` preset, else the circle; and the
+/// preset it is, when it is one (not a file); and the warning for the caller to print.
+///
+/// A file is a complete scenario, so with `--config`, `--trajectory` sets only the
+/// reference shape: the file's model, cost, sampling and PID are kept, and the warning
+/// names the tables kept where they differ from the preset's.
 pub(crate) fn base_scenario(
     config: Option<&Path>,
     trajectory: Option<Preset>,
-) -> Result<Scenario, CliError> {
+) -> Result<(Scenario, BaseSource), CliError> {
     Ok(match config {
         Some(file) => {
             let mut s =
                 quadmppi::harness::scenario_file::load(file).map_err(|e| usage(e.to_string()))?;
+            let mut warning = None;
             if let Some(t) = trajectory {
                 s.reference.shape = t.shape();
+                warning = kept_file_settings(&s, t, file);
             }
-            s
+            (s, BaseSource::File { warning })
         }
-        None => trajectory.unwrap_or(Preset::Circle).scenario(),
+        None => {
+            let preset = trajectory.unwrap_or(Preset::Circle);
+            (preset.scenario(), BaseSource::Preset(preset))
+        }
     })
 }
 
+/// Where [`base_scenario`] took the scenario from.
+pub(crate) enum BaseSource {
+    /// A built-in preset.
+    Preset(Preset),
+    /// A scenario file; `warning` names what it kept over `--trajectory`'s preset.
+    File { warning: Option<String> },
+}
+
+/// The tables of the scenario file `file` (loaded as `s`) that differ from `preset`'s and
+/// are kept over them, as the warning for `--config FILE --trajectory PRESET` words it;
+/// `None` when the file flies the preset's settings (the seed aside).
+fn kept_file_settings(s: &Scenario, preset: Preset, file: &Path) -> Option<String> {
+    let p = preset.scenario();
+    let unseeded = |m: &quadmppi::config::MppiConfig| {
+        let mut m = m.clone();
+        m.seed = 0;
+        m
+    };
+    let kept: Vec<&str> = [
+        ("[model]", s.model != p.model),
+        ("[cost]", s.cost != p.cost),
+        ("[mppi]", unseeded(&s.mppi) != unseeded(&p.mppi)),
+        ("[pid]", s.pid != p.pid),
+    ]
+    .into_iter()
+    .filter_map(|(t, differs)| differs.then_some(t))
+    .collect();
+    let (last, rest) = kept.split_last()?;
+    let tables = if rest.is_empty() {
+        last.to_string()
+    } else {
+        format!("{} and {last}", rest.join(", "))
+    };
+    Some(format!(
+        "--trajectory {name} with --config {file} sets only the reference shape ({shape}) and \
+         keeps the file's {tables}, not {name}'s; drop --config to fly {name}'s own settings",
+        name = preset.name(),
+        file = file.display(),
+        shape = preset.shape(),
+    ))
+}
+
 pub(crate) fn run_fly(args: FlyArgs) -> Result<(), CliError> {
-    let mut scenario = base_scenario(args.config.as_deref(), args.trajectory)?;
+    let (mut scenario, source) = base_scenario(args.config.as_deref(), args.trajectory)?;
     if let Some(file) = &args.obstacles {
         scenario.obstacles = quadmppi::harness::scenario_file::load_obstacles(file)
             .map_err(|e| usage(format!("--obstacles: {e}")))?;
@@ -299,6 +352,11 @@ pub(crate) fn run_fly(args: FlyArgs) -> Result<(), CliError> {
     };
     args.apply(&mut scenario);
     check_animate(&args.output)?;
+    // After the checks, so that bad input gets its one line of error alone.
+    scenario.validate().map_err(|e| usage(e.to_string()))?;
+    if let BaseSource::File { warning: Some(w) } = &source {
+        eprintln!("warning: {w}");
+    }
     if let Some(dir) = &args.output.out {
         prepare_out_dir(dir)?;
     }
