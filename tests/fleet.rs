@@ -294,6 +294,29 @@ fn vehicles_with_their_own_presets_settings_fly_as_they_would_alone() {
     }
 }
 
+backend_tests! {
+    fn a_fleet_of_two_presets_tracks_each_with_its_own_settings(make) {
+        let Some(backend) = make() else { return };
+        // Two jobs per step on every backend (two GPU submissions), each group's settings
+        // its own.
+        let scenarios = two_preset_fleet(3, 5.0, 512);
+        let mut fleet = Fleet::from_scenarios(&scenarios, backend).expect("fleet");
+        let s = fly_fleet(&scenarios, &mut fleet, |_, _| {}).expect("fleet flies");
+        assert_eq!(s.settings_groups, 2);
+        // The first loop, its start transient included: 0.52-0.56 m RMS, 1.21-1.37 m max
+        // measured on every backend.
+        for (b, f) in s.flights.iter().enumerate() {
+            assert!(
+                f.rms_position_error_m < 0.7 && f.max_position_error_m < 1.6,
+                "vehicle {b} ({}): RMS {:.3} m, max {:.3} m",
+                f.scenario,
+                f.rms_position_error_m,
+                f.max_position_error_m
+            );
+        }
+    }
+}
+
 #[test]
 fn fleet_scenarios_shift_each_vehicles_obstacles_with_its_path() {
     let base = quadmppi::harness::scenario_file::load(std::path::Path::new(
