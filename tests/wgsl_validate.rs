@@ -285,10 +285,20 @@ fn rollout_module_validates_and_matches_the_rust_layouts() {
         assert_same_layout!(&module, "Obstacle", Obstacle, [position, velocity, size]);
         assert_eq!(struct_layout(&module, "Obstacle").0, 48);
         check_bindings(&module);
+        // The probes are a module of their own, compiled only by the parity tests.
+        check_entry_points(&module, &["rollout_main"]);
+    }
+}
+
+#[test]
+fn probe_module_validates_and_matches_the_rust_layouts() {
+    for workgroup in WORKGROUP {
+        let module = module(workgroup, "shaders/probes.wgsl");
+        check_shared_layouts(&module);
+        check_bindings(&module);
         check_entry_points(
             &module,
             &[
-                "rollout_main",
                 "rk4_probe_main",
                 "noise_probe_main",
                 "stage_cost_probe_main",
@@ -326,6 +336,7 @@ fn the_assembled_modules_are_the_files_on_disk() {
         for (stage, main) in [
             ("shaders/rollout.wgsl", shaders::ROLLOUT),
             ("shaders/reduce.wgsl", shaders::REDUCE),
+            ("shaders/probes.wgsl", shaders::PROBES),
         ] {
             let host = shaders::assemble(main, subgroups);
             let strip = |s: &str| {

@@ -68,9 +68,6 @@ struct Pipelines {
     temperature_final: wgpu::ComputePipeline,
     noise: wgpu::ComputePipeline,
     combine: wgpu::ComputePipeline,
-    rk4_probe: wgpu::ComputePipeline,
-    noise_probe: wgpu::ComputePipeline,
-    stage_cost_probe: wgpu::ComputePipeline,
 }
 
 /// How much one call asks of the device: B vehicles of K samples each at horizon N, with
@@ -147,6 +144,8 @@ pub struct GpuBackend {
     workgroup_size: u32,
     layout: wgpu::BindGroupLayout,
     pipelines: Pipelines,
+    /// The parity probes' pipelines, built the first time a test runs a probe.
+    probes: Option<probes::ProbePipelines>,
     subgroups: bool,
     buffers: Option<Buffers>,
     errors: Arc<Mutex<ErrorSink>>,
@@ -314,9 +313,6 @@ impl GpuBackend {
             temperature_final: pipeline(&reduce_module, "temperature_final_main"),
             noise: pipeline_with(&reduce_module, "noise_main", &noise_constants),
             combine: pipeline(&reduce_module, "combine_main"),
-            rk4_probe: pipeline(&rollout_module, "rk4_probe_main"),
-            noise_probe: pipeline(&rollout_module, "noise_probe_main"),
-            stage_cost_probe: pipeline(&rollout_module, "stage_cost_probe_main"),
         };
         if let Some(e) = pollster::block_on(scope.pop()) {
             return Err(device_error("building the WGSL pipelines", e));
@@ -349,6 +345,7 @@ impl GpuBackend {
             workgroup_size: wg,
             layout,
             pipelines,
+            probes: None,
             subgroups,
             buffers: None,
             errors,

@@ -4,19 +4,76 @@
 
 use super::*;
 
+/// The probes' pipelines, over the batch's bind group layout.
+pub(super) struct ProbePipelines {
+    rk4: wgpu::ComputePipeline,
+    noise: wgpu::ComputePipeline,
+    stage_cost: wgpu::ComputePipeline,
+}
+
+impl ProbePipelines {
+    /// Compiles `shaders/probes.wgsl` (after the shared files) for `backend`'s device,
+    /// workgroup size and bind group layout.
+    fn build(backend: &GpuBackend) -> Result<Self, BackendError> {
+        let device = &backend.device;
+        let scope = device.push_error_scope(wgpu::ErrorFilter::Validation);
+        let layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+            label: Some("quadmppi probes"),
+            bind_group_layouts: &[Some(&backend.layout)],
+            immediate_size: 0,
+        });
+        let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
+            label: Some("probes.wgsl"),
+            source: wgpu::ShaderSource::Wgsl(shaders::assemble(shaders::PROBES, false).into()),
+        });
+        let constants = [
+            ("WORKGROUP_SIZE", backend.workgroup_size as f64),
+            (
+                "NOISE_WORKGROUP_SIZE",
+                noise_workgroup_size(backend.workgroup_size) as f64,
+            ),
+        ];
+        let pipeline = |entry: &str| {
+            device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+                label: Some(entry),
+                layout: Some(&layout),
+                module: &module,
+                entry_point: Some(entry),
+                compilation_options: wgpu::PipelineCompilationOptions {
+                    constants: &constants,
+                    zero_initialize_workgroup_memory: false,
+                },
+                cache: None,
+            })
+        };
+        let pipelines = Self {
+            rk4: pipeline("rk4_probe_main"),
+            noise: pipeline("noise_probe_main"),
+            stage_cost: pipeline("stage_cost_probe_main"),
+        };
+        match pollster::block_on(scope.pop()) {
+            Some(e) => Err(device_error("building the WGSL probes", e)),
+            None => Ok(pipelines),
+        }
+    }
+}
+
 impl GpuBackend {
     /// Runs one probe entry point over `count` invocations on freshly made buffers and
     /// returns `out_len` floats of binding `out_binding` (2 = costs, 3 = weights). For the
     /// parity tests; allocates, so never call it inside a control step.
     fn run_probe(
         &mut self,
-        pipeline: fn(&Pipelines) -> &wgpu::ComputePipeline,
+        pipeline: fn(&ProbePipelines) -> &wgpu::ComputePipeline,
         params: &BatchParams,
         inputs: &[f32],
         count: usize,
         out_binding: u32,
         out_len: usize,
     ) -> Result<Vec<f32>, BackendError> {
+        if self.probes.is_none() {
+            self.probes = Some(ProbePipelines::build(self)?);
+        }
         let storage = wgpu::BufferUsages::STORAGE
             | wgpu::BufferUsages::COPY_SRC
             | wgpu::BufferUsages::COPY_DST;
@@ -75,7 +132,8 @@ impl GpuBackend {
             pass.set_bind_group(0, &bg, &[]);
             let groups = count.div_ceil(self.workgroup_size as usize) as u32;
             let (x, y) = dispatch_grid(groups, self.limits.max_compute_workgroups_per_dimension);
-            Self::dispatch(&mut pass, pipeline(&self.pipelines), (x, y, 1));
+            let probes = self.probes.as_ref().expect("built above");
+            Self::dispatch(&mut pass, pipeline(probes), (x, y, 1));
         }
         let src = if out_binding == 2 { &costs } else { &weights };
         encoder.copy_buffer_to_buffer(src, 0, &staging, 0, (out_len * 4) as u64);
@@ -92,7 +150,7 @@ impl GpuBackend {
             params.rollout.samples as usize,
             params.rollout.horizon as usize,
         );
-        self.run_probe(|p| &p.noise_probe, params, &[0.0; 4], k, 3, k * n * 4)
+        self.run_probe(|p| &p.noise, params, &[0.0; 4], k, 3, k * n * 4)
     }
 
     /// `rk4_step(x_k, clip_control(u_k, previous_thrust))` for each (state, control) pair,
@@ -110,14 +168,7 @@ impl GpuBackend {
         }
         let mut p = *params;
         p.rollout.samples = pairs.len() as u32;
-        self.run_probe(
-            |p| &p.rk4_probe,
-            &p,
-            &inputs,
-            pairs.len(),
-            3,
-            pairs.len() * NX,
-        )
+        self.run_probe(|p| &p.rk4, &p, &inputs, pairs.len(), 3, pairs.len() * NX)
     }
 
     /// `stage_cost(x, u, r, step, horizon)` for each case. For parity tests.
@@ -142,13 +193,6 @@ impl GpuBackend {
         }
         let mut p = *params;
         p.rollout.samples = cases.len() as u32;
-        self.run_probe(
-            |p| &p.stage_cost_probe,
-            &p,
-            &inputs,
-            cases.len(),
-            2,
-            cases.len(),
-        )
+        self.run_probe(|p| &p.stage_cost, &p, &inputs, cases.len(), 2, cases.len())
     }
 }

@@ -42,8 +42,10 @@ pub const WORKGROUP_SUBGROUPS: (&str, &str) = (
     include_str!("../../../shaders/shared/workgroup_subgroups.wgsl"),
 );
 
-/// `shaders/rollout.wgsl`: the rollout entry points and the parity probes.
+/// `shaders/rollout.wgsl`: the rollout entry point.
 pub const ROLLOUT: &str = include_str!("../../../shaders/rollout.wgsl");
+/// `shaders/probes.wgsl`: the parity probes, compiled only when a test runs one.
+pub const PROBES: &str = include_str!("../../../shaders/probes.wgsl");
 /// `shaders/reduce.wgsl`: range, temperature search, weighted noise sum, combine.
 pub const REDUCE: &str = include_str!("../../../shaders/reduce.wgsl");
 
