@@ -6,6 +6,8 @@ pub mod csv_log;
 pub mod figures;
 #[cfg(feature = "plots")]
 pub mod plot;
+#[cfg(feature = "plots")]
+pub mod stroke;
 
 use crate::harness::sim::FlightSummary;
 

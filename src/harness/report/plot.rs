@@ -18,6 +18,17 @@ pub fn register_font() {
     });
 }
 
+/// The bundled font at `px` pixels, an odd size rounded up to the next even one.
+///
+/// plotters (0.3.7) sets each glyph's top at `(px / 2 + top) as i32`, where `top` is the
+/// glyph's whole-pixel top above the baseline; `as` truncates towards zero, so at an odd
+/// size the glyphs that reach above mid-height (digits, capitals) land half a pixel lower
+/// than those below it, and a decimal point reads raised ("15·05 s"). At an even size the
+/// sum is whole and every glyph sits on one baseline.
+pub fn sans(px: u32) -> FontDesc<'static> {
+    ("sans-serif", (px + px % 2) as f64).into_font()
+}
+
 /// One line of a chart: a name and its (x, y) points.
 pub struct Series {
     /// Legend label.
@@ -176,7 +187,7 @@ pub fn draw_key<DB: DrawingBackend>(
     vertical: bool,
 ) -> Result<(), String> {
     let err = |e: DrawingAreaErrorKind<DB::ErrorType>| e.to_string();
-    let font: TextStyle = ("sans-serif", font_px).into_font().color(&BLACK);
+    let font: TextStyle = sans(font_px).color(&BLACK);
     let (w, _) = area.dim_in_pixel();
     let mark_w = 28i32;
     let row_h = font_px as i32 + 8;
@@ -338,7 +349,7 @@ fn draw(
     xs.dedup();
     let mut builder = ChartBuilder::on(&chart_area);
     builder
-        .caption(title, ("sans-serif", 26))
+        .caption(title, sans(26))
         .margin(20)
         .margin_right(50)
         .x_label_area_size(50)
@@ -371,8 +382,8 @@ fn draw(
                 .y_desc(y_label)
                 .x_label_formatter(&x_fmt)
                 .y_label_formatter(&y_fmt)
-                .label_style(("sans-serif", 16))
-                .axis_desc_style(("sans-serif", 18))
+                .label_style(sans(16))
+                .axis_desc_style(sans(18))
                 .draw()
                 .map_err(|e| e.to_string())?;
             for (i, s) in series.iter().enumerate() {
@@ -418,6 +429,36 @@ mod tests {
             vec![1.0, 2.0, 5.0, 10.0, 20.0, 50.0, 100.0, 200.0, 500.0, 1e3]
         );
         assert_eq!(log_ticks(1.0, 5.0), vec![1.0, 2.0, 3.0, 5.0]);
+    }
+
+    /// The lowest row holding a dark pixel of `text` drawn in `font` on a white buffer.
+    fn lowest_ink(text: &str, font: FontDesc<'static>) -> usize {
+        let (w, h) = (60u32, 60u32);
+        let mut buffer = vec![255u8; (w * h * 3) as usize];
+        {
+            let root = BitMapBackend::with_buffer(&mut buffer, (w, h)).into_drawing_area();
+            root.draw(&Text::new(text, (10, 10), font.color(&BLACK)))
+                .unwrap();
+            root.present().unwrap();
+        }
+        let rows = buffer
+            .chunks_exact(3)
+            .enumerate()
+            .filter(|(_, p)| p[0] < 128);
+        rows.map(|(i, _)| i / w as usize).max().unwrap()
+    }
+
+    #[test]
+    fn a_decimal_point_sits_on_the_digits_baseline_at_every_size() {
+        register_font();
+        // DejaVu's "1" and "." both stand on the baseline: their lowest ink shares a row.
+        for px in 10..=30 {
+            assert_eq!(
+                lowest_ink(".", sans(px)),
+                lowest_ink("1", sans(px)),
+                "at {px} px"
+            );
+        }
     }
 
     #[test]
