@@ -3,7 +3,10 @@
 //! and an animation. Everything is drawn headless with plotters and the bundled font, each
 //! file under a temporary name renamed into place.
 
-use super::plot::{draw_key, key_height, linear_tick, register_font, KeyEntry, KeyMark, COLORS};
+use super::plot::{
+    draw_key, key_height, linear_tick, register_font, sans, KeyEntry, KeyMark, COLORS,
+};
+use super::stroke::{self, Shape};
 use crate::config::{ModelConfig, ObstacleConfig, ObstacleKind};
 use crate::controller::BatchSnapshot;
 use crate::harness::sim::StepRecord;
@@ -127,14 +130,14 @@ fn mesh(
         .y_desc(axes.1)
         .x_label_formatter(&|v| linear_tick(*v, sx))
         .y_label_formatter(&|v| linear_tick(*v, sy))
-        .label_style(("sans-serif", font_px))
+        .label_style(sans(font_px))
         .draw()
         .map_err(err)
 }
 
 /// The caption of a panel, drawn above it; returns the area below.
 fn titled<'a>(area: &Area<'a>, title: &str, font_px: u32) -> Result<Area<'a>, String> {
-    area.titled(title, ("sans-serif", font_px)).map_err(err)
+    area.titled(title, sans(font_px)).map_err(err)
 }
 
 /// The legend entry for a line drawn as `line` draws it.
@@ -146,49 +149,98 @@ fn key_of(label: &str, color: RGBColor, dashed: bool) -> KeyEntry {
     }
 }
 
-/// Draws one line of a panel: solid 2 px, or dashed 2 px.
+/// The dashes of a dashed line: 8 pixels drawn, 5 left out.
+const DASH: (f64, f64) = (8.0, 5.0);
+
+/// Draws one path of a view: solid 2 px, or dashed 2 px; cut at the plot's border.
 fn draw_line(
     chart: &mut ChartContext<'_, BitMapBackend<'_>, Cartesian2d<RangedCoordf64, RangedCoordf64>>,
     color: RGBColor,
     dashed: bool,
     pts: &[(f64, f64)],
 ) -> Result<(), String> {
-    let style = color.stroke_width(2);
-    if dashed {
-        chart
-            .draw_series(DashedLineSeries::new(pts.iter().copied(), 8, 5, style))
-            .map_err(err)?;
-    } else {
-        chart
-            .draw_series(LineSeries::new(pts.iter().copied(), style))
-            .map_err(err)?;
-    }
-    Ok(())
+    let dash = dashed.then_some(DASH);
+    stroke::draw(chart, pts, color.stroke_width(2), dash, Shape::Path)
 }
 
 /// Width of the legend column beside each time panel (pixels).
 const KEY_COLUMN: u32 = 150;
 
+/// The stretch of time the zoomed panel beside a long flight's time panel shows: its last
+/// 20 s (four loops of the presets' 5 s period).
+pub const ZOOM_S: f64 = 20.0;
+/// Flights longer than this (s) get the zoomed panel: drawn whole, their loops merge into
+/// a band.
+pub const ZOOM_AFTER_S: f64 = 60.0;
+/// The zoomed window's shade in the whole-flight panel.
+const ZOOM_SHADE: RGBColor = RGBColor(255, 226, 160);
+
 /// One panel of `lines` against time, each (label, colour, dashed, points), with its legend
 /// in a column to the right of the plot, where it covers nothing; an empty label stays out
-/// of the legend.
+/// of the legend. A flight over [`ZOOM_AFTER_S`] is drawn whole on the left, with its last
+/// [`ZOOM_S`] shaded there and drawn again, zoomed, on the right.
 fn time_panel(area: &Area, title: &str, y_label: &str, lines: &[Line<'_>]) -> Result<(), String> {
     let area = titled(area, title, 20)?;
     let (w, _) = area.dim_in_pixel();
-    let (plot, key) = area.split_horizontally(w - KEY_COLUMN);
-    let t = range(lines.iter().flat_map(|l| l.3.iter().map(|p| p.0)));
-    let y = range(lines.iter().flat_map(|l| l.3.iter().map(|p| p.1)));
-    let mut chart = chart_on(&plot, t, y, (35, 60), false)?;
-    mesh(&mut chart, ("time (s)", y_label), 14)?;
-    for (_, color, dashed, pts) in lines {
-        draw_line(&mut chart, *color, *dashed, pts)?;
+    let (plots, key) = area.split_horizontally(w - KEY_COLUMN);
+    let times = || lines.iter().flat_map(|l| l.3.iter().map(|p| p.0));
+    let (first, last) = times()
+        .filter(|t| t.is_finite())
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), t| {
+            (a.min(t), b.max(t))
+        });
+    if last - first > ZOOM_AFTER_S {
+        let (whole, zoom) = plots.split_horizontally(plots.dim_in_pixel().0 * 3 / 5);
+        let from = last - ZOOM_S;
+        let shade = from..last;
+        let desc = format!("time (s); shaded: the last {ZOOM_S:.0} s, zoomed at right");
+        series_plot(&whole, lines, (&desc, y_label), Some(shade))?;
+        let window: Vec<Line<'_>> = lines
+            .iter()
+            .map(|(label, color, dashed, pts)| {
+                let inside = pts.iter().copied().filter(|p| p.0 >= from).collect();
+                (*label, *color, *dashed, inside)
+            })
+            .collect();
+        let desc = format!("time (s): the last {ZOOM_S:.0} s");
+        series_plot(&zoom, &window, (&desc, y_label), None)?;
+    } else {
+        series_plot(&plots, lines, ("time (s)", y_label), None)?;
     }
     let keys: Vec<KeyEntry> = lines
         .iter()
         .filter(|l| !l.0.is_empty())
         .map(|l| key_of(l.0, l.1, l.2))
         .collect();
-    draw_key(&key.margin(MARGIN, 0, 0, 0), &keys, 13, true)
+    draw_key(&key.margin(MARGIN, 0, 0, 0), &keys, 14, true)
+}
+
+/// The axes and `lines` of a time panel on `area`, over the lines' own ranges, with the
+/// times in `shade` shaded behind them. Each line is thinned to what its pixel columns
+/// show, its extremes kept ([`stroke::decimate_columns`]).
+fn series_plot(
+    area: &Area,
+    lines: &[Line<'_>],
+    axes: (&str, &str),
+    shade: Option<Range>,
+) -> Result<(), String> {
+    let t = range(lines.iter().flat_map(|l| l.3.iter().map(|p| p.0)));
+    let y = range(lines.iter().flat_map(|l| l.3.iter().map(|p| p.1)));
+    let mut chart = chart_on(area, t, y.clone(), (35, 60), false)?;
+    mesh(&mut chart, axes, 14)?;
+    if let Some(s) = shade {
+        chart
+            .draw_series(std::iter::once(Rectangle::new(
+                [(s.start, y.start), (s.end, y.end)],
+                ZOOM_SHADE.mix(0.5).filled(),
+            )))
+            .map_err(err)?;
+    }
+    for (_, color, dashed, pts) in lines {
+        let dash = dashed.then_some(DASH);
+        stroke::draw(&chart, pts, color.stroke_width(2), dash, Shape::Series)?;
+    }
+    Ok(())
 }
 
 fn series(records: &[StepRecord], f: impl Fn(&StepRecord) -> f64) -> Vec<(f64, f64)> {
@@ -384,9 +436,33 @@ fn obstacle_key() -> KeyEntry {
     KeyEntry::new(KeyMark::Line(RED, 2), "obstacles (at t = 0 s)")
 }
 
+/// The side view's ranges on a plot `pixels` in size: equal metres per pixel on both
+/// axes when the height `z` then still fills a quarter of the plot, and `None`; else `x`
+/// and `z` as given, and how many times z's metres per pixel go into x's (the factor by
+/// which the picture stretches z, always over 4), for the picture to state.
+pub fn side_view(x: Range, z: Range, pixels: (u32, u32)) -> (Range, Range, Option<f64>) {
+    let (ex, ez) = equal_aspect(x.clone(), z.clone(), pixels);
+    if (z.end - z.start) >= 0.25 * (ez.end - ez.start) {
+        return (ex, ez, None);
+    }
+    let (w, h) = (pixels.0.max(1) as f64, pixels.1.max(1) as f64);
+    let stretch = ((x.end - x.start) / w) / ((z.end - z.start) / h);
+    (x, z, Some(stretch))
+}
+
+/// How the side view's x axis states a stretch of z: "z stretched 16×", "z stretched 4.5×".
+pub fn stretch_note(stretch: f64) -> String {
+    if stretch >= 10.0 {
+        format!("z stretched {stretch:.0}× against x")
+    } else {
+        format!("z stretched {stretch:.1}× against x")
+    }
+}
+
 /// `path.png`: the flown path over the reference, from above (x–y, equal scales) and from
-/// the side (x–z), with the obstacles where they stand at t = 0 (red), and one legend
-/// below both.
+/// the side (x–z: equal scales, or z stretched by a factor the x axis states), with the
+/// obstacles where they stand at t = 0 (red), and one legend below both. The reference is
+/// dashed, thin, on top of the flown line, so that it shows where the two coincide.
 pub fn path(
     target: &Path,
     records: &[StepRecord],
@@ -395,14 +471,14 @@ pub fn path(
 ) -> Result<(), String> {
     render_png(target, (1200, 600), |root| {
         let mut keys = vec![
-            key_of("flown", COLORS[0], false),
-            key_of("reference", BLACK, true),
+            KeyEntry::new(KeyMark::Line(COLORS[0], 4), "flown"),
+            KeyEntry::new(KeyMark::Dashed(BLACK, 2), "reference"),
         ];
         if !obstacles.is_empty() {
             keys.push(obstacle_key());
         }
-        let (views, key) = root.split_vertically(600 - key_height(&keys, 15, 1200));
-        draw_key(&key, &keys, 15, false)?;
+        let (views, key) = root.split_vertically(600 - key_height(&keys, 16, 1200));
+        draw_key(&key, &keys, 16, false)?;
         let panels = views.split_evenly((1, 2));
         let flown =
             |f: &dyn Fn(&StepRecord) -> (f64, f64)| records.iter().map(f).collect::<Vec<_>>();
@@ -424,21 +500,29 @@ pub fn path(
                 .collect();
             let all = || path.iter().chain(&refs).chain(&outlines);
             let area = titled(panel, if side { "side view" } else { "top view" }, 20)?;
-            let mut chart = chart_on(
-                &area,
-                range(all().map(|p| p.0)),
-                range(all().map(|p| p.1)),
-                (35, 60),
-                !side,
-            )?;
+            let (x, y) = (range(all().map(|p| p.0)), range(all().map(|p| p.1)));
+            let (mut chart, x_desc) = if side {
+                let pixels = chart_on(&area, x.clone(), y.clone(), (35, 60), false)?
+                    .plotting_area()
+                    .dim_in_pixel();
+                let (x, z, stretch) = side_view(x, y, pixels);
+                let desc = stretch.map_or("x (m), equal scales".to_string(), |s| {
+                    format!("x (m); {}", stretch_note(s))
+                });
+                (chart_on(&area, x, z, (35, 60), false)?, desc)
+            } else {
+                (chart_on(&area, x, y, (35, 60), true)?, "x (m)".to_string())
+            };
             mesh(
                 &mut chart,
-                ("x (m)", if side { "z (m)" } else { "y (m)" }),
+                (&x_desc, if side { "z (m)" } else { "y (m)" }),
                 14,
             )?;
             draw_obstacles(&mut chart, obstacles, 0.0, side)?;
-            draw_line(&mut chart, BLACK, true, &refs)?;
-            draw_line(&mut chart, COLORS[0], false, &path)?;
+            let solid = COLORS[0].stroke_width(4);
+            stroke::draw(&chart, &path, solid, None, Shape::Path)?;
+            let dashed = BLACK.stroke_width(2);
+            stroke::draw(&chart, &refs, dashed, Some(DASH), Shape::Path)?;
         }
         Ok(())
     })
@@ -533,19 +617,14 @@ pub fn clip_polyline(pts: &[(f64, f64)], x: &Range, y: &Range) -> Vec<Vec<(f64, 
     parts
 }
 
-/// Draws `pts` in `style`, cut to the chart's ranges by [`clip_polyline`].
+/// Draws `pts` in `style`, cut to the chart's ranges by [`clip_polyline`], each segment
+/// stroked on its own ([`stroke::draw`]).
 fn draw_clipped(
     chart: &mut ChartContext<'_, BitMapBackend<'_>, Cartesian2d<RangedCoordf64, RangedCoordf64>>,
     pts: &[(f64, f64)],
     style: ShapeStyle,
 ) -> Result<(), String> {
-    let (x, y) = (chart.x_range(), chart.y_range());
-    for part in clip_polyline(pts, &x, &y) {
-        chart
-            .draw_series(LineSeries::new(part, style))
-            .map_err(err)?;
-    }
-    Ok(())
+    stroke::draw(chart, pts, style, None, Shape::Path)
 }
 
 fn draw_snapshot(
@@ -595,8 +674,8 @@ pub fn rollouts(
         if !obstacles.is_empty() {
             keys.push(KeyEntry::new(KeyMark::Line(RED, 2), "obstacles"));
         }
-        let (grid, key) = root.split_vertically(FIGURE_SIZE.1 - key_height(&keys, 15, 1200));
-        draw_key(&key, &keys, 15, false)?;
+        let (grid, key) = root.split_vertically(FIGURE_SIZE.1 - key_height(&keys, 16, 1200));
+        draw_key(&key, &keys, 16, false)?;
         let panels = grid.split_evenly((2, 2));
         for (panel, (step, snap)) in panels.iter().zip(&chosen) {
             let all = || {
@@ -616,7 +695,7 @@ pub fn rollouts(
                 18,
             )?;
             let mut chart = chart_on(&area, x, y, (30, 50), true)?;
-            mesh(&mut chart, ("x (m)", "y (m)"), 13)?;
+            mesh(&mut chart, ("x (m)", "y (m)"), 14)?;
             draw_obstacles(&mut chart, obstacles, t, false)?;
             draw_snapshot(&mut chart, snap)?;
         }
@@ -761,7 +840,7 @@ pub fn flight_gif(
                 top.draw(&Text::new(
                     "quadmppi: MPPI flight, top view",
                     (12, 4),
-                    ("sans-serif", 18),
+                    sans(18),
                 ))
                 .map_err(err)?;
                 top.draw(&Text::new(
@@ -770,7 +849,7 @@ pub fn flight_gif(
                         r.t, r.position_error_m, r.stats.min_cost
                     ),
                     (12, 26),
-                    ("sans-serif", 15),
+                    sans(14),
                 ))
                 .map_err(err)?;
                 draw_key(&key, &keys, 12, false)?;
@@ -876,6 +955,21 @@ mod tests {
     }
 
     #[test]
+    fn a_flat_side_view_is_stretched_and_says_by_how_much() {
+        // The circle at 4 m: 8.5 m of x, 0.1 m of z on a 500 × 450 plot.
+        let (x, z, stretch) = side_view(-4.25..4.25, 3.95..4.05, (500, 450));
+        assert_eq!((x, z), (-4.25..4.25, 3.95..4.05));
+        let s = stretch.expect("stretched");
+        assert!((s - (8.5 / 500.0) / (0.1 / 450.0)).abs() < 1e-9, "{s}");
+        assert_eq!(stretch_note(s), "z stretched 77× against x");
+        assert_eq!(stretch_note(4.26), "z stretched 4.3× against x");
+        // The tilted circle: 2.6 m of z fill a third of the plot at equal scales.
+        let (x, z, stretch) = side_view(-4.25..4.25, 2.7..5.3, (500, 450));
+        assert_eq!(stretch, None);
+        assert!(((x.end - x.start) / 500.0 - (z.end - z.start) / 450.0).abs() < 1e-12);
+    }
+
+    #[test]
     fn polylines_are_cut_at_the_border_not_pressed_onto_it() {
         let parts = clip_polyline(
             &[(0.0, 0.0), (2.0, 0.0), (2.0, 2.0)],
@@ -923,8 +1017,8 @@ pub fn fleet_paths(target: &Path, title: &str, tracks: &[FleetTrack]) -> Result<
                 "where a flight diverged",
             ));
         }
-        let (view, key) = root.split_vertically(h - key_height(&keys, 15, w));
-        draw_key(&key, &keys, 15, false)?;
+        let (view, key) = root.split_vertically(h - key_height(&keys, 16, w));
+        draw_key(&key, &keys, 16, false)?;
         let area = titled(&view, title, 20)?;
         let refs: Vec<Vec<(f64, f64)>> = tracks.iter().map(|t| one_loop(&t.reference)).collect();
         let all = || {
@@ -949,22 +1043,6 @@ pub fn fleet_paths(target: &Path, title: &str, tracks: &[FleetTrack]) -> Result<
             for part in clip_polyline(&t.flown, &x, &y) {
                 draw_line(&mut chart, COLORS[b % COLORS.len()], false, &part)?;
             }
-            // The vehicle's number at its path's centre, so a row of fleet.csv can be found.
-            if let Some(r) = refs.get(b).filter(|r| !r.is_empty()) {
-                let n = r.len() as f64;
-                let c = r
-                    .iter()
-                    .fold((0.0, 0.0), |a, p| (a.0 + p.0 / n, a.1 + p.1 / n));
-                if x.contains(&c.0) && y.contains(&c.1) {
-                    chart
-                        .draw_series(std::iter::once(Text::new(
-                            b.to_string(),
-                            c,
-                            ("sans-serif", 16).into_font().color(&BLACK),
-                        )))
-                        .map_err(err)?;
-                }
-            }
             if let (true, Some(&(px, py))) = (t.diverged, t.flown.last()) {
                 let d = 0.01 * (x.end - x.start);
                 for (dx, dy) in [(d, d), (d, -d)] {
@@ -977,6 +1055,49 @@ pub fn fleet_paths(target: &Path, title: &str, tracks: &[FleetTrack]) -> Result<
                 }
             }
         }
+        // Last, over every line: each vehicle's number at its path's centre, so that a row
+        // of fleet.csv can be found.
+        for (b, r) in refs.iter().enumerate().filter(|(_, r)| !r.is_empty()) {
+            let n = r.len() as f64;
+            let c = r
+                .iter()
+                .fold((0.0, 0.0), |a, p| (a.0 + p.0 / n, a.1 + p.1 / n));
+            if x.contains(&c.0) && y.contains(&c.1) {
+                label(&chart, &b.to_string(), c, COLORS[b % COLORS.len()])?;
+            }
+        }
         Ok(())
     })
+}
+
+/// `text` centred on `at`, in a white box framed in `color`, over whatever is drawn there.
+fn label(
+    chart: &ChartContext<'_, BitMapBackend<'_>, Cartesian2d<RangedCoordf64, RangedCoordf64>>,
+    text: &str,
+    at: (f64, f64),
+    color: RGBColor,
+) -> Result<(), String> {
+    let area = chart.plotting_area();
+    let base = area.get_base_pixel();
+    let flat = area.strip_coord_spec();
+    let (cx, cy) = chart.backend_coord(&at);
+    let (cx, cy) = (cx - base.0, cy - base.1);
+    use plotters::style::text_anchor::{HPos, Pos, VPos};
+    const PX: i32 = 16;
+    // plotters puts the baseline PX / 2 below a top-anchored text's anchor; DejaVu's digits
+    // are 1493 of its 2384 units of height tall: 10 px at 16 px.
+    let digits = (PX * 1493 + 1192) / 2384;
+    let font = sans(PX as u32)
+        .color(&BLACK)
+        .pos(Pos::new(HPos::Center, VPos::Top));
+    let (tw, _) = flat.estimate_text_size(text, &font).map_err(err)?;
+    let (hw, hh) = (tw as i32 / 2 + 6, digits / 2 + 5);
+    let corners = [(cx - hw, cy - hh), (cx + hw, cy + hh)];
+    flat.draw(&Rectangle::new(corners, WHITE.filled()))
+        .map_err(err)?;
+    flat.draw(&Rectangle::new(corners, color.stroke_width(2)))
+        .map_err(err)?;
+    let top = cy + digits / 2 - PX / 2;
+    flat.draw(&Text::new(text.to_string(), (cx, top), font))
+        .map_err(err)
 }
