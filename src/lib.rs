@@ -95,6 +95,10 @@ pub mod state;
 // The harness that flies, measures and draws it.
 pub mod harness;
 
+/// The linear-algebra crate [`state::State`] is made of (`Vector3`, `Quaternion`), so an
+/// embedder builds states with the very version the crate uses.
+pub use nalgebra;
+
 /// The harness's modules at their earlier paths (`quadmppi::harness::sim`, …), so code written
 /// before the split keeps compiling.
 pub use harness::{bench, disturbance, report, robustness, scenario_file, sim};

@@ -129,8 +129,9 @@ pub trait ReferenceSource: Send {
 ///
 /// Built from a shape ([`Reference::generate`], [`Reference::for_flight`]) or from a user's
 /// time-stamped positions ([`Reference::from_samples`], [`Reference::load_csv`]). Between
-/// samples, [`ReferenceSource::state_at`] interpolates; before the first and past the last
-/// it holds that sample.
+/// samples, [`ReferenceSource::state_at`] interpolates; before the first it holds that
+/// sample. Past the last, a shape with `after_end = continue` goes on (evaluated on
+/// demand); a shape with `hold` and a user's path hold the last sample.
 #[derive(Clone, Debug)]
 pub struct Reference {
     dt: f64,
@@ -138,6 +139,8 @@ pub struct Reference {
     name: String,
     samples: Vec<State>,
     packed: Vec<StateF32>,
+    /// The shape evaluated past the last sample; `None` holds the last sample there.
+    continues_as: Option<ReferenceConfig>,
 }
 
 /// ω such that integrating it for `dt` turns `a` into `b` (body frame), by the shortest way.
@@ -281,13 +284,17 @@ impl Reference {
             name,
             samples,
             packed,
+            continues_as: None,
         }
     }
 
     /// Samples `cfg`'s shape from t = 0 to `duration_s` (inclusive) every `dt` seconds.
+    ///
+    /// Past `duration_s`, with `cfg.after_end = continue` (the default) the shape goes on,
+    /// so a vehicle flown longer keeps following it; with `hold` the last sample holds.
     pub fn generate(cfg: &ReferenceConfig, duration_s: f64, dt: f64) -> Self {
         let steps = (duration_s / dt).round() as usize;
-        Self::from_pv(
+        let mut r = Self::from_pv(
             cfg.shape.name().to_string(),
             0.0,
             dt,
@@ -295,7 +302,35 @@ impl Reference {
                 let (p, v) = cfg.shape.position_velocity(cfg, i as f64 * dt);
                 (p, v, None)
             }),
-        )
+        );
+        if cfg.after_end == crate::config::ReferenceEnd::Continue {
+            r.continues_as = Some(cfg.clone());
+        }
+        r
+    }
+
+    /// The shape's state at `t`, past the last sample: as [`Reference::from_pv`] derives it
+    /// (yaw along the velocity, rates by differencing over `dt`), the quaternion in the
+    /// last sample's hemisphere and, below [`YAW_MIN_SPEED`], the last sample's yaw.
+    fn continued(&self, cfg: &ReferenceConfig, t: f64) -> State {
+        let last = self.samples[self.samples.len() - 1];
+        let last_yaw = 2.0 * last.q.k.atan2(last.q.w);
+        let at = |t: f64| {
+            let (p, v) = cfg.shape.position_velocity(cfg, t);
+            let yaw = (v.xy().norm() <= YAW_MIN_SPEED).then_some(last_yaw);
+            (p, v, yaw)
+        };
+        let pair = Self::from_pv(
+            String::new(),
+            t,
+            self.dt,
+            [at(t), at(t + self.dt)].into_iter(),
+        );
+        let mut s = pair.samples[0];
+        if last.q.dot(&s.q) < 0.0 {
+            s.q = -s.q;
+        }
+        s
     }
 
     /// The reference a flight of `duration_s` with horizon `horizon` reads: with
@@ -633,6 +668,11 @@ impl ReferenceSource for Reference {
     /// interpolation, q by normalised linear interpolation (consecutive samples share a
     /// hemisphere), ω of the earlier sample.
     fn state_at(&self, t: f64) -> State {
+        if let Some(cfg) = &self.continues_as {
+            if t > self.end_s() + 1e-6 * self.dt {
+                return self.continued(cfg, t);
+            }
+        }
         match self.grid_index(t) {
             Ok(i) => self.samples[i],
             Err((i, f)) => {
@@ -650,7 +690,12 @@ impl ReferenceSource for Reference {
 
     fn horizon_into(&self, t: f64, dt: f64, out: &mut [StateF32]) {
         match self.grid_index(t) {
-            Ok(i) if (dt - self.dt).abs() <= 1e-12 * self.dt => self.slice_into(i, out),
+            Ok(i)
+                if (dt - self.dt).abs() <= 1e-12 * self.dt
+                    && (self.continues_as.is_none() || i + out.len() <= self.len()) =>
+            {
+                self.slice_into(i, out)
+            }
             _ => {
                 for (j, o) in out.iter_mut().enumerate() {
                     *o = self.state_at(t + j as f64 * dt).to_f32();
@@ -798,6 +843,48 @@ mod tests {
     }
 
     #[test]
+    fn a_generated_reference_goes_on_past_its_duration_as_a_longer_one_does() {
+        for shape in [
+            Shape::Circle,
+            Shape::Figure8,
+            Shape::TiltedCircle,
+            Shape::Line,
+        ] {
+            let c = cfg(shape);
+            let short = Reference::generate(&c, 3.0, 0.05);
+            let long = Reference::generate(&c, 10.0, 0.05);
+            for k in 61..200 {
+                let (a, b) = (short.state_at(k as f64 * 0.05), long.samples[k]);
+                assert!(
+                    (a.p - b.p).norm() < 1e-12,
+                    "{shape} step {k}: {a:?} vs {b:?}"
+                );
+                assert!((a.v - b.v).norm() < 1e-12, "{shape} step {k}");
+                assert!(
+                    (a.q.dot(&b.q).abs() - 1.0).abs() < 1e-12,
+                    "{shape} step {k}"
+                );
+                assert!(
+                    (a.w - b.w).norm() < 1e-9,
+                    "{shape} step {k}: {a:?} vs {b:?}"
+                );
+            }
+            // A horizon reaching past the end reads the shape too, not the last sample.
+            let mut out = [[0.0f32; 13]; 21];
+            short.horizon_into(2.5, 0.05, &mut out);
+            for (j, o) in out.iter().enumerate() {
+                let x = long.state_at(2.5 + 0.05 * j as f64).to_f32();
+                for i in [0, 1, 2, 7, 8, 9] {
+                    assert!(
+                        (o[i] - x[i]).abs() < 1e-5,
+                        "{shape} entry {j}: {o:?} vs {x:?}"
+                    );
+                }
+            }
+        }
+    }
+
+    #[test]
     fn between_samples_the_reference_interpolates_and_any_spacing_can_be_read() {
         let r = Reference::generate(&cfg(Shape::Circle), 2.0, 0.05);
         // On the grid: the sample itself, bit for bit.
@@ -806,9 +893,20 @@ mod tests {
         let half = (r.samples[10].p + r.samples[11].p) * 0.5;
         assert!((mid.p - half).norm() < 1e-12, "{:?} vs {half:?}", mid.p);
         assert!((mid.q.norm() - 1.0).abs() < 1e-12);
-        // Before the start and past the end it holds the first and last samples.
+        // Before the start it holds the first sample; past the end the shape goes on, or
+        // with `hold` the last sample holds.
         assert_eq!(r.state_at(-1.0).p, r.samples[0].p);
-        assert_eq!(r.state_at(99.0).p, r.samples[40].p);
+        let c = cfg(Shape::Circle);
+        assert_eq!(
+            r.state_at(99.0).p,
+            Shape::Circle.position_velocity(&c, 99.0).0
+        );
+        let held = ReferenceConfig {
+            after_end: crate::config::ReferenceEnd::Hold,
+            ..c
+        };
+        let h = Reference::generate(&held, 2.0, 0.05);
+        assert_eq!(h.state_at(99.0).p, h.samples[40].p);
         // A horizon at another spacing reads state_at; at the grid's own, the packed slice.
         let mut fine = [[0.0f32; 13]; 5];
         r.horizon_into(0.5, 0.025, &mut fine);

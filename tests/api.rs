@@ -313,3 +313,21 @@ fn a_sphere_moved_into_the_path_between_steps_is_avoided() {
     );
     assert!(told > 0.0, "collided after set_obstacles: clearance {told}");
 }
+
+#[test]
+fn a_generated_reference_goes_on_past_its_duration_and_nalgebra_comes_with_the_crate() {
+    use quadmppi::nalgebra::Vector3;
+    let cfg = Preset::Circle.scenario().reference;
+    let short = Reference::generate(&cfg, 3.0, 0.05);
+    // Past its 3 s the circle goes on: at 4 s it is where the shape is, not parked.
+    let (p, v) = Shape::Circle.position_velocity(&cfg, 4.0);
+    let s = short.state_at(4.0);
+    assert!(
+        (s.p - p).norm() < 1e-12 && (s.v - v).norm() < 1e-12,
+        "{s:?}"
+    );
+    let parked: Vector3<f64> = short.state_at(3.0).p;
+    assert!((s.p - parked).norm() > 1.0, "{:?} vs {parked:?}", s.p);
+    let hover = State::hover_at(Vector3::new(1.0, 2.0, 3.0));
+    assert_eq!(hover.p, Vector3::new(1.0, 2.0, 3.0));
+}
