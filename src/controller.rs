@@ -22,6 +22,10 @@ pub enum ControlError {
     /// The measured state has a NaN or infinite component.
     #[error("the measured state is not finite: {0:?}")]
     NonFiniteState(State),
+    /// The measured attitude quaternion's norm is too far from 1 to be an attitude (see
+    /// [`crate::state::QUATERNION_NORM_TOLERANCE`]); a near-unit one is normalised instead.
+    #[error("state.q: {0}")]
+    QuaternionNorm(#[from] crate::state::QuaternionNormError),
     /// The time given to [`Controller::step`] is NaN or infinite.
     #[error("the step time must be finite (got {0})")]
     NonFiniteTime(f64),
@@ -254,11 +258,13 @@ impl VehicleControl {
     }
 
     /// Checks the inputs of a step and samples what its batch reads at `t_s`: the
-    /// reference over the horizon and the obstacles' positions.
-    pub(crate) fn prepare(&mut self, measured: &State, t_s: f64) -> Result<(), ControlError> {
+    /// reference over the horizon and the obstacles' positions. Returns the measured state
+    /// as the step uses it, its quaternion normalised.
+    pub(crate) fn prepare(&mut self, measured: &State, t_s: f64) -> Result<State, ControlError> {
         if !measured.is_finite() {
             return Err(ControlError::NonFiniteState(*measured));
         }
+        let measured = measured.with_unit_quaternion()?;
         if !t_s.is_finite() {
             return Err(ControlError::NonFiniteTime(t_s));
         }
@@ -268,7 +274,7 @@ impl VehicleControl {
         for (o, (c, seen)) in self.obstacles.iter_mut().zip(&self.obstacle_configs) {
             *o = c.at(t_s - seen);
         }
-        Ok(())
+        Ok(measured)
     }
 
     /// The batch of the step [`VehicleControl::prepare`] began.
@@ -529,16 +535,20 @@ impl Controller {
 
     /// One control step from the `measured` state at time `t_s` (s, the reference's clock).
     ///
+    /// The state must be finite and its quaternion's norm within
+    /// [`crate::state::QUATERNION_NORM_TOLERANCE`] of 1 (it is normalised); otherwise the
+    /// error says which, and no step is taken.
+    ///
     /// Asks the reference for the horizon `t_s, t_s + dt, …`, runs K rollouts, updates
     /// the nominal with the weighted noise, adds the altitude PID to the first control's
     /// thrust, clips, and shifts the nominal by one step: call it once per
     /// [`Controller::dt_s`].
     pub fn step(&mut self, measured: &State, t_s: f64) -> Result<StepOutput, ControlError> {
-        self.vehicle.prepare(measured, t_s)?;
+        let measured = self.vehicle.prepare(measured, t_s)?;
         let weights = self
             .backend
             .run_batch(&self.vehicle.batch(), &mut self.update)?;
-        Ok(self.vehicle.finish(measured, t_s, &weights, &self.update))
+        Ok(self.vehicle.finish(&measured, t_s, &weights, &self.update))
     }
 
     /// The packed sampling parameters of the next batch.

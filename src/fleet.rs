@@ -312,8 +312,10 @@ impl Fleet {
             return Err(FleetError::fleet(e));
         }
         for (i, &v) in active.iter().enumerate() {
+            // `prepare` accepted it, so this is the state it packed (its quaternion normalised).
+            let state = measured[v].with_unit_quaternion().unwrap_or(measured[v]);
             out[v] = self.vehicles[v].finish(
-                &measured[v],
+                &state,
                 t_s,
                 &self.stats[i],
                 &self.updates[i * n..(i + 1) * n],

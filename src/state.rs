@@ -28,6 +28,33 @@ pub type StateF32 = [f32; NX];
 /// A control in the kernels' precision: thrust (N) and desired body rates (rad/s).
 pub type ControlF32 = [f32; NU];
 
+/// How far from 1 a measured attitude quaternion's norm may be: within it the controller
+/// normalises the quaternion, beyond it the state is refused (a zero or garbage quaternion
+/// has no attitude to control).
+pub const QUATERNION_NORM_TOLERANCE: f64 = 0.1;
+
+/// Within this of 1 a quaternion's norm is taken as unit and used unchanged, so a state the
+/// plant normalised itself reaches the kernels bit for bit as it was.
+const UNIT_NORM_SLACK: f64 = 1e-9;
+
+/// A measured quaternion whose norm is too far from 1 to be an attitude.
+#[derive(Clone, Copy, Debug, PartialEq, thiserror::Error)]
+#[error(
+    "quaternion norm {} is not near 1 (allowed {}–{})",
+    round4(*norm),
+    1.0 - QUATERNION_NORM_TOLERANCE,
+    1.0 + QUATERNION_NORM_TOLERANCE
+)]
+pub struct QuaternionNormError {
+    /// The norm found.
+    pub norm: f64,
+}
+
+/// `v` to four decimals, printed without trailing zeros (`0`, `0.5`, `1.2346`).
+fn round4(v: f64) -> f64 {
+    (v * 1e4).round() / 1e4
+}
+
 /// The plant's state in double precision, with named parts.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct State {
@@ -67,11 +94,51 @@ impl State {
         x
     }
 
+    /// The state with its quaternion normalised, when its norm is within
+    /// [`QUATERNION_NORM_TOLERANCE`] of 1; a norm within 1e-9 of 1 is left as it is.
+    pub fn with_unit_quaternion(&self) -> Result<Self, QuaternionNormError> {
+        let norm = self.q.norm();
+        if norm.is_nan() || (norm - 1.0).abs() > QUATERNION_NORM_TOLERANCE {
+            return Err(QuaternionNormError { norm });
+        }
+        let mut s = *self;
+        if (norm - 1.0).abs() > UNIT_NORM_SLACK {
+            s.q = self.q / norm;
+        }
+        Ok(s)
+    }
+
     /// True when every component is finite.
     pub fn is_finite(&self) -> bool {
         self.p.iter().all(|c| c.is_finite())
             && self.q.coords.iter().all(|c| c.is_finite())
             && self.v.iter().all(|c| c.is_finite())
             && self.w.iter().all(|c| c.is_finite())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn near_unit_quaternions_are_normalised_and_far_ones_refused() {
+        let mut s = State::hover_at(nalgebra::Vector3::zeros());
+        s.q = nalgebra::Quaternion::new(1.05, 0.0, 0.0, 0.0);
+        assert_eq!(s.with_unit_quaternion().unwrap().q.w, 1.0);
+        let plant_normalised = nalgebra::Quaternion::new(0.9, 0.1, -0.2, 0.3).normalize();
+        s.q = plant_normalised;
+        assert_eq!(s.with_unit_quaternion().unwrap().q, plant_normalised);
+        s.q = nalgebra::Quaternion::new(0.0, 0.0, 0.0, 0.0);
+        let e = s.with_unit_quaternion().unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "quaternion norm 0 is not near 1 (allowed 0.9–1.1)"
+        );
+        s.q = nalgebra::Quaternion::new(1.0, 1.0, 0.0, 0.0);
+        assert_eq!(
+            s.with_unit_quaternion().unwrap_err().to_string(),
+            "quaternion norm 1.4142 is not near 1 (allowed 0.9–1.1)"
+        );
     }
 }

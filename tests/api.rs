@@ -315,6 +315,58 @@ fn a_sphere_moved_into_the_path_between_steps_is_avoided() {
 }
 
 #[test]
+fn a_state_whose_quaternion_is_far_from_unit_norm_is_refused_and_a_near_one_normalised() {
+    let config = ControllerConfig {
+        mppi: quadmppi::config::MppiConfig {
+            samples: 64,
+            ..Default::default()
+        },
+        ..Default::default()
+    };
+    let reference = || Reference::generate(&Default::default(), 3.0, config.model.dt_s);
+    let mut c = Controller::from_config(&config, reference(), cpu()).unwrap();
+    let start = c.reference().state_at(0.0);
+    let mut zero = start;
+    zero.q = quadmppi::nalgebra::Quaternion::new(0.0, 0.0, 0.0, 0.0);
+    assert_eq!(
+        c.step(&zero, 0.0).unwrap_err().to_string(),
+        "state.q: quaternion norm 0 is not near 1 (allowed 0.9–1.1)"
+    );
+    let mut doubled = start;
+    doubled.q *= 2.0;
+    assert_eq!(
+        c.step(&doubled, 0.0).unwrap_err().to_string(),
+        "state.q: quaternion norm 2 is not near 1 (allowed 0.9–1.1)"
+    );
+    assert_eq!(c.iteration(), 0, "no refused state took a step");
+    // A quaternion 5 % long flies as the unit one does.
+    let mut long = start;
+    long.q *= 1.05;
+    let mut unit = Controller::from_config(&config, reference(), cpu()).unwrap();
+    let (a, b) = (c.step(&long, 0.0).unwrap(), unit.step(&start, 0.0).unwrap());
+    for (x, y) in a.control.iter().zip(&b.control) {
+        assert!((x - y).abs() < 1e-5, "{:?} vs {:?}", a.control, b.control);
+    }
+    // A fleet refuses it the same way, naming the vehicle.
+    let scenario = quadmppi::config::Scenario {
+        mppi: config.mppi.clone(),
+        ..Preset::Circle.scenario()
+    };
+    let mut fleet =
+        quadmppi::fleet::Fleet::from_scenarios(&[scenario.clone(), scenario], cpu()).unwrap();
+    let states = [fleet.reference(0).state_at(0.0), zero];
+    let mut out = [quadmppi::controller::StepOutput {
+        control: [0.0; 4],
+        pid_thrust: 0.0,
+        stats: Default::default(),
+    }; 2];
+    assert_eq!(
+        fleet.step(&states, 0.0, &mut out).unwrap_err().to_string(),
+        "vehicle 1: state.q: quaternion norm 0 is not near 1 (allowed 0.9–1.1)"
+    );
+}
+
+#[test]
 fn a_generated_reference_goes_on_past_its_duration_and_nalgebra_comes_with_the_crate() {
     use quadmppi::nalgebra::Vector3;
     let cfg = Preset::Circle.scenario().reference;

@@ -349,8 +349,9 @@ impl PyController {
     ///
     /// Call it once per `dt`. The GIL is released while the rollouts run; `stats` then says
     /// how the step went. Raises ValueError for a state not of shape (13,), a non-finite
-    /// component (`state[3] (q.w) must be finite (got nan)`), a non-finite `t`, or a K the
-    /// GPU adapter cannot hold.
+    /// component (`state[3] (q.w) must be finite (got nan)`), a quaternion whose norm is not
+    /// within 0.1 of 1 (`state[3:7] (q): quaternion norm 0 is not near 1 (allowed 0.9–1.1)`;
+    /// a near-unit one is normalised), a non-finite `t`, or a K the GPU adapter cannot hold.
     fn step<'py>(
         &self,
         py: Python<'py>,

@@ -237,7 +237,9 @@ pub fn float_text(v: f64) -> String {
 }
 
 /// A state array (13,) in the crate's layout: p (m, world), q (w, x, y, z; body → world),
-/// v (m/s, world), ω (rad/s, body). Refuses another shape or a non-finite component.
+/// v (m/s, world), ω (rad/s, body). Refuses another shape, a non-finite component or a
+/// quaternion whose norm is not within `QUATERNION_NORM_TOLERANCE` of 1; a near-unit
+/// quaternion is normalised.
 pub fn state_from_py(obj: &Bound<'_, PyAny>) -> PyResult<State> {
     let mut x = [0.0f64; NX];
     // The fast path: a contiguous float64 array of 13, read in place.
@@ -270,7 +272,10 @@ pub fn state_from_py(obj: &Bound<'_, PyAny>) -> PyResult<State> {
             )));
         }
     }
-    Ok(state_from_array(&x))
+    let state = state_from_array(&x);
+    state
+        .with_unit_quaternion()
+        .map_err(|e| value_error(format!("state[3:7] (q): {e}")))
 }
 
 /// The 13 components as a [`State`].
@@ -291,7 +296,8 @@ pub fn state_to_array(s: &State) -> [f64; NX] {
 }
 
 /// A fleet's states (B, 13), one row per vehicle in the state layout; refuses another shape
-/// or a non-finite component, naming its row and column.
+/// or a non-finite component, naming its row and column, or a quaternion far from unit
+/// norm, naming its row; near-unit quaternions are normalised.
 pub fn states_from_py(obj: &Bound<'_, PyAny>, vehicles: usize) -> PyResult<Vec<State>> {
     let a = float_array(obj, "states")?;
     if a.shape() != [vehicles, NX] {
@@ -312,7 +318,12 @@ pub fn states_from_py(obj: &Bound<'_, PyAny>, vehicles: usize) -> PyResult<Vec<S
                 float_text(x[i])
             )));
         }
-        states.push(state_from_array(&x));
+        let state = state_from_array(&x);
+        states.push(
+            state
+                .with_unit_quaternion()
+                .map_err(|e| value_error(format!("states[{b}, 3:7] (q): {e}")))?,
+        );
     }
     Ok(states)
 }

@@ -190,6 +190,27 @@ def test_non_finite_state_and_time(controller):
     assert controller.iteration == 0, "no bad call took a step"
 
 
+def test_a_quaternion_far_from_unit_norm_is_refused_and_a_near_one_normalised(controller):
+    s = controller.reference_state(0.0)
+    zero = s.copy()
+    zero[3:7] = 0.0
+    raises(ValueError, "state[3:7] (q): quaternion norm 0 is not near 1 (allowed 0.9–1.1)", controller.step, zero, 0.0)
+    doubled = s.copy()
+    doubled[3:7] *= 2.0
+    raises(ValueError, "state[3:7] (q): quaternion norm 2 is not near 1 (allowed 0.9–1.1)", controller.step, doubled, 0.0)
+    assert controller.iteration == 0, "no bad call took a step"
+    fleet = quadmppi.Fleet("circle", vehicles=2, backend="cpu", samples=32)
+    states = fleet.reference_states(0.0)
+    states[1, 3:7] = 0.0
+    raises(ValueError, "states[1, 3:7] (q): quaternion norm 0 is not near 1 (allowed 0.9–1.1)", fleet.step, states, 0.0)
+    # A quaternion 5 % long flies as the unit one does.
+    unit = quadmppi.Controller("circle", backend="cpu", samples=64, seed=0)
+    long = quadmppi.Controller("circle", backend="cpu", samples=64, seed=0)
+    scaled = s.copy()
+    scaled[3:7] *= 1.05
+    np.testing.assert_allclose(long.step(scaled, 0.0), unit.step(s, 0.0), rtol=1e-6, atol=1e-6)
+
+
 def test_bad_references(controller):
     t = np.array([0.0, 0.5, 1.0])
     p = np.zeros((3, 3))
