@@ -88,10 +88,6 @@ fn bad_flags_name_the_flag_and_exit_2() {
         "'--lambda <L|auto>': must be a positive finite number or \"auto\" (got 0)",
     );
     assert_bad_input(
-        &["fly", "--seed", "-1"],
-        "error: invalid value '-1' for '--seed <N>'",
-    );
-    assert_bad_input(
         &["fly", "--samples", "-3"],
         "error: invalid value '-3' for '--samples <K>'",
     );
@@ -114,12 +110,13 @@ fn unwritable_out_is_a_usage_error_and_flies_nothing() {
     let out = quadmppi(&["fly", "--duration", "1", "--out", target.to_str().unwrap()]);
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(2), "{stderr}");
-    assert!(
-        stderr.starts_with(&format!(
-            "error: --out {}: cannot create directory",
-            target.display()
-        )),
-        "{stderr}"
+    assert_eq!(
+        stderr.trim_end(),
+        format!(
+            "error: --out {}: {} is an existing file, not a directory",
+            target.display(),
+            blocker.display()
+        ),
     );
     assert_eq!(stderr.trim_end().lines().count(), 1);
     std::fs::remove_file(&blocker).unwrap();
@@ -1061,4 +1058,95 @@ fn bench_times_a_fleet_beside_its_separate_batches() {
         "{text}"
     );
     assert!(text.contains("lanes fleet/separate"), "{text}");
+}
+
+#[test]
+fn help_shows_no_rustdoc_links_and_bench_takes_backend_auto() {
+    let commands = [
+        "fly",
+        "reproduce",
+        "bench",
+        "adapters",
+        "sweep",
+        "presets",
+        "robustness",
+        "fleet",
+    ];
+    for cmd in commands {
+        let (code, help, _) = run(&[cmd, "--help"]);
+        assert_eq!(code, Some(0), "{cmd}");
+        assert!(help.contains("Usage: quadmppi"), "{cmd}: {help}");
+        for link in ["[`", "`]", "]("] {
+            assert!(!help.contains(link), "{cmd} --help shows {link:?}: {help}");
+        }
+    }
+    let (code, stdout, stderr) = run(&[
+        "bench",
+        "--backend",
+        "auto",
+        "--samples",
+        "64",
+        "--iters",
+        "1",
+        "--json",
+        "-q",
+    ]);
+    assert_eq!(code, Some(0), "{stderr}");
+    let rows: serde_json::Value = serde_json::from_str(&stdout).unwrap();
+    assert_eq!(
+        rows.as_array().unwrap().len(),
+        1,
+        "one backend, one K: {rows}"
+    );
+}
+
+#[test]
+fn seed_out_and_obstacle_file_errors_say_what_is_wrong() {
+    assert_bad_input(
+        &["fly", "--seed", "-1"],
+        "error: invalid value '-1' for '--seed <N>': -1 is not an integer in 0..=18446744073709551615",
+    );
+    assert_bad_input(
+        &["sweep", "--seed", "18446744073709551616"],
+        "error: invalid value '18446744073709551616' for '--seed <N>': 18446744073709551616 is not an integer in 0..=18446744073709551615",
+    );
+    let dir = temp_dir("input-errors");
+    std::fs::create_dir_all(&dir).unwrap();
+    let file = dir.join("taken");
+    std::fs::write(&file, b"a file").unwrap();
+    assert_bad_input(
+        &["fly", "--duration", "1", "--out", file.to_str().unwrap()],
+        &format!(
+            "error: --out {}: is an existing file, not a directory",
+            file.display()
+        ),
+    );
+    let obstacles = dir.join("obstacles.toml");
+    std::fs::write(
+        &obstacles,
+        "[[obstacles]]\nkind = \"sphere\"\nposition_m = [0.0, 0.0, 4.0]\nradius_m = 1.0\n\n[[obstacles]]\nkind = \"sphere\"\nposition_m = [1.0, 0.0, 4.0]\nradius_m = -2.0\n",
+    )
+    .unwrap();
+    let o = obstacles.to_str().unwrap();
+    assert_bad_input(
+        &["fly", "--obstacles", o],
+        &format!(
+            "error: --obstacles: {}:9: obstacles[1].radius_m must be a positive finite number (got -2)",
+            obstacles.display()
+        ),
+    );
+    let scenario = dir.join("scenario.toml");
+    std::fs::write(
+        &scenario,
+        "duration_s = 1.0\n\n[[obstacles]]\nkind = \"cylinder\"\nposition_m = [0.0, 0.0, 0.0]\nradius_m = 1.0\nheight_m = 0.0\n",
+    )
+    .unwrap();
+    assert_bad_input(
+        &["fly", "--config", scenario.to_str().unwrap()],
+        &format!(
+            "error: {}:7: obstacles[0].height_m must be a positive finite number (got 0)",
+            scenario.display()
+        ),
+    );
+    let _ = std::fs::remove_dir_all(&dir);
 }

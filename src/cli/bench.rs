@@ -5,14 +5,20 @@ use quadmppi::backend::cpu::{CpuBackend, CpuPath};
 
 #[derive(Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
 pub(crate) enum BenchBackend {
+    /// A hardware GPU when there is one, else the CPU, as for the other commands.
+    Auto,
+    /// The native CPU backend (the paths of --cpu-path).
     Cpu,
+    /// The WGSL backend on the best adapter of any type.
     Gpu,
+    /// The CPU paths and the GPU, interleaved per K.
     All,
 }
 
 #[derive(Args)]
 pub(crate) struct BenchArgs {
-    /// Which backends to time; `all` interleaves them per K so they are compared side by side.
+    /// Which backends to time; `auto` the one a flight would take, `all` interleaves them
+    /// per K so they are compared side by side.
     #[arg(long, value_enum, default_value = "all")]
     backend: BenchBackend,
     /// Comma-separated sample counts K.
@@ -104,8 +110,23 @@ pub(crate) fn run_bench(args: BenchArgs) -> Result<(), CliError> {
         };
     // Each backend is made once and reused for every K, as the benches do.
     let mut backends: Vec<(&str, Option<Box<dyn RolloutBackend>>)> = Vec::new();
+    // `auto` is whichever of the two a flight would take: a hardware GPU, else the CPU.
+    let mut auto_gpu = None;
+    if args.backend == BenchBackend::Auto {
+        let b = make(&mut || {
+            create_backend(BackendChoice::Auto).map_err(|e| usage(format!("--backend: {e}")))
+        })?;
+        if b.info().kind == quadmppi::backend::BackendKind::Gpu {
+            auto_gpu = Some(b);
+        }
+    }
+    let wants_cpu = match args.backend {
+        BenchBackend::Auto => auto_gpu.is_none(),
+        BenchBackend::Cpu | BenchBackend::All => true,
+        BenchBackend::Gpu => false,
+    };
     let mut cpu_paths = Vec::new();
-    if matches!(args.backend, BenchBackend::Cpu | BenchBackend::All) {
+    if wants_cpu {
         cpu_paths.extend(args.cpu_path.iter().copied());
     }
     if args.with_scalar {
@@ -119,6 +140,9 @@ pub(crate) fn run_bench(args: BenchArgs) -> Result<(), CliError> {
         let threads = if path == CpuPath::Scalar { 1 } else { threads };
         let cpu = make(&mut || Ok(Box::new(CpuBackend::with_path(path, threads))))?;
         backends.push((path.name(), Some(cpu)));
+    }
+    if let Some(gpu) = auto_gpu {
+        backends.push(("wgsl", Some(gpu)));
     }
     if matches!(args.backend, BenchBackend::Gpu | BenchBackend::All) {
         let gpu = make(&mut || {

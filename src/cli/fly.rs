@@ -33,7 +33,7 @@ pub(crate) struct FlyArgs {
     horizon: Option<u32>,
     /// Noise seed; the same seed gives a bit-identical flight [default: the scenario's; 0
     /// for the presets]
-    #[arg(long, value_name = "N", allow_negative_numbers = true)]
+    #[arg(long, value_name = "N", allow_negative_numbers = true, value_parser = seed_number)]
     seed: Option<u64>,
     /// Where the rollouts run [default: the scenario's; auto for the presets]
     #[arg(long, value_enum)]

@@ -95,6 +95,12 @@ fn number_where(s: &str, ok: impl Fn(f64) -> bool, what: &str) -> Result<f64, St
     }
 }
 
+/// A noise seed: a whole number in 0..=2^64 − 1, the range said when `s` is not one.
+fn seed_number(s: &str) -> Result<u64, String> {
+    s.parse()
+        .map_err(|_| format!("{s} is not an integer in 0..={}", u64::MAX))
+}
+
 /// A fraction in (0, 1].
 fn fraction(s: &str) -> Result<f64, String> {
     number_where(s, |v| v > 0.0 && v <= 1.0, "a fraction in (0, 1]")
@@ -361,6 +367,21 @@ fn edit_distance(a: &str, b: &str) -> usize {
 
 /// Creates `dir` and proves it writable, before any flying.
 fn prepare_out_dir(dir: &Path) -> Result<(), CliError> {
+    // A file where the directory (or one above it) should be: say so, not the OS's words.
+    if let Some(file) = dir.ancestors().find(|a| a.is_file()) {
+        return Err(usage(if file == dir {
+            format!(
+                "--out {}: is an existing file, not a directory",
+                dir.display()
+            )
+        } else {
+            format!(
+                "--out {}: {} is an existing file, not a directory",
+                dir.display(),
+                file.display()
+            )
+        }));
+    }
     std::fs::create_dir_all(dir).map_err(|e| {
         usage(format!(
             "--out {}: cannot create directory: {e}",

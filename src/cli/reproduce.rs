@@ -15,7 +15,8 @@ pub(crate) struct ReproduceArgs {
         long,
         value_name = "N",
         default_value = "0",
-        allow_negative_numbers = true
+        allow_negative_numbers = true,
+        value_parser = seed_number
     )]
     seed: u64,
     #[command(flatten)]

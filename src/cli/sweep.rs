@@ -19,7 +19,8 @@ pub(crate) struct SweepArgs {
         long,
         value_name = "N",
         default_value = "0",
-        allow_negative_numbers = true
+        allow_negative_numbers = true,
+        value_parser = seed_number
     )]
     seed: u64,
     /// Seeds flown at each K (seed, seed + 1, …); the table gives their median and range.

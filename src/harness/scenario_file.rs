@@ -27,8 +27,20 @@ fn line_of(text: &str, offset: usize) -> usize {
         + 1
 }
 
-/// The line where the dotted `field` (e.g. `mppi.samples`, `cost.control_weight[2]`) is set.
+/// The line where the dotted `field` (e.g. `mppi.samples`, `cost.control_weight[2]`,
+/// `obstacles[1].radius_m`) is set; for a key of an array of tables left at its default,
+/// the line of that table's `[[…]]` header.
 pub fn locate_key(text: &str, field: &str) -> Option<usize> {
+    if let Some((array, rest)) = field.split_once('[') {
+        let index = rest
+            .split_once("].")
+            .and_then(|(i, key)| Some((i.parse().ok()?, key)));
+        if let Some((n, key)) = index {
+            if let Some(line) = locate_in_table_array(text, array, n, key) {
+                return Some(line);
+            }
+        }
+    }
     let field = field.split('[').next().unwrap_or(field);
     let (table, key) = match field.rsplit_once('.') {
         Some((t, k)) => (t, k),
@@ -53,7 +65,37 @@ pub fn locate_key(text: &str, field: &str) -> Option<usize> {
             }
         }
     }
-    None
+    // An array of tables as a whole (`obstacles` holds too many): its first table.
+    locate_in_table_array(text, field, 0, "")
+}
+
+/// The line of `key` in the `n`-th (0-based) `[[array]]` table of `text`, or of that
+/// table's header when the key is not in it.
+fn locate_in_table_array(text: &str, array: &str, n: usize, key: &str) -> Option<usize> {
+    let key = key.split('[').next().unwrap_or(key);
+    let (mut seen, mut header) = (0, None);
+    for (i, raw) in text.lines().enumerate() {
+        let line = raw.trim();
+        if line.starts_with('[') {
+            if header.is_some() {
+                break;
+            }
+            let name = line.strip_prefix("[[").and_then(|l| l.strip_suffix("]]"));
+            if name.map(str::trim) == Some(array) {
+                if seen == n {
+                    header = Some(i + 1);
+                }
+                seen += 1;
+            }
+            continue;
+        }
+        if let (Some(_), Some((k, _))) = (header, line.split_once('=')) {
+            if k.trim().trim_matches('"') == key {
+                return Some(i + 1);
+            }
+        }
+    }
+    header
 }
 
 /// Where byte `offset` of `text` sits: the dotted path of the key whose value holds it
@@ -208,6 +250,11 @@ pub fn load_obstacles(path: &Path) -> Result<Vec<crate::config::ObstacleConfig>,
         message: format!("cannot read: {e}"),
     })?;
     let parsed: ObstacleFile = toml::from_str(&text).map_err(|e| toml_error(&text, &file, &e))?;
+    crate::config::validate_obstacles(&parsed.obstacles).map_err(|e| ScenarioError {
+        file: file.clone(),
+        line: locate_key(&text, &e.field),
+        message: e.to_string(),
+    })?;
     Ok(parsed.obstacles)
 }
 
@@ -254,5 +301,14 @@ mod tests {
         assert_eq!(locate_key(text, "mppi.samples"), Some(4));
         assert_eq!(locate_key(text, "name"), Some(1));
         assert_eq!(locate_key(text, "pid.kp"), None);
+    }
+
+    #[test]
+    fn keys_of_an_array_of_tables_are_located_in_their_table() {
+        let text = "[[obstacles]]\nradius_m = 1.0\n\n[[obstacles]]\nkind = \"sphere\"\nradius_m = -1.0\n[mppi]\nradius_m = 2\n";
+        assert_eq!(locate_key(text, "obstacles[1].radius_m"), Some(6));
+        assert_eq!(locate_key(text, "obstacles[0].radius_m"), Some(2));
+        assert_eq!(locate_key(text, "obstacles[1].position_m[2]"), Some(4));
+        assert_eq!(locate_key(text, "obstacles"), Some(1));
     }
 }

@@ -57,11 +57,29 @@ pub enum CpuPath {
     /// Eight samples per f32x8 lane group; each rollout's noise is kept for the weighted
     /// sum when it fits [`NOISE_BUDGET_BYTES`], and the rollouts run sixteen samples per
     /// register where the CPU has AVX-512 ([`has_avx512`]).
+    // `--help` shows `help`, not the doc comment, so no rustdoc link reaches it.
+    #[cfg_attr(
+        feature = "cli",
+        value(
+            help = "Eight samples per f32x8 lane group; each rollout's noise is kept for \
+the weighted sum when it fits the noise budget (32 MiB), and the rollouts run sixteen \
+samples per register where the CPU has AVX-512"
+        )
+    )]
     Lanes,
     /// The lanes as they were before the noise buffer and AVX-512: the weighted sum
     /// regenerates the noise at any K, and the rollouts run eight wide as compiled for the
     /// build's target (AVX2 for the shipped x86-64-v3). Bit for bit the results of
     /// [`CpuPath::Lanes`]; kept to measure against.
+    #[cfg_attr(
+        feature = "cli",
+        value(
+            help = "The lanes as they were before the noise buffer and AVX-512: the \
+weighted sum regenerates the noise at any K, and the rollouts run eight wide as compiled \
+for the build's target (AVX2 for the shipped x86-64-v3). Bit for bit the results of \
+`lanes`; kept to measure against"
+        )
+    )]
     LanesRegen,
 }
 
