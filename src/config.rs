@@ -612,6 +612,11 @@ pub struct ReferenceConfig {
     /// How far along the path (s) the flight starts: the path is sampled at t + phase_s.
     /// Default 0.
     pub phase_s: f64,
+    /// For a path that does not loop (a CSV path that never comes back to its start): the
+    /// seconds from which the summary's "after" errors count, instead of one period, and
+    /// no loops are counted. Default none: the path loops every `period_s`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub settle_s: Option<f64>,
 }
 
 /// What the controller's horizon sees past the end of a flight.
@@ -636,6 +641,7 @@ impl Default for ReferenceConfig {
             after_end: ReferenceEnd::Continue,
             offset_m: [0.0, 0.0],
             phase_s: 0.0,
+            settle_s: None,
         }
     }
 }
@@ -649,6 +655,9 @@ impl ReferenceConfig {
         finite("reference.offset_m[0]", self.offset_m[0])?;
         finite("reference.offset_m[1]", self.offset_m[1])?;
         finite("reference.phase_s", self.phase_s)?;
+        if let Some(t) = self.settle_s {
+            positive("reference.settle_s", t)?;
+        }
         Ok(())
     }
 }

@@ -218,8 +218,85 @@ impl Origin {
 }
 
 /// The columns a reference CSV may have: `t,x,y,z` required, `vx,vy,vz` (all three) and
-/// `yaw` optional.
+/// `yaw` optional. A header may also spell them `time`, `psi`, in any case, and with a unit
+/// ([`csv_column`]).
 pub const CSV_COLUMNS: [&str; 8] = ["t", "x", "y", "z", "vx", "vy", "vz", "yaw"];
+
+/// The units a CSV column may be given in, each with its factor to the crate's unit: time
+/// (s), position (m), velocity (m/s), yaw (rad).
+const CSV_UNITS: [&[(&str, f64)]; 4] = [
+    &[("s", 1.0), ("ms", 1e-3)],
+    &[("m", 1.0), ("cm", 1e-2), ("mm", 1e-3)],
+    &[
+        ("m_s", 1.0),
+        ("m/s", 1.0),
+        ("mps", 1.0),
+        ("mm_s", 1e-3),
+        ("mm/s", 1e-3),
+    ],
+    &[("rad", 1.0), ("deg", std::f64::consts::PI / 180.0)],
+];
+
+/// A CSV header cell as a column of [`CSV_COLUMNS`] and the factor that turns its values
+/// into the crate's units: a name (`t` or `time`, `x`, `y`, `z`, `vx`, `vy`, `vz`, `yaw` or
+/// `psi`; any case), optionally with a unit as `t_s`, `t [s]` or `t (s)`. Units: s or ms
+/// for time, m, cm or mm for positions, m_s (m/s, mps) or mm_s (mm/s) for velocities, rad
+/// or deg for yaw; values in ms, cm, mm or deg are converted. `Ok(None)` for an unknown
+/// name; `Err` (the reason) for a known name with a unit it cannot have.
+pub fn csv_column(header: &str) -> Result<Option<(usize, f64)>, String> {
+    let h = header.trim().to_ascii_lowercase();
+    let (name, unit) = if let Some((n, u)) = h
+        .strip_suffix(']')
+        .and_then(|r| r.split_once('['))
+        .or_else(|| h.strip_suffix(')').and_then(|r| r.split_once('(')))
+    {
+        (
+            n.trim().trim_end_matches('_').to_string(),
+            Some(u.trim().to_string()),
+        )
+    } else if let Some((n, u)) = h.split_once('_') {
+        (n.to_string(), Some(u.to_string()))
+    } else {
+        (h.clone(), None)
+    };
+    let column = match name.as_str() {
+        "time" => 0,
+        "psi" => 7,
+        n => match CSV_COLUMNS.iter().position(|c| *c == n) {
+            Some(c) => c,
+            None => return Ok(None),
+        },
+    };
+    let kind = match column {
+        0 => 0,
+        1..=3 => 1,
+        4..=6 => 2,
+        _ => 3,
+    };
+    let Some(unit) = unit else {
+        return Ok(Some((column, 1.0)));
+    };
+    match CSV_UNITS[kind].iter().find(|(u, _)| *u == unit) {
+        Some(&(_, factor)) => Ok(Some((column, factor))),
+        None => Err(format!(
+            "unknown unit \"{unit}\" for {} (expected {})",
+            CSV_COLUMNS[column],
+            CSV_UNITS[kind]
+                .iter()
+                .map(|(u, _)| *u)
+                .collect::<Vec<_>>()
+                .join(", ")
+        )),
+    }
+}
+
+/// How close (m) a path must come back to its first point to count as a loop
+/// ([`Reference::loop_period_s`]).
+pub const LOOP_CLOSE_M: f64 = 0.1;
+
+/// For a path that does not loop: the seconds after its start from which a flight's
+/// "after" errors count ([`crate::config::ReferenceConfig::settle_s`]).
+pub const OPEN_PATH_SETTLE_S: f64 = 2.0;
 
 /// The cubic Hermite interpolant on [0, 1] between (p0, v0·h) and (p1, v1·h) at `s`.
 fn hermite(p0: f64, v0: f64, p1: f64, v1: f64, h: f64, s: f64) -> (f64, f64) {
@@ -479,34 +556,55 @@ impl Reference {
                 "the file is empty: expected a header row t,x,y,z".into(),
             ));
         };
+        // Per column of the file: which of CSV_COLUMNS, its factor to our units, its header.
         let mut columns = Vec::new();
+        let mut factors = Vec::new();
+        let mut headers: Vec<String> = Vec::new();
         for (j, h) in header.split(',').enumerate() {
             let h = h.trim();
-            let Some(c) = CSV_COLUMNS.iter().position(|c| *c == h) else {
-                return Err(ReferenceError {
-                    location: format!("row 1, column {}: ", j + 1),
-                    reason: format!(
-                        "unknown column \"{h}\" (expected some of {})",
-                        CSV_COLUMNS.join(", ")
-                    ),
-                });
+            let c = match csv_column(h) {
+                Ok(Some((c, factor))) => {
+                    factors.push(factor);
+                    c
+                }
+                Ok(None) => {
+                    return Err(ReferenceError {
+                        location: format!("row 1, column {}: ", j + 1),
+                        reason: format!(
+                            "unknown column \"{h}\" (expected some of {})",
+                            CSV_COLUMNS.join(", ")
+                        ),
+                    })
+                }
+                Err(reason) => {
+                    return Err(ReferenceError {
+                        location: format!("row 1, column {h}: "),
+                        reason,
+                    })
+                }
             };
-            if columns.contains(&c) {
+            if let Some(first) = columns.iter().position(|&d| d == c) {
                 return Err(ReferenceError {
                     location: format!("row 1, column {h}: "),
-                    reason: "appears twice".to_string(),
+                    reason: if headers[first] == h {
+                        "appears twice".to_string()
+                    } else {
+                        format!("appears twice (as {} too)", headers[first])
+                    },
                 });
             }
             columns.push(c);
+            headers.push(h.to_string());
         }
-        for c in ["t", "x", "y", "z"] {
-            if !header.split(',').any(|h| h.trim() == c) {
+        for (c, name) in CSV_COLUMNS.iter().enumerate().take(4) {
+            if !columns.contains(&c) {
                 return Err(ReferenceError {
                     location: "row 1: ".to_string(),
-                    reason: format!("missing column {c} (the header needs t, x, y, z)"),
+                    reason: format!("missing column {name} (the header needs t, x, y, z)"),
                 });
             }
         }
+        let time_header = headers[columns.iter().position(|&c| c == 0).expect("checked")].as_str();
         let has = |c: usize| columns.contains(&c);
         let velocity_columns = (4..7).filter(|&c| has(c)).count();
         if velocity_columns != 0 && velocity_columns != 3 {
@@ -541,29 +639,30 @@ impl Reference {
                 });
             }
             let mut v = [f64::NAN; 8];
-            for (f, &c) in fields.iter().zip(&columns) {
+            for (j, (f, &c)) in fields.iter().zip(&columns).enumerate() {
                 let f = f.trim();
-                let name = CSV_COLUMNS[c];
+                let name = headers[j].as_str();
                 if f.is_empty() {
                     return Err(at(name, "is empty".to_string()));
                 }
-                v[c] = f
+                let value: f64 = f
                     .parse()
                     .map_err(|_| at(name, format!("\"{f}\" is not a number")))?;
-                if !v[c].is_finite() {
+                if !value.is_finite() {
                     return Err(at(name, format!("must be finite (got {f})")));
                 }
+                v[c] = value * factors[j];
             }
             if let Some(prev) = points.last().map(|p: &PathPoint| p.t_s) {
                 if v[0] <= prev {
                     return Err(at(
-                        "t",
+                        time_header,
                         format!("times must increase (got {} after {prev})", v[0]),
                     ));
                 }
                 if v[0] - prev > MAX_SAMPLE_GAP_S {
                     return Err(at(
-                        "t",
+                        time_header,
                         format!(
                             "a gap of {} s after {prev} s is over the {MAX_SAMPLE_GAP_S} s allowed",
                             v[0] - prev
@@ -582,10 +681,13 @@ impl Reference {
     }
 
     /// Loads a reference from a CSV file: a header row naming the columns (`t,x,y,z`, and
-    /// optionally `vx,vy,vz` and `yaw`, in any order), then one row per point: time (s),
-    /// position (m, world), velocity (m/s, world), yaw (rad). Resampled every `dt` seconds
-    /// as [`Reference::from_samples`] does. The error names the file, the row (the header
-    /// is row 1) and the column.
+    /// optionally `vx,vy,vz` and `yaw`, in any order; other spellings and units as
+    /// [`csv_column`] reads them, `t_s`, `x_m`, `time`, `yaw_deg`, …), then one row per
+    /// point: time (s), position (m, world), velocity (m/s, world), yaw (rad), or the
+    /// header's units, converted. Resampled every `dt` seconds as
+    /// [`Reference::from_samples`] does, on the file's own clock (see
+    /// [`Reference::starting_at`]). The error names the file, the row (the header is row 1)
+    /// and the column as the header spells it.
     pub fn load_csv(path: &std::path::Path, dt: f64) -> Result<Self, ReferenceError> {
         let in_file = |e: ReferenceError| ReferenceError {
             location: format!("{}: {}", path.display(), e.location),
@@ -601,6 +703,38 @@ impl Reference {
             .file_name()
             .map_or_else(|| "csv".to_string(), |n| n.to_string_lossy().into_owned());
         Self::parse_csv(&text, dt, &name).map_err(in_file)
+    }
+
+    /// The same path on a clock moved so that it starts at `start_s` (s): a CSV whose
+    /// times start at 10 s, moved to 0, is flown from a flight's first step.
+    pub fn starting_at(mut self, start_s: f64) -> Self {
+        self.start_s = start_s;
+        self
+    }
+
+    /// The time (s) from the first sample to the path's first return to within
+    /// [`LOOP_CLOSE_M`] of its start (the closest sample of that return), once it has been
+    /// more than four times that far away: one loop of a closed path. `None` for a path
+    /// that never comes back.
+    pub fn loop_period_s(&self) -> Option<f64> {
+        let p0 = self.samples.first()?.p;
+        let distance = |k: usize| (self.samples[k].p - p0).norm();
+        let mut left = false;
+        for k in 1..self.samples.len() {
+            if !left {
+                left = distance(k) > 4.0 * LOOP_CLOSE_M;
+                continue;
+            }
+            if distance(k) <= LOOP_CLOSE_M {
+                let mut closest = k;
+                while closest + 1 < self.samples.len() && distance(closest + 1) < distance(closest)
+                {
+                    closest += 1;
+                }
+                return Some(closest as f64 * self.dt);
+            }
+        }
+        None
     }
 
     /// Sample spacing (s).

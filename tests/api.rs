@@ -383,3 +383,75 @@ fn a_generated_reference_goes_on_past_its_duration_and_nalgebra_comes_with_the_c
     let hover = State::hover_at(Vector3::new(1.0, 2.0, 3.0));
     assert_eq!(hover.p, Vector3::new(1.0, 2.0, 3.0));
 }
+
+#[test]
+fn csv_headers_may_carry_units_and_other_spellings() {
+    // Milliseconds, millimetres, degrees: converted to s, m, rad.
+    let text = "Time [ms],x_mm,y (mm),Z_M,psi_deg\n0,0,0,4,90\n1000,1000,0,4,90\n";
+    let r = Reference::parse_csv(text, 0.05, "mm.csv").unwrap();
+    assert_eq!(r.len(), 21);
+    let mid = r.state_at(0.5);
+    assert!(
+        (mid.p.x - 0.5).abs() < 1e-12 && (mid.p.z - 4.0).abs() < 1e-12,
+        "{mid:?}"
+    );
+    let yaw = 2.0 * mid.q.k.atan2(mid.q.w);
+    assert!(
+        (yaw - std::f64::consts::FRAC_PI_2).abs() < 1e-12,
+        "yaw {yaw}"
+    );
+    let same = Reference::parse_csv(
+        "t_s,x_m,y_m,z_m,vx_m_s,vy_m_s,vz_m_s,yaw_rad\n0,0,0,4,1,0,0,0\n1,1,0,4,1,0,0,0\n",
+        0.05,
+        "si.csv",
+    )
+    .unwrap();
+    assert!((same.state_at(0.5).p.x - 0.5).abs() < 1e-12);
+    let err = |text: &str| {
+        Reference::parse_csv(text, 0.05, "u.csv")
+            .unwrap_err()
+            .to_string()
+    };
+    assert_eq!(
+        err("t_min,x,y,z\n"),
+        "row 1, column t_min: unknown unit \"min\" for t (expected s, ms)"
+    );
+    assert_eq!(
+        err("t,x,y,z,yaw_grad\n"),
+        "row 1, column yaw_grad: unknown unit \"grad\" for yaw (expected rad, deg)"
+    );
+    assert_eq!(
+        err("t,time_s,x,y,z\n"),
+        "row 1, column time_s: appears twice (as t too)"
+    );
+    // A bad value is named by the column as the header spells it.
+    assert_eq!(
+        err("t_s,x_m,y_m,z_m\n0,0,0,4\n0.1,0,up,4\n"),
+        "row 3, column y_m: \"up\" is not a number"
+    );
+    assert_eq!(
+        err("t_ms,x,y,z\n0,0,0,4\n2000,0,0,4\n"),
+        "row 3, column t_ms: a gap of 2 s after 0 s is over the 1 s allowed"
+    );
+}
+
+#[test]
+fn a_closed_csv_path_knows_its_loop_and_a_late_one_can_start_at_zero() {
+    let mut text = String::from("t,x,y,z\n");
+    for i in 0..=150 {
+        let t = 10.0 + i as f64 * 0.1;
+        let a = std::f64::consts::TAU * (t - 10.0) / 5.0;
+        text += &format!("{t},{},{},4\n", 2.0 * a.cos(), 2.0 * a.sin());
+    }
+    let r = Reference::parse_csv(&text, 0.05, "c.csv").unwrap();
+    assert!((r.start_s() - 10.0).abs() < 1e-12);
+    // Three loops of 5 s in the file: one loop is 5 s.
+    let period = r.loop_period_s().unwrap();
+    assert!((period - 5.0).abs() < 1e-9, "{period}");
+    let first = r.state_at(10.0).p;
+    let moved = r.clone().starting_at(0.0);
+    assert_eq!(moved.state_at(0.0).p, first);
+    assert!((moved.end_s() - 15.0).abs() < 1e-9);
+    let line = Reference::parse_csv("t,x,y,z\n0,0,0,4\n1,1,0,4\n2,2,0,4\n", 0.05, "l.csv").unwrap();
+    assert_eq!(line.loop_period_s(), None);
+}

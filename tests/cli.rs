@@ -1061,6 +1061,87 @@ fn bench_times_a_fleet_beside_its_separate_batches() {
 }
 
 #[test]
+fn a_csv_path_is_flown_over_its_own_times_and_its_loops_come_from_the_file() {
+    let dir = temp_dir("reference-late");
+    std::fs::create_dir_all(&dir).unwrap();
+    // A circle of radius 2 m, one loop every 5 s, its times from 10 s to 20 s.
+    let circle = dir.join("late-circle.csv");
+    let mut text = String::from("time_s,x_m,y_m,z_m\n");
+    for i in 0..=100 {
+        let t = i as f64 * 0.1;
+        let a = std::f64::consts::TAU * t / 5.0;
+        text += &format!("{},{},{},4\n", 10.0 + t, 2.0 * a.cos(), 2.0 * a.sin());
+    }
+    std::fs::write(&circle, text).unwrap();
+    let (code, stdout, stderr) = run(&[
+        "fly",
+        "--reference",
+        circle.to_str().unwrap(),
+        "--backend",
+        "cpu",
+        "--samples",
+        "256",
+        "--json",
+        "-q",
+    ]);
+    assert_eq!(code, Some(0), "{stderr}");
+    assert_eq!(
+        stderr.trim_end(),
+        format!(
+            "note: --reference {}: its times start at 10 s; flown from t = 0 (shifted by -10 s)",
+            circle.display()
+        )
+    );
+    let v: serde_json::Value = serde_json::from_str(&stdout).unwrap();
+    assert_eq!(v["steps"], 200, "{v}");
+    assert_eq!(v["loops_completed"], 2, "the file's own 5 s loop: {v}");
+    assert!(v.get("settle_s").is_none(), "{v}");
+    let rms = v["rms_position_error_m"].as_f64().unwrap();
+    let late = v["rms_position_error_after_first_loop_m"].as_f64().unwrap();
+    println!("late circle: RMS {rms:.3} m, after loop 1 {late:.3} m");
+    assert!(rms < 0.5 && late < 0.5, "{v}");
+
+    // A path that does not come back: no loops, a settle window; units converted.
+    let line = dir.join("line-mm.csv");
+    let mut text = String::from("t_ms,x_mm,y_mm,z_mm\n");
+    for i in 0..=30 {
+        text += &format!("{},{},0,4000\n", i * 100, i * 50);
+    }
+    std::fs::write(&line, text).unwrap();
+    let (code, stdout, stderr) = run(&[
+        "fly",
+        "--reference",
+        line.to_str().unwrap(),
+        "--backend",
+        "cpu",
+        "--samples",
+        "64",
+        "-q",
+    ]);
+    assert_eq!(code, Some(0), "{stderr}");
+    assert!(
+        stderr.is_empty(),
+        "a file starting at 0 is not shifted: {stderr}"
+    );
+    assert!(
+        stdout.contains("\nflown             3.00 s of 3 s (60 steps)\n"),
+        "{stdout}"
+    );
+    assert!(stdout.contains("\nafter 2 s         RMS "), "{stdout}");
+
+    let feet = dir.join("feet.csv");
+    std::fs::write(&feet, "t,x_ft,y,z\n0,0,0,4\n0.1,0,0,4\n").unwrap();
+    assert_bad_input(
+        &["fly", "--reference", feet.to_str().unwrap()],
+        &format!(
+            "error: --reference: {}: row 1, column x_ft: unknown unit \"ft\" for x (expected m, cm, mm)",
+            feet.display()
+        ),
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
 fn help_shows_no_rustdoc_links_and_bench_takes_backend_auto() {
     let commands = [
         "fly",

@@ -14,8 +14,10 @@ pub(crate) struct FlyArgs {
     trajectory: Option<Preset>,
     /// A CSV file of the path to fly instead of the shape: a header naming t,x,y,z (and
     /// optionally vx,vy,vz and yaw), then one row per point (s, m, m/s, rad); times
-    /// increasing, at most 1 s apart [default: none, the scenario's shape]. Without
-    /// --duration the flight lasts until the file's last time
+    /// increasing, at most 1 s apart [default: none, the scenario's shape]. Headers may
+    /// carry a unit (t_s, x_m, vx_m_s, yaw_rad; t_ms, x_mm, x_cm and yaw_deg are
+    /// converted) or say time and psi. A file whose times start later than 0 is flown from
+    /// t = 0. Without --duration the flight lasts until the file's last time
     #[arg(long, value_name = "FILE.csv")]
     reference: Option<PathBuf>,
     /// A TOML file of `[[obstacles]]` tables (spheres and cylinders, static or moving) that
@@ -288,8 +290,7 @@ pub(crate) fn run_fly(args: FlyArgs) -> Result<(), CliError> {
     }
     let reference = match &args.reference {
         Some(file) => {
-            let r = quadmppi::reference::Reference::load_csv(file, scenario.model.dt_s)
-                .map_err(|e| usage(format!("--reference: {e}")))?;
+            let r = csv_reference(file, &mut scenario)?;
             if args.duration.is_none() {
                 scenario.duration_s = r.end_s();
             }
@@ -322,4 +323,32 @@ pub(crate) fn run_fly(args: FlyArgs) -> Result<(), CliError> {
     }
     report_written(&written);
     Ok(())
+}
+
+/// The `--reference` CSV path as a flight flies it, from t = 0: a file whose times start
+/// later is moved to 0 (said once on stderr). The summary's loops and "after loop 1" errors
+/// follow the file: one loop is its first return to its start
+/// ([`quadmppi::reference::Reference::loop_period_s`]); a path that never returns gets a
+/// settle window instead ([`quadmppi::reference::OPEN_PATH_SETTLE_S`]).
+fn csv_reference(
+    file: &Path,
+    scenario: &mut Scenario,
+) -> Result<quadmppi::reference::Reference, CliError> {
+    use quadmppi::reference::Reference;
+    let mut r = Reference::load_csv(file, scenario.model.dt_s)
+        .map_err(|e| usage(format!("--reference: {e}")))?;
+    if r.start_s() != 0.0 {
+        eprintln!(
+            "note: --reference {}: its times start at {} s; flown from t = 0 (shifted by {} s)",
+            file.display(),
+            r.start_s(),
+            -r.start_s()
+        );
+        r = r.starting_at(0.0);
+    }
+    match r.loop_period_s() {
+        Some(period) => scenario.reference.period_s = period,
+        None => scenario.reference.settle_s = Some(quadmppi::reference::OPEN_PATH_SETTLE_S),
+    }
+    Ok(r)
 }

@@ -72,8 +72,10 @@ enum Command {
 /// The definition of the "after loop 1" errors, shown under `--help`.
 const AFTER_LOOP_1: &str =
     "\"After loop 1\": errors measured only over the plant steps after the first \
-reference period (one loop: 5 s for the paper presets), once the vehicle has settled onto \
-the path. A flight shorter than one loop has none and shows n/a (under one loop).";
+reference period (one loop: 5 s for the paper presets; for a --reference CSV path, until it \
+first comes back to its start), once the vehicle has settled onto the path. A CSV path that \
+never comes back has no loops and shows \"after 2 s\" instead. A flight shorter than one \
+loop has none and shows n/a (under one loop).";
 
 /// What `sweep --out DIR` writes.
 const SWEEP_OUT_HELP: &str =

@@ -179,9 +179,10 @@ pub struct FlightSummary {
     pub rms_position_error_m: f64,
     /// Largest position error over the flight (m).
     pub max_position_error_m: f64,
-    /// RMS position error from the end of the first loop on (m).
+    /// RMS position error from the end of the first loop on (m); for a path that does not
+    /// loop, from `settle_s` on.
     pub rms_position_error_after_first_loop_m: f64,
-    /// Largest position error from the end of the first loop on (m).
+    /// Largest position error from the end of the first loop on (m), or from `settle_s` on.
     pub max_position_error_after_first_loop_m: f64,
     /// Mean speed |v| (km/h).
     pub mean_speed_kmh: f64,
@@ -189,8 +190,12 @@ pub struct FlightSummary {
     pub max_speed_kmh: f64,
     /// Largest acceleration |Δv|/dt between plant steps (m/s²), gravity not included.
     pub max_acceleration_m_s2: f64,
-    /// Whole reference loops flown: ⌊flown time / period⌋.
+    /// Whole reference loops flown: ⌊flown time / period⌋ (0 for a path that does not loop).
     pub loops_completed: u64,
+    /// For a path that does not loop (`reference.settle_s`): the time (s) from which the
+    /// "after first loop" errors count instead of one period; absent for a looping path.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub settle_s: Option<f64>,
     /// True when the error exceeded the divergence threshold and the flight was stopped.
     pub diverged: bool,
     /// Median wall time of a control step (ms).
@@ -485,8 +490,9 @@ impl FlightMetrics {
         self.sum_sq += err * err;
         self.max_err = self.max_err.max(err);
         self.n += 1;
-        // The first loop ends at t = T; a small tolerance keeps t = T itself in it.
-        if t > s.reference.period_s + 1e-9 {
+        // The first loop ends at t = T (or the settle window of a path that does not
+        // loop); a small tolerance keeps t = T itself in it.
+        if t > s.reference.settle_s.unwrap_or(s.reference.period_s) + 1e-9 {
             self.sum_sq_late += err * err;
             self.max_late = self.max_late.max(err);
             self.n_late += 1;
@@ -583,7 +589,11 @@ impl FlightMetrics {
             } else {
                 0.0
             },
-            loops_completed: ((flown + 1e-9) / s.reference.period_s).floor() as u64,
+            loops_completed: match s.reference.settle_s {
+                Some(_) => 0,
+                None => ((flown + 1e-9) / s.reference.period_s).floor() as u64,
+            },
+            settle_s: s.reference.settle_s,
             diverged,
             ms_per_step_median: quantile(&mut self.control_ms, 0.5),
             ms_per_step_p99: quantile(&mut self.control_ms, 0.99),

@@ -38,8 +38,19 @@ pub fn plural(n: impl Into<u64>, word: &str) -> String {
 /// `obstacles` is the number of obstacles the scenario had: with any, the summary shows
 /// collisions and the minimum clearance even when both are unremarkable.
 pub fn summary_text(s: &FlightSummary, obstacles: usize) -> String {
+    // A path that does not loop has a settle window instead of a first loop.
+    let (after_label, loops) = match s.settle_s {
+        Some(t) => (format!("after {t} s"), String::new()),
+        None => (
+            "after loop 1".to_string(),
+            format!(", {}", plural(s.loops_completed, "loop")),
+        ),
+    };
     let after = if s.rms_position_error_after_first_loop_m.is_nan() {
-        UNDER_ONE_LOOP.to_string()
+        match s.settle_s {
+            Some(t) => format!("n/a (under {t} s)"),
+            None => UNDER_ONE_LOOP.to_string(),
+        }
     } else {
         format!(
             "RMS {:.3} m, max {:.3} m",
@@ -51,9 +62,9 @@ pub fn summary_text(s: &FlightSummary, obstacles: usize) -> String {
          trajectory        {}\n\
          backend           {} ({})\n\
          samples × horizon {} × {}\n\
-         flown             {:.2} s of {} s ({}, {}){}\n\
+         flown             {:.2} s of {} s ({}{loops}){}\n\
          position error    RMS {:.3} m, max {:.3} m\n\
-         after loop 1      {after}\n\
+         {after_label:<18}{after}\n\
          mean speed        {:.1} km/h\n",
         s.scenario,
         s.trajectory,
@@ -64,7 +75,6 @@ pub fn summary_text(s: &FlightSummary, obstacles: usize) -> String {
         s.flown_s,
         s.duration_s,
         plural(s.steps as u64, "step"),
-        plural(s.loops_completed, "loop"),
         if s.diverged { "  DIVERGED" } else { "" },
         s.rms_position_error_m,
         s.max_position_error_m,
