@@ -52,31 +52,34 @@ fn weight_temperature(min_cost: f32, max_cost: f32, r: u32) -> f32 {
 }
 
 // Two passes, 2. One workgroup per vehicle: the range of its costs from the block records
-// → result[0] min, [1] max (+∞ and −∞ when no cost is finite), [2] nonfinite count (f32,
-// exact up to 2^24), [3] nonfinite count (u32 bits, exact).
+// → result[0] min, [1] max (+∞ and −∞ when no cost is finite), [2] collided count (u32
+// bits), [3] nonfinite count, collided included (u32 bits).
 @compute @workgroup_size(WORKGROUP_SIZE)
 fn range_main(inv: Invocation, @builtin(workgroup_id) wg: vec3<u32>) {
     let v = wg.z;
     var lo = f32_infinity();
     var hi = f32_neg_infinity();
     var count = 0u;
+    var collided = 0u;
     for (var g = inv.lid; g < batch.reduce.groups; g += WORKGROUP_SIZE) {
         let o = block_record(v, g);
         lo = min(lo, partials[o]);
         hi = max(hi, partials[o + 1u]);
         count += u32(partials[o + 2u]);
+        collided += bitcast<u32>(partials[o + 3u]);
     }
     let range = workgroup_range(inv, lo, hi, count);
+    let hits = workgroup_range(inv, f32_infinity(), f32_neg_infinity(), collided).count;
     if (inv.lid == 0u) {
-        write_range(v * result_stride(), range);
+        write_range(v * result_stride(), range, hits);
     }
 }
 
-// result[r, r + 4): the range as range_main describes it.
-fn write_range(r: u32, range: BlockRange) {
+// result[r, r + 4): the range and the collided count as range_main describes them.
+fn write_range(r: u32, range: BlockRange, collided: u32) {
     result[r] = range.lo;
     result[r + 1u] = range.hi;
-    result[r + 2u] = f32(range.count);
+    result[r + 2u] = bitcast<f32>(collided);
     result[r + 3u] = bitcast<f32>(range.count);
 }
 
@@ -336,13 +339,16 @@ fn combine_main(inv: Invocation, @builtin(workgroup_id) wg: vec3<u32>) {
     var lo = f32_infinity();
     var hi = f32_neg_infinity();
     var count = 0u;
+    var collided = 0u;
     for (var g = inv.lid; g < groups; g += WORKGROUP_SIZE) {
         let o = block_record(v, g);
         lo = min(lo, partials[o]);
         hi = max(hi, partials[o + 1u]);
         count += u32(partials[o + 2u]);
+        collided += bitcast<u32>(partials[o + 3u]);
     }
     let range = workgroup_range(inv, lo, hi, count);
+    let hits = workgroup_range(inv, f32_infinity(), f32_neg_infinity(), collided).count;
     let inv_t = 1.0 / weight_temperature(range.lo, range.hi, r);
     var sums = vec2<f32>(0.0);
     for (var g = inv.lid; g < batch.reduce.noise_groups; g += WORKGROUP_SIZE) {
@@ -355,7 +361,7 @@ fn combine_main(inv: Invocation, @builtin(workgroup_id) wg: vec3<u32>) {
     }
     let total = workgroup_sum(inv, sums);
     if (inv.lid == 0u) {
-        write_range(r, range);
+        write_range(r, range, hits);
         result[r + 4u] = total.x;
         result[r + 5u] = total.y;
     }

@@ -7,7 +7,8 @@
 // Bindings: see batch.wgsl; block records: see block.wgsl.
 
 // The total cost of one rollout of vehicle `v` (its inputs at `base`, its sampling
-// parameters `rp`); +∞ when any part of it is not finite.
+// parameters `rp`); +∞ when it collides with an obstacle, else NaN when any part of it is
+// not finite.
 //
 // Reads the start state, the N nominal controls and the N + 1 reference samples (the
 // current one first) from the vehicle's `inputs`.
@@ -42,14 +43,16 @@ fn rollout(base: u32, rp: RolloutParams, sample: u32) -> f32 {
         }
         previous = u;
     }
-    var finite = is_finite_f32(total) && !collided;
+    var finite = is_finite_f32(total);
     for (var i = 0u; i < NX; i++) {
         finite = finite && is_finite_f32(x[i]);
     }
-    if (finite) {
+    if (collided) {
+        return f32_infinity();
+    } else if (finite) {
         return total;
     } else {
-        return f32_infinity();
+        return f32_nonfinite_cost();
     }
 }
 
@@ -65,12 +68,15 @@ fn sample_cost(v: u32, k: u32) -> f32 {
 }
 
 // The block range of one invocation's cost: itself when finite, else nothing and a
-// non-finite count of 1 (0 past K).
+// non-finite count of 1 (0 past K), with a collided count of 1 in the count's high half
+// when it collided (see BlockRange and write_block_range).
 fn cost_range(k: u32, s: f32) -> BlockRange {
     if (is_finite_f32(s)) {
         return BlockRange(s, s, 0u);
     }
-    return BlockRange(f32_infinity(), f32_neg_infinity(), select(0u, 1u, k < batch.rollout.samples));
+    let counted = k < batch.rollout.samples;
+    let count = select(0u, 1u, counted) | select(0u, COLLIDED_COUNT_ONE, counted && is_collided_cost(s));
+    return BlockRange(f32_infinity(), f32_neg_infinity(), count);
 }
 
 // costs[v · K + k] = the total cost of sample k of vehicle v = workgroup_id.z, and each

@@ -47,8 +47,12 @@ pub struct StepStats {
     pub min_cost: f32,
     /// Effective sample size of the weights, 1/Σw² (1 ≤ ESS ≤ K; 0 when none was finite).
     pub effective_sample_size: f32,
-    /// Rollouts whose cost was not finite.
+    /// Rollouts whose cost or state went non-finite (NaN or infinite) without colliding.
+    /// Until `collided_samples` existed this counted collided rollouts too.
     pub nonfinite_samples: u32,
+    /// Rollouts that collided with an obstacle (grown by the vehicle radius). Both kinds get
+    /// zero weight.
+    pub collided_samples: u32,
     /// True when every rollout was non-finite, or the update was, and the previous
     /// nominal was kept unchanged.
     pub kept_previous_nominal: bool,
@@ -370,7 +374,8 @@ impl VehicleControl {
             stats: StepStats {
                 min_cost: weights.min_cost,
                 effective_sample_size: weights.effective_sample_size,
-                nonfinite_samples: weights.nonfinite_samples,
+                nonfinite_samples: weights.nonfinite_samples - weights.collided_samples,
+                collided_samples: weights.collided_samples,
                 kept_previous_nominal: kept,
                 recovered,
                 temperature: weights.temperature,

@@ -641,3 +641,43 @@ fn lanes_match_the_scalar_path_for_any_k_and_thread_count() {
         );
     }
 }
+
+/// The first step of a forest flight at several points along the line: every backend
+/// counts the rollouts that hit a trunk, and those that went non-finite, alike.
+#[test]
+fn every_backend_counts_collided_and_nonfinite_rollouts_apart_alike() {
+    let path =
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/obstacles-forest.toml");
+    let s = quadmppi::scenario_file::load(&path).unwrap();
+    let counts = |mut backend: Box<dyn RolloutBackend>| {
+        let mut seen = Vec::new();
+        for t in [1.0, 3.0, 5.0, 7.0] {
+            let mut c = Controller::new(&s, backend).unwrap();
+            let start = c.reference().state_at(t);
+            let st = c.step(&start, t).unwrap().stats;
+            seen.push((st.collided_samples, st.nonfinite_samples));
+            backend = c.into_backend();
+        }
+        // So far from the path that every rollout's cost overflows f32: all non-finite.
+        let mut c = Controller::new(&s, backend).unwrap();
+        let mut lost = c.reference().state_at(0.0);
+        lost.p.x = 1e19;
+        let st = c.step(&lost, 0.0).unwrap().stats;
+        seen.push((st.collided_samples, st.nonfinite_samples));
+        seen
+    };
+    let scalar = counts(Box::new(CpuBackend::with_path(
+        quadmppi::backend::cpu::CpuPath::Scalar,
+        1,
+    )));
+    println!("(collided, non-finite) per step: {scalar:?}");
+    assert!(
+        scalar[..4].iter().all(|&(hit, _)| hit > 0),
+        "the forest's trunks stop some rollouts at every point: {scalar:?}"
+    );
+    assert_eq!(scalar[4], (0, 500), "far off, every rollout is non-finite");
+    assert_eq!(counts(Box::new(CpuBackend::new())), scalar, "CPU lanes");
+    if let Some(gpu) = gpu_backend() {
+        assert_eq!(counts(Box::new(gpu)), scalar, "GPU");
+    }
+}

@@ -167,6 +167,9 @@ fn fly_json_has_the_documented_keys_and_out_writes_log_and_summary() {
         "ms_per_step_p99",
         "seed",
         "adapter",
+        "nonfinite_samples",
+        "collided_samples",
+        "zero_weight_samples",
     ] {
         assert!(v.get(key).is_some(), "missing key {key} in {v}");
     }
@@ -181,12 +184,13 @@ fn fly_json_has_the_documented_keys_and_out_writes_log_and_summary() {
     let csv = std::fs::read_to_string(dir.join("flight.csv")).unwrap();
     let mut lines = csv.lines();
     let header: Vec<&str> = lines.next().unwrap().split(',').collect();
-    assert_eq!(header.len(), 41);
+    assert_eq!(header.len(), 42);
     assert_eq!(header[0], "step");
-    assert_eq!(&header[38..41], ["lambda", "recovered", "control_ms"]);
+    assert_eq!(&header[35..37], ["nonfinite_samples", "collided_samples"]);
+    assert_eq!(&header[39..42], ["lambda", "recovered", "control_ms"]);
     let rows: Vec<&str> = lines.collect();
     assert_eq!(rows.len(), 120);
-    assert!(rows.iter().all(|r| r.split(',').count() == 41));
+    assert!(rows.iter().all(|r| r.split(',').count() == 42));
     let file: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
     assert_eq!(file["rms_position_error_m"], v["rms_position_error_m"]);
@@ -539,7 +543,7 @@ fn the_summary_shows_obstacles_and_names_infinite_cost_rollouts() {
     );
     assert!(
         stdout.contains(
-            "\nzero-weight       0 of 1280 rollouts at infinite cost (collided with an obstacle or went non-finite)\n"
+            "\nzero-weight       0 of 1280 rollouts (0 collided with an obstacle, 0 went non-finite)\n"
         ),
         "{stdout}"
     );
@@ -547,13 +551,11 @@ fn the_summary_shows_obstacles_and_names_infinite_cost_rollouts() {
     let (_, stdout, _) = run(&["fly", "--duration", "1", "--samples", "64"]);
     assert!(!stdout.contains("obstacles"), "{stdout}");
     assert!(
-        stdout.contains(
-            "\nzero-weight       0 of 1280 rollouts at infinite cost (went non-finite)\n"
-        ),
+        stdout.contains("\nzero-weight       0 of 1280 rollouts (went non-finite)\n"),
         "{stdout}"
     );
     assert!(
-        stdout.contains("\nkept nominal      0 steps (every rollout at infinite cost, or the update non-finite)\n"),
+        stdout.contains("\nkept nominal      0 steps (every rollout at zero weight, or the update non-finite)\n"),
         "{stdout}"
     );
     std::fs::remove_dir_all(&dir).unwrap();

@@ -66,8 +66,13 @@ fn fly_all(backend: impl Fn() -> Option<Box<dyn RolloutBackend>>) {
         assert_eq!(f.collisions, 0, "{name}");
         assert!(f.min_clearance_m.unwrap() > 0.0, "{name}");
         assert!(
-            f.nonfinite_samples > 0,
+            f.collided_samples > 0,
             "{name}: some rollouts must have hit an obstacle and got no weight"
+        );
+        assert_eq!(
+            f.zero_weight_samples,
+            f.collided_samples + f.nonfinite_samples,
+            "{name}"
         );
     }
 }

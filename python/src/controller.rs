@@ -173,8 +173,10 @@ pub struct PyStepStats {
     effective_sample_size: f64,
     /// The temperature λ the weights used (cost units).
     temperature: f64,
-    /// Rollouts whose cost was not finite.
+    /// Rollouts whose cost or state went non-finite without colliding.
     nonfinite_samples: u32,
+    /// Rollouts that collided with an obstacle.
+    collided_samples: u32,
     /// True when every rollout (or the update) was non-finite and the previous nominal was
     /// kept unchanged.
     kept_previous_nominal: bool,
@@ -198,6 +200,7 @@ impl PyStepStats {
             effective_sample_size: s.effective_sample_size as f64,
             temperature: s.temperature as f64,
             nonfinite_samples: s.nonfinite_samples,
+            collided_samples: s.collided_samples,
             kept_previous_nominal: s.kept_previous_nominal,
             recovered: s.recovered,
             safe_action: s.safe_action,
@@ -216,6 +219,7 @@ impl PyStepStats {
         d.set_item("effective_sample_size", self.effective_sample_size)?;
         d.set_item("temperature", self.temperature)?;
         d.set_item("nonfinite_samples", self.nonfinite_samples)?;
+        d.set_item("collided_samples", self.collided_samples)?;
         d.set_item("kept_previous_nominal", self.kept_previous_nominal)?;
         d.set_item("recovered", self.recovered)?;
         d.set_item("safe_action", self.safe_action)?;
@@ -228,11 +232,12 @@ impl PyStepStats {
         let b = |v: bool| if v { "True" } else { "False" };
         format!(
             "StepStats(min_cost={}, effective_sample_size={}, temperature={}, nonfinite_samples={}, \
-             kept_previous_nominal={}, recovered={}, safe_action={}, pid_thrust_n={}, step_ms={})",
+             collided_samples={}, kept_previous_nominal={}, recovered={}, safe_action={}, pid_thrust_n={}, step_ms={})",
             crate::convert::float_text(self.min_cost),
             crate::convert::float_text(self.effective_sample_size),
             crate::convert::float_text(self.temperature),
             self.nonfinite_samples,
+            self.collided_samples,
             b(self.kept_previous_nominal),
             b(self.recovered),
             b(self.safe_action),

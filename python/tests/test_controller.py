@@ -45,13 +45,13 @@ def test_step_returns_thrust_and_rates_and_stats(ctrl):
     assert isinstance(st, quadmppi.StepStats)
     assert 1.0 <= st.effective_sample_size <= 256.0
     assert np.isfinite(st.min_cost) and st.temperature > 0.0
-    assert st.nonfinite_samples == 0
+    assert st.nonfinite_samples == 0 and st.collided_samples == 0
     assert not (st.kept_previous_nominal or st.recovered or st.safe_action)
     assert st.step_ms > 0.0
     d = st.to_dict()
     assert set(d) == {
         "min_cost", "effective_sample_size", "temperature", "nonfinite_samples",
-        "kept_previous_nominal", "recovered", "safe_action", "pid_thrust_n", "step_ms",
+        "collided_samples", "kept_previous_nominal", "recovered", "safe_action", "pid_thrust_n", "step_ms",
     }
     assert "StepStats(min_cost=" in repr(st)
 

@@ -20,7 +20,8 @@
 //                                                     per workgroup (shared/block.wgsl)
 //                                  [G · R, + 2CH)     temperature sums (reduce.wgsl)
 //   binding 5  storage, read_write result:   R floats per vehicle: [0] min, [1] max,
-//                                  [2] nonfinite (f32), [3] nonfinite (u32 bits), [4] Σw,
+//                                  [2] collided (u32 bits), [3] nonfinite, collided
+//                                  included (u32 bits), [4] Σw,
 //                                  [5] Σw², [6, 8) temperature (lambda = "auto"),
 //                                  [8, 8 + 4N) update Σ w·δu / Σw
 //   binding 6  storage, read       vehicles: one RolloutParams per vehicle (its seed,
@@ -146,6 +147,17 @@ fn f32_infinity() -> f32 {
 }
 fn f32_neg_infinity() -> f32 {
     return bitcast<f32>(0xff800000u);
+}
+
+// The cost of a rollout that went non-finite without colliding: a quiet NaN, the bits of
+// Rust's f32::NAN (kernels::rollout::NONFINITE_COST). A collision's cost is +∞.
+fn f32_nonfinite_cost() -> f32 {
+    return bitcast<f32>(0x7fc00000u);
+}
+
+// True when `x` is the mark of a collision, +∞ (kernels::rollout::is_collided_cost).
+fn is_collided_cost(x: f32) -> bool {
+    return bitcast<u32>(x) == 0x7f800000u;
 }
 
 // True when `x` is neither infinite nor NaN (WGSL has no isnan/isinf); tests the bits so

@@ -17,7 +17,8 @@
 //                noise pass the weights' reference cost: its block's own smallest cost
 //                (plain weighting with a fixed λ) or the vehicle's (the others)
 //   [1] max_b    the rollout block's largest finite cost (−∞ when none is finite)
-//   [2], [3]     its non-finite count, as f32 and as u32 bits
+//   [2]          its non-finite count, collided rollouts included, as f32
+//   [3]          its collided count, as u32 bits
 //   [4], [5]     Σ e, Σ e² over the noise block, e = exp(−(S − m_b) / T)
 //   [6, 8)       unused
 //   [8, 8 + 4N)  Σ e · δu_j per step j and channel
@@ -25,12 +26,18 @@
 // vehicle's smallest cost, which is exact in real arithmetic (the online softmax's
 // rescaling) and 1 when m_b = m. The minimum over [0] of all records is m either way.
 
-// The smallest and largest of a set of finite costs and how many were not finite.
+// The smallest and largest of a set of finite costs and how many were not finite. In the
+// rollout pass `count` holds two counts of at most WORKGROUP_SIZE each: the non-finite
+// costs in its low 16 bits and, of those, the collided ones in its high 16 bits (so one
+// workgroup reduction sums both); elsewhere it is the non-finite count alone.
 struct BlockRange {
     lo: f32,
     hi: f32,
     count: u32,
 }
+
+// One collided rollout in a rollout-pass BlockRange count.
+const COLLIDED_COUNT_ONE: u32 = 0x10000u;
 
 // vec4 entries of shared memory for one chunk of the weighted noise sum (8 KiB).
 const CHUNK_ENTRIES: u32 = 512u;
@@ -42,13 +49,14 @@ fn block_record(v: u32, g: u32) -> u32 {
     return v * partials_stride() + g * result_stride();
 }
 
-// Writes the range part of a block record ([0, 4)); call from one invocation.
+// Writes the range part of a block record ([0, 4)) from the rollout pass's range (its
+// count holds both counts); call from one invocation.
 fn write_block_range(o: u32, r: BlockRange) {
     partials[o] = r.lo;
     partials[o + 1u] = r.hi;
     // Each count is at most WORKGROUP_SIZE, so the f32 is exact.
-    partials[o + 2u] = f32(r.count);
-    partials[o + 3u] = bitcast<f32>(r.count);
+    partials[o + 2u] = f32(r.count & 0xffffu);
+    partials[o + 3u] = bitcast<f32>(r.count >> 16u);
 }
 
 // Samples per invocation of `block_weighted_noise` (Rust: kernels::batch::NOISE_SAMPLES).

@@ -206,8 +206,14 @@ pub struct FlightSummary {
     pub wall_time_s: f64,
     /// Mean effective sample size over the steps.
     pub mean_effective_sample_size: f64,
-    /// Rollouts with a non-finite cost, over the flight.
+    /// Rollouts that went non-finite (cost or state NaN or infinite) without colliding, over
+    /// the flight.
     pub nonfinite_samples: u64,
+    /// Rollouts that collided with an obstacle, over the flight.
+    pub collided_samples: u64,
+    /// Rollouts at zero weight for either reason: `nonfinite_samples + collided_samples`,
+    /// what `nonfinite_samples` counted before the two were told apart.
+    pub zero_weight_samples: u64,
     /// Steps where every rollout was non-finite and the nominal was kept.
     pub kept_nominal_steps: u64,
     /// Steps where the safe action (hover thrust, zero rates) replaced a non-finite control.
@@ -432,6 +438,7 @@ pub struct FlightMetrics {
     max_speed: f64,
     max_accel: f64,
     nonfinite_samples: u64,
+    collided_samples: u64,
     kept_nominal_steps: u64,
     safe_action_steps: u64,
     recovery_steps: u64,
@@ -464,6 +471,7 @@ impl FlightMetrics {
             max_speed: 0.0,
             max_accel: 0.0,
             nonfinite_samples: 0,
+            collided_samples: 0,
             kept_nominal_steps: 0,
             safe_action_steps: 0,
             recovery_steps: 0,
@@ -527,6 +535,7 @@ impl FlightMetrics {
         let st = &r.stats;
         self.ess_sum += st.effective_sample_size as f64;
         self.nonfinite_samples += st.nonfinite_samples as u64;
+        self.collided_samples += st.collided_samples as u64;
         self.kept_nominal_steps += u64::from(st.kept_previous_nominal);
         self.safe_action_steps += u64::from(st.safe_action);
         self.recovery_steps += u64::from(st.recovered);
@@ -600,6 +609,8 @@ impl FlightMetrics {
             wall_time_s,
             mean_effective_sample_size: if n > 0 { self.ess_sum / n as f64 } else { 0.0 },
             nonfinite_samples: self.nonfinite_samples,
+            collided_samples: self.collided_samples,
+            zero_weight_samples: self.nonfinite_samples + self.collided_samples,
             kept_nominal_steps: self.kept_nominal_steps,
             safe_action_steps: self.safe_action_steps,
             recovery_steps: self.recovery_steps,

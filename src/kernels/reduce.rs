@@ -30,8 +30,12 @@ pub struct WeightStats {
     pub max_cost: f32,
     /// Effective sample size `1 / Σ w²` (0 when no sample is finite).
     pub effective_sample_size: f32,
-    /// Samples whose cost was not finite; they get zero weight.
+    /// Samples whose cost was not finite, for either reason: they collided with an obstacle
+    /// (`collided_samples` of them) or went non-finite. They get zero weight.
     pub nonfinite_samples: u32,
+    /// Of `nonfinite_samples`, those that collided with an obstacle (cost
+    /// [`super::rollout::COLLIDED_COST`]).
+    pub collided_samples: u32,
     /// The temperature the weights used, in cost units: λ for `plain`, λ·(S_max − S_min) + ε
     /// for `normalized`, the chosen one under `lambda = "auto"` (NaN when none is finite).
     pub temperature: f32,
@@ -128,6 +132,14 @@ pub fn pick_temperature(
         1.0
     };
     (log_t(c - 1) + f * (log_t(c) - log_t(c - 1))).exp()
+}
+
+/// How many of `costs` mark a collision ([`super::rollout::is_collided_cost`]).
+pub fn collided_count(costs: &[f32]) -> u32 {
+    costs
+        .iter()
+        .filter(|&&s| super::rollout::is_collided_cost(s))
+        .count() as u32
 }
 
 /// The smallest and largest finite cost and the count of non-finite ones.
@@ -234,6 +246,11 @@ pub fn weights_at_temperature(
 ) -> WeightStats {
     debug_assert_eq!(costs.len(), weights.len());
     let (min, max, nonfinite) = range;
+    let collided = if nonfinite > 0 {
+        collided_count(costs)
+    } else {
+        0
+    };
     if nonfinite as usize == costs.len() {
         weights.fill(0.0);
         return WeightStats {
@@ -241,6 +258,7 @@ pub fn weights_at_temperature(
             max_cost: f32::NAN,
             effective_sample_size: 0.0,
             nonfinite_samples: nonfinite,
+            collided_samples: collided,
             temperature: f32::NAN,
         };
     }
@@ -269,6 +287,7 @@ pub fn weights_at_temperature(
         // The weights are normalised: Σw = 1.
         effective_sample_size: effective_sample_size(1.0, sum_sq),
         nonfinite_samples: nonfinite,
+        collided_samples: collided,
         temperature: temperature as f32,
     }
 }
@@ -306,8 +325,10 @@ pub struct BlockRecord {
     pub reference_cost: f32,
     /// The block's largest finite cost (−∞ when none is finite).
     pub max_cost: f32,
-    /// Non-finite costs in the block.
+    /// Non-finite costs in the block, collided ones included.
     pub nonfinite: u32,
+    /// Of those, the costs that mark a collision.
+    pub collided: u32,
     /// Σe and Σe² over the block.
     pub sum_e: [f64; 2],
     /// Σ e·δu_j per horizon step j.
@@ -332,6 +353,7 @@ pub fn reduce_block(
         reference_cost: m,
         max_cost: max,
         nonfinite,
+        collided: collided_count(costs),
         sum_e: [0.0; 2],
         noise: vec![[0.0; 4]; horizon],
     };
@@ -372,6 +394,7 @@ pub fn combine_blocks(
         .map(|b| b.max_cost)
         .fold(f32::NEG_INFINITY, f32::max);
     let nonfinite: u32 = blocks.iter().map(|b| b.nonfinite).sum();
+    let collided: u32 = blocks.iter().map(|b| b.collided).sum();
     let mut sum = [0.0f64; 2];
     let mut acc = vec![[0.0f64; 4]; update.len()];
     for b in blocks.iter().filter(|b| b.sum_e[0] > 0.0) {
@@ -391,6 +414,7 @@ pub fn combine_blocks(
             max_cost: f32::NAN,
             effective_sample_size: 0.0,
             nonfinite_samples: nonfinite,
+            collided_samples: collided,
             temperature: f32::NAN,
         };
     }
@@ -402,6 +426,7 @@ pub fn combine_blocks(
         max_cost: max,
         effective_sample_size: effective_sample_size(sum[0], sum[1]),
         nonfinite_samples: nonfinite,
+        collided_samples: collided,
         temperature: temperature as f32,
     }
 }
@@ -464,9 +489,14 @@ mod tests {
         assert_eq!(w[1], 0.0);
         assert_eq!(w[3], 0.0);
         assert_eq!(stats.nonfinite_samples, 2);
+        // +∞ marks a collision, NaN any other non-finite rollout.
+        assert_eq!(stats.collided_samples, 1);
         assert!(!stats.all_nonfinite(4));
         let stats = softmax_weights(&[f32::NAN; 3], Weighting::Plain, 0.05, &mut w[..3]);
         assert!(stats.all_nonfinite(3));
+        assert_eq!(stats.collided_samples, 0);
+        let block = reduce_block(&costs, 0, None, 1.0, &bytemuck::Zeroable::zeroed());
+        assert_eq!((block.nonfinite, block.collided), (2, 1));
         assert_eq!(&w[..3], &[0.0; 3]);
     }
 

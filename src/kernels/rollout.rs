@@ -138,8 +138,20 @@ pub fn correlated_noise(
     ]
 }
 
-/// The total cost of one rollout; `f32::INFINITY` when any part of it is not finite or it
-/// collides with an obstacle.
+/// The cost of a rollout that collides with an obstacle: +∞ (zero weight).
+pub const COLLIDED_COST: f32 = f32::INFINITY;
+/// The cost of a rollout whose cost or final state is not finite (and that did not collide):
+/// NaN (zero weight), so the reduction counts the two apart ([`is_collided_cost`]).
+pub const NONFINITE_COST: f32 = f32::NAN;
+
+/// True when `cost` is [`COLLIDED_COST`], the mark of a rollout that hit an obstacle.
+#[inline(always)]
+pub fn is_collided_cost(cost: f32) -> bool {
+    cost.to_bits() == COLLIDED_COST.to_bits()
+}
+
+/// The total cost of one rollout; [`COLLIDED_COST`] (+∞) when it collides with an
+/// obstacle, else [`NONFINITE_COST`] (NaN) when any part of it is not finite.
 ///
 /// `nominal` holds N controls and `reference` N + 1 samples (the current one first);
 /// `obstacles` are at the batch's time, the first `cp.obstacle_count` of them in use.
@@ -192,9 +204,11 @@ pub fn rollout(
         }
         previous = u;
     }
-    if !collided && total.is_finite() && x.iter().all(|v| v.is_finite()) {
+    if collided {
+        COLLIDED_COST
+    } else if total.is_finite() && x.iter().all(|v| v.is_finite()) {
         total
     } else {
-        f32::INFINITY
+        NONFINITE_COST
     }
 }

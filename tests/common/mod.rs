@@ -40,7 +40,9 @@ pub fn assert_all_close(what: &str, actual: &[f32], expected: &[f32], rel: f64, 
         let r = diff / scale;
         worst = worst.max(r);
         assert!(
-            r <= rel || (a.is_infinite() && e.is_infinite() && a.signum() == e.signum()),
+            r <= rel
+                || (a.is_infinite() && e.is_infinite() && a.signum() == e.signum())
+                || (a.is_nan() && e.is_nan()),
             "{what}[{i}]: actual {a:e}, expected {e:e}, difference {diff:e} (relative {r:e} > {rel:e})"
         );
     }

@@ -71,7 +71,9 @@ class StepStats:
     temperature: float
     """The temperature lambda the weights used (cost units; chosen each step under ``lambda = "auto"``)."""
     nonfinite_samples: int
-    """Rollouts whose cost was not finite."""
+    """Rollouts whose cost or state went non-finite (NaN or infinite) without colliding."""
+    collided_samples: int
+    """Rollouts that collided with an obstacle (grown by the vehicle radius)."""
     kept_previous_nominal: bool
     """True when every rollout (or the update) was non-finite and the previous nominal was kept."""
     recovered: bool

@@ -494,7 +494,8 @@ impl StepConstants {
     }
 }
 
-/// `rollout` for samples `first .. first + 8`: their costs, `f32::INFINITY` where not finite.
+/// `rollout` for samples `first .. first + 8`: their costs, +∞ where they collide and NaN
+/// where otherwise not finite.
 ///
 /// `record` sees each step's noise δu (before clipping), so a caller can keep it for the
 /// weighted sum instead of regenerating it; pass `|_, _| {}` to keep none.
@@ -576,7 +577,12 @@ pub fn rollout<F: Lanes>(
     for xi in &x {
         finite &= xi.is_finite();
     }
-    finite.blend(total, F::splat(f32::INFINITY)).to_array()
+    // As the scalar twin: +∞ marks a collision, NaN any other non-finite rollout.
+    let nonfinite = collided.blend(
+        F::splat(crate::kernels::rollout::COLLIDED_COST),
+        F::splat(crate::kernels::rollout::NONFINITE_COST),
+    );
+    finite.blend(total, nonfinite).to_array()
 }
 
 /// `kernels::reduce::temperature_sums` eight costs at a time: each candidate's

@@ -180,12 +180,14 @@ impl GpuBackend {
 /// The statistics of one vehicle from its `result` region (see `shaders/shared/batch.wgsl`).
 fn vehicle_stats(result: &[f32], samples: usize, batch: &RolloutBatch<'_>) -> WeightStats {
     let nonfinite = result[3].to_bits();
+    let collided = result[2].to_bits();
     if nonfinite as usize >= samples {
         return WeightStats {
             min_cost: f32::NAN,
             max_cost: f32::NAN,
             effective_sample_size: 0.0,
             nonfinite_samples: nonfinite,
+            collided_samples: collided,
             temperature: f32::NAN,
         };
     }
@@ -194,6 +196,7 @@ fn vehicle_stats(result: &[f32], samples: usize, batch: &RolloutBatch<'_>) -> We
         max_cost: result[1],
         effective_sample_size: effective_sample_size(result[4] as f64, result[5] as f64),
         nonfinite_samples: nonfinite,
+        collided_samples: collided,
         temperature: if batch.ess_target > 0.0 {
             result[RESULT_TEMPERATURE_OFFSET]
         } else {

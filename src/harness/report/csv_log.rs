@@ -10,7 +10,7 @@ use std::path::Path;
 pub const CSV_HEADER: &str = "step,t_s,px,py,pz,qw,qx,qy,qz,vx,vy,vz,wx,wy,wz,\
 ref_px,ref_py,ref_pz,ref_qw,ref_qx,ref_qy,ref_qz,ref_vx,ref_vy,ref_vz,ref_wx,ref_wy,ref_wz,\
 thrust_n,rate_cmd_x,rate_cmd_y,rate_cmd_z,position_error_m,min_cost,effective_sample_size,\
-nonfinite_samples,kept_previous_nominal,safe_action,lambda,recovered,control_ms";
+nonfinite_samples,collided_samples,kept_previous_nominal,safe_action,lambda,recovered,control_ms";
 
 /// Streams step records into a CSV file that appears only when committed.
 pub struct CsvLog {
@@ -52,7 +52,7 @@ impl CsvLog {
         let s = &r.stats;
         writeln!(
             w,
-            ",{},{},{},{},{},{},{},{},{},{},{},{},{}",
+            ",{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
             r.control[0],
             r.control[1],
             r.control[2],
@@ -61,6 +61,7 @@ impl CsvLog {
             s.min_cost,
             s.effective_sample_size,
             s.nonfinite_samples,
+            s.collided_samples,
             u8::from(s.kept_previous_nominal),
             u8::from(s.safe_action),
             s.temperature,

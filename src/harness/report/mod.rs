@@ -92,19 +92,21 @@ pub fn summary_text(s: &FlightSummary, obstacles: usize) -> String {
             t.push_str(&format!("outside zones     RMS {r:.3} m\n"));
         }
     }
-    // A rollout's cost is infinite when it hits an obstacle (grown by the vehicle radius)
-    // or when its state goes non-finite; both get zero weight. Without obstacles only the
-    // second can happen, so the label says which reading applies.
+    // A rollout gets zero weight when it hits an obstacle (grown by the vehicle radius) or
+    // when its cost or state goes non-finite; the two are counted apart.
     let why = if obstacles > 0 {
-        "collided with an obstacle or went non-finite"
+        format!(
+            "{} collided with an obstacle, {} went non-finite",
+            s.collided_samples, s.nonfinite_samples
+        )
     } else {
-        "went non-finite"
+        "went non-finite".to_string()
     };
     t.push_str(&format!(
         "control step      median {:.3} ms, p99 {:.3} ms\n\
          effective samples mean {:.1} of {}\n\
-         zero-weight       {} of {} rollouts at infinite cost ({why})\n\
-         kept nominal      {} (every rollout at infinite cost, or the update non-finite)\n\
+         zero-weight       {} of {} rollouts ({why})\n\
+         kept nominal      {} (every rollout at zero weight, or the update non-finite)\n\
          temperature       mean λ {:.3} (cost units)\n\
          recovery          {} flown by the recovery controller\n\
          smoothness        |Δ rate command| {:.3} rad/s, |Δ thrust| {:.3} N per step\n\
@@ -113,7 +115,7 @@ pub fn summary_text(s: &FlightSummary, obstacles: usize) -> String {
         s.ms_per_step_p99,
         s.mean_effective_sample_size,
         s.samples,
-        s.nonfinite_samples,
+        s.zero_weight_samples,
         s.steps as u64 * s.samples as u64,
         plural(s.kept_nominal_steps, "step"),
         s.mean_lambda,
