@@ -206,7 +206,9 @@ impl PyFleet {
     ///
     /// Every input is checked before any rollout runs: on an error no vehicle has stepped.
     /// Raises ValueError for states not of shape (B, 13), a non-finite component
-    /// (`states[2, 3] (q.w) must be finite (got nan)`) or a non-finite `t`.
+    /// (`states[2, 3] (q.w) must be finite (got nan)`), a quaternion whose norm is not
+    /// within 0.1 of 1 (`states[2, 3:7] (q): quaternion norm 0 is not near 1 (allowed
+    /// 0.9–1.1)`; a near-unit one is normalised) or a non-finite `t`.
     fn step<'py>(
         &self,
         py: Python<'py>,

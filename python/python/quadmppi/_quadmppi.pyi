@@ -129,8 +129,10 @@ class Controller:
 
         Raises:
             ValueError: ``state`` not of shape (13,), a non-finite component
-                (``state[3] (q.w) must be finite (got nan)``), a non-finite ``t``, or a
-                K the GPU adapter cannot hold.
+                (``state[3] (q.w) must be finite (got nan)``), a quaternion whose norm
+                is not within 0.1 of 1 (``state[3:7] (q): quaternion norm 0 is not near 1
+                (allowed 0.9–1.1)``; a near-unit one is normalised), a non-finite ``t``,
+                or a K the GPU adapter cannot hold.
         """
     @property
     def stats(self) -> Optional[StepStats]:
@@ -237,7 +239,9 @@ class Fleet:
 
         Raises:
             ValueError: states not of shape (B, 13), a non-finite component
-                (``states[2, 3] (q.w) must be finite (got nan)``), a non-finite ``t``.
+                (``states[2, 3] (q.w) must be finite (got nan)``), a quaternion whose
+                norm is not within 0.1 of 1 (``states[2, 3:7] (q): ...``; a near-unit one
+                is normalised), a non-finite ``t``.
         """
     @property
     def stats(self) -> Optional[list[StepStats]]:
