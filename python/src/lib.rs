@@ -99,15 +99,17 @@ fn bench_steps<'py>(
     with_scalar: bool,
     vehicles: Option<&Bound<'py, PyAny>>,
 ) -> PyResult<Bound<'py, PyAny>> {
-    let (cpu, gpu) = match backend {
-        "cpu" => (true, false),
-        "gpu" => (false, true),
-        "all" => (true, true),
+    // `auto`: whichever a flight would take, a hardware GPU or else the CPU (decided below).
+    let (cpu, gpu, auto) = match backend {
+        "auto" => (false, false, true),
+        "cpu" => (true, false, false),
+        "gpu" => (false, true, false),
+        "all" => (true, true, false),
         other => {
             return Err(scenario::invalid_choice(
                 "backend",
                 other,
-                &["cpu", "gpu", "all"],
+                &["auto", "cpu", "gpu", "all"],
             ))
         }
     };
@@ -145,6 +147,18 @@ fn bench_steps<'py>(
             None => f(),
         };
         let mut backends: Vec<(&str, Option<Box<dyn RolloutBackend>>)> = Vec::new();
+        let mut cpu = cpu;
+        if auto {
+            let b = make(&mut || {
+                quadmppi::backend::create_backend(quadmppi::backend::BackendChoice::Auto)
+                    .map_err(backend_error)
+            })?;
+            if b.info().kind == quadmppi::backend::BackendKind::Gpu {
+                backends.push(("wgsl", Some(b)));
+            } else {
+                cpu = true;
+            }
+        }
         if cpu {
             let lanes = make(&mut || Ok(Box::new(CpuBackend::with_path(CpuPath::Lanes, threads))))?;
             backends.push(("lanes", Some(lanes)));

@@ -96,7 +96,7 @@ pub fn int_arg(obj: &Bound<'_, PyAny>, name: &str, lo: u64, hi: u64) -> PyResult
     }
 }
 
-/// The `seed` argument, a u64; refused as clap refuses `--seed` (Rust's own parse error).
+/// The `seed` argument, a u64; refused as the CLI refuses `--seed`, naming the range.
 pub fn seed_arg(obj: &Bound<'_, PyAny>) -> PyResult<u64> {
     if obj.is_instance_of::<PyBool>() || !obj.is_instance_of::<PyInt>() {
         return Err(type_error(format!(
@@ -105,8 +105,12 @@ pub fn seed_arg(obj: &Bound<'_, PyAny>) -> PyResult<u64> {
         )));
     }
     let text = py_str(obj);
-    text.parse::<u64>()
-        .map_err(|e| value_error(format!("invalid value '{text}' for seed: {e}")))
+    text.parse::<u64>().map_err(|_| {
+        value_error(format!(
+            "invalid value '{text}' for seed: {text} is not an integer in 0..={}",
+            u64::MAX
+        ))
+    })
 }
 
 /// A positive finite number argument: `invalid value '-5' for duration: must be a positive

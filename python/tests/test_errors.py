@@ -109,12 +109,17 @@ def test_unknown_preset_and_backend():
     raises(ValueError, "invalid value 'vulkan' for backend [possible values: auto, cpu, gpu]", quadmppi.fly, backend="vulkan")
     raises(
         ValueError,
-        "invalid value 'tpu' for backend [possible values: cpu, gpu, all]; tip: a similar value exists: 'gpu'",
+        "invalid value 'tpu' for backend [possible values: auto, cpu, gpu, all]; tip: a similar value exists: 'gpu'",
         quadmppi.bench,
         backend="tpu",
     )
     raises(TypeError, "preset must be a preset's name (a str); pass a dict as config=", quadmppi.Controller, {"mppi": {}})
     raises(TypeError, "backend must be a str (got int)", quadmppi.Controller, backend=1)
+
+
+def test_bench_takes_auto_as_every_other_call_does():
+    rows = quadmppi.bench(backend="auto", samples=[32], iters=1)
+    assert len(rows) == 1 and rows[0]["samples"] == 32, rows
 
 
 def test_cli_words_the_same_flags_the_same_way(cli):
@@ -144,8 +149,8 @@ def test_keyword_values_out_of_range():
     raises(ValueError, "invalid value '0' for samples: 0 is not in 1..=67108864", quadmppi.Controller, samples=0)
     raises(ValueError, "invalid value '-3' for samples: -3 is not in 1..=67108864", quadmppi.fly, samples=-3)
     raises(ValueError, "invalid value '257' for horizon: 257 is not in 1..=256", quadmppi.Controller, horizon=257)
-    raises(ValueError, "invalid value '-1' for seed: invalid digit found in string", quadmppi.Controller, seed=-1)
-    raises(ValueError, f"invalid value '{2**64}' for seed: number too large to fit in target type", quadmppi.fly, seed=2**64)
+    raises(ValueError, "invalid value '-1' for seed: -1 is not an integer in 0..=18446744073709551615", quadmppi.Controller, seed=-1)
+    raises(ValueError, f"invalid value '{2**64}' for seed: 18446744073709551616 is not an integer in 0..=18446744073709551615", quadmppi.fly, seed=2**64)
     raises(ValueError, "invalid value '-5' for duration: must be a positive finite number (got -5)", quadmppi.fly, duration=-5)
     raises(ValueError, "invalid value 'nan' for duration: must be a positive finite number (got nan)", quadmppi.fly, duration=math.nan)
     raises(TypeError, "samples must be an int (got float)", quadmppi.Controller, samples=500.0)

@@ -309,7 +309,7 @@ def fly(
     """
 
 def bench(
-    backend: Union[Literal["cpu", "gpu", "all"], str] = "all",
+    backend: Union[Literal["auto", "cpu", "gpu", "all"], str] = "all",
     samples: Optional[Union[int, Sequence[int]]] = None,
     horizon: int = 20,
     iters: int = 20,
@@ -317,6 +317,8 @@ def bench(
     vehicles: int = 1,
 ) -> list[dict[str, Any]]:
     """Times controller steps per backend and K: the rows of ``quadmppi bench --json``.
+
+    ``backend="auto"`` times the one a flight would take: a hardware GPU, else the CPU.
 
     With ``vehicles`` > 1 each backend and K is timed as one fleet of B vehicles and as B
     separate batches (rows with ``batched`` True and False); K is per vehicle.
