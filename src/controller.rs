@@ -22,6 +22,10 @@ pub enum ControlError {
     /// The measured state has a NaN or infinite component.
     #[error("the measured state is not finite: {0:?}")]
     NonFiniteState(State),
+    /// The measured attitude quaternion's norm is too far from 1 to be an attitude (see
+    /// [`crate::state::QUATERNION_NORM_TOLERANCE`]); a near-unit one is normalised instead.
+    #[error("state.q: {0}")]
+    QuaternionNorm(#[from] crate::state::QuaternionNormError),
     /// The time given to [`Controller::step`] is NaN or infinite.
     #[error("the step time must be finite (got {0})")]
     NonFiniteTime(f64),
@@ -43,8 +47,12 @@ pub struct StepStats {
     pub min_cost: f32,
     /// Effective sample size of the weights, 1/Σw² (1 ≤ ESS ≤ K; 0 when none was finite).
     pub effective_sample_size: f32,
-    /// Rollouts whose cost was not finite.
+    /// Rollouts whose cost or state went non-finite (NaN or infinite) without colliding.
+    /// Until `collided_samples` existed this counted collided rollouts too.
     pub nonfinite_samples: u32,
+    /// Rollouts that collided with an obstacle (grown by the vehicle radius). Both kinds get
+    /// zero weight.
+    pub collided_samples: u32,
     /// True when every rollout was non-finite, or the update was, and the previous
     /// nominal was kept unchanged.
     pub kept_previous_nominal: bool,
@@ -243,11 +251,13 @@ impl VehicleControl {
     }
 
     /// Checks the inputs of a step and samples what its batch reads at `t_s`: the
-    /// reference over the horizon and the obstacles' positions.
-    pub(crate) fn prepare(&mut self, measured: &State, t_s: f64) -> Result<(), ControlError> {
+    /// reference over the horizon and the obstacles' positions. Returns the measured state
+    /// as the step uses it, its quaternion normalised.
+    pub(crate) fn prepare(&mut self, measured: &State, t_s: f64) -> Result<State, ControlError> {
         if !measured.is_finite() {
             return Err(ControlError::NonFiniteState(*measured));
         }
+        let measured = measured.with_unit_quaternion()?;
         if !t_s.is_finite() {
             return Err(ControlError::NonFiniteTime(t_s));
         }
@@ -257,7 +267,7 @@ impl VehicleControl {
         for (o, (c, seen)) in self.obstacles.iter_mut().zip(&self.obstacle_configs) {
             *o = c.at(t_s - seen);
         }
-        Ok(())
+        Ok(measured)
     }
 
     /// The batch of the step [`VehicleControl::prepare`] began.
@@ -349,7 +359,8 @@ impl VehicleControl {
             stats: StepStats {
                 min_cost: weights.min_cost,
                 effective_sample_size: weights.effective_sample_size,
-                nonfinite_samples: weights.nonfinite_samples,
+                nonfinite_samples: weights.nonfinite_samples - weights.collided_samples,
+                collided_samples: weights.collided_samples,
                 kept_previous_nominal: kept,
                 recovered,
                 temperature: weights.temperature,
@@ -524,16 +535,20 @@ impl Controller {
 
     /// One control step from the `measured` state at time `t_s` (s, the reference's clock).
     ///
+    /// The state must be finite and its quaternion's norm within
+    /// [`crate::state::QUATERNION_NORM_TOLERANCE`] of 1 (it is normalised); otherwise the
+    /// error says which, and no step is taken.
+    ///
     /// Asks the reference for the horizon `t_s, t_s + dt, …`, runs K rollouts, updates
     /// the nominal with the weighted noise, adds the altitude PID to the first control's
     /// thrust, clips, and shifts the nominal by one step: call it once per
     /// [`Controller::dt_s`].
     pub fn step(&mut self, measured: &State, t_s: f64) -> Result<StepOutput, ControlError> {
-        self.vehicle.prepare(measured, t_s)?;
+        let measured = self.vehicle.prepare(measured, t_s)?;
         let weights = self
             .backend
             .run_batch(&self.vehicle.batch(), &mut self.update)?;
-        Ok(self.vehicle.finish(measured, t_s, &weights, &self.update))
+        Ok(self.vehicle.finish(&measured, t_s, &weights, &self.update))
     }
 
     /// The packed sampling parameters of the next batch.

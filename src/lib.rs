@@ -104,6 +104,10 @@ pub mod state;
 #[cfg(feature = "harness")]
 pub mod harness;
 
+/// The linear-algebra crate [`state::State`] is made of (`Vector3`, `Quaternion`), so an
+/// embedder builds states with the very version the crate uses.
+pub use nalgebra;
+
 /// The harness's modules at their earlier paths (`quadmppi::harness::sim`, …), so code written
 /// before the split keeps compiling.
 #[cfg(feature = "harness")]

@@ -313,3 +313,145 @@ fn a_sphere_moved_into_the_path_between_steps_is_avoided() {
     );
     assert!(told > 0.0, "collided after set_obstacles: clearance {told}");
 }
+
+#[test]
+fn a_state_whose_quaternion_is_far_from_unit_norm_is_refused_and_a_near_one_normalised() {
+    let config = ControllerConfig {
+        mppi: quadmppi::config::MppiConfig {
+            samples: 64,
+            ..Default::default()
+        },
+        ..Default::default()
+    };
+    let reference = || Reference::generate(&Default::default(), 3.0, config.model.dt_s);
+    let mut c = Controller::from_config(&config, reference(), cpu()).unwrap();
+    let start = c.reference().state_at(0.0);
+    let mut zero = start;
+    zero.q = quadmppi::nalgebra::Quaternion::new(0.0, 0.0, 0.0, 0.0);
+    assert_eq!(
+        c.step(&zero, 0.0).unwrap_err().to_string(),
+        "state.q: quaternion norm 0 is not near 1 (allowed 0.9–1.1)"
+    );
+    let mut doubled = start;
+    doubled.q *= 2.0;
+    assert_eq!(
+        c.step(&doubled, 0.0).unwrap_err().to_string(),
+        "state.q: quaternion norm 2 is not near 1 (allowed 0.9–1.1)"
+    );
+    assert_eq!(c.iteration(), 0, "no refused state took a step");
+    // A quaternion 5 % long flies as the unit one does.
+    let mut long = start;
+    long.q *= 1.05;
+    let mut unit = Controller::from_config(&config, reference(), cpu()).unwrap();
+    let (a, b) = (c.step(&long, 0.0).unwrap(), unit.step(&start, 0.0).unwrap());
+    for (x, y) in a.control.iter().zip(&b.control) {
+        assert!((x - y).abs() < 1e-5, "{:?} vs {:?}", a.control, b.control);
+    }
+    // A fleet refuses it the same way, naming the vehicle.
+    let scenario = quadmppi::config::Scenario {
+        mppi: config.mppi.clone(),
+        ..Preset::Circle.scenario()
+    };
+    let mut fleet =
+        quadmppi::fleet::Fleet::from_scenarios(&[scenario.clone(), scenario], cpu()).unwrap();
+    let states = [fleet.reference(0).state_at(0.0), zero];
+    let mut out = [quadmppi::controller::StepOutput {
+        control: [0.0; 4],
+        pid_thrust: 0.0,
+        stats: Default::default(),
+    }; 2];
+    assert_eq!(
+        fleet.step(&states, 0.0, &mut out).unwrap_err().to_string(),
+        "vehicle 1: state.q: quaternion norm 0 is not near 1 (allowed 0.9–1.1)"
+    );
+}
+
+#[test]
+fn a_generated_reference_goes_on_past_its_duration_and_nalgebra_comes_with_the_crate() {
+    use quadmppi::nalgebra::Vector3;
+    let cfg = Preset::Circle.scenario().reference;
+    let short = Reference::generate(&cfg, 3.0, 0.05);
+    // Past its 3 s the circle goes on: at 4 s it is where the shape is, not parked.
+    let (p, v) = Shape::Circle.position_velocity(&cfg, 4.0);
+    let s = short.state_at(4.0);
+    assert!(
+        (s.p - p).norm() < 1e-12 && (s.v - v).norm() < 1e-12,
+        "{s:?}"
+    );
+    let parked: Vector3<f64> = short.state_at(3.0).p;
+    assert!((s.p - parked).norm() > 1.0, "{:?} vs {parked:?}", s.p);
+    let hover = State::hover_at(Vector3::new(1.0, 2.0, 3.0));
+    assert_eq!(hover.p, Vector3::new(1.0, 2.0, 3.0));
+}
+
+#[test]
+fn csv_headers_may_carry_units_and_other_spellings() {
+    // Milliseconds, millimetres, degrees: converted to s, m, rad.
+    let text = "Time [ms],x_mm,y (mm),Z_M,psi_deg\n0,0,0,4,90\n1000,1000,0,4,90\n";
+    let r = Reference::parse_csv(text, 0.05, "mm.csv").unwrap();
+    assert_eq!(r.len(), 21);
+    let mid = r.state_at(0.5);
+    assert!(
+        (mid.p.x - 0.5).abs() < 1e-12 && (mid.p.z - 4.0).abs() < 1e-12,
+        "{mid:?}"
+    );
+    let yaw = 2.0 * mid.q.k.atan2(mid.q.w);
+    assert!(
+        (yaw - std::f64::consts::FRAC_PI_2).abs() < 1e-12,
+        "yaw {yaw}"
+    );
+    let same = Reference::parse_csv(
+        "t_s,x_m,y_m,z_m,vx_m_s,vy_m_s,vz_m_s,yaw_rad\n0,0,0,4,1,0,0,0\n1,1,0,4,1,0,0,0\n",
+        0.05,
+        "si.csv",
+    )
+    .unwrap();
+    assert!((same.state_at(0.5).p.x - 0.5).abs() < 1e-12);
+    let err = |text: &str| {
+        Reference::parse_csv(text, 0.05, "u.csv")
+            .unwrap_err()
+            .to_string()
+    };
+    assert_eq!(
+        err("t_min,x,y,z\n"),
+        "row 1, column t_min: unknown unit \"min\" for t (expected s, ms)"
+    );
+    assert_eq!(
+        err("t,x,y,z,yaw_grad\n"),
+        "row 1, column yaw_grad: unknown unit \"grad\" for yaw (expected rad, deg)"
+    );
+    assert_eq!(
+        err("t,time_s,x,y,z\n"),
+        "row 1, column time_s: appears twice (as t too)"
+    );
+    // A bad value is named by the column as the header spells it.
+    assert_eq!(
+        err("t_s,x_m,y_m,z_m\n0,0,0,4\n0.1,0,up,4\n"),
+        "row 3, column y_m: \"up\" is not a number"
+    );
+    assert_eq!(
+        err("t_ms,x,y,z\n0,0,0,4\n2000,0,0,4\n"),
+        "row 3, column t_ms: a gap of 2 s after 0 s is over the 1 s allowed"
+    );
+}
+
+#[test]
+fn a_closed_csv_path_knows_its_loop_and_a_late_one_can_start_at_zero() {
+    let mut text = String::from("t,x,y,z\n");
+    for i in 0..=150 {
+        let t = 10.0 + i as f64 * 0.1;
+        let a = std::f64::consts::TAU * (t - 10.0) / 5.0;
+        text += &format!("{t},{},{},4\n", 2.0 * a.cos(), 2.0 * a.sin());
+    }
+    let r = Reference::parse_csv(&text, 0.05, "c.csv").unwrap();
+    assert!((r.start_s() - 10.0).abs() < 1e-12);
+    // Three loops of 5 s in the file: one loop is 5 s.
+    let period = r.loop_period_s().unwrap();
+    assert!((period - 5.0).abs() < 1e-9, "{period}");
+    let first = r.state_at(10.0).p;
+    let moved = r.clone().starting_at(0.0);
+    assert_eq!(moved.state_at(0.0).p, first);
+    assert!((moved.end_s() - 15.0).abs() < 1e-9);
+    let line = Reference::parse_csv("t,x,y,z\n0,0,0,4\n1,1,0,4\n2,2,0,4\n", 0.05, "l.csv").unwrap();
+    assert_eq!(line.loop_period_s(), None);
+}

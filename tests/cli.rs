@@ -88,10 +88,6 @@ fn bad_flags_name_the_flag_and_exit_2() {
         "'--lambda <L|auto>': must be a positive finite number or \"auto\" (got 0)",
     );
     assert_bad_input(
-        &["fly", "--seed", "-1"],
-        "error: invalid value '-1' for '--seed <N>'",
-    );
-    assert_bad_input(
         &["fly", "--samples", "-3"],
         "error: invalid value '-3' for '--samples <K>'",
     );
@@ -114,12 +110,13 @@ fn unwritable_out_is_a_usage_error_and_flies_nothing() {
     let out = quadmppi(&["fly", "--duration", "1", "--out", target.to_str().unwrap()]);
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(2), "{stderr}");
-    assert!(
-        stderr.starts_with(&format!(
-            "error: --out {}: cannot create directory",
-            target.display()
-        )),
-        "{stderr}"
+    assert_eq!(
+        stderr.trim_end(),
+        format!(
+            "error: --out {}: {} is an existing file, not a directory",
+            target.display(),
+            blocker.display()
+        ),
     );
     assert_eq!(stderr.trim_end().lines().count(), 1);
     std::fs::remove_file(&blocker).unwrap();
@@ -170,6 +167,9 @@ fn fly_json_has_the_documented_keys_and_out_writes_log_and_summary() {
         "ms_per_step_p99",
         "seed",
         "adapter",
+        "nonfinite_samples",
+        "collided_samples",
+        "zero_weight_samples",
     ] {
         assert!(v.get(key).is_some(), "missing key {key} in {v}");
     }
@@ -184,12 +184,13 @@ fn fly_json_has_the_documented_keys_and_out_writes_log_and_summary() {
     let csv = std::fs::read_to_string(dir.join("flight.csv")).unwrap();
     let mut lines = csv.lines();
     let header: Vec<&str> = lines.next().unwrap().split(',').collect();
-    assert_eq!(header.len(), 41);
+    assert_eq!(header.len(), 42);
     assert_eq!(header[0], "step");
-    assert_eq!(&header[38..41], ["lambda", "recovered", "control_ms"]);
+    assert_eq!(&header[35..37], ["nonfinite_samples", "collided_samples"]);
+    assert_eq!(&header[39..42], ["lambda", "recovered", "control_ms"]);
     let rows: Vec<&str> = lines.collect();
     assert_eq!(rows.len(), 120);
-    assert!(rows.iter().all(|r| r.split(',').count() == 41));
+    assert!(rows.iter().all(|r| r.split(',').count() == 42));
     let file: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
     assert_eq!(file["rms_position_error_m"], v["rms_position_error_m"]);
@@ -542,7 +543,7 @@ fn the_summary_shows_obstacles_and_names_infinite_cost_rollouts() {
     );
     assert!(
         stdout.contains(
-            "\nzero-weight       0 of 1280 rollouts at infinite cost (collided with an obstacle or went non-finite)\n"
+            "\nzero-weight       0 of 1280 rollouts (0 collided with an obstacle, 0 went non-finite)\n"
         ),
         "{stdout}"
     );
@@ -550,13 +551,11 @@ fn the_summary_shows_obstacles_and_names_infinite_cost_rollouts() {
     let (_, stdout, _) = run(&["fly", "--duration", "1", "--samples", "64"]);
     assert!(!stdout.contains("obstacles"), "{stdout}");
     assert!(
-        stdout.contains(
-            "\nzero-weight       0 of 1280 rollouts at infinite cost (went non-finite)\n"
-        ),
+        stdout.contains("\nzero-weight       0 of 1280 rollouts (went non-finite)\n"),
         "{stdout}"
     );
     assert!(
-        stdout.contains("\nkept nominal      0 steps (every rollout at infinite cost, or the update non-finite)\n"),
+        stdout.contains("\nkept nominal      0 steps (every rollout at zero weight, or the update non-finite)\n"),
         "{stdout}"
     );
     std::fs::remove_dir_all(&dir).unwrap();
@@ -1246,4 +1245,176 @@ fn bench_times_a_fleet_beside_its_separate_batches() {
         "{text}"
     );
     assert!(text.contains("lanes fleet/separate"), "{text}");
+}
+
+#[test]
+fn a_csv_path_is_flown_over_its_own_times_and_its_loops_come_from_the_file() {
+    let dir = temp_dir("reference-late");
+    std::fs::create_dir_all(&dir).unwrap();
+    // A circle of radius 2 m, one loop every 5 s, its times from 10 s to 20 s.
+    let circle = dir.join("late-circle.csv");
+    let mut text = String::from("time_s,x_m,y_m,z_m\n");
+    for i in 0..=100 {
+        let t = i as f64 * 0.1;
+        let a = std::f64::consts::TAU * t / 5.0;
+        text += &format!("{},{},{},4\n", 10.0 + t, 2.0 * a.cos(), 2.0 * a.sin());
+    }
+    std::fs::write(&circle, text).unwrap();
+    let (code, stdout, stderr) = run(&[
+        "fly",
+        "--reference",
+        circle.to_str().unwrap(),
+        "--backend",
+        "cpu",
+        "--samples",
+        "256",
+        "--json",
+        "-q",
+    ]);
+    assert_eq!(code, Some(0), "{stderr}");
+    assert_eq!(
+        stderr.trim_end(),
+        format!(
+            "note: --reference {}: its times start at 10 s; flown from t = 0 (shifted by -10 s)",
+            circle.display()
+        )
+    );
+    let v: serde_json::Value = serde_json::from_str(&stdout).unwrap();
+    assert_eq!(v["steps"], 200, "{v}");
+    assert_eq!(v["loops_completed"], 2, "the file's own 5 s loop: {v}");
+    assert!(v.get("settle_s").is_none(), "{v}");
+    let rms = v["rms_position_error_m"].as_f64().unwrap();
+    let late = v["rms_position_error_after_first_loop_m"].as_f64().unwrap();
+    println!("late circle: RMS {rms:.3} m, after loop 1 {late:.3} m");
+    assert!(rms < 0.5 && late < 0.5, "{v}");
+
+    // A path that does not come back: no loops, a settle window; units converted.
+    let line = dir.join("line-mm.csv");
+    let mut text = String::from("t_ms,x_mm,y_mm,z_mm\n");
+    for i in 0..=30 {
+        text += &format!("{},{},0,4000\n", i * 100, i * 50);
+    }
+    std::fs::write(&line, text).unwrap();
+    let (code, stdout, stderr) = run(&[
+        "fly",
+        "--reference",
+        line.to_str().unwrap(),
+        "--backend",
+        "cpu",
+        "--samples",
+        "64",
+        "-q",
+    ]);
+    assert_eq!(code, Some(0), "{stderr}");
+    assert!(
+        stderr.is_empty(),
+        "a file starting at 0 is not shifted: {stderr}"
+    );
+    assert!(
+        stdout.contains("\nflown             3.00 s of 3 s (60 steps)\n"),
+        "{stdout}"
+    );
+    assert!(stdout.contains("\nafter 2 s         RMS "), "{stdout}");
+
+    let feet = dir.join("feet.csv");
+    std::fs::write(&feet, "t,x_ft,y,z\n0,0,0,4\n0.1,0,0,4\n").unwrap();
+    assert_bad_input(
+        &["fly", "--reference", feet.to_str().unwrap()],
+        &format!(
+            "error: --reference: {}: row 1, column x_ft: unknown unit \"ft\" for x (expected m, cm, mm)",
+            feet.display()
+        ),
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn help_shows_no_rustdoc_links_and_bench_takes_backend_auto() {
+    let commands = [
+        "fly",
+        "reproduce",
+        "bench",
+        "adapters",
+        "sweep",
+        "presets",
+        "robustness",
+        "fleet",
+    ];
+    for cmd in commands {
+        let (code, help, _) = run(&[cmd, "--help"]);
+        assert_eq!(code, Some(0), "{cmd}");
+        assert!(help.contains("Usage: quadmppi"), "{cmd}: {help}");
+        for link in ["[`", "`]", "]("] {
+            assert!(!help.contains(link), "{cmd} --help shows {link:?}: {help}");
+        }
+    }
+    let (code, stdout, stderr) = run(&[
+        "bench",
+        "--backend",
+        "auto",
+        "--samples",
+        "64",
+        "--iters",
+        "1",
+        "--json",
+        "-q",
+    ]);
+    assert_eq!(code, Some(0), "{stderr}");
+    let rows: serde_json::Value = serde_json::from_str(&stdout).unwrap();
+    assert_eq!(
+        rows.as_array().unwrap().len(),
+        1,
+        "one backend, one K: {rows}"
+    );
+}
+
+#[test]
+fn seed_out_and_obstacle_file_errors_say_what_is_wrong() {
+    assert_bad_input(
+        &["fly", "--seed", "-1"],
+        "error: invalid value '-1' for '--seed <N>': -1 is not an integer in 0..=18446744073709551615",
+    );
+    assert_bad_input(
+        &["sweep", "--seed", "18446744073709551616"],
+        "error: invalid value '18446744073709551616' for '--seed <N>': 18446744073709551616 is not an integer in 0..=18446744073709551615",
+    );
+    let dir = temp_dir("input-errors");
+    std::fs::create_dir_all(&dir).unwrap();
+    let file = dir.join("taken");
+    std::fs::write(&file, b"a file").unwrap();
+    assert_bad_input(
+        &["fly", "--duration", "1", "--out", file.to_str().unwrap()],
+        &format!(
+            "error: --out {}: is an existing file, not a directory",
+            file.display()
+        ),
+    );
+    let obstacles = dir.join("obstacles.toml");
+    std::fs::write(
+        &obstacles,
+        "[[obstacles]]\nkind = \"sphere\"\nposition_m = [0.0, 0.0, 4.0]\nradius_m = 1.0\n\n[[obstacles]]\nkind = \"sphere\"\nposition_m = [1.0, 0.0, 4.0]\nradius_m = -2.0\n",
+    )
+    .unwrap();
+    let o = obstacles.to_str().unwrap();
+    assert_bad_input(
+        &["fly", "--obstacles", o],
+        &format!(
+            "error: --obstacles: {}:9: obstacles[1].radius_m must be a positive finite number (got -2)",
+            obstacles.display()
+        ),
+    );
+    let scenario = dir.join("scenario.toml");
+    std::fs::write(
+        &scenario,
+        "duration_s = 1.0\n\n[[obstacles]]\nkind = \"cylinder\"\nposition_m = [0.0, 0.0, 0.0]\nradius_m = 1.0\nheight_m = 0.0\n",
+    )
+    .unwrap();
+    assert_bad_input(
+        &["fly", "--config", scenario.to_str().unwrap()],
+        &format!(
+            "error: {}:7: obstacles[0].height_m must be a positive finite number (got 0)",
+            scenario.display()
+        ),
+    );
+    let _ = std::fs::remove_dir_all(&dir);
 }

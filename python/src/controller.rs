@@ -188,8 +188,10 @@ pub struct PyStepStats {
     effective_sample_size: f64,
     /// The temperature λ the weights used (cost units).
     temperature: f64,
-    /// Rollouts whose cost was not finite.
+    /// Rollouts whose cost or state went non-finite without colliding.
     nonfinite_samples: u32,
+    /// Rollouts that collided with an obstacle.
+    collided_samples: u32,
     /// True when every rollout (or the update) was non-finite and the previous nominal was
     /// kept unchanged.
     kept_previous_nominal: bool,
@@ -213,6 +215,7 @@ impl PyStepStats {
             effective_sample_size: s.effective_sample_size as f64,
             temperature: s.temperature as f64,
             nonfinite_samples: s.nonfinite_samples,
+            collided_samples: s.collided_samples,
             kept_previous_nominal: s.kept_previous_nominal,
             recovered: s.recovered,
             safe_action: s.safe_action,
@@ -231,6 +234,7 @@ impl PyStepStats {
         d.set_item("effective_sample_size", self.effective_sample_size)?;
         d.set_item("temperature", self.temperature)?;
         d.set_item("nonfinite_samples", self.nonfinite_samples)?;
+        d.set_item("collided_samples", self.collided_samples)?;
         d.set_item("kept_previous_nominal", self.kept_previous_nominal)?;
         d.set_item("recovered", self.recovered)?;
         d.set_item("safe_action", self.safe_action)?;
@@ -243,11 +247,12 @@ impl PyStepStats {
         let b = |v: bool| if v { "True" } else { "False" };
         format!(
             "StepStats(min_cost={}, effective_sample_size={}, temperature={}, nonfinite_samples={}, \
-             kept_previous_nominal={}, recovered={}, safe_action={}, pid_thrust_n={}, step_ms={})",
+             collided_samples={}, kept_previous_nominal={}, recovered={}, safe_action={}, pid_thrust_n={}, step_ms={})",
             crate::convert::float_text(self.min_cost),
             crate::convert::float_text(self.effective_sample_size),
             crate::convert::float_text(self.temperature),
             self.nonfinite_samples,
+            self.collided_samples,
             b(self.kept_previous_nominal),
             b(self.recovered),
             b(self.safe_action),
@@ -364,8 +369,9 @@ impl PyController {
     ///
     /// Call it once per `dt`. The GIL is released while the rollouts run; `stats` then says
     /// how the step went. Raises ValueError for a state not of shape (13,), a non-finite
-    /// component (`state[3] (q.w) must be finite (got nan)`), a non-finite `t`, or a K the
-    /// GPU adapter cannot hold.
+    /// component (`state[3] (q.w) must be finite (got nan)`), a quaternion whose norm is not
+    /// within 0.1 of 1 (`state[3:7] (q): quaternion norm 0 is not near 1 (allowed 0.9–1.1)`;
+    /// a near-unit one is normalised), a non-finite `t`, or a K the GPU adapter cannot hold.
     fn step<'py>(
         &self,
         py: Python<'py>,

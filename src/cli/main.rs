@@ -72,8 +72,10 @@ enum Command {
 /// The definition of the "after loop 1" errors, shown under `--help`.
 const AFTER_LOOP_1: &str =
     "\"After loop 1\": errors measured only over the plant steps after the first \
-reference period (one loop: 5 s for the paper presets), once the vehicle has settled onto \
-the path. A flight shorter than one loop has none and shows n/a (under one loop).";
+reference period (one loop: 5 s for the paper presets; for a --reference CSV path, until it \
+first comes back to its start), once the vehicle has settled onto the path. A CSV path that \
+never comes back has no loops and shows \"after 2 s\" instead. A flight shorter than one \
+loop has none and shows n/a (under one loop).";
 
 /// What `sweep --out DIR` writes.
 const SWEEP_OUT_HELP: &str =
@@ -93,6 +95,12 @@ fn number_where(s: &str, ok: impl Fn(f64) -> bool, what: &str) -> Result<f64, St
     } else {
         Err(format!("must be {what} (got {s})"))
     }
+}
+
+/// A noise seed: a whole number in 0..=2^64 − 1, the range said when `s` is not one.
+fn seed_number(s: &str) -> Result<u64, String> {
+    s.parse()
+        .map_err(|_| format!("{s} is not an integer in 0..={}", u64::MAX))
 }
 
 /// A fraction in (0, 1].
@@ -374,6 +382,21 @@ fn edit_distance(a: &str, b: &str) -> usize {
 
 /// Creates `dir` and proves it writable, before any flying.
 fn prepare_out_dir(dir: &Path) -> Result<(), CliError> {
+    // A file where the directory (or one above it) should be: say so, not the OS's words.
+    if let Some(file) = dir.ancestors().find(|a| a.is_file()) {
+        return Err(usage(if file == dir {
+            format!(
+                "--out {}: is an existing file, not a directory",
+                dir.display()
+            )
+        } else {
+            format!(
+                "--out {}: {} is an existing file, not a directory",
+                dir.display(),
+                file.display()
+            )
+        }));
+    }
     std::fs::create_dir_all(dir).map_err(|e| {
         usage(format!(
             "--out {}: cannot create directory: {e}",

@@ -179,9 +179,10 @@ pub struct FlightSummary {
     pub rms_position_error_m: f64,
     /// Largest position error over the flight (m).
     pub max_position_error_m: f64,
-    /// RMS position error from the end of the first loop on (m).
+    /// RMS position error from the end of the first loop on (m); for a path that does not
+    /// loop, from `settle_s` on.
     pub rms_position_error_after_first_loop_m: f64,
-    /// Largest position error from the end of the first loop on (m).
+    /// Largest position error from the end of the first loop on (m), or from `settle_s` on.
     pub max_position_error_after_first_loop_m: f64,
     /// Mean speed |v| (km/h).
     pub mean_speed_kmh: f64,
@@ -189,8 +190,12 @@ pub struct FlightSummary {
     pub max_speed_kmh: f64,
     /// Largest acceleration |Δv|/dt between plant steps (m/s²), gravity not included.
     pub max_acceleration_m_s2: f64,
-    /// Whole reference loops flown: ⌊flown time / period⌋.
+    /// Whole reference loops flown: ⌊flown time / period⌋ (0 for a path that does not loop).
     pub loops_completed: u64,
+    /// For a path that does not loop (`reference.settle_s`): the time (s) from which the
+    /// "after first loop" errors count instead of one period; absent for a looping path.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub settle_s: Option<f64>,
     /// True when the error exceeded the divergence threshold and the flight was stopped.
     pub diverged: bool,
     /// Median wall time of a control step (ms).
@@ -201,8 +206,14 @@ pub struct FlightSummary {
     pub wall_time_s: f64,
     /// Mean effective sample size over the steps.
     pub mean_effective_sample_size: f64,
-    /// Rollouts with a non-finite cost, over the flight.
+    /// Rollouts that went non-finite (cost or state NaN or infinite) without colliding, over
+    /// the flight.
     pub nonfinite_samples: u64,
+    /// Rollouts that collided with an obstacle, over the flight.
+    pub collided_samples: u64,
+    /// Rollouts at zero weight for either reason: `nonfinite_samples + collided_samples`,
+    /// what `nonfinite_samples` counted before the two were told apart.
+    pub zero_weight_samples: u64,
     /// Steps where every rollout was non-finite and the nominal was kept.
     pub kept_nominal_steps: u64,
     /// Steps where the safe action (hover thrust, zero rates) replaced a non-finite control.
@@ -427,6 +438,7 @@ pub struct FlightMetrics {
     max_speed: f64,
     max_accel: f64,
     nonfinite_samples: u64,
+    collided_samples: u64,
     kept_nominal_steps: u64,
     safe_action_steps: u64,
     recovery_steps: u64,
@@ -459,6 +471,7 @@ impl FlightMetrics {
             max_speed: 0.0,
             max_accel: 0.0,
             nonfinite_samples: 0,
+            collided_samples: 0,
             kept_nominal_steps: 0,
             safe_action_steps: 0,
             recovery_steps: 0,
@@ -485,8 +498,9 @@ impl FlightMetrics {
         self.sum_sq += err * err;
         self.max_err = self.max_err.max(err);
         self.n += 1;
-        // The first loop ends at t = T; a small tolerance keeps t = T itself in it.
-        if t > s.reference.period_s + 1e-9 {
+        // The first loop ends at t = T (or the settle window of a path that does not
+        // loop); a small tolerance keeps t = T itself in it.
+        if t > s.reference.settle_s.unwrap_or(s.reference.period_s) + 1e-9 {
             self.sum_sq_late += err * err;
             self.max_late = self.max_late.max(err);
             self.n_late += 1;
@@ -521,6 +535,7 @@ impl FlightMetrics {
         let st = &r.stats;
         self.ess_sum += st.effective_sample_size as f64;
         self.nonfinite_samples += st.nonfinite_samples as u64;
+        self.collided_samples += st.collided_samples as u64;
         self.kept_nominal_steps += u64::from(st.kept_previous_nominal);
         self.safe_action_steps += u64::from(st.safe_action);
         self.recovery_steps += u64::from(st.recovered);
@@ -583,13 +598,19 @@ impl FlightMetrics {
             } else {
                 0.0
             },
-            loops_completed: ((flown + 1e-9) / s.reference.period_s).floor() as u64,
+            loops_completed: match s.reference.settle_s {
+                Some(_) => 0,
+                None => ((flown + 1e-9) / s.reference.period_s).floor() as u64,
+            },
+            settle_s: s.reference.settle_s,
             diverged,
             ms_per_step_median: quantile(&mut self.control_ms, 0.5),
             ms_per_step_p99: quantile(&mut self.control_ms, 0.99),
             wall_time_s,
             mean_effective_sample_size: if n > 0 { self.ess_sum / n as f64 } else { 0.0 },
             nonfinite_samples: self.nonfinite_samples,
+            collided_samples: self.collided_samples,
+            zero_weight_samples: self.nonfinite_samples + self.collided_samples,
             kept_nominal_steps: self.kept_nominal_steps,
             safe_action_steps: self.safe_action_steps,
             recovery_steps: self.recovery_steps,

@@ -71,7 +71,9 @@ class StepStats:
     temperature: float
     """The temperature lambda the weights used (cost units; chosen each step under ``lambda = "auto"``)."""
     nonfinite_samples: int
-    """Rollouts whose cost was not finite."""
+    """Rollouts whose cost or state went non-finite (NaN or infinite) without colliding."""
+    collided_samples: int
+    """Rollouts that collided with an obstacle (grown by the vehicle radius)."""
     kept_previous_nominal: bool
     """True when every rollout (or the update) was non-finite and the previous nominal was kept."""
     recovered: bool
@@ -127,8 +129,10 @@ class Controller:
 
         Raises:
             ValueError: ``state`` not of shape (13,), a non-finite component
-                (``state[3] (q.w) must be finite (got nan)``), a non-finite ``t``, or a
-                K the GPU adapter cannot hold.
+                (``state[3] (q.w) must be finite (got nan)``), a quaternion whose norm
+                is not within 0.1 of 1 (``state[3:7] (q): quaternion norm 0 is not near 1
+                (allowed 0.9–1.1)``; a near-unit one is normalised), a non-finite ``t``,
+                or a K the GPU adapter cannot hold.
         """
     @property
     def stats(self) -> Optional[StepStats]:
@@ -235,7 +239,9 @@ class Fleet:
 
         Raises:
             ValueError: states not of shape (B, 13), a non-finite component
-                (``states[2, 3] (q.w) must be finite (got nan)``), a non-finite ``t``.
+                (``states[2, 3] (q.w) must be finite (got nan)``), a quaternion whose
+                norm is not within 0.1 of 1 (``states[2, 3:7] (q): ...``; a near-unit one
+                is normalised), a non-finite ``t``.
         """
     @property
     def stats(self) -> Optional[list[StepStats]]:
@@ -303,7 +309,7 @@ def fly(
     """
 
 def bench(
-    backend: Union[Literal["cpu", "gpu", "all"], str] = "all",
+    backend: Union[Literal["auto", "cpu", "gpu", "all"], str] = "all",
     samples: Optional[Union[int, Sequence[int]]] = None,
     horizon: int = 20,
     iters: int = 20,
@@ -311,6 +317,8 @@ def bench(
     vehicles: int = 1,
 ) -> list[dict[str, Any]]:
     """Times controller steps per backend and K: the rows of ``quadmppi bench --json``.
+
+    ``backend="auto"`` times the one a flight would take: a hardware GPU, else the CPU.
 
     With ``vehicles`` > 1 each backend and K is timed as one fleet of B vehicles and as B
     separate batches (rows with ``batched`` True and False); K is per vehicle.

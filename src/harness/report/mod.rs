@@ -40,8 +40,19 @@ pub fn plural(n: impl Into<u64>, word: &str) -> String {
 /// `obstacles` is the number of obstacles the scenario had: with any, the summary shows
 /// collisions and the minimum clearance even when both are unremarkable.
 pub fn summary_text(s: &FlightSummary, obstacles: usize) -> String {
+    // A path that does not loop has a settle window instead of a first loop.
+    let (after_label, loops) = match s.settle_s {
+        Some(t) => (format!("after {t} s"), String::new()),
+        None => (
+            "after loop 1".to_string(),
+            format!(", {}", plural(s.loops_completed, "loop")),
+        ),
+    };
     let after = if s.rms_position_error_after_first_loop_m.is_nan() {
-        UNDER_ONE_LOOP.to_string()
+        match s.settle_s {
+            Some(t) => format!("n/a (under {t} s)"),
+            None => UNDER_ONE_LOOP.to_string(),
+        }
     } else {
         format!(
             "RMS {:.3} m, max {:.3} m",
@@ -53,9 +64,9 @@ pub fn summary_text(s: &FlightSummary, obstacles: usize) -> String {
          trajectory        {}\n\
          backend           {} ({})\n\
          samples × horizon {} × {}\n\
-         flown             {:.2} s of {} s ({}, {}){}\n\
+         flown             {:.2} s of {} s ({}{loops}){}\n\
          position error    RMS {:.3} m, max {:.3} m\n\
-         after loop 1      {after}\n\
+         {after_label:<18}{after}\n\
          mean speed        {:.1} km/h\n",
         s.scenario,
         s.trajectory,
@@ -66,7 +77,6 @@ pub fn summary_text(s: &FlightSummary, obstacles: usize) -> String {
         s.flown_s,
         s.duration_s,
         plural(s.steps as u64, "step"),
-        plural(s.loops_completed, "loop"),
         if s.diverged { "  DIVERGED" } else { "" },
         s.rms_position_error_m,
         s.max_position_error_m,
@@ -84,19 +94,21 @@ pub fn summary_text(s: &FlightSummary, obstacles: usize) -> String {
             t.push_str(&format!("outside zones     RMS {r:.3} m\n"));
         }
     }
-    // A rollout's cost is infinite when it hits an obstacle (grown by the vehicle radius)
-    // or when its state goes non-finite; both get zero weight. Without obstacles only the
-    // second can happen, so the label says which reading applies.
+    // A rollout gets zero weight when it hits an obstacle (grown by the vehicle radius) or
+    // when its cost or state goes non-finite; the two are counted apart.
     let why = if obstacles > 0 {
-        "collided with an obstacle or went non-finite"
+        format!(
+            "{} collided with an obstacle, {} went non-finite",
+            s.collided_samples, s.nonfinite_samples
+        )
     } else {
-        "went non-finite"
+        "went non-finite".to_string()
     };
     t.push_str(&format!(
         "control step      median {:.3} ms, p99 {:.3} ms\n\
          effective samples mean {:.1} of {}\n\
-         zero-weight       {} of {} rollouts at infinite cost ({why})\n\
-         kept nominal      {} (every rollout at infinite cost, or the update non-finite)\n\
+         zero-weight       {} of {} rollouts ({why})\n\
+         kept nominal      {} (every rollout at zero weight, or the update non-finite)\n\
          temperature       mean λ {:.3} (cost units)\n\
          recovery          {} flown by the recovery controller\n\
          smoothness        |Δ rate command| {:.3} rad/s, |Δ thrust| {:.3} N per step\n\
@@ -105,7 +117,7 @@ pub fn summary_text(s: &FlightSummary, obstacles: usize) -> String {
         s.ms_per_step_p99,
         s.mean_effective_sample_size,
         s.samples,
-        s.nonfinite_samples,
+        s.zero_weight_samples,
         s.steps as u64 * s.samples as u64,
         plural(s.kept_nominal_steps, "step"),
         s.mean_lambda,
