@@ -18,6 +18,36 @@ pub const MAX_HORIZON: usize = 256;
 /// Most samples a controller accepts (the CPU backend's memory is 8 bytes per sample).
 pub const MAX_SAMPLES: usize = 1 << 26;
 
+/// Most plant steps one flight takes: 50,000 s (13.9 h) at the paper's 0.05 s. A
+/// flight's memory grows with its length only through its reference, which is tabled for
+/// the whole flight (156 bytes a step, so at most 156 MB); the log streams to its file
+/// and what the figures and the summary keep is bounded.
+pub const MAX_FLIGHT_STEPS: usize = 1_000_000;
+
+/// `x` (a whole number) as digits, or in exponent form when it has more than 15.
+fn whole(x: f64) -> String {
+    if x < 1e15 {
+        format!("{x:.0}")
+    } else {
+        format!("{x:e}")
+    }
+}
+
+/// Why a flight of `duration_s` seconds at a control period of `dt_s` cannot be flown
+/// (more than [`MAX_FLIGHT_STEPS`]), worded to follow the duration's name and value:
+/// `is 20000000000 steps at dt 0.05 s; at most 1000000 steps (50000 s) can be flown`.
+/// `None` when it can. Callers check this before anything is sized by the flight.
+pub fn flight_too_long(duration_s: f64, dt_s: f64) -> Option<String> {
+    let steps = (duration_s / dt_s).round();
+    (steps > MAX_FLIGHT_STEPS as f64).then(|| {
+        format!(
+            "is {} steps at dt {dt_s} s; at most {MAX_FLIGHT_STEPS} steps ({} s) can be flown",
+            whole(steps),
+            MAX_FLIGHT_STEPS as f64 * dt_s
+        )
+    })
+}
+
 /// A configuration value that is out of range; names the field.
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
 #[error("{field} {reason}")]
@@ -913,6 +943,9 @@ impl Scenario {
                 ),
             ));
         }
+        if let Some(why) = flight_too_long(self.duration_s, self.model.dt_s) {
+            return Err(bad("duration_s", format!("= {} s {why}", self.duration_s)));
+        }
         Ok(())
     }
 
@@ -943,6 +976,26 @@ impl Scenario {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_flight_longer_than_the_step_limit_is_refused_naming_it() {
+        let mut s = Scenario {
+            duration_s: 1e9,
+            ..Scenario::default()
+        };
+        assert_eq!(
+            s.validate().unwrap_err().to_string(),
+            "duration_s = 1000000000 s is 20000000000 steps at dt 0.05 s; at most 1000000 \
+             steps (50000 s) can be flown"
+        );
+        s.duration_s = MAX_FLIGHT_STEPS as f64 * 0.05;
+        s.validate().unwrap();
+        s.model.dt_s = 0.01;
+        assert_eq!(
+            flight_too_long(s.duration_s, s.model.dt_s).as_deref(),
+            Some("is 5000000 steps at dt 0.01 s; at most 1000000 steps (10000 s) can be flown")
+        );
+    }
 
     #[test]
     fn up_to_64_obstacles_are_accepted() {

@@ -172,6 +172,12 @@ pub struct PathPoint {
 /// the interpolated reference would be a guess, not the user's path.
 pub const MAX_SAMPLE_GAP_S: f64 = 1.0;
 
+/// Most samples a user's path is resampled into: what the longest flight
+/// ([`crate::config::MAX_FLIGHT_STEPS`]) reads over the longest horizon. A path spanning
+/// more is refused before its table is allocated.
+pub const MAX_REFERENCE_SAMPLES: usize =
+    crate::config::MAX_FLIGHT_STEPS + crate::config::MAX_HORIZON + 2;
+
 /// Why a user's path was refused: where (a CSV row and column, or a point's index and
 /// field) and what.
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
@@ -403,7 +409,18 @@ impl Reference {
             }
         }
         let (t0, t1) = (points[0].t_s, points[n - 1].t_s);
-        let steps = ((t1 - t0) / dt).round() as usize;
+        let span = ((t1 - t0) / dt).round();
+        if span >= MAX_REFERENCE_SAMPLES as f64 {
+            return Err(ReferenceError {
+                location: String::new(),
+                reason: format!(
+                    "the path spans {} s ({t0} s to {t1} s), {span:.0} samples at dt {dt} s; \
+                     at most {MAX_REFERENCE_SAMPLES} samples can be tabled",
+                    t1 - t0
+                ),
+            });
+        }
+        let steps = span as usize;
         let mut seg = 0usize;
         let pv = (0..=steps).map(|k| {
             let t = (t0 + k as f64 * dt).min(t1);
@@ -820,6 +837,27 @@ mod tests {
         let mut slice = [[0.0f32; 13]; 5];
         r.slice_into(10, &mut slice);
         assert_eq!(same, slice);
+    }
+
+    #[test]
+    fn a_path_spanning_more_samples_than_a_flight_reads_is_refused_before_its_table() {
+        // 1002 points a second apart, resampled every millisecond: 1,001,000 samples.
+        let points: Vec<PathPoint> = (0..1002)
+            .map(|i| PathPoint {
+                t_s: i as f64,
+                position_m: [0.0, 0.0, 4.0],
+                velocity_m_s: None,
+                yaw_rad: None,
+            })
+            .collect();
+        assert_eq!(
+            Reference::from_samples(&points, 0.001)
+                .unwrap_err()
+                .to_string(),
+            "the path spans 1001 s (0 s to 1001 s), 1001000 samples at dt 0.001 s; at most \
+             1000258 samples can be tabled"
+        );
+        assert_eq!(Reference::from_samples(&points, 0.05).unwrap().len(), 20021);
     }
 
     #[test]

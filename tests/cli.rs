@@ -427,8 +427,9 @@ fn sweep_flies_each_k_and_writes_table_json_and_plot() {
 }
 
 #[test]
-fn ctrl_c_stops_the_flight_and_leaves_no_file() {
+fn ctrl_c_writes_what_was_flown_and_exits_130() {
     let dir = temp_dir("interrupted");
+    // An hour's flight (72000 steps: its pictures keep every 4th step) that Ctrl-C cuts short.
     let child = Command::new(env!("CARGO_BIN_EXE_quadmppi"))
         .args([
             "fly",
@@ -437,14 +438,21 @@ fn ctrl_c_stops_the_flight_and_leaves_no_file() {
             "--backend",
             "cpu",
             "-q",
+            "--json",
             "--out",
             dir.to_str().unwrap(),
         ])
+        .stdout(std::process::Stdio::piped())
         .stderr(std::process::Stdio::piped())
         .spawn()
         .unwrap();
-    // Let it start flying (the CSV log is being written by then).
-    std::thread::sleep(std::time::Duration::from_millis(1500));
+    // Until the log has rows on disk (its buffer flushes every 8 KiB, some 30 steps).
+    let partial = dir.join(".flight.csv.partial");
+    let started = std::time::Instant::now();
+    while std::fs::metadata(&partial).map_or(0, |m| m.len()) < 8192 {
+        assert!(started.elapsed().as_secs() < 120, "no steps logged");
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
     let status = Command::new("kill")
         .args(["-INT", &child.id().to_string()])
         .status()
@@ -453,16 +461,184 @@ fn ctrl_c_stops_the_flight_and_leaves_no_file() {
     let out = child.wait_with_output().unwrap();
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(130), "{stderr}");
-    assert_eq!(
-        stderr.trim_end(),
-        "error: interrupted; no output was written"
+    let last = stderr.trim_end().lines().last().unwrap();
+    assert!(
+        last.starts_with("error: interrupted at ")
+            && last.ends_with(" s of 3600 s; the files hold what was flown"),
+        "{stderr}"
     );
-    let left: Vec<String> = std::fs::read_dir(&dir)
+    let mut left: Vec<String> = std::fs::read_dir(&dir)
         .unwrap()
         .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
         .collect();
-    assert!(left.is_empty(), "files left after Ctrl-C: {left:?}");
+    left.sort();
+    assert_eq!(
+        left,
+        [
+            "controls.png",
+            "flight.csv",
+            "path.png",
+            "rollouts.png",
+            "summary.json",
+            "tracking.png"
+        ],
+        "no partial file stays"
+    );
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
+    let steps = summary["steps"].as_u64().unwrap();
+    assert!((30..72000).contains(&steps), "{summary}");
+    let at = summary["interrupted_at_s"].as_f64().unwrap();
+    assert!((at - steps as f64 * 0.05).abs() < 1e-9, "{summary}");
+    assert_eq!(summary["flown_s"], summary["interrupted_at_s"]);
+    assert_eq!(summary["diverged"], false);
+    // The log holds every step flown; stdout the same summary.
+    let csv = std::fs::read_to_string(dir.join("flight.csv")).unwrap();
+    assert_eq!(csv.lines().count() as u64, steps + 1);
+    let printed: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(printed["interrupted_at_s"], summary["interrupted_at_s"]);
+    common::assert_image(&dir.join("tracking.png"), (1200, 900), 100.0);
     std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn flights_too_long_to_hold_are_refused_naming_the_limit() {
+    assert_bad_input(
+        &["fly", "--duration", "1e9"],
+        "error: --duration 1000000000 s is 20000000000 steps at dt 0.05 s; at most 1000000 steps (50000 s) can be flown",
+    );
+    assert_bad_input(
+        &["reproduce", "--duration", "1e7"],
+        "error: --duration 10000000 s is 200000000 steps at dt 0.05 s; at most 1000000 steps (50000 s) can be flown",
+    );
+    assert_bad_input(
+        &["fleet", "--duration", "50000.1"],
+        "error: --duration 50000.1 s is 1000002 steps at dt 0.05 s; at most 1000000 steps (50000 s) can be flown",
+    );
+    assert_bad_input(
+        &["sweep", "--duration", "1e300"],
+        "steps at dt 0.05 s; at most 1000000 steps (50000 s) can be flown",
+    );
+    // A reference whose times are Unix timestamps: a flight from 0 to 1.7e9 s.
+    let dir = temp_dir("unix-times");
+    std::fs::create_dir_all(&dir).unwrap();
+    let csv = dir.join("unix.csv");
+    std::fs::write(
+        &csv,
+        "t,x,y,z\n1700000000,0,0,4\n1700000000.5,1,0,4\n1700000001,2,0,4\n",
+    )
+    .unwrap();
+    assert_bad_input(
+        &["fly", "--reference", csv.to_str().unwrap()],
+        &format!(
+            "error: --reference {}: its flight of 1700000001 s is 34000000020 steps at dt 0.05 s; at most 1000000 steps (50000 s) can be flown",
+            csv.display()
+        ),
+    );
+    // A scenario file's duration is named by its key.
+    let toml = dir.join("long.toml");
+    std::fs::write(&toml, "duration_s = 1e8\n").unwrap();
+    assert_bad_input(
+        &["fly", "--config", toml.to_str().unwrap()],
+        "duration_s = 100000000 s is 2000000000 steps at dt 0.05 s; at most 1000000 steps (50000 s) can be flown",
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn a_diverged_flight_writes_its_output_and_exits_3() {
+    let dir = temp_dir("diverged");
+    // Three steps of delay throw the precise circle off its path within 3 s.
+    let (code, stdout, stderr) = run(&[
+        "fly",
+        "--trajectory",
+        "precise-circle",
+        "--delay",
+        "3",
+        "--samples",
+        "256",
+        "--backend",
+        "cpu",
+        "--duration",
+        "5",
+        "--json",
+        "--out",
+        dir.to_str().unwrap(),
+    ]);
+    assert_eq!(code, Some(3), "{stderr}");
+    assert_eq!(
+        stderr.trim_end().lines().last().unwrap(),
+        "error: precise-circle diverged at 2.75 s of 5 s: the position error passed divergence_threshold_m = 5 m"
+    );
+    let v: serde_json::Value = serde_json::from_str(&stdout).unwrap();
+    assert_eq!(
+        (v["diverged"].as_bool(), v["steps"].as_u64()),
+        (Some(true), Some(55))
+    );
+    assert!(v.get("interrupted_at_s").is_none(), "{v}");
+    for name in ["flight.csv", "summary.json", "tracking.png", "flight.gif"] {
+        assert!(dir.join(name).is_file(), "{name} written");
+    }
+    // A fleet where any vehicle diverges exits 3 too, after its table.
+    let config = dir.join("delayed.toml");
+    std::fs::write(
+        &config,
+        "duration_s = 5.0\n[mppi]\nsamples = 256\n[disturbance]\ndelay_steps = 3\n",
+    )
+    .unwrap();
+    let (code, stdout, stderr) = run(&[
+        "fleet",
+        "--vehicles",
+        "2",
+        "--config",
+        config.to_str().unwrap(),
+        "--backend",
+        "cpu",
+        "-q",
+    ]);
+    assert_eq!(code, Some(3), "{stderr}");
+    assert!(stdout.contains("| 0 | circle | 0 |"), "{stdout}");
+    assert_eq!(
+        stderr.trim_end(),
+        "error: 2 of 2 vehicles diverged: 0 at 3.85 s, 1 at 4.65 s"
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn a_cpu_step_far_over_the_control_period_is_warned_of_before_flying() {
+    // K = 2^24 takes a third of a second a step even at 10^9 sample-steps/s, seven control
+    // periods: the warning comes first, from a calibration at K = 16384; then the run is
+    // stopped rather than flown.
+    let mut child = Command::new(env!("CARGO_BIN_EXE_quadmppi"))
+        .args([
+            "fly",
+            "--backend",
+            "cpu",
+            "--samples",
+            "16777216",
+            "--duration",
+            "0.05",
+            "-q",
+        ])
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut line = String::new();
+    std::io::BufRead::read_line(
+        &mut std::io::BufReader::new(child.stderr.take().unwrap()),
+        &mut line,
+    )
+    .unwrap();
+    child.kill().unwrap();
+    child.wait().unwrap();
+    assert!(
+        line.starts_with(
+            "warning: --samples: 16777216 samples of horizon 20: a control step is estimated at "
+        ) && line.contains(" ms on the CPU backend (")
+            && line.contains(" ms measured at K = 16384, scaled to K), over the 50 ms control period; the flight will run about "),
+        "{line}"
+    );
 }
 
 /// Runs `args` and returns (exit code, stdout, stderr), asserting no panic.

@@ -41,6 +41,34 @@ pub fn make_backend(
     (backend, warnings)
 }
 
+/// Before flying on the CPU backend, as the CLI does: a step over the machine's free
+/// memory is a `ValueError` (`samples: …`), one likely slower than the control period a
+/// `RuntimeWarning` ([`quadmppi::harness::step_budget`]; the calibration runs without the
+/// GIL). Hands the backend back.
+pub fn check_step_budget(
+    py: Python<'_>,
+    backend: Box<dyn RolloutBackend>,
+    scenario: &quadmppi::config::Scenario,
+) -> PyResult<Box<dyn RolloutBackend>> {
+    use quadmppi::harness::step_budget::{
+        available_memory, calibrate_cpu_step, cpu_step_bytes, memory_refusal,
+    };
+    if backend.info().kind != quadmppi::backend::BackendKind::Cpu {
+        return Ok(backend);
+    }
+    let (k, n) = (scenario.mppi.samples, scenario.mppi.horizon);
+    if let Some(why) = memory_refusal(k, n, cpu_step_bytes(k, n, false), available_memory()) {
+        return Err(value_error(format!("samples: {why}")));
+    }
+    let (estimate, backend) = py
+        .detach(|| calibrate_cpu_step(backend, k, n))
+        .map_err(control_error)?;
+    if let Some(w) = estimate.and_then(|e| e.warning(k, n, scenario.model.dt_s)) {
+        emit_warnings(py, &[format!("samples: {w}")])?;
+    }
+    Ok(backend)
+}
+
 /// Issues each of `warnings` as a Python `RuntimeWarning`.
 pub fn emit_warnings(py: Python<'_>, warnings: &[String]) -> PyResult<()> {
     for w in warnings {
@@ -326,8 +354,8 @@ impl PyController {
             )
         });
         emit_warnings(py, &warnings)?;
-        let controller =
-            Controller::new(&scenario, backend.map_err(backend_error)?).map_err(control_error)?;
+        let backend = check_step_budget(py, backend.map_err(backend_error)?, &scenario)?;
+        let controller = Controller::new(&scenario, backend).map_err(control_error)?;
         let info = controller.backend_info().clone();
         Ok(Self {
             scenario: scenario.name.clone(),

@@ -41,7 +41,13 @@ fn fly<'py>(
     horizon: Option<&Bound<'py, PyAny>>,
 ) -> PyResult<Bound<'py, PyAny>> {
     let mut scenario = scenario_source(preset, config, toml)?;
-    Overrides::parse(backend, samples, horizon, seed, duration)?.apply(&mut scenario);
+    let overrides = Overrides::parse(backend, samples, horizon, seed, duration)?;
+    overrides.apply(&mut scenario);
+    if let Some(d) = overrides.duration {
+        if let Some(why) = quadmppi::config::flight_too_long(d, scenario.model.dt_s) {
+            return Err(value_error(format!("duration {d} s {why}")));
+        }
+    }
     scenario
         .validate()
         .map_err(|e| value_error(e.to_string()))?;
@@ -53,7 +59,7 @@ fn fly<'py>(
         )
     });
     emit_warnings(py, &warnings)?;
-    let backend = backend.map_err(backend_error)?;
+    let backend = controller::check_step_budget(py, backend.map_err(backend_error)?, &scenario)?;
     let summary = py.detach(|| {
         let mut controller = quadmppi::controller::Controller::new(&scenario, backend)?;
         quadmppi::harness::sim::fly(&scenario, &mut controller, |_| {})

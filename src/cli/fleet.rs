@@ -65,6 +65,10 @@ const MAX_VEHICLES: u32 = 4096;
 /// memory for long flights of many vehicles.
 const PICTURE_STRIDE: usize = 2;
 
+/// The most path points fleet.png keeps over all its vehicles (32 bytes each, 128 MiB);
+/// a longer flight or a larger fleet keeps every k-th position, k above [`PICTURE_STRIDE`].
+const PICTURE_POINTS: usize = 1 << 22;
+
 pub(crate) fn run_fleet(args: FleetArgs) -> Result<(), CliError> {
     let mut base = super::fly::base_scenario(args.config.as_deref(), args.trajectory)?;
     if let Some(d) = args.duration {
@@ -79,11 +83,26 @@ pub(crate) fn run_fleet(args: FleetArgs) -> Result<(), CliError> {
     if let Some(b) = args.backend {
         base.backend = b;
     }
+    if args.duration.is_some() {
+        check_flight_length(&base, &format!("--duration {} s", base.duration_s))?;
+    }
     base.validate().map_err(|e| usage(e.to_string()))?;
     if let Some(dir) = &args.out {
         prepare_out_dir(dir)?;
     }
     let b = args.vehicles as usize;
+    let refusal = quadmppi::harness::step_budget::fleet_reference_refusal(
+        b,
+        base.steps(),
+        base.mppi.horizon,
+        quadmppi::harness::step_budget::available_memory(),
+    );
+    if let Some(why) = refusal {
+        return Err(usage(format!(
+            "--vehicles {b} × --duration {} s: {why}",
+            base.duration_s
+        )));
+    }
     let scenarios = fleet_scenarios(&base, b, args.spread, &args.shapes);
     let backend = create_backend(base.backend).map_err(|e| usage(format!("--backend: {e}")))?;
     let mut fleet = Fleet::from_scenarios(&scenarios, backend).map_err(fleet_failure)?;
@@ -94,9 +113,10 @@ pub(crate) fn run_fleet(args: FleetArgs) -> Result<(), CliError> {
     let steps = base.steps();
     let bar = progress_bar(steps, args.quiet, "fleet");
     let mut tracks = vec![FleetTrack::default(); if args.out.is_some() { b } else { 0 }];
+    let stride = PICTURE_STRIDE.max((b * steps).div_ceil(PICTURE_POINTS));
     let summary = fly_fleet(&scenarios, &mut fleet, |v, r| {
         if let Some(t) = tracks.get_mut(v) {
-            if r.step % PICTURE_STRIDE == 0 {
+            if r.step.is_multiple_of(stride) {
                 t.flown.push((r.state.p.x, r.state.p.y));
                 t.reference.push((r.reference.p.x, r.reference.p.y));
             }
@@ -136,6 +156,23 @@ pub(crate) fn run_fleet(args: FleetArgs) -> Result<(), CliError> {
         print!("{}", fleet_text(&summary));
     }
     report_written(&written);
+    if summary.diverged > 0 {
+        let which: Vec<String> = summary
+            .flights
+            .iter()
+            .enumerate()
+            .filter(|(_, f)| f.diverged)
+            .map(|(b, f)| format!("{b} at {:.2} s", f.flown_s))
+            .collect();
+        let shown = which.len().min(8);
+        return Err(CliError::Diverged(format!(
+            "{} of {} diverged: {}{}",
+            summary.diverged,
+            plural(summary.vehicles as u64, "vehicle"),
+            which[..shown].join(", "),
+            if which.len() > shown { ", …" } else { "" }
+        )));
+    }
     Ok(())
 }
 

@@ -1,6 +1,7 @@
 //! `quadmppi fly`: one flight, its summary, and with `--out` its log and pictures.
 
 use super::*;
+use quadmppi::harness::report::figure_records::{FigureRecords, MAX_FIGURE_RECORDS};
 
 #[derive(Args)]
 pub(crate) struct FlyArgs {
@@ -99,6 +100,7 @@ pub(crate) fn fly_scenario(
     use quadmppi::harness::report::figures;
     scenario.validate().map_err(|e| usage(e.to_string()))?;
     let backend = create_backend(scenario.backend).map_err(|e| usage(format!("--backend: {e}")))?;
+    let backend = check_step_budget(scenario, backend, out.is_some())?;
     let mut controller = Controller::new(scenario, backend).map_err(|e| usage(e.to_string()))?;
     if let Some(r) = reference {
         controller.set_reference(r.clone());
@@ -122,20 +124,23 @@ pub(crate) fn fly_scenario(
     };
     let steps = scenario.steps();
     let animate = out.is_some() && (animate || scenario.duration_s <= ALWAYS_ANIMATE_S);
-    // Four evenly spaced steps for rollouts.png; every frame's step for the animation.
-    let stills: Vec<usize> = (1..=4).map(|i| i * steps / 5).collect();
+    // What the pictures are drawn from: every step, or every stride-th of a long flight.
+    let mut kept = FigureRecords::for_steps(if out.is_some() { steps } else { 0 });
+    let stride = kept.stride();
+    // Four evenly spaced kept steps for rollouts.png; every frame's step for the animation.
+    let stills: Vec<usize> = (1..=4).map(|i| i * steps / 5 / stride * stride).collect();
+    let frame_steps = figures::STEPS_PER_FRAME * stride;
     let top_n = |i: usize| {
-        let wanted = out.is_some()
-            && (stills.contains(&i) || (animate && i.is_multiple_of(figures::STEPS_PER_FRAME)));
+        let wanted =
+            out.is_some() && (stills.contains(&i) || (animate && i.is_multiple_of(frame_steps)));
         wanted.then_some(figures::TOP_ROLLOUTS)
     };
-    let mut records = Vec::with_capacity(if out.is_some() { steps } else { 0 });
     let bar = progress_bar(steps, quiet, &scenario.name);
     let (summary, snapshots) =
         quadmppi::harness::sim::fly_with_snapshots(scenario, &mut controller, top_n, |r| {
             if let Some(log) = log.as_mut() {
                 log.record(r);
-                records.push(*r);
+                kept.observe(r);
             }
             if r.step % 20 == 0 {
                 bar.set_position(r.step as u64);
@@ -144,6 +149,7 @@ pub(crate) fn fly_scenario(
         })
         .map_err(control_failure)?;
     bar.finish_and_clear();
+    let records = kept.records();
     if let (Some(dir), Some(log)) = (out, log) {
         log.commit().map_err(|e| file_error("flight.csv", &e))?;
         written.push(dir.join("flight.csv"));
@@ -151,23 +157,30 @@ pub(crate) fn fly_scenario(
         write_atomic(&dir.join("summary.json"), json.as_bytes())
             .map_err(|e| file_error("summary.json", &e))?;
         written.push(dir.join("summary.json"));
+        if records.is_empty() {
+            // Stopped before its first step: nothing to draw.
+            return Ok(summary);
+        }
+        // The pictures draw one loop of the reference and at most MAX_FIGURE_RECORDS
+        // steps, so a long flight's shape is sampled no further than that.
+        let dt = scenario.model.dt_s;
         let reference = match reference {
             Some(r) => r.clone(),
             None => quadmppi::reference::Reference::generate(
                 &scenario.reference,
-                scenario.duration_s,
-                scenario.model.dt_s,
+                scenario.duration_s.min(MAX_FIGURE_RECORDS as f64 * dt),
+                dt,
             ),
         };
-        figures::tracking(&dir.join("tracking.png"), &records).map_err(runtime)?;
+        figures::tracking(&dir.join("tracking.png"), records).map_err(runtime)?;
         figures::path(
             &dir.join("path.png"),
-            &records,
+            records,
             &reference,
             &scenario.obstacles,
         )
         .map_err(runtime)?;
-        figures::controls(&dir.join("controls.png"), &records, &scenario.model).map_err(runtime)?;
+        figures::controls(&dir.join("controls.png"), records, &scenario.model).map_err(runtime)?;
         let still_snaps: Vec<_> = snapshots
             .iter()
             .filter(|(i, _)| stills.contains(i))
@@ -176,7 +189,7 @@ pub(crate) fn fly_scenario(
         figures::rollouts(
             &dir.join("rollouts.png"),
             &still_snaps,
-            &records,
+            records,
             &scenario.obstacles,
         )
         .map_err(runtime)?;
@@ -194,7 +207,7 @@ pub(crate) fn fly_scenario(
             );
             figures::flight_gif(
                 &dir.join("flight.gif"),
-                &records,
+                records,
                 &snapshots,
                 &reference,
                 &scenario.obstacles,
@@ -298,6 +311,15 @@ pub(crate) fn run_fly(args: FlyArgs) -> Result<(), CliError> {
         None => None,
     };
     args.apply(&mut scenario);
+    let length_from = match (&args.reference, args.duration) {
+        (Some(file), None) => format!(
+            "--reference {}: its flight of {} s",
+            file.display(),
+            scenario.duration_s
+        ),
+        _ => format!("--duration {} s", scenario.duration_s),
+    };
+    check_flight_length(&scenario, &length_from)?;
     check_animate(&args.output)?;
     if let Some(dir) = &args.output.out {
         prepare_out_dir(dir)?;
@@ -321,5 +343,27 @@ pub(crate) fn run_fly(args: FlyArgs) -> Result<(), CliError> {
         print!("{}", summary_text(&summary, scenario.obstacles.len()));
     }
     report_written(&written);
+    if let Some(t) = summary.interrupted_at_s {
+        return Err(CliError::Interrupted(Some(format!(
+            "interrupted at {t:.2} s of {} s{}",
+            scenario.duration_s,
+            if written.is_empty() {
+                ""
+            } else {
+                "; the files hold what was flown"
+            }
+        ))));
+    }
+    if summary.diverged {
+        return Err(CliError::Diverged(diverged_line(&summary, &scenario)));
+    }
     Ok(())
+}
+
+/// The line a diverged flight ends with: when, and the threshold it passed.
+pub(crate) fn diverged_line(summary: &FlightSummary, scenario: &Scenario) -> String {
+    format!(
+        "{} diverged at {:.2} s of {} s: the position error passed divergence_threshold_m = {} m",
+        summary.scenario, summary.flown_s, summary.duration_s, scenario.divergence_threshold_m
+    )
 }

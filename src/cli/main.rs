@@ -198,17 +198,22 @@ pub(crate) enum CliError {
     Usage(String),
     /// The run itself failed (a device error, an unwritable file mid-run): exit code 1.
     Runtime(String),
-    /// Stopped by Ctrl-C before any output was kept: exit code 130.
-    Interrupted,
+    /// Stopped by Ctrl-C: exit code 130. The line says when and what was kept; without
+    /// one, nothing was.
+    Interrupted(Option<String>),
+    /// Flew, and wrote its output, but a flight diverged: exit code 3.
+    Diverged(String),
 }
 
 impl CliError {
-    /// The process exit code.
+    /// The process exit code: 1 a failed run, 2 bad input, 3 a diverged flight, 130
+    /// interrupted.
     pub(crate) fn exit_code(&self) -> u8 {
         match self {
             CliError::Usage(_) => 2,
             CliError::Runtime(_) => 1,
-            CliError::Interrupted => 130,
+            CliError::Diverged(_) => 3,
+            CliError::Interrupted(_) => 130,
         }
     }
 }
@@ -216,10 +221,50 @@ impl CliError {
 impl std::fmt::Display for CliError {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self {
-            CliError::Usage(m) | CliError::Runtime(m) => f.write_str(m),
-            CliError::Interrupted => f.write_str("interrupted; no output was written"),
+            CliError::Usage(m)
+            | CliError::Runtime(m)
+            | CliError::Diverged(m)
+            | CliError::Interrupted(Some(m)) => f.write_str(m),
+            CliError::Interrupted(None) => f.write_str("interrupted; no output was written"),
         }
     }
+}
+
+/// Refuses, before anything is sized by it, a flight of more than
+/// [`quadmppi::config::MAX_FLIGHT_STEPS`] steps; `length` names where its length came from
+/// and what it is (`--duration 1000000000 s`).
+fn check_flight_length(scenario: &Scenario, length: &str) -> Result<(), CliError> {
+    match quadmppi::config::flight_too_long(scenario.duration_s, scenario.model.dt_s) {
+        Some(why) => Err(usage(format!("{length} {why}"))),
+        None => Ok(()),
+    }
+}
+
+/// Before a flight on the CPU backend: refuses a step over the machine's free memory and
+/// warns (one line on stderr) when a step will likely not fit the control period
+/// ([`quadmppi::harness::step_budget`]); `pictures` when snapshots will be taken. Hands
+/// the backend back.
+fn check_step_budget(
+    scenario: &Scenario,
+    backend: Box<dyn quadmppi::backend::RolloutBackend>,
+    pictures: bool,
+) -> Result<Box<dyn quadmppi::backend::RolloutBackend>, CliError> {
+    use quadmppi::harness::step_budget::{
+        available_memory, calibrate_cpu_step, cpu_step_bytes, memory_refusal,
+    };
+    if backend.info().kind != quadmppi::backend::BackendKind::Cpu {
+        return Ok(backend);
+    }
+    let (k, n) = (scenario.mppi.samples, scenario.mppi.horizon);
+    let bytes = cpu_step_bytes(k, n, pictures);
+    if let Some(why) = memory_refusal(k, n, bytes, available_memory()) {
+        return Err(usage(format!("--samples: {why}")));
+    }
+    let (estimate, backend) = calibrate_cpu_step(backend, k, n).map_err(control_failure)?;
+    if let Some(w) = estimate.and_then(|e| e.warning(k, n, scenario.model.dt_s)) {
+        eprintln!("warning: --samples: {w}");
+    }
+    Ok(backend)
 }
 
 /// A failed control step: a batch the device cannot hold is bad input (2), the rest a failed run (1).
@@ -229,7 +274,7 @@ fn control_failure(e: quadmppi::controller::ControlError) -> CliError {
     match e {
         ControlError::Backend(BackendError::TooLarge(m)) => usage(format!("--samples: {m}")),
         ControlError::Config(c) => usage(c.to_string()),
-        ControlError::Interrupted => CliError::Interrupted,
+        ControlError::Interrupted => CliError::Interrupted(None),
         other => runtime(other.to_string()),
     }
 }
@@ -278,7 +323,8 @@ fn main() -> ExitCode {
             return ExitCode::from(2);
         }
     };
-    // Ctrl-C stops the flight at its next step; partial output files are then removed.
+    // Ctrl-C stops the flight at its next step; `fly` and `reproduce` then write what was
+    // flown, the other commands remove their partial output files.
     let _ = ctrlc::set_handler(quadmppi::harness::sim::interrupt);
     let result = match cli.command {
         Command::Fly(args) => run_fly(*args),

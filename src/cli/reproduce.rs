@@ -28,6 +28,11 @@ pub(crate) const CLAIM_SPEED_KMH: (f64, f64) = (10.0, 20.0);
 
 pub(crate) fn run_reproduce(args: ReproduceArgs) -> Result<(), CliError> {
     check_animate(&args.output)?;
+    for preset in Preset::EVERY {
+        let mut length = preset.scenario();
+        length.duration_s = args.duration;
+        check_flight_length(&length, &format!("--duration {} s", args.duration))?;
+    }
     if let Some(dir) = &args.output.out {
         prepare_out_dir(dir)?;
     }
@@ -46,7 +51,7 @@ pub(crate) fn run_reproduce(args: ReproduceArgs) -> Result<(), CliError> {
         let sub = args.output.out.as_ref().map(|d| d.join(preset.name()));
         // The earlier run goes once the first flight is ready to start.
         let clear = args.output.out.as_deref().filter(|_| i == 0);
-        rows.push(fly_scenario(
+        let summary = fly_scenario(
             &scenario,
             None,
             sub.as_deref(),
@@ -54,7 +59,12 @@ pub(crate) fn run_reproduce(args: ReproduceArgs) -> Result<(), CliError> {
             args.output.quiet,
             args.output.animate,
             &mut written,
-        )?);
+        )?;
+        let stopped = summary.interrupted_at_s.is_some();
+        rows.push(summary);
+        if stopped {
+            break;
+        }
     }
     // No verdict without an error after loop 1 to judge (a flight under one loop).
     let meets = |s: &FlightSummary| -> Option<bool> {
@@ -84,6 +94,33 @@ pub(crate) fn run_reproduce(args: ReproduceArgs) -> Result<(), CliError> {
         written.push(dir.join("reproduce.json"));
     }
     report_written(&written);
+    if let Some(last) = rows.last().filter(|s| s.interrupted_at_s.is_some()) {
+        return Err(CliError::Interrupted(Some(format!(
+            "interrupted at {:.2} s of {} ({} of {} flights flown){}",
+            last.flown_s,
+            last.scenario,
+            rows.len(),
+            2 * Preset::ALL.len(),
+            if written.is_empty() {
+                ""
+            } else {
+                "; the files hold what was flown"
+            }
+        ))));
+    }
+    let diverged: Vec<String> = rows
+        .iter()
+        .filter(|s| s.diverged)
+        .map(|s| format!("{} at {:.2} s", s.scenario, s.flown_s))
+        .collect();
+    if !diverged.is_empty() {
+        return Err(CliError::Diverged(format!(
+            "{} of {} diverged: {}",
+            diverged.len(),
+            plural(rows.len() as u64, "flight"),
+            diverged.join(", ")
+        )));
+    }
     Ok(())
 }
 

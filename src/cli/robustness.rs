@@ -42,6 +42,7 @@ pub(crate) fn run_robustness(args: RobustnessArgs) -> Result<(), CliError> {
     }
     let mut scenario = args.trajectory.scenario();
     scenario.duration_s = args.duration;
+    check_flight_length(&scenario, &format!("--duration {} s", args.duration))?;
     scenario.validate().map_err(|e| usage(e.to_string()))?;
     if let Some(dir) = &args.out {
         clear_earlier_run(dir)?;

@@ -45,6 +45,7 @@ pub(crate) fn run_sweep(args: SweepArgs) -> Result<(), CliError> {
     }
     let mut scenario = args.trajectory.scenario();
     scenario.duration_s = args.duration;
+    check_flight_length(&scenario, &format!("--duration {} s", args.duration))?;
     scenario.mppi.seed = args.seed;
     scenario.validate().map_err(|e| usage(e.to_string()))?;
     if let Some(dir) = &args.output.out {

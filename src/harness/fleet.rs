@@ -5,7 +5,7 @@ use crate::config::Scenario;
 use crate::controller::ControlError;
 use crate::controller::{StepOutput, StepStats};
 use crate::fleet::{Fleet, FleetError};
-use crate::harness::sim::{interrupted, quantile, Flight, FlightSummary, StepRecord};
+use crate::harness::sim::{interrupted, Flight, FlightSummary, StepRecord};
 use crate::reference::Shape;
 use serde::Serialize;
 use std::time::Instant;
@@ -92,7 +92,7 @@ pub fn fly_fleet(
     };
     let mut measured = vec![crate::state::State::hover_at(nalgebra::Vector3::zeros()); b];
     let mut out = vec![idle; b];
-    let mut step_ms = Vec::new();
+    let mut step_ms = crate::harness::step_times::StepTimes::new();
     let (mut sample_steps, mut busy_s) = (0.0f64, 0.0f64);
     let per_vehicle = (scenarios[0].mppi.samples * scenarios[0].mppi.horizon) as f64;
     let started = Instant::now();
@@ -143,9 +143,9 @@ pub fn fly_fleet(
         batched: fleet.is_batched(),
         samples: scenarios[0].mppi.samples,
         horizon: scenarios[0].mppi.horizon,
-        steps: step_ms.len(),
-        ms_per_step_median: quantile(&mut step_ms.clone(), 0.5),
-        ms_per_step_p99: quantile(&mut step_ms, 0.99),
+        steps: step_ms.count() as usize,
+        ms_per_step_median: step_ms.quantile(0.5),
+        ms_per_step_p99: step_ms.quantile(0.99),
         sample_steps_per_s: if busy_s > 0.0 {
             sample_steps / busy_s
         } else {

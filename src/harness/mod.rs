@@ -13,3 +13,5 @@ pub mod report;
 pub mod robustness;
 pub mod scenario_file;
 pub mod sim;
+pub mod step_budget;
+pub mod step_times;

@@ -120,9 +120,10 @@ impl Plant {
 
 static INTERRUPTED: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
 
-/// Asks every running flight to stop at its next step with [`ControlError::Interrupted`].
-/// Safe to call from a signal handler; the CLI calls it on Ctrl-C so output files are
-/// dropped whole rather than left half-written.
+/// Asks every running flight to stop at its next step: [`fly_with_snapshots`] then returns
+/// what was flown (its summary's `interrupted_at_s` set), [`fly`] and the fleets
+/// [`ControlError::Interrupted`]. Safe to call from a signal handler; the CLI calls it on
+/// Ctrl-C and writes what was flown so far.
 pub fn interrupt() {
     INTERRUPTED.store(true, std::sync::atomic::Ordering::SeqCst);
 }
@@ -193,6 +194,10 @@ pub struct FlightSummary {
     pub loops_completed: u64,
     /// True when the error exceeded the divergence threshold and the flight was stopped.
     pub diverged: bool,
+    /// When [`interrupt`] stopped the flight: the simulated time reached (s); absent (not
+    /// serialised) for a flight that ran to its end or diverged.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub interrupted_at_s: Option<f64>,
     /// Median wall time of a control step (ms).
     pub ms_per_step_median: f64,
     /// 99th percentile wall time of a control step (ms).
@@ -256,17 +261,25 @@ pub fn quantile(values: &mut [f64], q: f64) -> f64 {
 /// path was given to [`Controller::set_reference`].
 ///
 /// Stops early, with `diverged` set, when the position error exceeds the scenario's
-/// divergence threshold.
+/// divergence threshold; fails with [`ControlError::Interrupted`] once [`interrupt`] was
+/// called.
 pub fn fly(
     scenario: &Scenario,
     controller: &mut Controller,
     observe: impl FnMut(&StepRecord),
 ) -> Result<FlightSummary, ControlError> {
-    fly_with_snapshots(scenario, controller, |_| None, observe).map(|(s, _)| s)
+    let (summary, _) = fly_with_snapshots(scenario, controller, |_| None, observe)?;
+    match summary.interrupted_at_s {
+        Some(_) => Err(ControlError::Interrupted),
+        None => Ok(summary),
+    }
 }
 
 /// [`fly`], also replaying the best rollouts at the steps where `top_n(step)` asks for
 /// some (`Some(n)`), for pictures. Steps that ask for none cost nothing extra.
+///
+/// Once [`interrupt`] was called it stops before the next step and returns what was
+/// flown, its summary's `interrupted_at_s` set, so the caller can keep it.
 pub fn fly_with_snapshots(
     scenario: &Scenario,
     controller: &mut Controller,
@@ -283,9 +296,11 @@ pub fn fly_with_snapshots(
     scenario.validate()?;
     let mut flight = Flight::new(scenario, controller.reference().state_at(0.0));
     let started = Instant::now();
+    let mut interrupted_at_s = None;
     for i in 0..flight.steps {
         if interrupted() {
-            return Err(ControlError::Interrupted);
+            interrupted_at_s = Some(i as f64 * flight.dt);
+            break;
         }
         let wanted = top_n(i);
         controller.record_batches(wanted.is_some());
@@ -304,11 +319,12 @@ pub fn fly_with_snapshots(
             break;
         }
     }
-    let summary = flight.finish(
+    let mut summary = flight.finish(
         controller.reference().name(),
         controller.backend_info(),
         started.elapsed().as_secs_f64(),
     );
+    summary.interrupted_at_s = interrupted_at_s;
     controller.record_batches(false);
     Ok((summary, snapshots))
 }
@@ -415,7 +431,7 @@ impl Flight {
 pub struct FlightMetrics {
     scenario: Scenario,
     zone: f64,
-    control_ms: Vec<f64>,
+    control_ms: crate::harness::step_times::StepTimes,
     n: usize,
     sum_sq: f64,
     max_err: f64,
@@ -447,7 +463,7 @@ impl FlightMetrics {
         Self {
             scenario: scenario.clone(),
             zone: scenario.cost.vehicle_radius_m + scenario.cost.obstacle_margin_m + 0.5,
-            control_ms: Vec::with_capacity(scenario.steps()),
+            control_ms: crate::harness::step_times::StepTimes::new(),
             n: 0,
             sum_sq: 0.0,
             max_err: 0.0,
@@ -585,8 +601,9 @@ impl FlightMetrics {
             },
             loops_completed: ((flown + 1e-9) / s.reference.period_s).floor() as u64,
             diverged,
-            ms_per_step_median: quantile(&mut self.control_ms, 0.5),
-            ms_per_step_p99: quantile(&mut self.control_ms, 0.99),
+            interrupted_at_s: None,
+            ms_per_step_median: self.control_ms.quantile(0.5),
+            ms_per_step_p99: self.control_ms.quantile(0.99),
             wall_time_s,
             mean_effective_sample_size: if n > 0 { self.ess_sum / n as f64 } else { 0.0 },
             nonfinite_samples: self.nonfinite_samples,

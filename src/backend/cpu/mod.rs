@@ -48,6 +48,24 @@ const GROUPS: usize = BLOCK / LANES;
 /// as would be regenerated, so the result does not depend on which happens.
 pub const NOISE_BUDGET_BYTES: usize = 32 << 20;
 
+/// The memory (bytes) one batch of `samples` × `horizon` holds on `path`, as the
+/// backend's buffers are sized for it: the costs and weights (8 bytes a sample), the kept
+/// noise (lanes, where it fits [`NOISE_BUDGET_BYTES`]), and each block's temperature and
+/// update sums.
+pub fn batch_bytes(samples: usize, horizon: usize, path: CpuPath) -> usize {
+    let layout = Layout::new(samples, horizon);
+    let noise = layout.blocks * BLOCK * horizon * core::mem::size_of::<[f32; 4]>();
+    let kept_noise = if path == CpuPath::Lanes && noise <= NOISE_BUDGET_BYTES {
+        noise
+    } else {
+        0
+    };
+    samples * 2 * core::mem::size_of::<f32>()
+        + kept_noise
+        + layout.blocks * core::mem::size_of::<TemperatureSums>()
+        + layout.blocks * horizon * core::mem::size_of::<[f64; 4]>()
+}
+
 /// Which implementation of the kernels runs.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 #[cfg_attr(feature = "cli", derive(clap::ValueEnum))]
@@ -736,5 +754,31 @@ impl RolloutBackend for CpuBackend {
             out.copy_from_slice(&v.costs[..self.last_samples]);
         }
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn batch_bytes_is_what_the_buffers_hold() {
+        // Below the noise budget (noise kept), above it (regenerated), and a ragged K.
+        for (k, n) in [(500, 20), (300_000, 20), (4097, 256)] {
+            let layout = Layout::new(k, n);
+            let keep = layout.blocks * BLOCK * n * 16 <= NOISE_BUDGET_BYTES;
+            let mut b = VehicleBuffers::default();
+            b.fit(&layout, keep);
+            let held = b.costs.len() * 4
+                + b.weights.len() * 4
+                + b.noise.len() * core::mem::size_of::<ControlX8>()
+                + b.temperature_sums.len() * core::mem::size_of::<TemperatureSums>()
+                + b.block_sums.len() * 32;
+            assert_eq!(batch_bytes(k, n, CpuPath::Lanes), held, "K = {k}, N = {n}");
+        }
+        assert_eq!(
+            batch_bytes(500, 20, CpuPath::Scalar),
+            500 * 8 + 2 * 256 + 2 * 20 * 32
+        );
     }
 }

@@ -609,7 +609,10 @@ pub fn rollouts(
             let x = range(all().map(|p| p[0] as f64));
             let y = range(all().map(|p| p[1] as f64));
             // The snapshot is taken before the step: the record's time less one step.
-            let t = records.get(*step).map_or(0.0, |r| r.t - 0.05);
+            let t = records
+                .iter()
+                .find(|r| r.step == *step)
+                .map_or(0.0, |r| r.t - 0.05);
             let area = titled(
                 panel,
                 &format!("t = {t:.2} s: best {} of the rollouts", snap.best.len()),

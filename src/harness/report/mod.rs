@@ -2,6 +2,7 @@
 
 pub mod atomic;
 pub mod csv_log;
+pub mod figure_records;
 #[cfg(feature = "plots")]
 pub mod figures;
 #[cfg(feature = "plots")]
@@ -65,7 +66,13 @@ pub fn summary_text(s: &FlightSummary, obstacles: usize) -> String {
         s.duration_s,
         plural(s.steps as u64, "step"),
         plural(s.loops_completed, "loop"),
-        if s.diverged { "  DIVERGED" } else { "" },
+        if s.diverged {
+            "  DIVERGED"
+        } else if s.interrupted_at_s.is_some() {
+            "  INTERRUPTED"
+        } else {
+            ""
+        },
         s.rms_position_error_m,
         s.max_position_error_m,
         s.mean_speed_kmh,
