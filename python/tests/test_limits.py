@@ -17,13 +17,13 @@ def test_a_flight_too_long_to_hold_is_a_value_error_naming_the_limit():
     with pytest.raises(ValueError) as e:
         quadmppi.fly("circle", duration=1e9)
     assert str(e.value) == f"duration 1000000000 s {TOO_LONG}"
-    # From a config, the key is named; a controller refuses it too.
+    # From a config, the key is named, as a scenario file's is; a controller refuses it too.
     with pytest.raises(ValueError) as e:
         quadmppi.fly(config={"duration_s": 1e9})
-    assert str(e.value) == f"duration_s = 1000000000 s {TOO_LONG}"
+    assert str(e.value) == f"config: duration_s = 1000000000 s {TOO_LONG}"
     with pytest.raises(ValueError) as e:
         quadmppi.Controller(config={"duration_s": 1e9})
-    assert str(e.value) == f"duration_s = 1000000000 s {TOO_LONG}"
+    assert str(e.value) == f"config: duration_s = 1000000000 s {TOO_LONG}"
 
 
 def test_a_cpu_step_far_over_the_control_period_is_warned_of():

@@ -101,9 +101,15 @@ class Controller:
 
     Raises:
         ValueError: an unknown preset or backend, a config key or value a scenario file
-            would be refused for (the same message, prefixed ``config:``), a K the GPU
-            adapter cannot hold (``samples: ...``), or no GPU for ``backend="gpu"``.
+            would be refused for (the same message, prefixed ``config:``; a ``duration_s``
+            over 1,000,000 steps among them), a K the GPU adapter cannot hold or a CPU step
+            the machine's free memory cannot (``samples: ...``), or no GPU for
+            ``backend="gpu"``.
         TypeError: an argument of the wrong type.
+
+    Warns:
+        RuntimeWarning: on the CPU backend, when a short calibration estimates a control
+            step over the control period (``samples: ...``, with what was measured).
     """
 
     def __new__(
@@ -300,6 +306,9 @@ def fly(
     ``max_position_error_m``, ``rms_position_error_after_first_loop_m`` (None under one
     loop), ``ms_per_step_median``, ``diverged``, ``backend``, ``samples`` and ``seed``.
     The GIL is released during the flight; it runs to its end (Ctrl-C waits for it).
+    A ``duration`` over 1,000,000 steps is a ValueError before anything is allocated; a
+    CPU step over the free memory a ValueError, one estimated over the control period a
+    RuntimeWarning, as for ``Controller``.
     """
 
 def bench(
