@@ -445,11 +445,13 @@ fn fleet_numbers_sit_on_top_of_every_line() {
             flown: circle(0.0),
             reference: circle(0.0),
             diverged: false,
+            obstacles: Vec::new(),
         },
         FleetTrack {
             flown: line,
             reference: circle(3.0),
             diverged: false,
+            obstacles: Vec::new(),
         },
     ];
     let file =
