@@ -576,6 +576,11 @@ fn a_diverged_flight_writes_its_output_and_exits_3() {
         (Some(true), Some(55))
     );
     assert!(v.get("interrupted_at_s").is_none(), "{v}");
+    let (_, help, _) = run(&["--help"]);
+    assert!(
+        help.contains("3 flown and written, but a flight diverged (fly, reproduce, fleet)"),
+        "{help}"
+    );
     for name in ["flight.csv", "summary.json", "tracking.png", "flight.gif"] {
         assert!(dir.join(name).is_file(), "{name} written");
     }

@@ -23,7 +23,8 @@ pub(crate) struct FlyArgs {
     /// replaces the scenario's obstacles [default: the scenario's; none for the presets]
     #[arg(long, value_name = "FILE")]
     obstacles: Option<PathBuf>,
-    /// Flight length in seconds [default: the scenario's; 400 for the presets]
+    /// Flight length in seconds, at most 1000000 steps (50000 s at the presets' 0.05 s)
+    /// [default: the scenario's; 400 for the presets]
     #[arg(long, value_name = "S", allow_negative_numbers = true, value_parser = positive_number)]
     duration: Option<f64>,
     /// Rollouts per control step K [default: the scenario's; 500 for the presets]

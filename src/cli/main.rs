@@ -34,7 +34,7 @@ use std::process::ExitCode;
 
 /// MPPI control of quadrotors: fly the paper's trajectories, reproduce its results.
 #[derive(Parser)]
-#[command(name = "quadmppi", version, about)]
+#[command(name = "quadmppi", version, about, after_help = EXIT_CODES)]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -68,6 +68,11 @@ enum Command {
     #[command(after_help = AFTER_LOOP_1)]
     Fleet(FleetArgs),
 }
+
+/// The exit codes, shown under `quadmppi --help` ([`CliError::exit_code`]).
+const EXIT_CODES: &str = "Exit codes: 0 done; 1 the run failed (a device error, an \
+unwritable file); 2 bad input, nothing flown; 3 flown and written, but a flight diverged \
+(fly, reproduce, fleet); 130 stopped by Ctrl-C (fly and reproduce write what was flown).";
 
 /// The definition of the "after loop 1" errors, shown under `--help`.
 const AFTER_LOOP_1: &str =
