@@ -1,0 +1,261 @@
+//! The per-sample passes over a vehicle's blocks: each rollout's cost (scalar, f32x8 lanes
+//! or AVX-512 f32x16 lanes) and the weighted noise sums of a block.
+
+use super::*;
+
+/// Calls `f` on each `(index, chunk)` of `data` in chunks of `size`, on rayon's pool when
+/// `parallel` (the results cannot differ: each chunk's work is its own).
+pub(super) fn for_each_chunk<T: Send>(
+    parallel: bool,
+    data: &mut [T],
+    size: usize,
+    f: impl Fn((usize, &mut [T])) + Send + Sync,
+) {
+    if parallel {
+        data.par_chunks_mut(size).enumerate().for_each(f);
+    } else {
+        data.chunks_mut(size).enumerate().for_each(f);
+    }
+}
+
+/// Costs of samples `first .. first + costs.len()` with the lane kernels (a ragged tail
+/// runs full lanes and keeps only the samples that exist); with `noise` (one block's),
+/// lane group g's noise at step j goes to `noise[j·GROUPS + g]`.
+///
+/// With `avx512`, sixteen samples run per AVX-512 register (see [`has_avx512`]).
+pub(super) fn lane_costs(
+    first: usize,
+    costs: &mut [f32],
+    noise: Option<&mut [ControlX8]>,
+    batch: &RolloutBatch<'_>,
+    constants: &StepConstants,
+    avx512: bool,
+) {
+    #[cfg(target_arch = "x86_64")]
+    if avx512 {
+        // SAFETY: `avx512` is only set where `has_avx512` found the features.
+        unsafe { lane_costs_avx512(first, costs, noise, batch, constants) };
+        return;
+    }
+    let _ = avx512;
+    lane_costs_body(first, costs, noise, batch, constants);
+}
+
+/// True where the CPU has AVX-512 F, VL, DQ and BW (x86-64-v4).
+///
+/// There the lanes path runs its rollouts sixteen samples per 512-bit register (two lane
+/// groups at once; `simd16`), in code compiled for these features at run time's choice.
+/// Every lane runs the same IEEE operations in the same order as the eight-wide kernels
+/// of the build's target, so the results are bit for bit the same (tests/cpu_paths.rs
+/// holds the two paths to it).
+pub fn has_avx512() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        std::arch::is_x86_feature_detected!("avx512f")
+            && std::arch::is_x86_feature_detected!("avx512vl")
+            && std::arch::is_x86_feature_detected!("avx512dq")
+            && std::arch::is_x86_feature_detected!("avx512bw")
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        false
+    }
+}
+
+/// [`lane_costs_body`] sixteen samples per AVX-512 register ([`lane_costs_16`]).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,avx512vl,avx512dq,avx512bw")]
+pub(super) fn lane_costs_avx512(
+    first: usize,
+    costs: &mut [f32],
+    noise: Option<&mut [ControlX8]>,
+    batch: &RolloutBatch<'_>,
+    constants: &StepConstants,
+) {
+    lane_costs_16(first, costs, noise, batch, constants);
+}
+
+/// [`lane_costs_body`] sixteen samples at a time (two lane groups per AVX-512 register):
+/// each lane computes what the eight-wide kernel computes for its sample, and the noise
+/// is kept per eight-lane group as there.
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+pub(super) fn lane_costs_16(
+    first: usize,
+    costs: &mut [f32],
+    noise: Option<&mut [ControlX8]>,
+    batch: &RolloutBatch<'_>,
+    constants: &StepConstants,
+) {
+    use simd16::F32x16;
+    #[inline(always)]
+    fn run(
+        first: usize,
+        batch: &RolloutBatch<'_>,
+        constants: &StepConstants,
+        record: impl FnMut(usize, &[F32x16; 4]),
+    ) -> [f32; 16] {
+        lanes::rollout::<F32x16>(
+            first as u32,
+            batch.state,
+            batch.nominal,
+            batch.reference,
+            batch.obstacles,
+            &batch.rollout,
+            &batch.dynamics,
+            &batch.cost,
+            constants,
+            record,
+        )
+    }
+    match noise {
+        Some(noise) => {
+            for (p, chunk) in costs.chunks_mut(2 * LANES).enumerate() {
+                let g = 2 * p;
+                let c = run(first + g * LANES, batch, constants, |j, du| {
+                    let [a0, b0] = du[0].halves();
+                    let [a1, b1] = du[1].halves();
+                    let [a2, b2] = du[2].halves();
+                    let [a3, b3] = du[3].halves();
+                    noise[j * GROUPS + g] = [a0, a1, a2, a3];
+                    noise[j * GROUPS + g + 1] = [b0, b1, b2, b3];
+                });
+                chunk.copy_from_slice(&c[..chunk.len()]);
+            }
+        }
+        None => {
+            for (p, chunk) in costs.chunks_mut(2 * LANES).enumerate() {
+                let c = run(first + 2 * p * LANES, batch, constants, |_, _| {});
+                chunk.copy_from_slice(&c[..chunk.len()]);
+            }
+        }
+    }
+}
+
+/// See [`lane_costs`].
+#[inline(always)]
+pub(super) fn lane_costs_body(
+    first: usize,
+    costs: &mut [f32],
+    noise: Option<&mut [ControlX8]>,
+    batch: &RolloutBatch<'_>,
+    constants: &StepConstants,
+) {
+    // Generic rather than `dyn`, so the recording (or none) inlines into the rollout.
+    #[inline(always)]
+    fn run(
+        first: usize,
+        batch: &RolloutBatch<'_>,
+        constants: &StepConstants,
+        record: impl FnMut(usize, &ControlX8),
+    ) -> [f32; LANES] {
+        rollout_x8(
+            first as u32,
+            batch.state,
+            batch.nominal,
+            batch.reference,
+            batch.obstacles,
+            &batch.rollout,
+            &batch.dynamics,
+            &batch.cost,
+            constants,
+            record,
+        )
+    }
+    match noise {
+        Some(noise) => {
+            for (g, chunk) in costs.chunks_mut(LANES).enumerate() {
+                let c = run(first + g * LANES, batch, constants, |j, du| {
+                    noise[j * GROUPS + g] = *du
+                });
+                chunk.copy_from_slice(&c[..chunk.len()]);
+            }
+        }
+        None => {
+            for (g, chunk) in costs.chunks_mut(LANES).enumerate() {
+                let c = run(first + g * LANES, batch, constants, |_, _| {});
+                chunk.copy_from_slice(&c[..chunk.len()]);
+            }
+        }
+    }
+}
+
+/// Costs of samples `first .. first + costs.len()` with the scalar twin.
+pub(super) fn scalar_costs(first: usize, costs: &mut [f32], batch: &RolloutBatch<'_>) {
+    for (i, cost) in costs.iter_mut().enumerate() {
+        *cost = rollout(
+            (first + i) as u32,
+            batch.state,
+            batch.nominal,
+            batch.reference,
+            batch.obstacles,
+            &batch.rollout,
+            &batch.dynamics,
+            &batch.cost,
+            |_, _| {},
+        );
+    }
+}
+
+/// `Σ w_k δu_k` per step over one block of samples starting at `first`, with lane noise:
+/// f32 lanes within the block (at most 32 terms each), f64 across blocks.
+pub(super) fn lane_block_sum(
+    first: usize,
+    weights: &[f32],
+    rp: &RolloutParams,
+    out: &mut [[f64; 4]],
+) {
+    let n = rp.horizon as usize;
+    let mut acc = [[f32x8::ZERO; 4]; MAX_HORIZON];
+    for (g, chunk) in weights.chunks(LANES).enumerate() {
+        let mut w = [0.0f32; LANES];
+        w[..chunk.len()].copy_from_slice(chunk);
+        if w.iter().all(|&v| v == 0.0) {
+            continue;
+        }
+        let w = f32x8::from(w);
+        let mut du = [f32x8::ZERO; 4];
+        for (j, a) in acc.iter_mut().enumerate().take(n) {
+            du = correlated_noise_x8(rp, (first + g * LANES) as u32, j as u32, &du);
+            for c in 0..4 {
+                a[c] += w * du[c];
+            }
+        }
+    }
+    for (o, a) in out.iter_mut().zip(&acc).take(n) {
+        *o = core::array::from_fn(|c| a[c].to_array().iter().map(|&v| v as f64).sum());
+    }
+}
+
+/// [`lane_block_sum`] reading the noise the rollouts kept (`noise[j·GROUPS + g]` for lane
+/// group g at step j) instead of regenerating it: the same values summed in the same order
+/// (each step's accumulators over the groups in turn), so the same bits. Step by step, the
+/// four accumulators stay in registers.
+pub(super) fn lane_block_sum_kept(
+    weights: &[f32],
+    noise: &[ControlX8],
+    n: usize,
+    out: &mut [[f64; 4]],
+) {
+    let mut w = [f32x8::ZERO; GROUPS];
+    let mut used = [false; GROUPS];
+    let groups = weights.len().div_ceil(LANES);
+    for (g, chunk) in weights.chunks(LANES).enumerate() {
+        let mut lanes = [0.0f32; LANES];
+        lanes[..chunk.len()].copy_from_slice(chunk);
+        used[g] = lanes.iter().any(|&v| v != 0.0);
+        w[g] = f32x8::from(lanes);
+    }
+    for (j, o) in out.iter_mut().enumerate().take(n) {
+        let step = &noise[j * GROUPS..j * GROUPS + groups];
+        let mut acc = [f32x8::ZERO; 4];
+        for ((du, &w), &used) in step.iter().zip(&w).zip(&used) {
+            if used {
+                for c in 0..4 {
+                    acc[c] += w * du[c];
+                }
+            }
+        }
+        *o = core::array::from_fn(|c| acc[c].to_array().iter().map(|&v| v as f64).sum());
+    }
+}

@@ -1,0 +1,117 @@
+//! The quadrotor model, shared by the plant and the rollouts.
+
+use super::*;
+
+/// The quadrotor model, shared by the plant and the rollouts.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ModelConfig {
+    /// Mass (kg). Default 1.21.
+    pub mass_kg: f64,
+    /// Linear drag coefficient c_v (N·s/m); the drag acceleration is −(c_v/m)·v. Default 0.1.
+    pub linear_drag: f64,
+    /// Time constant τ_ω of the first-order body-rate response (s). Default 0.1.
+    pub rate_time_constant_s: f64,
+    /// Body-rate damping c_ω (1/s). Default 0.15.
+    pub rate_damping: f64,
+    /// Least thrust (N). Default 0.3.
+    pub thrust_min_n: f64,
+    /// Most thrust (N). Default 19.0.
+    pub thrust_max_n: f64,
+    /// Limit on each commanded body rate (rad/s). Default 5.0.
+    pub rate_command_limit_rad_s: f64,
+    /// Speed norm limit (m/s), applied after each step. Default 30.
+    pub max_speed_m_s: f64,
+    /// Body-rate norm limit (rad/s), applied after each step. Default 8.
+    pub max_rate_rad_s: f64,
+    /// Thrust-rate limit (N/s); 0 turns it off. Default 0 (the paper declares 50 N/s but
+    /// its code leaves it off).
+    pub max_thrust_rate_n_s: f64,
+    /// Control and integration step (s). Default 0.05 (20 Hz).
+    pub dt_s: f64,
+    /// Gravity's magnitude (m/s²). Default 9.81.
+    pub gravity_m_s2: f64,
+}
+
+impl Default for ModelConfig {
+    fn default() -> Self {
+        Self {
+            mass_kg: 1.21,
+            linear_drag: 0.1,
+            rate_time_constant_s: 0.1,
+            rate_damping: 0.15,
+            thrust_min_n: 0.3,
+            thrust_max_n: 19.0,
+            rate_command_limit_rad_s: 5.0,
+            max_speed_m_s: 30.0,
+            max_rate_rad_s: 8.0,
+            max_thrust_rate_n_s: 0.0,
+            dt_s: 0.05,
+            gravity_m_s2: crate::state::G,
+        }
+    }
+}
+
+impl ModelConfig {
+    /// Checks every field; the error names the first bad one.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        positive("model.mass_kg", self.mass_kg)?;
+        non_negative("model.linear_drag", self.linear_drag)?;
+        positive("model.rate_time_constant_s", self.rate_time_constant_s)?;
+        non_negative("model.rate_damping", self.rate_damping)?;
+        non_negative("model.thrust_min_n", self.thrust_min_n)?;
+        positive("model.thrust_max_n", self.thrust_max_n)?;
+        if self.thrust_max_n <= self.thrust_min_n {
+            return Err(bad(
+                "model.thrust_max_n",
+                format!(
+                    "must exceed model.thrust_min_n ({} <= {})",
+                    self.thrust_max_n, self.thrust_min_n
+                ),
+            ));
+        }
+        positive(
+            "model.rate_command_limit_rad_s",
+            self.rate_command_limit_rad_s,
+        )?;
+        positive("model.max_speed_m_s", self.max_speed_m_s)?;
+        positive("model.max_rate_rad_s", self.max_rate_rad_s)?;
+        non_negative("model.max_thrust_rate_n_s", self.max_thrust_rate_n_s)?;
+        positive("model.dt_s", self.dt_s)?;
+        if self.dt_s > self.rate_time_constant_s {
+            return Err(bad(
+                "model.dt_s",
+                format!(
+                    "must be at most model.rate_time_constant_s = {} s, or one RK4 step \
+                     overshoots the body-rate response (got {})",
+                    self.rate_time_constant_s, self.dt_s
+                ),
+            ));
+        }
+        non_negative("model.gravity_m_s2", self.gravity_m_s2)?;
+        Ok(())
+    }
+
+    /// The hover thrust m·g (N).
+    pub fn hover_thrust_n(&self) -> f64 {
+        self.mass_kg * self.gravity_m_s2
+    }
+
+    /// The model as the f32 kernels read it.
+    pub fn to_kernel(&self) -> DynamicsParams {
+        DynamicsParams {
+            mass: self.mass_kg as f32,
+            linear_drag: self.linear_drag as f32,
+            rate_time_constant: self.rate_time_constant_s as f32,
+            rate_damping: self.rate_damping as f32,
+            thrust_min: self.thrust_min_n as f32,
+            thrust_max: self.thrust_max_n as f32,
+            rate_command_limit: self.rate_command_limit_rad_s as f32,
+            max_speed: self.max_speed_m_s as f32,
+            max_rate: self.max_rate_rad_s as f32,
+            max_thrust_rate: self.max_thrust_rate_n_s as f32,
+            dt: self.dt_s as f32,
+            gravity: self.gravity_m_s2 as f32,
+        }
+    }
+}
