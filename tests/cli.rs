@@ -520,7 +520,8 @@ fn flights_too_long_to_hold_are_refused_naming_the_limit() {
         &["sweep", "--duration", "1e300"],
         "steps at dt 0.05 s; at most 1000000 steps (50000 s) can be flown",
     );
-    // A reference whose times are Unix timestamps: a flight from 0 to 1.7e9 s.
+    // A reference whose times are Unix timestamps once asked for a flight from 0 to 1.7e9 s
+    // (3.5 TB); it is now moved to t = 0 and flies its own second.
     let dir = temp_dir("unix-times");
     std::fs::create_dir_all(&dir).unwrap();
     let csv = dir.join("unix.csv");
@@ -529,13 +530,25 @@ fn flights_too_long_to_hold_are_refused_naming_the_limit() {
         "t,x,y,z\n1700000000,0,0,4\n1700000000.5,1,0,4\n1700000001,2,0,4\n",
     )
     .unwrap();
-    assert_bad_input(
-        &["fly", "--reference", csv.to_str().unwrap()],
-        &format!(
-            "error: --reference {}: its flight of 1700000001 s is 34000000020 steps at dt 0.05 s; at most 1000000 steps (50000 s) can be flown",
-            csv.display()
+    let (code, stdout, stderr) = run(&[
+        "fly",
+        "--reference",
+        csv.to_str().unwrap(),
+        "--samples",
+        "64",
+        "--backend",
+        "cpu",
+        "--json",
+    ]);
+    assert_eq!(code, Some(0), "{stderr}");
+    assert!(
+        stderr.contains(
+            "its times start at 1700000000 s; flown from t = 0 (shifted by -1700000000 s)"
         ),
+        "{stderr}"
     );
+    let summary: serde_json::Value = serde_json::from_str(&stdout).unwrap();
+    assert_eq!(summary["flown_s"], 1.0);
     // A scenario file's duration is named by its key.
     let toml = dir.join("long.toml");
     std::fs::write(&toml, "duration_s = 1e8\n").unwrap();
