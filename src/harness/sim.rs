@@ -555,7 +555,9 @@ impl FlightMetrics {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::config::ModelConfig;
     use crate::kernels::dynamics::{clip_control, rk4_step};
+    use nalgebra::Quaternion;
 
     #[test]
     fn f32_rollout_step_agrees_with_the_f64_plant() {
