@@ -1569,6 +1569,10 @@ fn seed_out_and_obstacle_file_errors_say_what_is_wrong() {
         "error: invalid value '-1' for '--seed <N>': -1 is not an integer in 0..=18446744073709551615",
     );
     assert_bad_input(
+        &["fleet", "--seed", "-1"],
+        "error: invalid value '-1' for '--seed <N>': -1 is not an integer in 0..=18446744073709551615",
+    );
+    assert_bad_input(
         &["sweep", "--seed", "18446744073709551616"],
         "error: invalid value '18446744073709551616' for '--seed <N>': 18446744073709551616 is not an integer in 0..=18446744073709551615",
     );

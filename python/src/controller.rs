@@ -4,7 +4,7 @@
 use crate::convert::{
     float_array, float_values, shape_text, state_from_py, state_to_array, type_error, value_error,
 };
-use crate::scenario::{scenario_source, Overrides};
+use crate::scenario::{overrides, scenario_source};
 use numpy::{PyArray1, PyUntypedArrayMethods};
 use pyo3::exceptions::PyRuntimeError;
 use pyo3::prelude::*;
@@ -362,7 +362,7 @@ impl PyController {
         horizon: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<Self> {
         let mut scenario = scenario_source(preset, config, toml)?;
-        Overrides::parse(backend, samples, horizon, seed, None)?.apply(&mut scenario);
+        overrides(backend, samples, horizon, seed, None)?.apply(&mut scenario);
         scenario
             .validate()
             .map_err(|e| value_error(e.to_string()))?;

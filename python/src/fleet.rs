@@ -6,7 +6,7 @@ use crate::controller::{
     backend_error, emit_warnings, make_backend, reference_from_arrays, Failure, PyStepStats,
 };
 use crate::convert::{state_to_array, states_from_py, value_error};
-use crate::scenario::{int_arg, invalid_choice, scenario_source, Overrides};
+use crate::scenario::{int_arg, invalid_choice, overrides, scenario_source};
 use numpy::PyArray2;
 use pyo3::exceptions::{PyIndexError, PyRuntimeError};
 use pyo3::prelude::*;
@@ -164,7 +164,7 @@ impl PyFleet {
         horizon: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<Self> {
         let mut base = scenario_source(preset, config, toml)?;
-        Overrides::parse(backend, samples, horizon, seed, None)?.apply(&mut base);
+        overrides(backend, samples, horizon, seed, None)?.apply(&mut base);
         let b = match vehicles {
             Some(v) => int_arg(v, "vehicles", 1, MAX_VEHICLES)? as usize,
             None => 8,

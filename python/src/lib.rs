@@ -21,7 +21,7 @@ use quadmppi::backend::cpu::{CpuBackend, CpuPath};
 use quadmppi::backend::RolloutBackend;
 use quadmppi::config::MAX_SAMPLES;
 use quadmppi::presets::Preset;
-use scenario::{int_arg, scenario_source, Overrides};
+use scenario::{int_arg, overrides, scenario_source};
 use std::path::PathBuf;
 
 /// Flies a scenario with the library's f64 plant and returns its summary: the same dict as
@@ -41,9 +41,9 @@ fn fly<'py>(
     horizon: Option<&Bound<'py, PyAny>>,
 ) -> PyResult<Bound<'py, PyAny>> {
     let mut scenario = scenario_source(preset, config, toml)?;
-    let overrides = Overrides::parse(backend, samples, horizon, seed, duration)?;
-    overrides.apply(&mut scenario);
-    if let Some(d) = overrides.duration {
+    let given = overrides(backend, samples, horizon, seed, duration)?;
+    given.apply(&mut scenario);
+    if let Some(d) = given.duration_s {
         if let Some(why) = quadmppi::config::flight_too_long(d, scenario.model.dt_s) {
             return Err(value_error(format!("duration {d} s {why}")));
         }

@@ -12,6 +12,7 @@ use pyo3::types::{PyBool, PyDict, PyInt, PyString};
 use quadmppi::backend::BackendChoice;
 use quadmppi::config::{Scenario, MAX_HORIZON, MAX_SAMPLES};
 use quadmppi::harness::scenario_file;
+use quadmppi::overrides::ScenarioOverrides;
 use quadmppi::presets::Preset;
 use std::path::PathBuf;
 
@@ -229,60 +230,25 @@ pub fn scenario_source(
     Ok(Preset::Circle.scenario())
 }
 
-/// The keyword arguments that override one scenario field each (as `fly`'s flags do).
-#[derive(Default)]
-pub struct Overrides {
-    /// `backend`.
-    pub backend: Option<BackendChoice>,
-    /// `samples`: K.
-    pub samples: Option<usize>,
-    /// `horizon`: N.
-    pub horizon: Option<usize>,
-    /// `seed`.
-    pub seed: Option<u64>,
-    /// `duration` (s).
-    pub duration: Option<f64>,
-}
-
-impl Overrides {
-    /// Reads the keyword arguments given (None for those left out), each checked as the CLI
-    /// checks its flag.
-    pub fn parse(
-        backend: Option<&Bound<'_, PyAny>>,
-        samples: Option<&Bound<'_, PyAny>>,
-        horizon: Option<&Bound<'_, PyAny>>,
-        seed: Option<&Bound<'_, PyAny>>,
-        duration: Option<&Bound<'_, PyAny>>,
-    ) -> PyResult<Self> {
-        Ok(Self {
-            backend: backend.map(backend_arg).transpose()?,
-            samples: samples
-                .map(|s| int_arg(s, "samples", 1, MAX_SAMPLES as u64).map(|k| k as usize))
-                .transpose()?,
-            horizon: horizon
-                .map(|n| int_arg(n, "horizon", 1, MAX_HORIZON as u64).map(|n| n as usize))
-                .transpose()?,
-            seed: seed.map(seed_arg).transpose()?,
-            duration: duration.map(|d| positive_arg(d, "duration")).transpose()?,
-        })
-    }
-
-    /// Applies the arguments given to `scenario`.
-    pub fn apply(&self, scenario: &mut Scenario) {
-        if let Some(b) = self.backend {
-            scenario.backend = b;
-        }
-        if let Some(k) = self.samples {
-            scenario.mppi.samples = k;
-        }
-        if let Some(n) = self.horizon {
-            scenario.mppi.horizon = n;
-        }
-        if let Some(s) = self.seed {
-            scenario.mppi.seed = s;
-        }
-        if let Some(d) = self.duration {
-            scenario.duration_s = d;
-        }
-    }
+/// The keyword arguments that override one scenario field each (as `fly`'s flags do):
+/// those given (None for those left out), each checked as the CLI checks its flag.
+pub fn overrides(
+    backend: Option<&Bound<'_, PyAny>>,
+    samples: Option<&Bound<'_, PyAny>>,
+    horizon: Option<&Bound<'_, PyAny>>,
+    seed: Option<&Bound<'_, PyAny>>,
+    duration: Option<&Bound<'_, PyAny>>,
+) -> PyResult<ScenarioOverrides> {
+    Ok(ScenarioOverrides {
+        backend: backend.map(backend_arg).transpose()?,
+        samples: samples
+            .map(|s| int_arg(s, "samples", 1, MAX_SAMPLES as u64).map(|k| k as usize))
+            .transpose()?,
+        horizon: horizon
+            .map(|n| int_arg(n, "horizon", 1, MAX_HORIZON as u64).map(|n| n as usize))
+            .transpose()?,
+        seed: seed.map(seed_arg).transpose()?,
+        duration_s: duration.map(|d| positive_arg(d, "duration")).transpose()?,
+        ..ScenarioOverrides::default()
+    })
 }

@@ -40,7 +40,7 @@ pub(crate) struct FleetArgs {
     samples: Option<u32>,
     /// Vehicle 0's noise seed; vehicle b has seed + b [default: the scenario's; 0 for the
     /// presets]
-    #[arg(long, value_name = "N", allow_negative_numbers = true)]
+    #[arg(long, value_name = "N", allow_negative_numbers = true, value_parser = seed_number)]
     seed: Option<u64>,
     /// Where the rollouts run [default: the scenario's; auto for the presets]
     #[arg(long, value_enum)]
@@ -74,26 +74,19 @@ const PICTURE_POINTS: usize = 1 << 22;
 
 pub(crate) fn run_fleet(args: FleetArgs) -> Result<(), CliError> {
     let (mut base, source) = super::fly::base_scenario(args.config.as_deref(), args.trajectory)?;
-    let overrides = |s: &mut Scenario| {
-        if let Some(d) = args.duration {
-            s.duration_s = d;
-        }
-        if let Some(k) = args.samples {
-            s.mppi.samples = k as usize;
-        }
-        if let Some(seed) = args.seed {
-            s.mppi.seed = seed;
-        }
-        if let Some(b) = args.backend {
-            s.backend = b;
-        }
+    let overrides = ScenarioOverrides {
+        duration_s: args.duration,
+        samples: args.samples.map(|k| k as usize),
+        seed: args.seed,
+        backend: args.backend,
+        ..ScenarioOverrides::default()
     };
-    overrides(&mut base);
+    overrides.apply(&mut base);
     if args.duration.is_some() {
         check_flight_length(&base, &format!("--duration {} s", base.duration_s))?;
     }
     base.validate().map_err(|e| usage(e.to_string()))?;
-    let (bases, warning) = shape_bases(&base, &source, &args, overrides);
+    let (bases, warning) = shape_bases(&base, &source, &args, &overrides);
     for s in &bases {
         s.validate().map_err(|e| usage(e.to_string()))?;
     }
@@ -207,7 +200,7 @@ fn shape_bases(
     base: &Scenario,
     source: &BaseSource,
     args: &FleetArgs,
-    overrides: impl Fn(&mut Scenario),
+    overrides: &ScenarioOverrides,
 ) -> (Vec<Scenario>, Option<String>) {
     let with_shape = |shape: Shape| {
         let mut s = base.clone();
@@ -252,7 +245,7 @@ fn shape_bases(
                 .map(|&shape| match preset.over(shape) {
                     Some(p) => {
                         let mut s = p.scenario();
-                        overrides(&mut s);
+                        overrides.apply(&mut s);
                         s
                     }
                     None => {

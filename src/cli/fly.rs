@@ -70,7 +70,7 @@ pub(crate) struct FlyArgs {
     noise_correlation: Option<f64>,
     /// How costs become weights [default: the scenario's; normalized for the presets]
     #[arg(long, value_enum)]
-    weighting: Option<WeightingArg>,
+    weighting: Option<Weighting>,
     /// Cost each rollout state against the reference one step earlier (the paper code's lag).
     #[arg(long)]
     lagged: bool,
@@ -226,55 +226,26 @@ pub(crate) fn fly_scenario(
 }
 
 impl FlyArgs {
-    /// The flags that override one scenario field each, applied to `scenario` (the
-    /// scenario file, the preset, and the reference are chosen before, in [`run_fly`]).
-    fn apply(&self, scenario: &mut Scenario) {
-        if let Some(d) = self.duration {
-            scenario.duration_s = d;
+    /// The flags that override one scenario field each (the scenario file, the preset, and
+    /// the reference are chosen before, in [`run_fly`]).
+    fn overrides(&self) -> ScenarioOverrides {
+        ScenarioOverrides {
+            duration_s: self.duration,
+            backend: self.backend,
+            samples: self.samples.map(|k| k as usize),
+            horizon: self.horizon.map(|n| n as usize),
+            seed: self.seed,
+            scale_m: self.scale,
+            altitude_m: self.altitude,
+            period_s: self.period,
+            lambda: self.lambda,
+            ess_target: self.ess_target,
+            noise_correlation: self.noise_correlation,
+            weighting: self.weighting,
+            time_alignment: self.lagged.then_some(TimeAlignment::Lagged),
+            pid_sign: self.code_pid_sign.then_some(PidSign::Code),
+            ..self.world.overrides()
         }
-        if let Some(b) = self.backend {
-            scenario.backend = b;
-        }
-        if let Some(k) = self.samples {
-            scenario.mppi.samples = k as usize;
-        }
-        if let Some(n) = self.horizon {
-            scenario.mppi.horizon = n as usize;
-        }
-        if let Some(seed) = self.seed {
-            scenario.mppi.seed = seed;
-        }
-        if let Some(s) = self.scale {
-            scenario.reference.scale_m = s;
-        }
-        if let Some(h) = self.altitude {
-            scenario.reference.altitude_m = h;
-        }
-        if let Some(t) = self.period {
-            scenario.reference.period_s = t;
-        }
-        if let Some(l) = self.lambda {
-            scenario.mppi.lambda = l;
-        }
-        if let Some(f) = self.ess_target {
-            scenario.mppi.ess_target = f;
-        }
-        if let Some(a) = self.noise_correlation {
-            scenario.mppi.noise_correlation = a;
-        }
-        if let Some(w) = self.weighting {
-            scenario.mppi.weighting = match w {
-                WeightingArg::Normalized => Weighting::Normalized,
-                WeightingArg::Plain => Weighting::Plain,
-            };
-        }
-        if self.lagged {
-            scenario.cost.time_alignment = TimeAlignment::Lagged;
-        }
-        if self.code_pid_sign {
-            scenario.pid.sign = PidSign::Code;
-        }
-        self.world.apply(scenario);
     }
 }
 
@@ -365,7 +336,7 @@ pub(crate) fn run_fly(args: FlyArgs) -> Result<(), CliError> {
         }
         None => None,
     };
-    args.apply(&mut scenario);
+    args.overrides().apply(&mut scenario);
     let length_from = match (&args.reference, args.duration) {
         (Some(file), None) => format!(
             "--reference {}: its flight of {} s",

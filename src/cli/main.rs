@@ -27,6 +27,7 @@ use quadmppi::harness::report::csv_log::CsvLog;
 use quadmppi::harness::report::{metres_after_loop_1, plural, summary_text};
 use quadmppi::harness::sim::FlightSummary;
 use quadmppi::kernels::reduce::Weighting;
+use quadmppi::overrides::ScenarioOverrides;
 use quadmppi::presets::Preset;
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
@@ -178,30 +179,16 @@ struct WorldArgs {
 
 impl WorldArgs {
     /// The flags given, each onto its `scenario.disturbance` field.
-    fn apply(&self, scenario: &mut Scenario) {
-        let d = &mut scenario.disturbance;
-        if let Some(v) = self.mass_error {
-            d.mass_error = v;
-        }
-        if let Some(v) = self.wind {
-            d.wind_m_s = v;
-        }
-        if let Some(v) = self.gust {
-            d.gust_m_s = v;
-        }
-        if let Some(v) = self.sensor_noise {
-            d.sensor_noise_m = v;
-        }
-        if let Some(v) = self.delay {
-            d.delay_steps = v as usize;
+    fn overrides(&self) -> ScenarioOverrides {
+        ScenarioOverrides {
+            mass_error: self.mass_error,
+            wind_m_s: self.wind,
+            gust_m_s: self.gust,
+            sensor_noise_m: self.sensor_noise,
+            delay_steps: self.delay.map(|d| d as usize),
+            ..ScenarioOverrides::default()
         }
     }
-}
-
-#[derive(Clone, Copy, clap::ValueEnum)]
-enum WeightingArg {
-    Normalized,
-    Plain,
 }
 
 /// How a command failed; each maps to one exit code and one line on stderr.

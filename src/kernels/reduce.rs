@@ -9,6 +9,7 @@ use crate::state::ControlF32;
 
 /// How costs become weights.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[cfg_attr(feature = "cli", derive(clap::ValueEnum))]
 #[serde(rename_all = "kebab-case")]
 pub enum Weighting {
     /// The paper code's form: `exp(−(S − S_min) / (λ·(S_max − S_min) + ε))`, a temperature

@@ -1,0 +1,141 @@
+//! The one mapping of run options onto a scenario: what `quadmppi fly`'s flags, the other
+//! commands' shared flags and the Python bindings' keyword arguments set, each onto one
+//! field. The command line and the bindings parse and check their own words, then fill a
+//! [`ScenarioOverrides`] and apply it.
+
+use crate::config::{BackendChoice, Lambda, PidSign, Scenario, TimeAlignment};
+use crate::kernels::reduce::Weighting;
+
+/// Options that each replace one field of a scenario; `None` (or `false`) leaves it as the
+/// scenario file or preset has it. Values are not checked here: the scenario's
+/// `validate()` names a bad one by its key.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct ScenarioOverrides {
+    /// `duration_s` (s).
+    pub duration_s: Option<f64>,
+    /// `backend`.
+    pub backend: Option<BackendChoice>,
+    /// `mppi.samples` (K).
+    pub samples: Option<usize>,
+    /// `mppi.horizon` (N).
+    pub horizon: Option<usize>,
+    /// `mppi.seed`.
+    pub seed: Option<u64>,
+    /// `reference.scale_m` (m).
+    pub scale_m: Option<f64>,
+    /// `reference.altitude_m` (m).
+    pub altitude_m: Option<f64>,
+    /// `reference.period_s` (s).
+    pub period_s: Option<f64>,
+    /// `mppi.lambda`.
+    pub lambda: Option<Lambda>,
+    /// `mppi.ess_target` (fraction of K).
+    pub ess_target: Option<f64>,
+    /// `mppi.noise_correlation`.
+    pub noise_correlation: Option<f64>,
+    /// `mppi.weighting`.
+    pub weighting: Option<Weighting>,
+    /// `cost.time_alignment`.
+    pub time_alignment: Option<TimeAlignment>,
+    /// `pid.sign`.
+    pub pid_sign: Option<PidSign>,
+    /// `disturbance.mass_error` (fraction).
+    pub mass_error: Option<f64>,
+    /// `disturbance.wind_m_s` (m/s).
+    pub wind_m_s: Option<f64>,
+    /// `disturbance.gust_m_s` (m/s).
+    pub gust_m_s: Option<f64>,
+    /// `disturbance.sensor_noise_m` (m).
+    pub sensor_noise_m: Option<f64>,
+    /// `disturbance.delay_steps` (steps).
+    pub delay_steps: Option<usize>,
+}
+
+impl ScenarioOverrides {
+    /// Replaces each field of `scenario` that an option is given for.
+    pub fn apply(&self, scenario: &mut Scenario) {
+        fn set<T: Copy>(field: &mut T, value: Option<T>) {
+            if let Some(v) = value {
+                *field = v;
+            }
+        }
+        let s = scenario;
+        set(&mut s.duration_s, self.duration_s);
+        set(&mut s.backend, self.backend);
+        set(&mut s.mppi.samples, self.samples);
+        set(&mut s.mppi.horizon, self.horizon);
+        set(&mut s.mppi.seed, self.seed);
+        set(&mut s.reference.scale_m, self.scale_m);
+        set(&mut s.reference.altitude_m, self.altitude_m);
+        set(&mut s.reference.period_s, self.period_s);
+        set(&mut s.mppi.lambda, self.lambda);
+        set(&mut s.mppi.ess_target, self.ess_target);
+        set(&mut s.mppi.noise_correlation, self.noise_correlation);
+        set(&mut s.mppi.weighting, self.weighting);
+        set(&mut s.cost.time_alignment, self.time_alignment);
+        set(&mut s.pid.sign, self.pid_sign);
+        let d = &mut s.disturbance;
+        set(&mut d.mass_error, self.mass_error);
+        set(&mut d.wind_m_s, self.wind_m_s);
+        set(&mut d.gust_m_s, self.gust_m_s);
+        set(&mut d.sensor_noise_m, self.sensor_noise_m);
+        set(&mut d.delay_steps, self.delay_steps);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::presets::Preset;
+
+    #[test]
+    fn each_option_replaces_its_field_and_nothing_else() {
+        let base = Preset::PreciseCircle.scenario();
+        let mut s = base.clone();
+        ScenarioOverrides::default().apply(&mut s);
+        assert_eq!(s, base);
+        let o = ScenarioOverrides {
+            duration_s: Some(12.0),
+            backend: Some(BackendChoice::Cpu),
+            samples: Some(64),
+            horizon: Some(30),
+            seed: Some(7),
+            scale_m: Some(2.0),
+            altitude_m: Some(3.0),
+            period_s: Some(6.0),
+            lambda: Some(Lambda::Fixed(0.1)),
+            ess_target: Some(0.05),
+            noise_correlation: Some(0.3),
+            weighting: Some(Weighting::Normalized),
+            time_alignment: Some(TimeAlignment::Lagged),
+            pid_sign: Some(PidSign::Code),
+            mass_error: Some(0.2),
+            wind_m_s: Some(3.0),
+            gust_m_s: Some(1.0),
+            sensor_noise_m: Some(0.02),
+            delay_steps: Some(2),
+        };
+        o.apply(&mut s);
+        let mut expected = base;
+        expected.duration_s = 12.0;
+        expected.backend = BackendChoice::Cpu;
+        expected.mppi.samples = 64;
+        expected.mppi.horizon = 30;
+        expected.mppi.seed = 7;
+        expected.reference.scale_m = 2.0;
+        expected.reference.altitude_m = 3.0;
+        expected.reference.period_s = 6.0;
+        expected.mppi.lambda = Lambda::Fixed(0.1);
+        expected.mppi.ess_target = 0.05;
+        expected.mppi.noise_correlation = 0.3;
+        expected.mppi.weighting = Weighting::Normalized;
+        expected.cost.time_alignment = TimeAlignment::Lagged;
+        expected.pid.sign = PidSign::Code;
+        expected.disturbance.mass_error = 0.2;
+        expected.disturbance.wind_m_s = 3.0;
+        expected.disturbance.gust_m_s = 1.0;
+        expected.disturbance.sensor_noise_m = 0.02;
+        expected.disturbance.delay_steps = 2;
+        assert_eq!(s, expected);
+    }
+}
