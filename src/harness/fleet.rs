@@ -211,7 +211,7 @@ pub fn fleet_scenarios(
 /// with its own preset's settings, say): seed `base + b`, its path and its obstacles shifted
 /// together onto a square grid `spread_m` apart (row-major, centred on the base path), so
 /// every vehicle flies its base's course beside the others, and started further along its
-/// path ([`start_fraction`]), so the fleet spreads out along the paths as well as across
+/// path ([`start_phase_s`]), so the fleet spreads out along the paths as well as across
 /// them. Names are `<base>#b`.
 ///
 /// # Panics
@@ -240,7 +240,7 @@ pub fn fleet_scenarios_from(bases: &[Scenario], vehicles: usize, spread_m: f64) 
                 o.position_m[1] += shift[1];
             }
             s.reference.phase_s = base.reference.phase_s
-                + base.reference.period_s * start_fraction(base.reference.shape, b, vehicles);
+                + start_phase_s(base.reference.shape, base.reference.period_s, b, vehicles);
             s
         })
         .collect()
@@ -254,11 +254,18 @@ pub fn fleet_scenarios_from(bases: &[Scenario], vehicles: usize, spread_m: f64) 
 /// A figure-8 started on a lobe begins at full speed, level, where the path asks for up to
 /// 51° of tilt: the vehicle falls over 1.5 m behind, and the precise presets' recovery
 /// (`mppi.recovery`) then holds it in a cycle about 2.3 m off the path.
-pub fn start_fraction(shape: Shape, b: usize, vehicles: usize) -> f64 {
-    let along = b as f64 / vehicles.max(1) as f64;
+///
+/// Returned as the phase (s) on a path of `period_s`; on the circles it is
+/// `period_s · b / vehicles`, rounded as fleets always were, so a vehicle flies exactly as
+/// a controller given that phase alone.
+pub fn start_phase_s(shape: Shape, period_s: f64, b: usize, vehicles: usize) -> f64 {
+    let vehicles = vehicles.max(1) as f64;
     match shape {
-        Shape::Circle | Shape::TiltedCircle => along,
-        Shape::Figure8 => ((2.0 * along + 0.5).floor() as u64 % 2) as f64 * 0.5,
+        Shape::Circle | Shape::TiltedCircle => period_s * b as f64 / vehicles,
+        Shape::Figure8 => {
+            let along = b as f64 / vehicles;
+            period_s * ((2.0 * along + 0.5).floor() as u64 % 2) as f64 * 0.5
+        }
         Shape::Line => 0.0,
     }
 }
