@@ -10,6 +10,8 @@ use std::time::Instant;
 
 /// The plant, at the path it has always had here.
 pub use super::plant::{plant_derivative, Plant};
+/// The nearest-rank quantile, at the path it has always had here.
+pub use super::step_times::quantile;
 
 static INTERRUPTED: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
 
@@ -146,16 +148,6 @@ pub struct FlightSummary {
     pub weighting: crate::kernels::reduce::Weighting,
     /// `paper` or `code`.
     pub pid_sign: crate::config::PidSign,
-}
-
-/// The value at quantile `q` ∈ [0, 1] of `values` (sorted in place; nearest rank).
-pub fn quantile(values: &mut [f64], q: f64) -> f64 {
-    if values.is_empty() {
-        return f64::NAN;
-    }
-    values.sort_by(f64::total_cmp);
-    let idx = ((values.len() as f64 * q).ceil() as usize).clamp(1, values.len()) - 1;
-    values[idx]
 }
 
 /// Flies `scenario` with `controller`, calling `observe` after every plant step.

@@ -2,7 +2,15 @@
 //! every time up to [`KEPT_STEP_TIMES`], then a uniform sample of that many (reservoir
 //! sampling), so a flight's memory does not grow with its length.
 
-use crate::harness::sim::quantile;
+/// The value at quantile `q` ∈ [0, 1] of `values` (sorted in place; nearest rank).
+pub fn quantile(values: &mut [f64], q: f64) -> f64 {
+    if values.is_empty() {
+        return f64::NAN;
+    }
+    values.sort_by(f64::total_cmp);
+    let idx = ((values.len() as f64 * q).ceil() as usize).clamp(1, values.len()) - 1;
+    values[idx]
+}
 
 /// The most step times kept: every one of a flight up to this long (55 min at 0.05 s),
 /// a uniform sample of the steps past it.

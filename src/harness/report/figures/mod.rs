@@ -20,6 +20,8 @@ mod animation;
 mod fleet;
 mod paths;
 
+/// Line clipping belongs to the strokes; re-exported where the figures always had it.
+pub use super::stroke::clip_polyline;
 pub use animation::*;
 pub use fleet::*;
 pub use paths::*;

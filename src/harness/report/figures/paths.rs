@@ -221,62 +221,6 @@ pub(super) fn cost_color(i: usize, n: usize) -> RGBColor {
     RGBColor((40.0 + 200.0 * f) as u8, (180.0 - 140.0 * f) as u8, 60)
 }
 
-/// Cuts `pts` to the rectangle `x` × `y`: the parts inside, each ending exactly at the
-/// border where the line leaves it (Liang–Barsky per segment). Without this, points outside
-/// the plot would be drawn pressed flat against its edge.
-pub fn clip_polyline(pts: &[(f64, f64)], x: &Range, y: &Range) -> Vec<Vec<(f64, f64)>> {
-    let mut parts: Vec<Vec<(f64, f64)>> = Vec::new();
-    let mut current: Vec<(f64, f64)> = Vec::new();
-    for w in pts.windows(2) {
-        let (a, b) = (w[0], w[1]);
-        let (dx, dy) = (b.0 - a.0, b.1 - a.1);
-        let (mut t0, mut t1) = (0.0f64, 1.0f64);
-        let mut visible = true;
-        for (p, q) in [
-            (-dx, a.0 - x.start),
-            (dx, x.end - a.0),
-            (-dy, a.1 - y.start),
-            (dy, y.end - a.1),
-        ] {
-            if p == 0.0 {
-                if q < 0.0 {
-                    visible = false;
-                }
-            } else {
-                let r = q / p;
-                if p < 0.0 {
-                    t0 = t0.max(r);
-                } else {
-                    t1 = t1.min(r);
-                }
-            }
-        }
-        if !visible || t0 > t1 || !(dx.is_finite() && dy.is_finite()) {
-            if current.len() > 1 {
-                parts.push(std::mem::take(&mut current));
-            }
-            current.clear();
-            continue;
-        }
-        let p0 = (a.0 + t0 * dx, a.1 + t0 * dy);
-        let p1 = (a.0 + t1 * dx, a.1 + t1 * dy);
-        if current.is_empty() || t0 > 0.0 {
-            if current.len() > 1 {
-                parts.push(std::mem::take(&mut current));
-            }
-            current = vec![p0];
-        }
-        current.push(p1);
-        if t1 < 1.0 {
-            parts.push(std::mem::take(&mut current));
-        }
-    }
-    if current.len() > 1 {
-        parts.push(current);
-    }
-    parts
-}
-
 /// Draws `pts` in `style`, cut to the chart's ranges by [`clip_polyline`], each segment
 /// stroked on its own ([`stroke::draw`]).
 pub(super) fn draw_clipped(
