@@ -567,7 +567,7 @@ fn lane_noise_is_bit_identical_to_the_scalar_twin() {
         for step in [0u32, 5, 19] {
             let z = normal4_x8(key, 12345, first, step);
             for lane in 0..8u32 {
-                let scalar = normal4(key, 12345, first.wrapping_add(lane), step);
+                let scalar = normal4::<f32>(key, 12345, first.wrapping_add(lane), step);
                 for c in 0..4 {
                     assert_eq!(
                         z[c].to_array()[lane as usize].to_bits(),

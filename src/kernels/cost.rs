@@ -1,9 +1,13 @@
 //! The MPPI stage cost and smoothness term of the paper, in f32.
 //!
-//! CPU twin of `shaders/shared/cost.wgsl`. One call costs one state (reached after a
-//! horizon step) and the clipped control that produced it against one reference sample.
+//! CPU twin of `shaders/shared/cost.wgsl`, written once over a lane type ([`Lanes`]: `f32`
+//! one sample, wider lanes the CPU backend's samples side by side). One call costs one
+//! state per lane (reached after a horizon step) and the clipped control that produced it
+//! against one reference sample, shared by the lanes.
 
-use crate::state::{ControlF32, StateF32, P, Q, V, W};
+use super::dynamics::raise_to;
+use crate::backend::cpu::simd::Lanes;
+use crate::state::{StateF32, NX, P, Q, V, W};
 use bytemuck::{Pod, Zeroable};
 
 /// Most progressive-reward levels a cost can hold.
@@ -75,76 +79,105 @@ pub fn reference_index(step: u32, c: &CostParams) -> usize {
     }
 }
 
+/// The weight exp(−decay · step) of horizon step `step`'s tracking and control cost.
+#[inline(always)]
+pub fn time_weight(step: u32, c: &CostParams) -> f32 {
+    (-c.time_decay * step as f32).exp()
+}
+
+/// The bonus of the first (tightest) progressive level in use whose threshold exceeds
+/// `dist`, 0 when none does. Subtracting the 0 leaves a cost's bits unchanged.
+#[inline(always)]
+pub fn progress_bonus<F: Lanes>(dist: F, c: &CostParams) -> F {
+    let mut bonus = F::ZERO;
+    let mut rewarded = F::ZERO; // all-false mask
+    for i in 0..(c.progress_levels as usize).min(MAX_PROGRESS_LEVELS) {
+        let under = dist.cmp_lt(F::splat(c.threshold(i))).and_not(rewarded);
+        bonus = under.blend(F::splat(c.bonus(i)), bonus);
+        rewarded = rewarded.or(under);
+    }
+    bonus
+}
+
 /// Stage cost of the state `x` reached after horizon step `step` (0-based) under the
 /// clipped control `u`, against reference sample `r`.
 #[inline(always)]
-pub fn stage_cost(
-    x: &StateF32,
-    u: &ControlF32,
+pub fn stage_cost<F: Lanes>(
+    x: &[F; NX],
+    u: &[F; 4],
     r: &StateF32,
     step: u32,
     horizon: u32,
     c: &CostParams,
-) -> f32 {
-    let dpx = x[P] - r[P];
-    let dpy = x[P + 1] - r[P + 1];
-    let dpz = x[P + 2] - r[P + 2];
+) -> F {
+    weighted_stage_cost(x, u, r, step, horizon, time_weight(step, c), c)
+}
+
+/// [`stage_cost`] with step `step`'s [`time_weight`] given (a rollout over many samples
+/// computes the weights once per batch).
+#[inline(always)]
+pub fn weighted_stage_cost<F: Lanes>(
+    x: &[F; NX],
+    u: &[F; 4],
+    r: &StateF32,
+    step: u32,
+    horizon: u32,
+    time_weight: f32,
+    c: &CostParams,
+) -> F {
+    let s = F::splat;
+    let dpx = x[P] - s(r[P]);
+    let dpy = x[P + 1] - s(r[P + 1]);
+    let dpz = x[P + 2] - s(r[P + 2]);
     let dp2 = dpx * dpx + dpy * dpy + dpz * dpz;
     // Shortest rotation between q and q_ref: θ = 2·atan2(|e_v|, |e_w|) for e = q* ⊗ q_ref,
     // which equals 2·acos(|e_w|) for unit quaternions but stays well-conditioned near θ = 0.
     let (qw, qx, qy, qz) = (x[Q], x[Q + 1], x[Q + 2], x[Q + 3]);
-    let (rw, rx, ry, rz) = (r[Q], r[Q + 1], r[Q + 2], r[Q + 3]);
+    let (rw, rx, ry, rz) = (s(r[Q]), s(r[Q + 1]), s(r[Q + 2]), s(r[Q + 3]));
     let ew = qw * rw + qx * rx + qy * ry + qz * rz;
     let ex = qw * rx - rw * qx - (qy * rz - qz * ry);
     let ey = qw * ry - rw * qy - (qz * rx - qx * rz);
     let ez = qw * rz - rw * qz - (qx * ry - qy * rx);
-    let theta = 2.0 * (ex * ex + ey * ey + ez * ez).sqrt().atan2(ew.abs());
-    let dvx = x[V] - r[V];
-    let dvy = x[V + 1] - r[V + 1];
-    let dvz = x[V + 2] - r[V + 2];
-    let dwx = x[W] - r[W];
-    let dwy = x[W + 1] - r[W + 1];
-    let dwz = x[W + 2] - r[W + 2];
-    let tracking = c.tracking[0] * dp2
-        + c.tracking[1] * theta * core::f32::consts::FRAC_1_PI
-        + c.tracking[2] * (dvx * dvx + dvy * dvy + dvz * dvz)
-        + c.tracking[3] * (dwx * dwx + dwy * dwy + dwz * dwz);
-    let mut control = 0.0f32;
+    let theta = s(2.0) * (ex * ex + ey * ey + ez * ez).sqrt().atan2(ew.abs());
+    let dvx = x[V] - s(r[V]);
+    let dvy = x[V + 1] - s(r[V + 1]);
+    let dvz = x[V + 2] - s(r[V + 2]);
+    let dwx = x[W] - s(r[W]);
+    let dwy = x[W + 1] - s(r[W + 1]);
+    let dwz = x[W + 2] - s(r[W + 2]);
+    let tracking = s(c.tracking[0]) * dp2
+        + s(c.tracking[1]) * theta * s(core::f32::consts::FRAC_1_PI)
+        + s(c.tracking[2]) * (dvx * dvx + dvy * dvy + dvz * dvz)
+        + s(c.tracking[3]) * (dwx * dwx + dwy * dwy + dwz * dwz);
+    let mut control = F::ZERO;
     for i in 0..4 {
-        let d = u[i] - c.hover[i];
-        control += c.control[i] * d * d;
+        let d = u[i] - s(c.hover[i]);
+        control += s(c.control[i]) * d * d;
     }
-    let mut cost = (tracking + control) * (-c.time_decay * step as f32).exp();
+    let mut cost = (tracking + control) * s(time_weight);
     if step + 1 == horizon {
-        cost *= c.terminal_multiplier;
+        cost *= s(c.terminal_multiplier);
     }
-    let dist = dp2.sqrt();
-    for i in 0..c.progress_levels as usize {
-        if dist < c.threshold(i) {
-            cost -= c.bonus(i);
-            break;
-        }
-    }
+    cost = cost - progress_bonus(dp2.sqrt(), c);
     let speed = (x[V] * x[V] + x[V + 1] * x[V + 1] + x[V + 2] * x[V + 2]).sqrt();
     let ref_speed = (r[V] * r[V] + r[V + 1] * r[V + 1] + r[V + 2] * r[V + 2]).sqrt();
-    if speed > c.heading_min_speed && ref_speed > c.heading_min_speed {
-        let cos = (x[V] * r[V] + x[V + 1] * r[V + 1] + x[V + 2] * r[V + 2]) / (speed * ref_speed);
-        cost -= c.heading_weight * 0.5 * (cos + 1.0);
+    if ref_speed > c.heading_min_speed {
+        let moving = speed.cmp_gt(s(c.heading_min_speed));
+        let cos = (x[V] * s(r[V]) + x[V + 1] * s(r[V + 1]) + x[V + 2] * s(r[V + 2]))
+            / (speed * s(ref_speed));
+        cost = moving.blend(cost - s(c.heading_weight) * s(0.5) * (cos + s(1.0)), cost);
     }
-    // Written as a comparison, not `max`, so a NaN cost stays NaN and is caught later.
-    if cost < c.stage_floor {
-        cost = c.stage_floor;
-    }
-    cost
+    // A comparison, not `max`, so a NaN cost stays NaN and is caught later.
+    raise_to(s(c.stage_floor), cost)
 }
 
 /// Smoothness cost `(u − u_prev)ᵀ R_Δ (u − u_prev)` between consecutive clipped controls.
 #[inline(always)]
-pub fn smoothness_cost(u: &ControlF32, u_prev: &ControlF32, c: &CostParams) -> f32 {
-    let mut s = 0.0f32;
+pub fn smoothness_cost<F: Lanes>(u: &[F; 4], u_prev: &[F; 4], c: &CostParams) -> F {
+    let mut s = F::ZERO;
     for i in 0..4 {
         let d = u[i] - u_prev[i];
-        s += c.smoothness[i] * d * d;
+        s += F::splat(c.smoothness[i]) * d * d;
     }
     s
 }
@@ -153,7 +186,6 @@ pub fn smoothness_cost(u: &ControlF32, u_prev: &ControlF32, c: &CostParams) -> f
 mod tests {
     use super::*;
     use crate::presets::Preset;
-    use crate::state::NX;
 
     fn params() -> CostParams {
         Preset::Circle.scenario().cost_params()

@@ -1,10 +1,13 @@
 //! Quadrotor dynamics and the RK4 step, in f32, as the rollouts compute them.
 //!
 //! CPU twin of `shaders/shared/dynamics.wgsl`: same function names, same argument order,
-//! same index constants (`crate::state`). The plant integrates the same model in f64 in
+//! same index constants (`crate::state`), written once over a lane type ([`Lanes`]): at
+//! `f32` one sample (the scalar twin), at `f32x8` or sixteen lanes the CPU backend's
+//! samples side by side, the same operations in the same order. The plant integrates the same model in f64 in
 //! `crate::harness::sim::plant`; a test checks the two agree over one step.
 
-use crate::state::{ControlF32, StateF32, NX, P, Q, V, W};
+use crate::backend::cpu::simd::Lanes;
+use crate::state::{NX, Q, V, W};
 use bytemuck::{Pod, Zeroable};
 
 /// The model's constants as the kernels read them.
@@ -41,56 +44,97 @@ pub struct DynamicsParams {
 
 const _: () = assert!(core::mem::size_of::<DynamicsParams>() == 48);
 
+/// `if x < lo { lo } else { x }` per lane: NaN stays NaN, as the scalar comparison.
+///
+/// On x86 this is one `vmaxps lo, x`, which returns its first operand exactly where
+/// `lo > x` and its second otherwise (NaN and signed zeros included), the same bits as the
+/// compare-and-blend it replaces. Elsewhere the blend itself.
+#[inline(always)]
+pub(crate) fn raise_to<F: Lanes>(lo: F, x: F) -> F {
+    #[cfg(target_arch = "x86_64")]
+    {
+        lo.fast_max(x)
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        x.cmp_lt(lo).blend(lo, x)
+    }
+}
+
+/// `if x > hi { hi } else { x }` per lane (one `vminps hi, x` on x86; see [`raise_to`]).
+#[inline(always)]
+fn lower_to<F: Lanes>(hi: F, x: F) -> F {
+    #[cfg(target_arch = "x86_64")]
+    {
+        hi.fast_min(x)
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        x.cmp_gt(hi).blend(hi, x)
+    }
+}
+
+/// A NaN-preserving clamp, as `f32::clamp` (without its panic when `lo > hi`).
+#[inline(always)]
+pub fn clamp_f32<F: Lanes>(x: F, lo: F, hi: F) -> F {
+    lower_to(hi, raise_to(lo, x))
+}
+
 /// Clamps a control to the actuator limits; with a thrust-rate limit, the thrust also stays
 /// within `max_thrust_rate · dt` of `previous_thrust`.
 #[inline(always)]
-pub fn clip_control(u: &ControlF32, previous_thrust: f32, p: &DynamicsParams) -> ControlF32 {
+pub fn clip_control<F: Lanes>(u: &[F; 4], previous_thrust: F, p: &DynamicsParams) -> [F; 4] {
     let mut thrust = u[0];
     if p.max_thrust_rate > 0.0 {
-        let step = p.max_thrust_rate * p.dt;
-        thrust = thrust.clamp(previous_thrust - step, previous_thrust + step);
+        let step = F::splat(p.max_thrust_rate * p.dt);
+        thrust = clamp_f32(thrust, previous_thrust - step, previous_thrust + step);
     }
-    let r = p.rate_command_limit;
+    let r = F::splat(p.rate_command_limit);
     [
-        thrust.clamp(p.thrust_min, p.thrust_max),
-        u[1].clamp(-r, r),
-        u[2].clamp(-r, r),
-        u[3].clamp(-r, r),
+        clamp_f32(thrust, F::splat(p.thrust_min), F::splat(p.thrust_max)),
+        clamp_f32(u[1], -r, r),
+        clamp_f32(u[2], -r, r),
+        clamp_f32(u[3], -r, r),
     ]
 }
 
 /// The state's time derivative under control `u` (already clipped).
 #[inline(always)]
-pub fn dynamics(x: &StateF32, u: &ControlF32, p: &DynamicsParams) -> StateF32 {
+pub fn dynamics<F: Lanes>(x: &[F; NX], u: &[F; 4], p: &DynamicsParams) -> [F; NX] {
     let (qw, qx, qy, qz) = (x[Q], x[Q + 1], x[Q + 2], x[Q + 3]);
     let (wx, wy, wz) = (x[W], x[W + 1], x[W + 2]);
-    let mut dx = [0.0f32; NX];
-    // ṗ = v
-    dx[P] = x[V];
-    dx[P + 1] = x[V + 1];
-    dx[P + 2] = x[V + 2];
-    // q̇ = ½ q ⊗ (0, ω)
-    dx[Q] = 0.5 * (-qx * wx - qy * wy - qz * wz);
-    dx[Q + 1] = 0.5 * (qw * wx + qy * wz - qz * wy);
-    dx[Q + 2] = 0.5 * (qw * wy + qz * wx - qx * wz);
-    dx[Q + 3] = 0.5 * (qw * wz + qx * wy - qy * wx);
+    let half = F::splat(0.5);
+    let two = F::splat(2.0);
     // v̇ = (F/m) R(q) e₃ + g − (c_v/m) v
-    let thrust_acc = u[0] / p.mass;
-    let drag = p.linear_drag / p.mass;
-    dx[V] = thrust_acc * 2.0 * (qx * qz + qw * qy) - drag * x[V];
-    dx[V + 1] = thrust_acc * 2.0 * (qy * qz - qw * qx) - drag * x[V + 1];
-    dx[V + 2] = thrust_acc * (1.0 - 2.0 * (qx * qx + qy * qy)) - p.gravity - drag * x[V + 2];
+    let thrust_acc = u[0] / F::splat(p.mass);
+    let drag = F::splat(p.linear_drag / p.mass);
     // ω̇ = (ω_d − ω)/τ − c_ω ω
-    let inv_tau = 1.0 / p.rate_time_constant;
-    dx[W] = (u[1] - wx) * inv_tau - p.rate_damping * wx;
-    dx[W + 1] = (u[2] - wy) * inv_tau - p.rate_damping * wy;
-    dx[W + 2] = (u[3] - wz) * inv_tau - p.rate_damping * wz;
-    dx
+    let inv_tau = F::splat(1.0 / p.rate_time_constant);
+    let damping = F::splat(p.rate_damping);
+    [
+        // ṗ = v
+        x[V],
+        x[V + 1],
+        x[V + 2],
+        // q̇ = ½ q ⊗ (0, ω)
+        half * (-qx * wx - qy * wy - qz * wz),
+        half * (qw * wx + qy * wz - qz * wy),
+        half * (qw * wy + qz * wx - qx * wz),
+        half * (qw * wz + qx * wy - qy * wx),
+        thrust_acc * two * (qx * qz + qw * qy) - drag * x[V],
+        thrust_acc * two * (qy * qz - qw * qx) - drag * x[V + 1],
+        thrust_acc * (F::splat(1.0) - two * (qx * qx + qy * qy))
+            - F::splat(p.gravity)
+            - drag * x[V + 2],
+        (u[1] - wx) * inv_tau - damping * wx,
+        (u[2] - wy) * inv_tau - damping * wy,
+        (u[3] - wz) * inv_tau - damping * wz,
+    ]
 }
 
 #[inline(always)]
-fn add_scaled(x: &StateF32, k: &StateF32, h: f32) -> StateF32 {
-    let mut y = [0.0f32; NX];
+fn add_scaled<F: Lanes>(x: &[F; NX], k: &[F; NX], h: F) -> [F; NX] {
+    let mut y = [F::ZERO; NX];
     for i in 0..NX {
         y[i] = x[i] + h * k[i];
     }
@@ -99,38 +143,54 @@ fn add_scaled(x: &StateF32, k: &StateF32, h: f32) -> StateF32 {
 
 /// Normalises the quaternion and scales the speed and body-rate norms down to their limits.
 #[inline(always)]
-pub fn project_state(x: &mut StateF32, p: &DynamicsParams) {
+pub fn project_state<F: Lanes>(x: &mut [F; NX], p: &DynamicsParams) {
     let qn = (x[Q] * x[Q] + x[Q + 1] * x[Q + 1] + x[Q + 2] * x[Q + 2] + x[Q + 3] * x[Q + 3]).sqrt();
     for i in 0..4 {
         x[Q + i] /= qn;
     }
+    let max_speed = F::splat(p.max_speed);
     let speed = (x[V] * x[V] + x[V + 1] * x[V + 1] + x[V + 2] * x[V + 2]).sqrt();
-    if speed > p.max_speed {
-        let s = p.max_speed / speed;
+    let fast = speed.cmp_gt(max_speed);
+    if fast.any() {
+        let s = fast.blend(max_speed / speed, F::splat(1.0));
         for i in 0..3 {
-            x[V + i] *= s;
+            x[V + i] = fast.blend(x[V + i] * s, x[V + i]);
         }
     }
+    let max_rate = F::splat(p.max_rate);
     let rate = (x[W] * x[W] + x[W + 1] * x[W + 1] + x[W + 2] * x[W + 2]).sqrt();
-    if rate > p.max_rate {
-        let s = p.max_rate / rate;
+    let spinning = rate.cmp_gt(max_rate);
+    if spinning.any() {
+        let s = spinning.blend(max_rate / rate, F::splat(1.0));
         for i in 0..3 {
-            x[W + i] *= s;
+            x[W + i] = spinning.blend(x[W + i] * s, x[W + i]);
         }
     }
 }
 
 /// One classic RK4 step of `dt` with the (clipped) control held, then [`project_state`].
 #[inline(always)]
-pub fn rk4_step(x: &StateF32, u: &ControlF32, p: &DynamicsParams) -> StateF32 {
-    let h = p.dt;
+pub fn rk4_step<F: Lanes>(x: &[F; NX], u: &[F; 4], p: &DynamicsParams) -> [F; NX] {
+    let h = F::splat(p.dt);
+    let half_h = F::splat(0.5 * p.dt);
+    let sixth = F::splat(p.dt / 6.0);
+    let two = F::splat(2.0);
+    // `k1 + 2·k2 + 2·k3 + k4` adds left to right, so it is summed as each slope comes: the
+    // same operations in the same order, with one slope less held at a time.
     let k1 = dynamics(x, u, p);
-    let k2 = dynamics(&add_scaled(x, &k1, 0.5 * h), u, p);
-    let k3 = dynamics(&add_scaled(x, &k2, 0.5 * h), u, p);
-    let k4 = dynamics(&add_scaled(x, &k3, h), u, p);
-    let mut y = [0.0f32; NX];
+    let k2 = dynamics(&add_scaled(x, &k1, half_h), u, p);
+    let mut sum = [F::ZERO; NX];
     for i in 0..NX {
-        y[i] = x[i] + h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
+        sum[i] = k1[i] + two * k2[i];
+    }
+    let k3 = dynamics(&add_scaled(x, &k2, half_h), u, p);
+    for i in 0..NX {
+        sum[i] += two * k3[i];
+    }
+    let k4 = dynamics(&add_scaled(x, &k3, h), u, p);
+    let mut y = [F::ZERO; NX];
+    for i in 0..NX {
+        y[i] = x[i] + sixth * (sum[i] + k4[i]);
     }
     project_state(&mut y, p);
     y
@@ -140,6 +200,7 @@ pub fn rk4_step(x: &StateF32, u: &ControlF32, p: &DynamicsParams) -> StateF32 {
 mod tests {
     use super::*;
     use crate::config::ModelConfig;
+    use crate::state::{StateF32, P};
 
     fn params() -> DynamicsParams {
         ModelConfig::default().to_kernel()

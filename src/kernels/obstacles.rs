@@ -1,11 +1,13 @@
 //! Obstacles in the cost: spheres and finite vertical cylinders, static or moving at
 //! constant velocity, with the vehicle's radius and a safety margin.
 //!
-//! CPU twin of `shaders/shared/obstacles.wgsl`. A state closer than the vehicle radius to an
+//! CPU twin of `shaders/shared/obstacles.wgsl`, written once over a lane type ([`Lanes`]:
+//! `f32` one position, wider lanes several). A state closer than the vehicle radius to an
 //! obstacle is a collision: the rollout's cost becomes infinite, so it gets no weight.
 //! Inside the safety margin a smooth penalty `w·(1 − d/margin)²` pushes rollouts away.
 
 use super::cost::CostParams;
+use crate::backend::cpu::simd::Lanes;
 use bytemuck::{Pod, Zeroable};
 
 /// Most obstacles a scenario may hold.
@@ -38,41 +40,44 @@ const _: () = assert!(core::mem::size_of::<Obstacle>() == OBSTACLE_FLOATS * 4);
 /// Signed distance (m) from `p` to the obstacle's surface `t` seconds after the batch's
 /// time: negative inside.
 #[inline(always)]
-pub fn obstacle_distance(p: [f32; 3], t: f32, o: &Obstacle) -> f32 {
+pub fn obstacle_distance<F: Lanes>(p: [F; 3], t: f32, o: &Obstacle) -> F {
+    let s = F::splat;
     let cx = o.position[0] + o.velocity[0] * t;
     let cy = o.position[1] + o.velocity[1] * t;
     let cz = o.position[2] + o.velocity[2] * t;
-    let r = o.velocity[3];
-    let (dx, dy, dz) = (p[0] - cx, p[1] - cy, p[2] - cz);
+    let r = s(o.velocity[3]);
+    let (dx, dy, dz) = (p[0] - s(cx), p[1] - s(cy), p[2] - s(cz));
     if o.position[3] == SPHERE {
         return (dx * dx + dy * dy + dz * dz).sqrt() - r;
     }
     let radial = (dx * dx + dy * dy).sqrt() - r;
-    let vertical = (-dz).max(dz - o.size[0]);
-    if radial <= 0.0 && vertical <= 0.0 {
-        radial.max(vertical)
-    } else {
-        let a = radial.max(0.0);
-        let b = vertical.max(0.0);
-        (a * a + b * b).sqrt()
-    }
+    let vertical = (-dz).max(dz - s(o.size[0]));
+    let inside = radial.cmp_le(F::ZERO).and(vertical.cmp_le(F::ZERO));
+    let a = radial.max(F::ZERO);
+    let b = vertical.max(F::ZERO);
+    inside.blend(radial.max(vertical), (a * a + b * b).sqrt())
 }
 
-/// The obstacles' cost for position `p` at time `t` after the batch's time, and whether it
-/// collides with any of them.
+/// The obstacles' cost for position `p` at time `t` after the batch's time, and the lanes
+/// that collide with any of them (a mask: all bits set where they do).
 #[inline(always)]
-pub fn obstacle_cost(p: [f32; 3], t: f32, obstacles: &[Obstacle], c: &CostParams) -> (f32, bool) {
-    let (vehicle_radius, margin, weight) = (c.obstacle[0], c.obstacle[1], c.obstacle[2]);
-    let mut cost = 0.0f32;
-    let mut collided = false;
+pub fn obstacle_cost<F: Lanes>(
+    p: [F; 3],
+    t: f32,
+    obstacles: &[Obstacle],
+    c: &CostParams,
+) -> (F, F) {
+    let s = F::splat;
+    let (vehicle_radius, margin, weight) = (s(c.obstacle[0]), s(c.obstacle[1]), s(c.obstacle[2]));
+    let mut cost = F::ZERO;
+    let mut collided = F::ZERO;
     for o in obstacles.iter().take(c.obstacle_count as usize) {
         let d = obstacle_distance(p, t, o) - vehicle_radius;
-        if d < 0.0 {
-            collided = true;
-        } else if d < margin {
-            let x = 1.0 - d / margin;
-            cost += weight * x * x;
-        }
+        let hit = d.cmp_lt(F::ZERO);
+        let near = d.cmp_lt(margin).and_not(hit);
+        let x = s(1.0) - d / margin;
+        cost += near.blend(weight * x * x, F::ZERO);
+        collided = collided.or(hit);
     }
     (cost, collided)
 }
@@ -100,23 +105,23 @@ mod tests {
     #[test]
     fn distances_to_spheres_and_cylinders() {
         let s = sphere(1.0, 0.0, 4.0, 0.5);
-        assert!((obstacle_distance([3.0, 0.0, 4.0], 0.0, &s) - 1.5).abs() < 1e-6);
-        assert!((obstacle_distance([1.0, 0.0, 4.0], 0.0, &s) + 0.5).abs() < 1e-6);
+        assert!((obstacle_distance::<f32>([3.0, 0.0, 4.0], 0.0, &s) - 1.5).abs() < 1e-6);
+        assert!((obstacle_distance::<f32>([1.0, 0.0, 4.0], 0.0, &s) + 0.5).abs() < 1e-6);
         let c = cylinder(0.0, 0.0, 1.0, 3.0);
         assert!(
-            (obstacle_distance([2.0, 0.0, 1.0], 0.0, &c) - 1.0).abs() < 1e-6,
+            (obstacle_distance::<f32>([2.0, 0.0, 1.0], 0.0, &c) - 1.0).abs() < 1e-6,
             "beside"
         );
         assert!(
-            (obstacle_distance([0.0, 0.0, 5.0], 0.0, &c) - 2.0).abs() < 1e-6,
+            (obstacle_distance::<f32>([0.0, 0.0, 5.0], 0.0, &c) - 2.0).abs() < 1e-6,
             "above the top"
         );
         assert!(
-            (obstacle_distance([4.0, 0.0, 7.0], 0.0, &c) - 5.0).abs() < 1e-6,
+            (obstacle_distance::<f32>([4.0, 0.0, 7.0], 0.0, &c) - 5.0).abs() < 1e-6,
             "off the rim"
         );
         assert!(
-            (obstacle_distance([0.5, 0.0, 1.0], 0.0, &c) + 0.5).abs() < 1e-6,
+            (obstacle_distance::<f32>([0.5, 0.0, 1.0], 0.0, &c) + 0.5).abs() < 1e-6,
             "inside"
         );
     }
@@ -125,6 +130,6 @@ mod tests {
     fn moving_obstacles_are_predicted_along_the_horizon() {
         let mut s = sphere(0.0, 0.0, 4.0, 0.5);
         s.velocity[0] = 2.0;
-        assert!((obstacle_distance([2.0, 0.0, 4.0], 1.0, &s) + 0.5).abs() < 1e-6);
+        assert!((obstacle_distance::<f32>([2.0, 0.0, 4.0], 1.0, &s) + 0.5).abs() < 1e-6);
     }
 }

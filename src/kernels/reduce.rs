@@ -513,7 +513,7 @@ mod tests {
         (0..k)
             .map(|i| {
                 let u = ((i as u32).wrapping_mul(2_654_435_761) ^ seed) as f32 / u32::MAX as f32;
-                let z = crate::kernels::rng::normal4([seed, 1], 0, i as u32, 0)[0];
+                let z = crate::kernels::rng::normal4::<f32>([seed, 1], 0, i as u32, 0)[0];
                 scale * (1.0 + 3.0 * u * u + 0.5 * z.abs())
             })
             .collect()

@@ -1,12 +1,16 @@
 //! One MPPI rollout: sample the noise, integrate the horizon, accumulate the cost.
 //!
-//! CPU twin of `shaders/rollout.wgsl`, whose entry point runs one invocation per sample.
+//! CPU twin of `shaders/rollout.wgsl`, whose entry point runs one invocation per sample:
+//! written once over a lane type ([`Lanes`]) as [`rollout_samples`], one sample per lane;
+//! [`rollout`] is it at `f32`, one sample.
 
-use super::cost::{reference_index, smoothness_cost, stage_cost, CostParams};
+use super::cost::{reference_index, smoothness_cost, time_weight, weighted_stage_cost, CostParams};
 use super::dynamics::{clip_control, rk4_step, DynamicsParams};
 use super::obstacles::{obstacle_cost, Obstacle};
 use super::rng::normal4;
-use crate::state::{ControlF32, StateF32};
+use super::MAX_HORIZON;
+use crate::backend::cpu::simd::Lanes;
+use crate::state::{ControlF32, StateF32, NX, P};
 use bytemuck::{Pod, Zeroable};
 
 /// Per-batch sampling parameters as the kernels read them.
@@ -69,48 +73,39 @@ impl RolloutParams {
     }
 }
 
-/// The noise δu of `sample` at horizon `step`: σ times counter-based standard normals.
+/// The noise δu of samples `first ..` (one per lane) at horizon `step`: σ times
+/// counter-based standard normals, channel-major.
 #[inline(always)]
-pub fn sample_noise(rp: &RolloutParams, sample: u32, step: u32) -> ControlF32 {
-    let z = normal4(rp.seed, rp.iteration(), sample, step);
-    [
-        z[0] * rp.sigma[0],
-        z[1] * rp.sigma[1],
-        z[2] * rp.sigma[2],
-        z[3] * rp.sigma[3],
-    ]
+pub fn sample_noise<F: Lanes>(rp: &RolloutParams, first: u32, step: u32) -> [F; 4] {
+    let z = normal4::<F>(rp.seed, rp.iteration(), first, step);
+    core::array::from_fn(|c| z[c] * F::splat(rp.sigma[c]))
 }
 
-/// The noise of `sample` at horizon `step` given the step before's (`previous`, ignored at
-/// step 0): white [`sample_noise`] scaled by `rp.first_step_noise` at step 0 and filtered
-/// by `rp.noise_correlation` after it (see there). Each
-/// value is still a pure function of the counters, replayed in order along the horizon.
+/// The noise of samples `first ..` at horizon `step` given the step before's (`previous`,
+/// ignored at step 0): white [`sample_noise`] scaled by `rp.first_step_noise` at step 0 and
+/// filtered by `rp.noise_correlation` after it (see there). Each value is still a pure
+/// function of the counters, replayed in order along the horizon.
 #[inline(always)]
-pub fn correlated_noise(
+pub fn correlated_noise<F: Lanes>(
     rp: &RolloutParams,
-    sample: u32,
+    first: u32,
     step: u32,
-    previous: &ControlF32,
-) -> ControlF32 {
-    let fresh = sample_noise(rp, sample, step);
+    previous: &[F; 4],
+) -> [F; 4] {
+    let fresh = sample_noise::<F>(rp, first, step);
     if step == 0 {
         if rp.first_step_noise == 1.0 {
             return fresh;
         }
-        let s = rp.first_step_noise;
-        return [fresh[0] * s, fresh[1] * s, fresh[2] * s, fresh[3] * s];
+        let s = F::splat(rp.first_step_noise);
+        return core::array::from_fn(|c| fresh[c] * s);
     }
     let a = rp.noise_correlation;
     if a == 0.0 {
         return fresh;
     }
-    let b = (1.0 - a * a).sqrt();
-    [
-        a * previous[0] + b * fresh[0],
-        a * previous[1] + b * fresh[1],
-        a * previous[2] + b * fresh[2],
-        a * previous[3] + b * fresh[3],
-    ]
+    let (a, b) = (F::splat(a), F::splat((1.0 - a * a).sqrt()));
+    core::array::from_fn(|c| a * previous[c] + b * fresh[c])
 }
 
 /// The cost of a rollout that collides with an obstacle: +∞ (zero weight).
@@ -142,48 +137,86 @@ pub fn rollout(
     rp: &RolloutParams,
     dp: &DynamicsParams,
     cp: &CostParams,
-    mut visit: impl FnMut(u32, &StateF32),
+    visit: impl FnMut(u32, &StateF32),
 ) -> f32 {
-    let mut x = *x0;
-    let mut total = 0.0f32;
-    let mut collided = false;
-    let mut previous = [0.0f32; 4];
-    let mut applied_thrust = rp.previous_control[0];
-    let mut du = [0.0f32; 4];
+    let mut weights = [0.0f32; MAX_HORIZON];
+    for (j, w) in weights.iter_mut().enumerate().take(rp.horizon as usize) {
+        *w = time_weight(j as u32, cp);
+    }
+    rollout_samples::<f32>(
+        sample,
+        x0,
+        nominal,
+        reference,
+        obstacles,
+        rp,
+        dp,
+        cp,
+        &weights,
+        |_, _| {},
+        visit,
+    )
+}
+
+/// [`rollout`] for samples `first .. first + F::WIDTH`, one per lane: their costs.
+///
+/// `time_weights[j]` is step j's [`time_weight`] (computed once per batch). `record` sees
+/// each step's noise δu (before clipping), so a caller can keep it for the weighted sum
+/// instead of regenerating it, and `visit` each state reached; pass `|_, _| {}` for none.
+#[inline(always)]
+pub fn rollout_samples<F: Lanes>(
+    first: u32,
+    x0: &StateF32,
+    nominal: &[ControlF32],
+    reference: &[StateF32],
+    obstacles: &[Obstacle],
+    rp: &RolloutParams,
+    dp: &DynamicsParams,
+    cp: &CostParams,
+    time_weights: &[f32],
+    mut record: impl FnMut(usize, &[F; 4]),
+    mut visit: impl FnMut(u32, &[F; NX]),
+) -> F {
+    let mut x: [F; NX] = core::array::from_fn(|i| F::splat(x0[i]));
+    let mut total = F::ZERO;
+    let mut collided = F::ZERO;
+    let mut previous = [F::ZERO; 4];
+    let mut applied_thrust = F::splat(rp.previous_control[0]);
+    let mut du = [F::ZERO; 4];
     for step in 0..rp.horizon {
         let n = nominal[step as usize];
-        du = correlated_noise(rp, sample, step, &du);
-        let raw = [n[0] + du[0], n[1] + du[1], n[2] + du[2], n[3] + du[3]];
+        du = correlated_noise(rp, first, step, &du);
+        record(step as usize, &du);
+        let raw: [F; 4] = core::array::from_fn(|c| F::splat(n[c]) + du[c]);
         let u = clip_control(&raw, applied_thrust, dp);
         applied_thrust = u[0];
         x = rk4_step(&x, &u, dp);
         visit(step, &x);
-        total += stage_cost(
-            &x,
-            &u,
-            &reference[reference_index(step, cp)],
-            step,
-            rp.horizon,
-            cp,
-        );
+        let r = &reference[reference_index(step, cp)];
+        total += weighted_stage_cost(&x, &u, r, step, rp.horizon, time_weights[step as usize], cp);
         if step > 0 {
             total += smoothness_cost(&u, &previous, cp);
         } else if rp.first_step_smoothness > 0.0 {
-            total += rp.first_step_smoothness * smoothness_cost(&u, &rp.previous_control, cp);
+            let applied: [F; 4] = core::array::from_fn(|c| F::splat(rp.previous_control[c]));
+            total += F::splat(rp.first_step_smoothness) * smoothness_cost(&u, &applied, cp);
         }
         if cp.obstacle_count > 0 {
-            let (c, hit) =
-                obstacle_cost([x[0], x[1], x[2]], (step + 1) as f32 * dp.dt, obstacles, cp);
+            let (c, hit) = obstacle_cost(
+                [x[P], x[P + 1], x[P + 2]],
+                (step + 1) as f32 * dp.dt,
+                obstacles,
+                cp,
+            );
             total += c;
-            collided |= hit;
+            collided = collided.or(hit);
         }
         previous = u;
     }
-    if collided {
-        COLLIDED_COST
-    } else if total.is_finite() && x.iter().all(|v| v.is_finite()) {
-        total
-    } else {
-        NONFINITE_COST
+    let mut finite = total.is_finite().and_not(collided);
+    for xi in &x {
+        finite = finite.and(xi.is_finite());
     }
+    // +∞ marks a collision, NaN any other non-finite rollout.
+    let nonfinite = collided.blend(F::splat(COLLIDED_COST), F::splat(NONFINITE_COST));
+    finite.blend(total, nonfinite)
 }

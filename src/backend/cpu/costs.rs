@@ -95,7 +95,7 @@ pub(super) fn lane_costs_16(
         constants: &StepConstants,
         record: impl FnMut(usize, &[F32x16; 4]),
     ) -> [f32; 16] {
-        lanes::rollout::<F32x16>(
+        let c = crate::kernels::rollout::rollout_samples::<F32x16>(
             first as u32,
             batch.state,
             batch.nominal,
@@ -104,9 +104,11 @@ pub(super) fn lane_costs_16(
             &batch.rollout,
             &batch.dynamics,
             &batch.cost,
-            constants,
+            &constants.time_weight,
             record,
-        )
+            |_, _| {},
+        );
+        super::simd::Lanes::to_array(c)
     }
     match noise {
         Some(noise) => {

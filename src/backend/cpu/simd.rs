@@ -1,6 +1,7 @@
 //! The lane operations the rollout kernels use, as a trait, so that one generic kernel
-//! runs eight lanes (`wide`'s `f32x8`, any x86-64-v3 or other target) or sixteen
-//! (`simd16`, AVX-512 only, private to the backend).
+//! (`crate::kernels`) runs one sample (`f32`: the scalar twin), eight lanes (`wide`'s
+//! `f32x8`, any x86-64-v3 or other target) or sixteen (`simd16`, AVX-512 only, private to
+//! the backend).
 //!
 //! Every method is the same IEEE operation on every lane whatever the width (a lane of a
 //! sixteen-wide run computes the same bits as the eight-wide run of that sample); masks are
@@ -9,10 +10,7 @@
 // The trait mirrors `wide`'s method names, so the kernels read as they did on f32x8.
 #![allow(clippy::wrong_self_convention)]
 
-use core::ops::{
-    Add, AddAssign, BitAnd, BitAndAssign, BitOr, BitOrAssign, BitXor, Div, DivAssign, Mul,
-    MulAssign, Neg, Not, Sub,
-};
+use core::ops::{Add, AddAssign, BitAnd, BitOr, BitXor, Div, DivAssign, Mul, MulAssign, Neg, Sub};
 use wide::{f32x8, i32x8, u32x8, CmpEq, CmpGt, CmpLe, CmpLt};
 
 /// Float lanes.
@@ -26,11 +24,6 @@ pub trait Lanes:
     + AddAssign
     + MulAssign
     + DivAssign
-    + BitAnd<Output = Self>
-    + BitOr<Output = Self>
-    + Not<Output = Self>
-    + BitAndAssign
-    + BitOrAssign
 {
     /// The same lanes as 32-bit words.
     type U: LaneWords<F = Self, I = Self::I>;
@@ -64,6 +57,12 @@ pub trait Lanes:
     fn is_finite(self) -> Self;
     /// Whether any lane of the mask is set.
     fn any(self) -> bool;
+    /// Both masks (`self & rhs`).
+    fn and(self, rhs: Self) -> Self;
+    /// Either mask (`self | rhs`).
+    fn or(self, rhs: Self) -> Self;
+    /// `self` and not `rhs` (`self & !rhs`).
+    fn and_not(self, rhs: Self) -> Self;
     /// `vmaxps self, rhs`: `self > rhs ? self : rhs`.
     fn fast_max(self, rhs: Self) -> Self;
     /// `vminps self, rhs`: `self < rhs ? self : rhs`.
@@ -167,6 +166,18 @@ impl Lanes for f32x8 {
         f32x8::any(self)
     }
     #[inline(always)]
+    fn and(self, rhs: Self) -> Self {
+        self & rhs
+    }
+    #[inline(always)]
+    fn or(self, rhs: Self) -> Self {
+        self | rhs
+    }
+    #[inline(always)]
+    fn and_not(self, rhs: Self) -> Self {
+        self & !rhs
+    }
+    #[inline(always)]
     fn fast_max(self, rhs: Self) -> Self {
         f32x8::fast_max(self, rhs)
     }
@@ -266,5 +277,172 @@ impl LaneInts for i32x8 {
     #[inline(always)]
     fn cmp_eq_mask(self, rhs: Self) -> f32x8 {
         bytemuck::cast(CmpEq::cmp_eq(self, rhs))
+    }
+}
+
+/// A mask lane of one sample: all bits set where true, as a vector lane's.
+#[inline(always)]
+fn mask1(b: bool) -> f32 {
+    f32::from_bits(if b { u32::MAX } else { 0 })
+}
+
+/// One sample: the scalar twin. Every method is the IEEE operation a vector lane does
+/// (`atan2` runs `wide`'s own on one lane), so a sample's bits do not depend on the width.
+impl Lanes for f32 {
+    type U = u32;
+    type I = i32;
+    type Array = [f32; 1];
+    const WIDTH: usize = 1;
+    const ZERO: Self = 0.0;
+    #[inline(always)]
+    fn splat(v: f32) -> Self {
+        v
+    }
+    #[inline(always)]
+    fn cmp_lt(self, rhs: Self) -> Self {
+        mask1(self < rhs)
+    }
+    #[inline(always)]
+    fn cmp_gt(self, rhs: Self) -> Self {
+        mask1(self > rhs)
+    }
+    #[inline(always)]
+    fn cmp_le(self, rhs: Self) -> Self {
+        mask1(self <= rhs)
+    }
+    /// As `vblendvps`: the mask's sign bit picks.
+    #[inline(always)]
+    fn blend(self, t: Self, f: Self) -> Self {
+        if self.is_sign_negative() {
+            t
+        } else {
+            f
+        }
+    }
+    #[inline(always)]
+    fn sqrt(self) -> Self {
+        f32::sqrt(self)
+    }
+    #[inline(always)]
+    fn floor(self) -> Self {
+        f32::floor(self)
+    }
+    #[inline(always)]
+    fn abs(self) -> Self {
+        f32::abs(self)
+    }
+    #[inline(always)]
+    fn atan2(self, x: Self) -> Self {
+        f32x8::atan2(f32x8::splat(self), f32x8::splat(x)).to_array()[0]
+    }
+    #[inline(always)]
+    fn is_finite(self) -> Self {
+        mask1(f32::is_finite(self))
+    }
+    #[inline(always)]
+    fn any(self) -> bool {
+        self.is_sign_negative()
+    }
+    #[inline(always)]
+    fn and(self, rhs: Self) -> Self {
+        f32::from_bits(self.to_bits() & rhs.to_bits())
+    }
+    #[inline(always)]
+    fn or(self, rhs: Self) -> Self {
+        f32::from_bits(self.to_bits() | rhs.to_bits())
+    }
+    #[inline(always)]
+    fn and_not(self, rhs: Self) -> Self {
+        f32::from_bits(self.to_bits() & !rhs.to_bits())
+    }
+    #[inline(always)]
+    fn fast_max(self, rhs: Self) -> Self {
+        if self > rhs {
+            self
+        } else {
+            rhs
+        }
+    }
+    #[inline(always)]
+    fn fast_min(self, rhs: Self) -> Self {
+        if self < rhs {
+            self
+        } else {
+            rhs
+        }
+    }
+    #[inline(always)]
+    fn max(self, rhs: Self) -> Self {
+        if rhs.is_nan() {
+            self
+        } else {
+            self.fast_max(rhs)
+        }
+    }
+    #[inline(always)]
+    fn fast_round_int(self) -> i32 {
+        self.round_ties_even() as i32
+    }
+    #[inline(always)]
+    fn to_bits(self) -> u32 {
+        f32::to_bits(self)
+    }
+    #[inline(always)]
+    fn from_bits(u: u32) -> Self {
+        f32::from_bits(u)
+    }
+    #[inline(always)]
+    fn to_ints(self) -> i32 {
+        f32::to_bits(self) as i32
+    }
+    #[inline(always)]
+    fn to_array(self) -> [f32; 1] {
+        [self]
+    }
+}
+
+impl LaneWords for u32 {
+    type F = f32;
+    type I = i32;
+    #[inline(always)]
+    fn splat(v: u32) -> Self {
+        v
+    }
+    #[inline(always)]
+    fn iota() -> Self {
+        0
+    }
+    #[inline(always)]
+    fn shr<const S: i32>(self) -> Self {
+        self >> S
+    }
+    #[inline(always)]
+    fn mul_hi_lo(self, m: u32) -> (Self, Self) {
+        let p = (self as u64) * (m as u64);
+        ((p >> 32) as u32, p as u32)
+    }
+    #[inline(always)]
+    fn to_floats(self) -> f32 {
+        f32::from_bits(self)
+    }
+    #[inline(always)]
+    fn to_ints(self) -> i32 {
+        self as i32
+    }
+}
+
+impl LaneInts for i32 {
+    type F = f32;
+    #[inline(always)]
+    fn splat(v: i32) -> Self {
+        v
+    }
+    #[inline(always)]
+    fn round_float(self) -> f32 {
+        self as f32
+    }
+    #[inline(always)]
+    fn cmp_eq_mask(self, rhs: Self) -> f32 {
+        mask1(self == rhs)
     }
 }

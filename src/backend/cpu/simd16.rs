@@ -238,6 +238,18 @@ impl Lanes for F32x16 {
         self.sign_mask() != 0
     }
     #[inline(always)]
+    fn and(self, rhs: Self) -> Self {
+        self & rhs
+    }
+    #[inline(always)]
+    fn or(self, rhs: Self) -> Self {
+        self | rhs
+    }
+    #[inline(always)]
+    fn and_not(self, rhs: Self) -> Self {
+        self & !rhs
+    }
+    #[inline(always)]
     fn fast_max(self, rhs: Self) -> Self {
         F32x16(avx512!(_mm512_max_ps(self.0, rhs.0)))
     }
@@ -462,9 +474,9 @@ mod tests {
         let key = seed_key(0xDEAD_BEEF);
         for first in [0u32, 16, 4096, u32::MAX - 15, u32::MAX - 7] {
             for step in [0u32, 7, 19] {
-                let z = crate::backend::cpu::lanes::normal4::<F32x16>(key, 1 << 33, first, step);
+                let z = crate::kernels::rng::normal4::<F32x16>(key, 1 << 33, first, step);
                 for lane in 0..16u32 {
-                    let scalar = normal4(key, 1 << 33, first.wrapping_add(lane), step);
+                    let scalar = normal4::<f32>(key, 1 << 33, first.wrapping_add(lane), step);
                     for ch in 0..4 {
                         assert_eq!(
                             z[ch].to_array()[lane as usize].to_bits(),
