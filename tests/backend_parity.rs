@@ -3,10 +3,10 @@
 
 mod common;
 
-use common::{assert_all_close, gpu_backend};
+use common::{assert_all_close, gpu_backend, gpu_block_reduction};
 use quadmppi::backend::cpu::CpuBackend;
 use quadmppi::backend::gpu::batch_params;
-use quadmppi::backend::{BatchPlan, RolloutBackend, RolloutBatch};
+use quadmppi::backend::{BackendKind, BatchPlan, RolloutBackend, RolloutBatch};
 use quadmppi::config::Lambda;
 use quadmppi::controller::Controller;
 use quadmppi::kernels::cost::stage_cost;
@@ -334,6 +334,38 @@ fn check_batch_with(
         "{name} {weighting:?}: update worst relative difference {worst:e}, ESS {}",
         stats.effective_sample_size
     );
+    // The reduction as the GPU runs it: its block records' Rust twin over its own costs at
+    // its temperature, with the tolerances above.
+    if backend.info().kind == BackendKind::Gpu {
+        let (block_stats, block_update) =
+            gpu_block_reduction(&costs, &batch, stats.temperature as f64);
+        assert_all_close(
+            &format!("{name} block records min/max cost"),
+            &[stats.min_cost, stats.max_cost],
+            &[block_stats.min_cost, block_stats.max_cost],
+            1e-6,
+            1.0,
+        );
+        assert_all_close(
+            &format!("{name} block records ESS"),
+            &[stats.effective_sample_size],
+            &[block_stats.effective_sample_size],
+            1e-3,
+            1.0,
+        );
+        assert_eq!(stats.nonfinite_samples, block_stats.nonfinite_samples);
+        assert_eq!(stats.collided_samples, block_stats.collided_samples);
+        let worst = assert_all_close(
+            &format!("{name} block records update Δu"),
+            &flat(&update),
+            &flat(&block_update),
+            1e-4,
+            0.05,
+        );
+        println!(
+            "{name} {weighting:?}: update vs block records worst relative difference {worst:e}"
+        );
+    }
     // Against the CPU backend end to end.
     let mut cpu = CpuBackend::new();
     let mut reference_update = vec![[0.0f32; 4]; n];

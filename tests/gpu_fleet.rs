@@ -5,7 +5,7 @@
 
 mod common;
 
-use common::{assert_all_close, gpu_backend};
+use common::{assert_all_close, gpu_backend, gpu_block_reduction};
 use quadmppi::backend::cpu::CpuBackend;
 use quadmppi::backend::gpu::{GpuBackend, GpuOptions};
 use quadmppi::backend::{BackendError, BatchPlan, RolloutBackend, RolloutBatch};
@@ -282,6 +282,37 @@ fn check_against_single_batches(gpu: &mut GpuBackend, fleet: &Fleet, what: &str)
             &costs,
             1e-5,
             1.0,
+        );
+        // The reduction as the GPU runs it: the block records' Rust twin over this
+        // vehicle's costs at its temperature, with tests/backend_parity.rs's tolerances.
+        let (blocks, block_update) = gpu_block_reduction(
+            &fleet_costs[v * k..(v + 1) * k],
+            batch,
+            stats[v].temperature as f64,
+        );
+        let (g, b) = (&stats[v], &blocks);
+        assert_eq!(g.nonfinite_samples, b.nonfinite_samples, "{name} blocks");
+        assert_eq!(g.collided_samples, b.collided_samples, "{name} blocks");
+        assert_close(
+            &format!("{name} block records min/max cost"),
+            &[g.min_cost, g.max_cost],
+            &[b.min_cost, b.max_cost],
+            1e-6,
+            1.0,
+        );
+        assert_close(
+            &format!("{name} block records ESS"),
+            &[g.effective_sample_size],
+            &[b.effective_sample_size],
+            1e-3,
+            1.0,
+        );
+        assert_close(
+            &format!("{name} block records update"),
+            &flat(&updates[v * n..(v + 1) * n]),
+            &flat(&block_update),
+            1e-4,
+            0.05,
         );
     }
     println!(

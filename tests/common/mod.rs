@@ -118,3 +118,35 @@ macro_rules! backend_tests {
         }
     )*};
 }
+
+/// The Rust twin of the reduction the GPU runs over one batch's `costs` at `temperature`:
+/// blocks of `NOISE_SAMPLES` × the noise pass's workgroup (default workgroup size) reduced
+/// by `reduce_block`, relative to their own smallest cost for plain weighting with a fixed
+/// λ and to the batch's otherwise, then combined by `combine_blocks`. Its statistics and
+/// update Δu.
+pub fn gpu_block_reduction(
+    costs: &[f32],
+    batch: &quadmppi::backend::RolloutBatch<'_>,
+    temperature: f64,
+) -> (
+    quadmppi::kernels::reduce::WeightStats,
+    Vec<quadmppi::state::ControlF32>,
+) {
+    use quadmppi::backend::gpu::{noise_workgroup_size, DEFAULT_WORKGROUP_SIZE};
+    use quadmppi::kernels::batch::NOISE_SAMPLES;
+    use quadmppi::kernels::reduce::{combine_blocks, cost_range, reduce_block, Weighting};
+    let block = NOISE_SAMPLES * noise_workgroup_size(DEFAULT_WORKGROUP_SIZE) as usize;
+    let own = batch.weighting == Weighting::Plain && batch.ess_target <= 0.0;
+    let (min, _, _) = cost_range(costs);
+    let blocks: Vec<_> = costs
+        .chunks(block)
+        .enumerate()
+        .map(|(b, c)| {
+            let first = (b * block) as u32;
+            reduce_block(c, first, (!own).then_some(min), temperature, &batch.rollout)
+        })
+        .collect();
+    let mut update = vec![[0.0f32; 4]; batch.rollout.horizon as usize];
+    let stats = combine_blocks(&blocks, temperature, &mut update);
+    (stats, update)
+}
