@@ -1,7 +1,8 @@
 //! The CPU lanes with the noise kept for the weighted sum (and, where the CPU has it, the
 //! AVX-512VL build of the rollouts) give bit for bit the lanes that regenerate the noise
 //! (built for AVX2): every weighting, ragged K, fleets, and K or fleets beyond the noise
-//! budget, where the kept-noise path falls back to regenerating.
+//! budget, where the kept-noise path falls back to regenerating; and the scalar path's
+//! costs are the lanes' bits.
 
 mod cpu_fixture;
 
@@ -68,4 +69,29 @@ fn beyond_the_noise_budget_the_lanes_regenerate_with_the_same_bits() {
     let k = 10_000;
     let b = NOISE_BUDGET_BYTES / (k * per_sample) + 2;
     check(k, b, false);
+}
+
+/// The scalar path runs the same kernels at one `f32` lane (`crate::kernels`), so every
+/// rollout's cost is the lanes' bit for bit, obstacles and collisions included.
+#[test]
+fn scalar_costs_are_the_lanes_bits() {
+    for (samples, obstacles) in [(500, false), (13, true), (1000, true)] {
+        for (name, scenario) in scenarios(samples) {
+            let vehicle = Vehicle::new(&scenario, 1, obstacles);
+            let batch = vehicle.batch(&scenario);
+            let costs = |path: CpuPath| {
+                let mut b = CpuBackend::with_path(path, 1);
+                let mut update = vec![[0.0f32; 4]; scenario.mppi.horizon];
+                b.run_batch(&batch, &mut update).unwrap();
+                let mut costs = vec![0.0f32; samples];
+                b.last_costs(&mut costs).unwrap();
+                costs.iter().map(|c| c.to_bits()).collect::<Vec<_>>()
+            };
+            assert_eq!(
+                costs(CpuPath::Scalar),
+                costs(CpuPath::Lanes),
+                "K = {samples}, {name}, obstacles {obstacles}: costs differ"
+            );
+        }
+    }
 }
