@@ -6,7 +6,7 @@
 //! against one reference sample, shared by the lanes.
 
 use super::dynamics::raise_to;
-use crate::backend::cpu::simd::Lanes;
+use super::lanes::Lanes;
 use crate::state::{StateF32, NX, P, Q, V, W};
 use bytemuck::{Pod, Zeroable};
 

@@ -6,7 +6,7 @@
 //! samples side by side, the same operations in the same order. The plant integrates the same model in f64 in
 //! `crate::harness::sim::plant`; a test checks the two agree over one step.
 
-use crate::backend::cpu::simd::Lanes;
+use super::lanes::Lanes;
 use crate::state::{NX, Q, V, W};
 use bytemuck::{Pod, Zeroable};
 

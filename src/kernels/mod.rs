@@ -9,6 +9,9 @@
 //! | `reduce.rs` | `shaders/reduce.wgsl` |
 //! | `batch.rs` | `shaders/shared/batch.wgsl` (layout only) |
 //! | `obstacles.rs` | `shaders/shared/obstacles.wgsl` |
+//!
+//! Every kernel is written once over a lane type ([`lanes::Lanes`]): `f32` is the scalar
+//! twin, `wide`'s f32x8 and the backend's AVX-512 f32x16 the CPU lanes.
 
 // Index loops and long argument lists mirror the WGSL twins line for line, which is the point.
 #![allow(clippy::needless_range_loop)]
@@ -20,6 +23,7 @@ pub const MAX_HORIZON: usize = 256;
 pub mod batch;
 pub mod cost;
 pub mod dynamics;
+pub mod lanes;
 pub mod obstacles;
 pub mod reduce;
 pub mod rng;

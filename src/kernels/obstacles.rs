@@ -7,7 +7,7 @@
 //! Inside the safety margin a smooth penalty `w·(1 − d/margin)²` pushes rollouts away.
 
 use super::cost::CostParams;
-use crate::backend::cpu::simd::Lanes;
+use super::lanes::Lanes;
 use bytemuck::{Pod, Zeroable};
 
 /// Most obstacles a scenario may hold.

@@ -8,7 +8,7 @@
 //! interface) so the two read side by side, and from the words on once over a lane type
 //! ([`Lanes`]: `f32` one sample, wider lanes consecutive samples).
 
-use crate::backend::cpu::simd::{LaneInts, LaneWords, Lanes};
+use super::lanes::{LaneInts, LaneWords, Lanes};
 
 const PHILOX_M0: u32 = 0xD251_1F53;
 const PHILOX_M1: u32 = 0xCD9E_8D57;

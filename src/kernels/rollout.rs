@@ -6,10 +6,10 @@
 
 use super::cost::{reference_index, smoothness_cost, time_weight, weighted_stage_cost, CostParams};
 use super::dynamics::{clip_control, rk4_step, DynamicsParams};
+use super::lanes::Lanes;
 use super::obstacles::{obstacle_cost, Obstacle};
 use super::rng::normal4;
 use super::MAX_HORIZON;
-use crate::backend::cpu::simd::Lanes;
 use crate::state::{ControlF32, StateF32, NX, P};
 use bytemuck::{Pod, Zeroable};
 

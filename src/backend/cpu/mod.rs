@@ -17,7 +17,8 @@
 
 mod costs;
 pub mod lanes;
-pub mod simd;
+/// The lane operations, which belong to the kernels; here at the path the backend always had.
+pub use crate::kernels::lanes as simd;
 #[cfg(target_arch = "x86_64")]
 mod simd16;
 

@@ -1,7 +1,7 @@
 //! The lane operations the rollout kernels use, as a trait, so that one generic kernel
 //! (`crate::kernels`) runs one sample (`f32`: the scalar twin), eight lanes (`wide`'s
 //! `f32x8`, any x86-64-v3 or other target) or sixteen (`simd16`, AVX-512 only, private to
-//! the backend).
+//! the CPU backend).
 //!
 //! Every method is the same IEEE operation on every lane whatever the width (a lane of a
 //! sixteen-wide run computes the same bits as the eight-wide run of that sample); masks are
