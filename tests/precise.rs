@@ -1,7 +1,9 @@
 //! The precise presets: 400 s on two seeds each within measured bounds and smoother than
 //! the paper's; a K = 500 seed that a fixed temperature loses, held by the adaptive one;
-//! the GPU backend within 5 % of the CPU; and the end of a flight flown like the rest.
+//! the GPU backend within 5 % of the CPU; the end of a flight flown like the rest; and on
+//! every backend of the test matrix (`backend_tests!`) a short flight of each precise preset.
 
+#[macro_use]
 mod common;
 
 use quadmppi::backend::{create_backend, BackendChoice, RolloutBackend};
@@ -211,4 +213,53 @@ fn a_lost_vehicle_is_flown_back_by_the_recovery_controller() {
         lost.diverged, lost.flown_s
     );
     assert!(lost.diverged && lost.flown_s > 370.0, "{lost:?}");
+}
+
+/// Bounds of the short precise flight (RMS, max after loop 1, mean |ΔF|), from the numbers
+/// measured on each backend (seed 0, 15 s, K = 1024) with a margin. Measured, the same on
+/// cpu_lanes, cpu_scalar and gpu (lavapipe): circle 0.0266 / 0.0396 m, 0.503 N; tilted
+/// circle 0.0272 / 0.0421 m, 0.517 N; figure-8 0.0794 / 0.1356 m, 0.724 N.
+fn short_bounds(p: Preset) -> (f64, f64, f64) {
+    match p {
+        Preset::PreciseCircle => (0.035, 0.055, 0.6),
+        Preset::PreciseTiltedCircle => (0.035, 0.06, 0.62),
+        _ => (0.1, 0.2, 0.85),
+    }
+}
+
+backend_tests! {
+    fn precise_presets_fly_a_short_flight(make) {
+        // 15 s (two loops after the first) at K = 1024: the scalar twins on one thread and a
+        // software GPU fly it in seconds; the 400 s flights at K = 4096 above are the CPU's.
+        for p in Preset::PRECISE {
+            let Some(b) = make() else { return };
+            let kind = b.info().kind.name();
+            let mut s = p.scenario();
+            s.duration_s = 15.0;
+            s.mppi.samples = 1024;
+            let f = fly_on(&s, b);
+            let (rms, max, df) = short_bounds(p);
+            println!(
+                "{} on {kind}, 15 s at K = 1024: RMS {:.4} m, max {:.4} m after loop 1, |ΔF| {:.3} N, mean ESS {:.1}, wall {:.1} s",
+                p.name(),
+                f.rms_position_error_after_first_loop_m,
+                f.max_position_error_after_first_loop_m,
+                f.mean_thrust_change_n,
+                f.mean_effective_sample_size,
+                f.wall_time_s
+            );
+            assert!(!f.diverged, "{} diverged", p.name());
+            assert_eq!(f.steps, 300, "{}", p.name());
+            assert!(f.rms_position_error_after_first_loop_m < rms, "{f:?}");
+            assert!(f.max_position_error_after_first_loop_m < max, "{f:?}");
+            assert!(f.mean_thrust_change_n < df, "{f:?}");
+            let target = s.mppi.ess_target_samples();
+            assert!(
+                (f.mean_effective_sample_size / target - 1.0).abs() < 0.05,
+                "mean ESS {} for a target of {target}",
+                f.mean_effective_sample_size
+            );
+            assert_eq!(f.nonfinite_samples, 0);
+        }
+    }
 }

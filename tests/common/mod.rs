@@ -4,9 +4,11 @@
 #![allow(dead_code)] // Each test binary uses its own subset.
 
 use quadmppi::backend::cpu::{CpuBackend, CpuPath};
+#[cfg(feature = "gpu")]
 use quadmppi::backend::gpu::{GpuBackend, GpuOptions};
 use quadmppi::backend::RolloutBackend;
 
+#[cfg(feature = "gpu")]
 /// True when a missing GPU must fail the test: `QUADMPPI_REQUIRE_GPU=1`, or on CI (the
 /// `CI` variable set, as every CI service does).
 fn gpu_required() -> bool {
@@ -14,6 +16,7 @@ fn gpu_required() -> bool {
         || std::env::var("CI").is_ok_and(|v| !v.is_empty() && v != "0" && v != "false")
 }
 
+#[cfg(feature = "gpu")]
 /// The GPU backend on the best adapter wgpu finds (software included). Without one, says
 /// so loudly and returns `None`, or fails when a GPU is required (see `gpu_required`).
 pub fn gpu_backend() -> Option<GpuBackend> {
@@ -74,12 +77,14 @@ pub fn assert_image(path: &std::path::Path, size: (u32, u32), floor: f64) {
 }
 
 /// One backend of the test matrix by name: `cpu_lanes` (f32x8 lanes on every thread),
-/// `cpu_scalar` (the scalar twins, one thread) or `gpu` (`None` when it may be skipped).
+/// `cpu_scalar` (the scalar twins, one thread) or `gpu` (`None` when it may be skipped;
+/// built only with the `gpu` feature).
 pub fn matrix_backend(name: &str) -> Option<Box<dyn RolloutBackend>> {
     let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
     match name {
         "cpu_lanes" => Some(Box::new(CpuBackend::with_path(CpuPath::Lanes, threads))),
         "cpu_scalar" => Some(Box::new(CpuBackend::with_path(CpuPath::Scalar, 1))),
+        #[cfg(feature = "gpu")]
         "gpu" => gpu_backend().map(|g| Box::new(g) as Box<dyn RolloutBackend>),
         other => panic!("no backend named {other}"),
     }
@@ -88,7 +93,9 @@ pub fn matrix_backend(name: &str) -> Option<Box<dyn RolloutBackend>> {
 /// Writes a behaviour test once for every backend: `backend_tests! { fn name(make) { … } }`
 /// gives the tests `name::cpu_lanes`, `name::cpu_scalar` and `name::gpu`, where `make` is
 /// a `Fn() -> Option<Box<dyn RolloutBackend>>` making a fresh backend of that kind. A
-/// missing GPU then shows as one skipped test (or fails, see `gpu_backend`).
+/// missing GPU then shows as one skipped test (or fails, see `gpu_backend`); without the
+/// `gpu` feature there is no `name::gpu`. A new backend is one more test here and one more
+/// arm in `matrix_backend`.
 #[allow(unused_macros)] // Each test binary uses its own subset, as with the functions.
 macro_rules! backend_tests {
     ($(fn $name:ident($make:ident) $body:block)*) => {$(
@@ -111,6 +118,7 @@ macro_rules! backend_tests {
                 run("cpu_scalar")
             }
 
+            #[cfg(feature = "gpu")]
             #[test]
             fn gpu() {
                 run("gpu")
