@@ -1,7 +1,11 @@
 //! The embeddable controller: a `ControllerConfig`, steps by time, a user's own reference
-//! (points, CSV, a type of their own) and obstacles replaced between steps.
+//! (points, CSV, a type of their own) and obstacles replaced between steps. The tests that
+//! fly the controller do so on every backend of the test matrix (`backend_tests!`).
 
-use quadmppi::backend::{create_backend, BackendChoice};
+#[macro_use]
+mod common;
+
+use quadmppi::backend::{create_backend, BackendChoice, RolloutBackend};
 use quadmppi::config::{ControllerConfig, ObstacleConfig, ObstacleKind};
 use quadmppi::controller::Controller;
 use quadmppi::kernels::obstacles::obstacle_distance;
@@ -10,7 +14,7 @@ use quadmppi::reference::{PathPoint, Reference, ReferenceSource, Shape};
 use quadmppi::sim::{fly, Plant};
 use quadmppi::state::State;
 
-fn cpu() -> Box<dyn quadmppi::backend::RolloutBackend> {
+fn cpu() -> Box<dyn RolloutBackend> {
     create_backend(BackendChoice::Cpu).unwrap()
 }
 
@@ -30,29 +34,6 @@ fn circle_points(duration_s: f64, spacing: f64) -> Vec<PathPoint> {
             }
         })
         .collect()
-}
-
-#[test]
-fn a_circle_given_as_samples_flies_like_the_built_in_circle() {
-    let mut s = Preset::Circle.scenario();
-    s.duration_s = 20.0;
-    let mut builtin = Controller::new(&s, cpu()).unwrap();
-    let a = fly(&s, &mut builtin, |_| {}).unwrap();
-    // Points every 0.1 s (twice the control period), past the end for the last horizon.
-    let r = Reference::from_samples(&circle_points(22.0, 0.1), s.model.dt_s).unwrap();
-    let mut user = Controller::new(&s, cpu()).unwrap();
-    user.set_reference(r);
-    let b = fly(&s, &mut user, |_| {}).unwrap();
-    let rel = (b.rms_position_error_m - a.rms_position_error_m).abs() / a.rms_position_error_m;
-    println!(
-        "built-in circle RMS {:.4} m, from samples {:.4} m ({:.2} %)",
-        a.rms_position_error_m,
-        b.rms_position_error_m,
-        rel * 100.0
-    );
-    assert_eq!(b.trajectory, "samples");
-    assert!(!b.diverged);
-    assert!(rel < 0.05, "RMS differs by {:.2} %", rel * 100.0);
 }
 
 #[test]
@@ -209,38 +190,6 @@ impl ReferenceSource for Hover {
 }
 
 #[test]
-fn a_user_reference_type_and_a_shorter_control_period_fly() {
-    let mut config = ControllerConfig::default();
-    config.model.dt_s = 0.025;
-    config.mppi.samples = 128;
-    config.mppi.horizon = 40;
-    let target = nalgebra::Vector3::new(1.0, -1.0, 3.0);
-    let mut c = Controller::from_config(&config, Hover { at: target }, cpu()).unwrap();
-    let mut plant = Plant::new(config.model.clone(), State::hover_at(target));
-    plant.state.p.z -= 0.5;
-    for i in 0..200 {
-        let out = c.step(&plant.state, i as f64 * 0.025).unwrap();
-        plant.step(out.control);
-    }
-    let err = (plant.state.p - target).norm();
-    assert!(err < 0.15, "5 s after a 0.5 m drop: error {err} m");
-
-    let mut bad = ControllerConfig::default();
-    bad.model.dt_s = 0.2;
-    let e = Controller::from_config(&bad, Hover { at: target }, cpu())
-        .err()
-        .unwrap();
-    assert_eq!(
-        e.to_string(),
-        "model.dt_s must be at most model.rate_time_constant_s = 0.1 s, or one RK4 step overshoots the body-rate response (got 0.2)"
-    );
-    assert_eq!(
-        c.step(&plant.state, f64::NAN).unwrap_err().to_string(),
-        "the step time must be finite (got NaN)"
-    );
-}
-
-#[test]
 fn set_obstacles_validates_like_a_scenario_file_and_keeps_the_old_set_on_error() {
     let mut c = Controller::new(&Preset::Circle.scenario(), cpu()).unwrap();
     let ball = ObstacleConfig {
@@ -269,11 +218,14 @@ fn set_obstacles_validates_like_a_scenario_file_and_keeps_the_old_set_on_error()
 
 /// Flies the circle for 6 s in a user-owned loop; at 2 s a sphere appears on the path
 /// 1.5 s ahead. Returns the least clearance (m, vehicle radius included) after that.
-fn fly_past_a_sphere_that_appears(tell_the_controller: bool) -> f64 {
+fn fly_past_a_sphere_that_appears(
+    tell_the_controller: bool,
+    backend: Box<dyn RolloutBackend>,
+) -> f64 {
     let mut s = Preset::Circle.scenario();
     s.duration_s = 6.0;
     let dt = s.model.dt_s;
-    let mut c = Controller::new(&s, cpu()).unwrap();
+    let mut c = Controller::new(&s, backend).unwrap();
     let mut plant = Plant::new(s.model.clone(), c.reference().state_at(0.0));
     let (ahead, _) = Shape::Circle.position_velocity(&s.reference, 3.5);
     let sphere = ObstacleConfig {
@@ -300,18 +252,6 @@ fn fly_past_a_sphere_that_appears(tell_the_controller: bool) -> f64 {
         }
     }
     least
-}
-
-#[test]
-fn a_sphere_moved_into_the_path_between_steps_is_avoided() {
-    let blind = fly_past_a_sphere_that_appears(false);
-    let told = fly_past_a_sphere_that_appears(true);
-    println!("least clearance: {blind:.3} m not told, {told:.3} m told");
-    assert!(
-        blind < 0.0,
-        "the sphere must be in the way: clearance {blind}"
-    );
-    assert!(told > 0.0, "collided after set_obstacles: clearance {told}");
 }
 
 #[test]
@@ -454,4 +394,73 @@ fn a_closed_csv_path_knows_its_loop_and_a_late_one_can_start_at_zero() {
     assert!((moved.end_s() - 15.0).abs() < 1e-9);
     let line = Reference::parse_csv("t,x,y,z\n0,0,0,4\n1,1,0,4\n2,2,0,4\n", 0.05, "l.csv").unwrap();
     assert_eq!(line.loop_period_s(), None);
+}
+
+backend_tests! {
+    fn a_circle_given_as_samples_flies_like_the_built_in_circle(make) {
+        let Some(first) = make() else { return };
+        let mut s = Preset::Circle.scenario();
+        s.duration_s = 20.0;
+        let mut builtin = Controller::new(&s, first).unwrap();
+        let a = fly(&s, &mut builtin, |_| {}).unwrap();
+        // Points every 0.1 s (twice the control period), past the end for the last horizon.
+        let r = Reference::from_samples(&circle_points(22.0, 0.1), s.model.dt_s).unwrap();
+        let mut user = Controller::new(&s, make().unwrap()).unwrap();
+        user.set_reference(r);
+        let b = fly(&s, &mut user, |_| {}).unwrap();
+        let rel = (b.rms_position_error_m - a.rms_position_error_m).abs() / a.rms_position_error_m;
+        println!(
+            "built-in circle RMS {:.4} m, from samples {:.4} m ({:.2} %)",
+            a.rms_position_error_m,
+            b.rms_position_error_m,
+            rel * 100.0
+        );
+        assert_eq!(b.trajectory, "samples");
+        assert!(!b.diverged);
+        assert!(rel < 0.05, "RMS differs by {:.2} %", rel * 100.0);
+    }
+
+    fn a_user_reference_type_and_a_shorter_control_period_fly(make) {
+        let Some(b) = make() else { return };
+        let mut config = ControllerConfig::default();
+        config.model.dt_s = 0.025;
+        config.mppi.samples = 128;
+        config.mppi.horizon = 40;
+        let target = nalgebra::Vector3::new(1.0, -1.0, 3.0);
+        let mut c = Controller::from_config(&config, Hover { at: target }, b).unwrap();
+        let mut plant = Plant::new(config.model.clone(), State::hover_at(target));
+        plant.state.p.z -= 0.5;
+        for i in 0..200 {
+            let out = c.step(&plant.state, i as f64 * 0.025).unwrap();
+            plant.step(out.control);
+        }
+        let err = (plant.state.p - target).norm();
+        assert!(err < 0.15, "5 s after a 0.5 m drop: error {err} m");
+
+        let mut bad = ControllerConfig::default();
+        bad.model.dt_s = 0.2;
+        let e = Controller::from_config(&bad, Hover { at: target }, cpu())
+            .err()
+            .unwrap();
+        assert_eq!(
+            e.to_string(),
+            "model.dt_s must be at most model.rate_time_constant_s = 0.1 s, or one RK4 step overshoots the body-rate response (got 0.2)"
+        );
+        assert_eq!(
+            c.step(&plant.state, f64::NAN).unwrap_err().to_string(),
+            "the step time must be finite (got NaN)"
+        );
+    }
+
+    fn a_sphere_moved_into_the_path_between_steps_is_avoided(make) {
+        let (Some(b1), Some(b2)) = (make(), make()) else { return };
+        let blind = fly_past_a_sphere_that_appears(false, b1);
+        let told = fly_past_a_sphere_that_appears(true, b2);
+        println!("least clearance: {blind:.3} m not told, {told:.3} m told");
+        assert!(
+            blind < 0.0,
+            "the sphere must be in the way: clearance {blind}"
+        );
+        assert!(told > 0.0, "collided after set_obstacles: clearance {told}");
+    }
 }
