@@ -1,6 +1,8 @@
 //! A real world: model mismatch, wind with gusts, sensor noise, delay; a one-hour soak;
-//! bad disturbance flags.
+//! bad disturbance flags. The disturbed flights that repeat exactly do so on every backend
+//! of the test matrix (`backend_tests!`).
 
+#[macro_use]
 mod common;
 
 use quadmppi::backend::{create_backend, BackendChoice};
@@ -36,28 +38,6 @@ fn heavier_windy_noisy_circle_stays_on_track() {
     );
     assert_eq!(f.plant_nonfinite_steps, 0);
     assert_eq!(f.nonfinite_samples, 0);
-}
-
-#[test]
-fn disturbances_change_the_flight_and_repeat_exactly() {
-    let run = |mass: f64, seed: u64| {
-        let mut s = Preset::Circle.scenario();
-        s.duration_s = 10.0;
-        s.mppi.seed = seed;
-        s.disturbance.mass_error = mass;
-        s.disturbance.gust_m_s = 1.0;
-        s.disturbance.sensor_noise_m = 0.01;
-        s.disturbance.delay_steps = 1;
-        let mut c = Controller::new(&s, create_backend(BackendChoice::Cpu).unwrap()).unwrap();
-        fly(&s, &mut c, |_| {}).unwrap().rms_position_error_m
-    };
-    assert_eq!(
-        run(0.1, 4).to_bits(),
-        run(0.1, 4).to_bits(),
-        "same seed, same disturbed flight"
-    );
-    assert_ne!(run(0.1, 4), run(0.1, 5));
-    assert_ne!(run(0.1, 4), run(-0.1, 4));
 }
 
 /// One hour (72,000 steps) on the circle: no NaN, and no drift: the last ten minutes' RMS
@@ -162,5 +142,31 @@ fn the_grid_as_one_fleet_matches_the_flights_one_by_one() {
             g.case
         );
         assert_eq!(g.diverged, c.diverged);
+    }
+}
+
+backend_tests! {
+    fn disturbances_change_the_flight_and_repeat_exactly(make) {
+        if make().is_none() {
+            return;
+        }
+        let run = |mass: f64, seed: u64| {
+            let mut s = Preset::Circle.scenario();
+            s.duration_s = 10.0;
+            s.mppi.seed = seed;
+            s.disturbance.mass_error = mass;
+            s.disturbance.gust_m_s = 1.0;
+            s.disturbance.sensor_noise_m = 0.01;
+            s.disturbance.delay_steps = 1;
+            let mut c = Controller::new(&s, make().unwrap()).unwrap();
+            fly(&s, &mut c, |_| {}).unwrap().rms_position_error_m
+        };
+        assert_eq!(
+            run(0.1, 4).to_bits(),
+            run(0.1, 4).to_bits(),
+            "same seed, same disturbed flight"
+        );
+        assert_ne!(run(0.1, 4), run(0.1, 5));
+        assert_ne!(run(0.1, 4), run(-0.1, 4));
     }
 }
