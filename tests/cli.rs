@@ -19,6 +19,41 @@ fn temp_dir(name: &str) -> PathBuf {
     d
 }
 
+/// `temp_dir(name)`, made.
+fn made_dir(name: &str) -> PathBuf {
+    let d = temp_dir(name);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+/// Writes `contents` to `dir/name` and returns its path.
+fn write_file(dir: &std::path::Path, name: &str, contents: impl AsRef<[u8]>) -> PathBuf {
+    let path = dir.join(name);
+    std::fs::write(&path, contents).unwrap();
+    path
+}
+
+/// The JSON file at `path`, parsed.
+fn read_json(path: &std::path::Path) -> serde_json::Value {
+    let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    serde_json::from_str(&text).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+}
+
+/// Runs `args`, asserting exit code 0 (and no panic); returns (stdout, stderr).
+fn run_ok(args: &[&str]) -> (String, String) {
+    let (code, stdout, stderr) = run(args);
+    assert_eq!(code, Some(0), "{args:?}: {stderr}");
+    (stdout, stderr)
+}
+
+/// Runs `args` (which ask for JSON on stdout), asserting exit code 0; returns the parsed
+/// stdout and the stderr.
+fn run_json(args: &[&str]) -> (serde_json::Value, String) {
+    let (stdout, stderr) = run_ok(args);
+    let v = serde_json::from_str(&stdout).unwrap_or_else(|e| panic!("{args:?}: {e}: {stdout}"));
+    (v, stderr)
+}
+
 /// Asserts exit code 2, exactly one stderr line containing `expected`, no panic, no stdout.
 fn assert_bad_input(args: &[&str], expected: &str) {
     let out = quadmppi(args);
@@ -191,8 +226,7 @@ fn fly_json_has_the_documented_keys_and_out_writes_log_and_summary() {
     let rows: Vec<&str> = lines.collect();
     assert_eq!(rows.len(), 120);
     assert!(rows.iter().all(|r| r.split(',').count() == 42));
-    let file: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
+    let file: serde_json::Value = read_json(&dir.join("summary.json"));
     assert_eq!(file["rms_position_error_m"], v["rms_position_error_m"]);
     let leftovers: Vec<_> = std::fs::read_dir(&dir)
         .unwrap()
@@ -214,13 +248,7 @@ fn readable_summary_names_the_backend() {
 
 #[test]
 fn adapters_lists_every_adapter_and_explains_auto() {
-    let out = quadmppi(&["adapters", "--json"]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let (v, _) = run_json(&["adapters", "--json"]);
     let adapters = v["adapters"].as_array().unwrap();
     for a in adapters {
         for key in [
@@ -291,7 +319,7 @@ fn fly_on_the_gpu_backend_reports_the_adapter_or_fails_clearly() {
 
 #[test]
 fn bench_json_has_one_object_per_backend_and_k() {
-    let out = quadmppi(&[
+    let (v, _) = run_json(&[
         "bench",
         "--backend",
         "cpu",
@@ -301,12 +329,6 @@ fn bench_json_has_one_object_per_backend_and_k() {
         "3",
         "--json",
     ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     let rows = v.as_array().unwrap();
     assert_eq!(rows.len(), 2);
     for (row, k) in rows.iter().zip([64, 128]) {
@@ -340,8 +362,7 @@ fn bench_json_has_one_object_per_backend_and_k() {
 
 #[test]
 fn bench_writes_csv_and_a_throughput_plot() {
-    let dir = temp_dir("bench-files");
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = made_dir("bench-files");
     let csv = dir.join("bench.csv");
     let png = dir.join("bench.png");
     let out = quadmppi(&[
@@ -388,7 +409,7 @@ fn bench_writes_csv_and_a_throughput_plot() {
 #[test]
 fn sweep_flies_each_k_and_writes_table_json_and_plot() {
     let dir = temp_dir("sweep");
-    let out = quadmppi(&[
+    let (v, _) = run_json(&[
         "sweep",
         "--samples",
         "64,256",
@@ -401,12 +422,6 @@ fn sweep_flies_each_k_and_writes_table_json_and_plot() {
         "--out",
         dir.to_str().unwrap(),
     ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     let rows = v.as_array().unwrap();
     assert_eq!(rows.len(), 2);
     assert_eq!(rows[0]["samples"], 64);
@@ -485,8 +500,7 @@ fn ctrl_c_writes_what_was_flown_and_exits_130() {
         ],
         "no partial file stays"
     );
-    let summary: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
+    let summary: serde_json::Value = read_json(&dir.join("summary.json"));
     let steps = summary["steps"].as_u64().unwrap();
     assert!((1..72000).contains(&steps), "{summary}");
     let at = summary["interrupted_at_s"].as_f64().unwrap();
@@ -522,15 +536,13 @@ fn flights_too_long_to_hold_are_refused_naming_the_limit() {
     );
     // A reference whose times are Unix timestamps once asked for a flight from 0 to 1.7e9 s
     // (3.5 TB); it is now moved to t = 0 and flies its own second.
-    let dir = temp_dir("unix-times");
-    std::fs::create_dir_all(&dir).unwrap();
-    let csv = dir.join("unix.csv");
-    std::fs::write(
-        &csv,
+    let dir = made_dir("unix-times");
+    let csv = write_file(
+        &dir,
+        "unix.csv",
         "t,x,y,z\n1700000000,0,0,4\n1700000000.5,1,0,4\n1700000001,2,0,4\n",
-    )
-    .unwrap();
-    let (code, stdout, stderr) = run(&[
+    );
+    let (stdout, stderr) = run_ok(&[
         "fly",
         "--reference",
         csv.to_str().unwrap(),
@@ -540,7 +552,6 @@ fn flights_too_long_to_hold_are_refused_naming_the_limit() {
         "cpu",
         "--json",
     ]);
-    assert_eq!(code, Some(0), "{stderr}");
     assert!(
         stderr.contains(
             "its times start at 1700000000 s; flown from t = 0 (shifted by -1700000000 s)"
@@ -550,8 +561,7 @@ fn flights_too_long_to_hold_are_refused_naming_the_limit() {
     let summary: serde_json::Value = serde_json::from_str(&stdout).unwrap();
     assert_eq!(summary["flown_s"], 1.0);
     // A scenario file's duration is named by its key.
-    let toml = dir.join("long.toml");
-    std::fs::write(&toml, "duration_s = 1e8\n").unwrap();
+    let toml = write_file(&dir, "long.toml", "duration_s = 1e8\n");
     assert_bad_input(
         &["fly", "--config", toml.to_str().unwrap()],
         "duration_s = 100000000 s is 2000000000 steps at dt 0.05 s; at most 1000000 steps (50000 s) can be flown",
@@ -599,12 +609,11 @@ fn a_diverged_flight_writes_its_output_and_exits_3() {
         assert!(dir.join(name).is_file(), "{name} written");
     }
     // A fleet where any vehicle diverges exits 3 too, after its table.
-    let config = dir.join("delayed.toml");
-    std::fs::write(
-        &config,
+    let config = write_file(
+        &dir,
+        "delayed.toml",
         "duration_s = 5.0\n[mppi]\nsamples = 256\n[disturbance]\ndelay_steps = 3\n",
-    )
-    .unwrap();
+    );
     let (code, stdout, stderr) = run(&[
         "fleet",
         "--vehicles",
@@ -699,13 +708,13 @@ fn the_summary_names_the_scenario_and_the_shape_actually_flown() {
         (&"circle".into(), &"figure8".into())
     );
     // A file without `name` is named after itself, and reports the shape it sets.
-    let dir = temp_dir("unnamed");
-    std::fs::create_dir_all(&dir).unwrap();
-    let file = dir.join("my-course.toml");
-    std::fs::write(&file, "duration_s = 1.0\n[reference]\nshape = \"line\"\n").unwrap();
-    let (code, stdout, stderr) = run(&["fly", "--config", file.to_str().unwrap(), "--json"]);
-    assert_eq!(code, Some(0), "{stderr}");
-    let v: serde_json::Value = serde_json::from_str(&stdout).unwrap();
+    let dir = made_dir("unnamed");
+    let file = write_file(
+        &dir,
+        "my-course.toml",
+        "duration_s = 1.0\n[reference]\nshape = \"line\"\n",
+    );
+    let (v, _) = run_json(&["fly", "--config", file.to_str().unwrap(), "--json"]);
     assert_eq!(v["scenario"], "my-course");
     assert_eq!(v["trajectory"], "line");
     std::fs::remove_dir_all(&dir).unwrap();
@@ -713,15 +722,9 @@ fn the_summary_names_the_scenario_and_the_shape_actually_flown() {
 
 #[test]
 fn the_summary_shows_obstacles_and_names_infinite_cost_rollouts() {
-    let dir = temp_dir("summary-obstacles");
-    std::fs::create_dir_all(&dir).unwrap();
-    let file = dir.join("post.toml");
-    std::fs::write(
-        &file,
-        "[[obstacles]]\nkind = \"cylinder\"\nposition_m = [0.0, 0.0, 0.0]\nradius_m = 1.0\nheight_m = 8.0\n",
-    )
-    .unwrap();
-    let (code, stdout, stderr) = run(&[
+    let dir = made_dir("summary-obstacles");
+    let file = write_file(&dir, "post.toml", "[[obstacles]]\nkind = \"cylinder\"\nposition_m = [0.0, 0.0, 0.0]\nradius_m = 1.0\nheight_m = 8.0\n");
+    let (stdout, _) = run_ok(&[
         "fly",
         "--obstacles",
         file.to_str().unwrap(),
@@ -730,7 +733,6 @@ fn the_summary_shows_obstacles_and_names_infinite_cost_rollouts() {
         "--samples",
         "64",
     ]);
-    assert_eq!(code, Some(0), "{stderr}");
     assert!(
         stdout.contains("\nobstacles         1: 0 collisions, min clearance "),
         "{stdout}"
@@ -766,8 +768,7 @@ fn flights_under_one_loop_say_so_instead_of_nan() {
     assert!(!stdout.contains("NaN"), "{stdout}");
     let (_, stdout, _) = run(&["fly", "--duration", "5", "--samples", "32"]);
     assert!(stdout.contains("(100 steps, 1 loop)\n"), "{stdout}");
-    let (code, stdout, stderr) = run(&["reproduce", "--duration", "1", "--backend", "cpu"]);
-    assert_eq!(code, Some(0), "{stderr}");
+    let (stdout, _) = run_ok(&["reproduce", "--duration", "1", "--backend", "cpu"]);
     assert!(
         !stdout.contains("NaN") && !stdout.contains("met"),
         "{stdout}"
@@ -946,7 +947,7 @@ fn bench_reports_each_rows_own_peak_memory() {
     // The scalar row runs after the lanes row at the same K. As the process's maximum so
     // far it could only be as large or larger; per row it is smaller (one thread, fewer
     // buffers).
-    let (code, stdout, stderr) = run(&[
+    let (v, _) = run_json(&[
         "bench",
         "--backend",
         "cpu",
@@ -958,8 +959,6 @@ fn bench_reports_each_rows_own_peak_memory() {
         "--json",
         "-q",
     ]);
-    assert_eq!(code, Some(0), "{stderr}");
-    let v: serde_json::Value = serde_json::from_str(&stdout).unwrap();
     let peak = |i: usize| {
         v[i]["peak_rss_mib"]
             .as_f64()
@@ -1040,8 +1039,7 @@ fn mistypes_keep_clap_suggestions_and_value_lists_on_one_line() {
 
 #[test]
 fn fly_reference_flies_a_csv_path_and_refuses_a_bad_one_naming_row_and_column() {
-    let dir = temp_dir("reference");
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = made_dir("reference");
     let good = dir.join("line.csv");
     let mut text = String::from("t,x,y,z\n");
     for i in 0..=40 {
@@ -1049,7 +1047,7 @@ fn fly_reference_flies_a_csv_path_and_refuses_a_bad_one_naming_row_and_column() 
         text += &format!("{t},{},0,4\n", 0.5 * t);
     }
     std::fs::write(&good, text).unwrap();
-    let out = quadmppi(&[
+    let (v, _) = run_json(&[
         "fly",
         "--reference",
         good.to_str().unwrap(),
@@ -1060,19 +1058,12 @@ fn fly_reference_flies_a_csv_path_and_refuses_a_bad_one_naming_row_and_column() 
         "--json",
         "-q",
     ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     assert_eq!(v["trajectory"], "line.csv");
     // Without --duration the flight lasts until the file's last time.
     assert_eq!(v["steps"], 80);
     assert!(v["rms_position_error_m"].as_f64().unwrap() < 0.5, "{v}");
 
-    let bad = dir.join("bad.csv");
-    std::fs::write(&bad, "t,x,y,z\n0,0,0,4\n0.1,0,zero,4\n").unwrap();
+    let bad = write_file(&dir, "bad.csv", "t,x,y,z\n0,0,0,4\n0.1,0,zero,4\n");
     let out_dir = dir.join("out");
     assert_bad_input(
         &[
@@ -1094,7 +1085,7 @@ fn fly_reference_flies_a_csv_path_and_refuses_a_bad_one_naming_row_and_column() 
 #[test]
 fn fleet_flies_every_vehicle_and_writes_its_summary_table_and_picture() {
     let dir = temp_dir("fleet");
-    let out = quadmppi(&[
+    let (v, stderr) = run_json(&[
         "fleet",
         "--vehicles",
         "5",
@@ -1108,9 +1099,6 @@ fn fleet_flies_every_vehicle_and_writes_its_summary_table_and_picture() {
         dir.to_str().unwrap(),
         "--json",
     ]);
-    let stderr = String::from_utf8_lossy(&out.stderr);
-    assert!(out.status.success(), "{stderr}");
-    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     assert_eq!(v["vehicles"], 5);
     assert_eq!(v["batched"], true);
     assert_eq!(v["steps"], 120);
@@ -1183,7 +1171,7 @@ fn fleet_flies_every_vehicle_and_writes_its_summary_table_and_picture() {
 #[test]
 fn a_fleet_flies_each_vehicle_through_its_own_course_and_reports_its_clearance() {
     let dir = temp_dir("fleet-forest");
-    let out = quadmppi(&[
+    let (v, stderr) = run_json(&[
         "fleet",
         "--config",
         "scenarios/obstacles-forest.toml",
@@ -1197,10 +1185,7 @@ fn a_fleet_flies_each_vehicle_through_its_own_course_and_reports_its_clearance()
         dir.to_str().unwrap(),
         "--json",
     ]);
-    let stderr = String::from_utf8_lossy(&out.stderr);
-    assert!(out.status.success(), "{stderr}");
     assert!(!stderr.contains("warning"), "{stderr}");
-    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     let flights = v["flights"].as_array().unwrap();
     assert_eq!(flights.len(), 4);
     // Each vehicle's forest moves with its path, so every vehicle threads its trunks (2 m
@@ -1265,7 +1250,7 @@ fn a_fleet_flies_each_vehicle_through_its_own_course_and_reports_its_clearance()
 
 #[test]
 fn a_mixed_precise_fleet_flies_each_shape_with_its_own_presets_settings() {
-    let out = quadmppi(&[
+    let (v, stderr) = run_json(&[
         "fleet",
         "--trajectory",
         "precise-circle",
@@ -1281,13 +1266,10 @@ fn a_mixed_precise_fleet_flies_each_shape_with_its_own_presets_settings() {
         "cpu",
         "--json",
     ]);
-    let stderr = String::from_utf8_lossy(&out.stderr);
-    assert!(out.status.success(), "{stderr}");
     assert!(
         !stderr.contains("warning"),
         "every shape has its preset: {stderr}"
     );
-    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     assert_eq!(v["settings_groups"], 2);
     for (b, f) in v["flights"].as_array().unwrap().iter().enumerate() {
         let preset = if b % 2 == 0 {
@@ -1390,7 +1372,7 @@ fn bad_fleet_input_names_what_is_wrong() {
 
 #[test]
 fn bench_times_a_fleet_beside_its_separate_batches() {
-    let out = quadmppi(&[
+    let (v, _) = run_json(&[
         "bench",
         "--backend",
         "cpu",
@@ -1402,12 +1384,6 @@ fn bench_times_a_fleet_beside_its_separate_batches() {
         "3",
         "--json",
     ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     let rows = v.as_array().unwrap();
     assert_eq!(rows.len(), 2);
     for (row, batched) in rows.iter().zip([true, false]) {
@@ -1443,8 +1419,7 @@ fn bench_times_a_fleet_beside_its_separate_batches() {
 
 #[test]
 fn a_csv_path_is_flown_over_its_own_times_and_its_loops_come_from_the_file() {
-    let dir = temp_dir("reference-late");
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = made_dir("reference-late");
     // A circle of radius 2 m, one loop every 5 s, its times from 10 s to 20 s.
     let circle = dir.join("late-circle.csv");
     let mut text = String::from("time_s,x_m,y_m,z_m\n");
@@ -1454,7 +1429,7 @@ fn a_csv_path_is_flown_over_its_own_times_and_its_loops_come_from_the_file() {
         text += &format!("{},{},{},4\n", 10.0 + t, 2.0 * a.cos(), 2.0 * a.sin());
     }
     std::fs::write(&circle, text).unwrap();
-    let (code, stdout, stderr) = run(&[
+    let (stdout, stderr) = run_ok(&[
         "fly",
         "--reference",
         circle.to_str().unwrap(),
@@ -1465,7 +1440,6 @@ fn a_csv_path_is_flown_over_its_own_times_and_its_loops_come_from_the_file() {
         "--json",
         "-q",
     ]);
-    assert_eq!(code, Some(0), "{stderr}");
     assert_eq!(
         stderr.trim_end(),
         format!(
@@ -1489,7 +1463,7 @@ fn a_csv_path_is_flown_over_its_own_times_and_its_loops_come_from_the_file() {
         text += &format!("{},{},0,4000\n", i * 100, i * 50);
     }
     std::fs::write(&line, text).unwrap();
-    let (code, stdout, stderr) = run(&[
+    let (stdout, stderr) = run_ok(&[
         "fly",
         "--reference",
         line.to_str().unwrap(),
@@ -1499,7 +1473,6 @@ fn a_csv_path_is_flown_over_its_own_times_and_its_loops_come_from_the_file() {
         "64",
         "-q",
     ]);
-    assert_eq!(code, Some(0), "{stderr}");
     assert!(
         stderr.is_empty(),
         "a file starting at 0 is not shifted: {stderr}"
@@ -1510,8 +1483,7 @@ fn a_csv_path_is_flown_over_its_own_times_and_its_loops_come_from_the_file() {
     );
     assert!(stdout.contains("\nafter 2 s         RMS "), "{stdout}");
 
-    let feet = dir.join("feet.csv");
-    std::fs::write(&feet, "t,x_ft,y,z\n0,0,0,4\n0.1,0,0,4\n").unwrap();
+    let feet = write_file(&dir, "feet.csv", "t,x_ft,y,z\n0,0,0,4\n0.1,0,0,4\n");
     assert_bad_input(
         &["fly", "--reference", feet.to_str().unwrap()],
         &format!(
@@ -1542,7 +1514,7 @@ fn help_shows_no_rustdoc_links_and_bench_takes_backend_auto() {
             assert!(!help.contains(link), "{cmd} --help shows {link:?}: {help}");
         }
     }
-    let (code, stdout, stderr) = run(&[
+    let (rows, _) = run_json(&[
         "bench",
         "--backend",
         "auto",
@@ -1553,8 +1525,6 @@ fn help_shows_no_rustdoc_links_and_bench_takes_backend_auto() {
         "--json",
         "-q",
     ]);
-    assert_eq!(code, Some(0), "{stderr}");
-    let rows: serde_json::Value = serde_json::from_str(&stdout).unwrap();
     assert_eq!(
         rows.as_array().unwrap().len(),
         1,
@@ -1572,10 +1542,8 @@ fn seed_out_and_obstacle_file_errors_say_what_is_wrong() {
         &["sweep", "--seed", "18446744073709551616"],
         "error: invalid value '18446744073709551616' for '--seed <N>': 18446744073709551616 is not an integer in 0..=18446744073709551615",
     );
-    let dir = temp_dir("input-errors");
-    std::fs::create_dir_all(&dir).unwrap();
-    let file = dir.join("taken");
-    std::fs::write(&file, b"a file").unwrap();
+    let dir = made_dir("input-errors");
+    let file = write_file(&dir, "taken", b"a file");
     assert_bad_input(
         &["fly", "--duration", "1", "--out", file.to_str().unwrap()],
         &format!(
@@ -1583,12 +1551,7 @@ fn seed_out_and_obstacle_file_errors_say_what_is_wrong() {
             file.display()
         ),
     );
-    let obstacles = dir.join("obstacles.toml");
-    std::fs::write(
-        &obstacles,
-        "[[obstacles]]\nkind = \"sphere\"\nposition_m = [0.0, 0.0, 4.0]\nradius_m = 1.0\n\n[[obstacles]]\nkind = \"sphere\"\nposition_m = [1.0, 0.0, 4.0]\nradius_m = -2.0\n",
-    )
-    .unwrap();
+    let obstacles = write_file(&dir, "obstacles.toml", "[[obstacles]]\nkind = \"sphere\"\nposition_m = [0.0, 0.0, 4.0]\nradius_m = 1.0\n\n[[obstacles]]\nkind = \"sphere\"\nposition_m = [1.0, 0.0, 4.0]\nradius_m = -2.0\n");
     let o = obstacles.to_str().unwrap();
     assert_bad_input(
         &["fly", "--obstacles", o],
@@ -1597,12 +1560,7 @@ fn seed_out_and_obstacle_file_errors_say_what_is_wrong() {
             obstacles.display()
         ),
     );
-    let scenario = dir.join("scenario.toml");
-    std::fs::write(
-        &scenario,
-        "duration_s = 1.0\n\n[[obstacles]]\nkind = \"cylinder\"\nposition_m = [0.0, 0.0, 0.0]\nradius_m = 1.0\nheight_m = 0.0\n",
-    )
-    .unwrap();
+    let scenario = write_file(&dir, "scenario.toml", "duration_s = 1.0\n\n[[obstacles]]\nkind = \"cylinder\"\nposition_m = [0.0, 0.0, 0.0]\nradius_m = 1.0\nheight_m = 0.0\n");
     assert_bad_input(
         &["fly", "--config", scenario.to_str().unwrap()],
         &format!(
