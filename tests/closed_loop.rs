@@ -43,19 +43,12 @@ fn fly_preset(preset: Preset, duration_s: f64) -> FlightSummary {
     s
 }
 
-fn assert_flight(s: &FlightSummary, rms_bound: f64, max_bound: f64) {
+/// No divergence, RMS and max after loop 1 under their bounds, nothing non-finite.
+fn assert_tracks(s: &FlightSummary, rms_bound: f64, max_bound: f64) {
     assert!(
         !s.diverged,
         "{} diverged after {} s",
         s.trajectory, s.flown_s
-    );
-    assert_eq!(s.steps, 8000, "{}: full 400 s", s.trajectory);
-    assert_eq!(s.loops_completed, 80);
-    assert!(
-        (10.0..=20.0).contains(&s.mean_speed_kmh),
-        "{}: mean speed {:.2} km/h outside the paper's 10–20 km/h",
-        s.trajectory,
-        s.mean_speed_kmh
     );
     assert!(
         s.rms_position_error_after_first_loop_m < rms_bound,
@@ -71,6 +64,18 @@ fn assert_flight(s: &FlightSummary, rms_bound: f64, max_bound: f64) {
     );
     assert_eq!(s.nonfinite_samples, 0);
     assert_eq!(s.plant_nonfinite_steps, 0);
+}
+
+fn assert_flight(s: &FlightSummary, rms_bound: f64, max_bound: f64) {
+    assert_tracks(s, rms_bound, max_bound);
+    assert_eq!(s.steps, 8000, "{}: full 400 s", s.trajectory);
+    assert_eq!(s.loops_completed, 80);
+    assert!(
+        (10.0..=20.0).contains(&s.mean_speed_kmh),
+        "{}: mean speed {:.2} km/h outside the paper's 10–20 km/h",
+        s.trajectory,
+        s.mean_speed_kmh
+    );
 }
 
 #[test]
@@ -166,23 +171,9 @@ backend_tests! {
             let Some(b) = make() else { return };
             let s = fly_short(preset, b);
             let (rms, max) = short_bounds(preset);
-            assert!(!s.diverged, "{} diverged after {} s", s.trajectory, s.flown_s);
+            assert_tracks(&s, rms, max);
             assert_eq!(s.steps, 400, "{}: full {SHORT_S} s", s.trajectory);
             assert_eq!(s.loops_completed, 4, "{}", s.trajectory);
-            assert!(
-                s.rms_position_error_after_first_loop_m < rms,
-                "{}: RMS after loop 1 {:.3} m ≥ {rms} m",
-                s.trajectory,
-                s.rms_position_error_after_first_loop_m
-            );
-            assert!(
-                s.max_position_error_after_first_loop_m < max,
-                "{}: max after loop 1 {:.3} m ≥ {max} m",
-                s.trajectory,
-                s.max_position_error_after_first_loop_m
-            );
-            assert_eq!(s.nonfinite_samples, 0);
-            assert_eq!(s.plant_nonfinite_steps, 0);
         }
     }
 

@@ -42,6 +42,24 @@ fn lanes() -> Box<dyn RolloutBackend> {
     Box::new(CpuBackend::with_path(CpuPath::Lanes, 2))
 }
 
+/// Asserts vehicle b's flight in `flights` is, but for wall times, the flight of
+/// `scenarios[b]` flown alone on the CPU lanes; `what` names the case.
+fn assert_each_vehicle_flies_as_alone(
+    scenarios: &[Scenario],
+    flights: &[FlightSummary],
+    what: &str,
+) {
+    for (b, s) in scenarios.iter().enumerate() {
+        let mut alone = Controller::new(s, lanes()).expect("controller");
+        let solo = fly(s, &mut alone, |_| {}).expect("flies");
+        assert_eq!(
+            flown(&flights[b]),
+            flown(&solo),
+            "{what}: vehicle {b} of the fleet differs from its solo flight"
+        );
+    }
+}
+
 #[test]
 fn each_vehicle_of_a_cpu_fleet_flies_bit_for_bit_as_it_would_alone() {
     for (preset, samples) in [(Preset::Circle, 500), (Preset::PreciseCircle, 300)] {
@@ -53,16 +71,7 @@ fn each_vehicle_of_a_cpu_fleet_flies_bit_for_bit_as_it_would_alone() {
             together.steps, 120,
             "the longest flight sets the fleet's steps"
         );
-        for (b, s) in scenarios.iter().enumerate() {
-            let mut alone = Controller::new(s, lanes()).expect("controller");
-            let solo = fly(s, &mut alone, |_| {}).expect("flies");
-            assert_eq!(
-                flown(&together.flights[b]),
-                flown(&solo),
-                "{}: vehicle {b} of the fleet differs from its solo flight",
-                preset.name()
-            );
-        }
+        assert_each_vehicle_flies_as_alone(&scenarios, &together.flights, preset.name());
         assert_eq!(together.flights[2].steps, 80);
         // Different references, offsets and phases really are different flights.
         assert_ne!(
@@ -282,15 +291,11 @@ fn vehicles_with_their_own_presets_settings_fly_as_they_would_alone() {
         );
         let together = fly_fleet(&scenarios, &mut fleet, |_, _| {}).expect("fleet flies");
         assert_eq!(together.settings_groups, 2);
-        for (b, s) in scenarios.iter().enumerate() {
-            let mut alone = Controller::new(s, lanes()).expect("controller");
-            let solo = fly(s, &mut alone, |_| {}).expect("flies");
-            assert_eq!(
-                flown(&together.flights[b]),
-                flown(&solo),
-                "vehicle {b} (batched {batched}) differs from its solo flight"
-            );
-        }
+        assert_each_vehicle_flies_as_alone(
+            &scenarios,
+            &together.flights,
+            &format!("batched {batched}"),
+        );
     }
 }
 

@@ -22,6 +22,16 @@ fn cpu() -> Box<dyn RolloutBackend> {
     create_backend(BackendChoice::Cpu).unwrap()
 }
 
+/// The adaptive temperature held the mean effective sample size within 5 % of its target.
+fn assert_ess_on_target(s: &Scenario, f: &FlightSummary) {
+    let target = s.mppi.ess_target_samples();
+    assert!(
+        (f.mean_effective_sample_size / target - 1.0).abs() < 0.05,
+        "mean ESS {} for a target of {target}",
+        f.mean_effective_sample_size
+    );
+}
+
 /// Bounds from `quadmppi fly --trajectory P --seed S` over seeds 0–19
 /// (docs/measurements/2026-12-13-precise.md), with a margin: (RMS after loop 1, max after
 /// loop 1, mean |Δω_d|, mean |ΔF|).
@@ -62,12 +72,7 @@ fn precise_presets_fly_400_s_on_two_seeds_within_their_bounds() {
             assert!(f.mean_rate_command_change_rad_s < dw, "{f:?}");
             assert!(f.mean_thrust_change_n < df, "{f:?}");
             // The adaptive temperature hit its target: 2 % of K (1 % for the figure-8).
-            let target = s.mppi.ess_target_samples();
-            assert!(
-                (f.mean_effective_sample_size / target - 1.0).abs() < 0.05,
-                "mean ESS {} for a target of {target}",
-                f.mean_effective_sample_size
-            );
+            assert_ess_on_target(&s, &f);
             assert_eq!(f.recovery_steps, 0);
         }
     }
@@ -253,12 +258,7 @@ backend_tests! {
             assert!(f.rms_position_error_after_first_loop_m < rms, "{f:?}");
             assert!(f.max_position_error_after_first_loop_m < max, "{f:?}");
             assert!(f.mean_thrust_change_n < df, "{f:?}");
-            let target = s.mppi.ess_target_samples();
-            assert!(
-                (f.mean_effective_sample_size / target - 1.0).abs() < 0.05,
-                "mean ESS {} for a target of {target}",
-                f.mean_effective_sample_size
-            );
+            assert_ess_on_target(&s, &f);
             assert_eq!(f.nonfinite_samples, 0);
         }
     }
