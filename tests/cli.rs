@@ -76,65 +76,32 @@ fn assert_bad_input(args: &[&str], expected: &str) {
     assert!(out.stdout.is_empty(), "{args:?}: stdout not empty");
 }
 
+/// `assert_bad_input` for each (arguments, expected stderr) case.
+fn assert_bad_inputs(cases: &[(&[&str], &str)]) {
+    for (args, expected) in cases {
+        assert_bad_input(args, expected);
+    }
+}
+
 #[test]
 fn bad_flags_name_the_flag_and_exit_2() {
-    assert_bad_input(
-        &["fly", "--samples", "0"],
-        "error: invalid value '0' for '--samples <K>'",
-    );
-    assert_bad_input(
-        &["fly", "--horizon", "0"],
-        "error: invalid value '0' for '--horizon <N>'",
-    );
-    assert_bad_input(
-        &["fly", "--horizon", "257"],
-        "error: invalid value '257' for '--horizon <N>'",
-    );
-    assert_bad_input(
-        &["fly", "--duration", "-5"],
-        "error: invalid value '-5' for '--duration <S>': must be a positive finite number (got -5)",
-    );
-    assert_bad_input(
-        &["fly", "--duration", "NaN"],
-        "error: invalid value 'NaN' for '--duration <S>': must be a positive finite number (got NaN)",
-    );
-    assert_bad_input(
-        &["fly", "--duration", "abc"],
-        "'--duration <S>': 'abc' is not a number",
-    );
-    assert_bad_input(
-        &["fly", "--trajectory", "square"],
-        "error: invalid value 'square' for '--trajectory <TRAJECTORY>'",
-    );
-    assert_bad_input(
-        &["fly", "--scale", "0"],
-        "'--scale <M>': must be a positive finite number (got 0)",
-    );
-    assert_bad_input(
-        &["fly", "--period", "inf"],
-        "'--period <S>': must be a positive finite number (got inf)",
-    );
-    assert_bad_input(
-        &["fly", "--altitude", "nan"],
-        "'--altitude <M>': must be a finite number (got nan)",
-    );
-    assert_bad_input(
-        &["fly", "--lambda", "0"],
-        "'--lambda <L|auto>': must be a positive finite number or \"auto\" (got 0)",
-    );
-    assert_bad_input(
-        &["fly", "--samples", "-3"],
-        "error: invalid value '-3' for '--samples <K>'",
-    );
-    assert_bad_input(
-        &["fly", "--backend", "tpu"],
-        "error: invalid value 'tpu' for '--backend <BACKEND>'",
-    );
-    assert_bad_input(&["fly", "--bogus"], "error: unexpected argument '--bogus'");
-    assert_bad_input(
-        &["reproduce", "--duration", "0"],
-        "'--duration <S>': must be a positive finite number (got 0)",
-    );
+    assert_bad_inputs(&[
+        (&["fly", "--samples", "0"], "error: invalid value '0' for '--samples <K>'"),
+        (&["fly", "--horizon", "0"], "error: invalid value '0' for '--horizon <N>'"),
+        (&["fly", "--horizon", "257"], "error: invalid value '257' for '--horizon <N>'"),
+        (&["fly", "--duration", "-5"], "error: invalid value '-5' for '--duration <S>': must be a positive finite number (got -5)"),
+        (&["fly", "--duration", "NaN"], "error: invalid value 'NaN' for '--duration <S>': must be a positive finite number (got NaN)"),
+        (&["fly", "--duration", "abc"], "'--duration <S>': 'abc' is not a number"),
+        (&["fly", "--trajectory", "square"], "error: invalid value 'square' for '--trajectory <TRAJECTORY>'"),
+        (&["fly", "--scale", "0"], "'--scale <M>': must be a positive finite number (got 0)"),
+        (&["fly", "--period", "inf"], "'--period <S>': must be a positive finite number (got inf)"),
+        (&["fly", "--altitude", "nan"], "'--altitude <M>': must be a finite number (got nan)"),
+        (&["fly", "--lambda", "0"], "'--lambda <L|auto>': must be a positive finite number or \"auto\" (got 0)"),
+        (&["fly", "--samples", "-3"], "error: invalid value '-3' for '--samples <K>'"),
+        (&["fly", "--backend", "tpu"], "error: invalid value 'tpu' for '--backend <BACKEND>'"),
+        (&["fly", "--bogus"], "error: unexpected argument '--bogus'"),
+        (&["reproduce", "--duration", "0"], "'--duration <S>': must be a positive finite number (got 0)"),
+    ]);
 }
 
 #[test]
@@ -350,14 +317,16 @@ fn bench_json_has_one_object_per_backend_and_k() {
         assert_eq!(row["iters"], 3);
         assert!(row["sample_steps_per_s"].as_f64().unwrap() > 0.0);
     }
-    assert_bad_input(
-        &["bench", "--samples", "64,0"],
-        "error: invalid value '0' for '--samples <LIST>'",
-    );
-    assert_bad_input(
-        &["bench", "--iters", "0"],
-        "error: invalid value '0' for '--iters <N>'",
-    );
+    assert_bad_inputs(&[
+        (
+            &["bench", "--samples", "64,0"],
+            "error: invalid value '0' for '--samples <LIST>'",
+        ),
+        (
+            &["bench", "--iters", "0"],
+            "error: invalid value '0' for '--iters <N>'",
+        ),
+    ]);
 }
 
 #[test]
@@ -395,14 +364,16 @@ fn bench_writes_csv_and_a_throughput_plot() {
         .unwrap()
         .starts_with("backend,path,adapter,device_type,samples"));
     common::assert_image(&png, (1000, 640), 50.0);
-    assert_bad_input(
-        &["bench", "--plot", "/tmp/x.jpg"],
-        "error: --plot /tmp/x.jpg: must end in .png",
-    );
-    assert_bad_input(
-        &["bench", "--csv", "/nonexistent-dir/b.csv"],
-        "error: --csv /nonexistent-dir/b.csv: directory /nonexistent-dir does not exist",
-    );
+    assert_bad_inputs(&[
+        (
+            &["bench", "--plot", "/tmp/x.jpg"],
+            "error: --plot /tmp/x.jpg: must end in .png",
+        ),
+        (
+            &["bench", "--csv", "/nonexistent-dir/b.csv"],
+            "error: --csv /nonexistent-dir/b.csv: directory /nonexistent-dir does not exist",
+        ),
+    ]);
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
@@ -518,22 +489,12 @@ fn ctrl_c_writes_what_was_flown_and_exits_130() {
 
 #[test]
 fn flights_too_long_to_hold_are_refused_naming_the_limit() {
-    assert_bad_input(
-        &["fly", "--duration", "1e9"],
-        "error: --duration 1000000000 s is 20000000000 steps at dt 0.05 s; at most 1000000 steps (50000 s) can be flown",
-    );
-    assert_bad_input(
-        &["reproduce", "--duration", "1e7"],
-        "error: --duration 10000000 s is 200000000 steps at dt 0.05 s; at most 1000000 steps (50000 s) can be flown",
-    );
-    assert_bad_input(
-        &["fleet", "--duration", "50000.1"],
-        "error: --duration 50000.1 s is 1000002 steps at dt 0.05 s; at most 1000000 steps (50000 s) can be flown",
-    );
-    assert_bad_input(
-        &["sweep", "--duration", "1e300"],
-        "steps at dt 0.05 s; at most 1000000 steps (50000 s) can be flown",
-    );
+    assert_bad_inputs(&[
+        (&["fly", "--duration", "1e9"], "error: --duration 1000000000 s is 20000000000 steps at dt 0.05 s; at most 1000000 steps (50000 s) can be flown"),
+        (&["reproduce", "--duration", "1e7"], "error: --duration 10000000 s is 200000000 steps at dt 0.05 s; at most 1000000 steps (50000 s) can be flown"),
+        (&["fleet", "--duration", "50000.1"], "error: --duration 50000.1 s is 1000002 steps at dt 0.05 s; at most 1000000 steps (50000 s) can be flown"),
+        (&["sweep", "--duration", "1e300"], "steps at dt 0.05 s; at most 1000000 steps (50000 s) can be flown"),
+    ]);
     // A reference whose times are Unix timestamps once asked for a flight from 0 to 1.7e9 s
     // (3.5 TB); it is now moved to t = 0 and flies its own second.
     let dir = made_dir("unix-times");
@@ -926,14 +887,16 @@ fn an_earlier_runs_files_do_not_survive_a_new_run() {
 
 #[test]
 fn animate_without_somewhere_to_write_is_refused() {
-    assert_bad_input(
-        &["fly", "--animate"],
-        "error: --animate needs --out DIR: the animation is written there as flight.gif",
-    );
-    assert_bad_input(
-        &["reproduce", "--animate"],
-        "error: --animate needs --out DIR: the animation is written there as flight.gif",
-    );
+    assert_bad_inputs(&[
+        (
+            &["fly", "--animate"],
+            "error: --animate needs --out DIR: the animation is written there as flight.gif",
+        ),
+        (
+            &["reproduce", "--animate"],
+            "error: --animate needs --out DIR: the animation is written there as flight.gif",
+        ),
+    ]);
     let dir = temp_dir("sweep-animate");
     assert_bad_input(
         &["sweep", "--animate", "--out", dir.to_str().unwrap()],
@@ -1018,23 +981,13 @@ fn every_fly_option_shows_its_default_and_sweep_says_what_out_writes() {
 
 #[test]
 fn mistypes_keep_clap_suggestions_and_value_lists_on_one_line() {
-    assert_bad_input(
-        &["fyl"],
-        "error: unrecognized subcommand 'fyl'; tip: a similar subcommand exists: 'fly'",
-    );
-    assert_bad_input(
-        &["fly", "--trajectory", "circel"],
-        "error: invalid value 'circel' for '--trajectory <TRAJECTORY>' [possible values: circle, figure8, tilted-circle, precise-circle, precise-figure8, precise-tilted-circle]; tip: a similar value exists: 'circle'",
-    );
-    assert_bad_input(
-        &["fly", "--sampels", "3"],
-        "error: unexpected argument '--sampels' found; tip: a similar argument exists: '--samples'",
-    );
-    // The project's own errors stay one line, with no tip.
-    assert_bad_input(
-        &["fly", "--duration", "-1"],
-        "error: invalid value '-1' for '--duration <S>': must be a positive finite number (got -1)",
-    );
+    assert_bad_inputs(&[
+        (&["fyl"], "error: unrecognized subcommand 'fyl'; tip: a similar subcommand exists: 'fly'"),
+        (&["fly", "--trajectory", "circel"], "error: invalid value 'circel' for '--trajectory <TRAJECTORY>' [possible values: circle, figure8, tilted-circle, precise-circle, precise-figure8, precise-tilted-circle]; tip: a similar value exists: 'circle'"),
+        (&["fly", "--sampels", "3"], "error: unexpected argument '--sampels' found; tip: a similar argument exists: '--samples'"),
+        // The project's own errors stay one line, with no tip.
+        (&["fly", "--duration", "-1"], "error: invalid value '-1' for '--duration <S>': must be a positive finite number (got -1)"),
+    ]);
 }
 
 #[test]
@@ -1348,26 +1301,13 @@ fn a_scenario_file_keeps_its_settings_over_a_preset_and_warns_once_naming_them()
 
 #[test]
 fn bad_fleet_input_names_what_is_wrong() {
-    assert_bad_input(
-        &["fleet", "--vehicles", "0"],
-        "error: invalid value '0' for '--vehicles <B>': 0 is not in 1..=4096",
-    );
-    assert_bad_input(
-        &["fleet", "--spread", "-1"],
-        "error: invalid value '-1' for '--spread <M>': must be a non-negative finite number (got -1)",
-    );
-    assert_bad_input(
-        &["fleet", "--shapes", "circle,square"],
-        "error: invalid value 'square' for '--shapes <LIST>'",
-    );
-    assert_bad_input(
-        &["fleet", "--config", "/nonexistent/fleet.toml"],
-        "/nonexistent/fleet.toml",
-    );
-    assert_bad_input(
-        &["bench", "--vehicles", "0"],
-        "error: invalid value '0' for '--vehicles <B>': 0 is not in 1..=4096",
-    );
+    assert_bad_inputs(&[
+        (&["fleet", "--vehicles", "0"], "error: invalid value '0' for '--vehicles <B>': 0 is not in 1..=4096"),
+        (&["fleet", "--spread", "-1"], "error: invalid value '-1' for '--spread <M>': must be a non-negative finite number (got -1)"),
+        (&["fleet", "--shapes", "circle,square"], "error: invalid value 'square' for '--shapes <LIST>'"),
+        (&["fleet", "--config", "/nonexistent/fleet.toml"], "/nonexistent/fleet.toml"),
+        (&["bench", "--vehicles", "0"], "error: invalid value '0' for '--vehicles <B>': 0 is not in 1..=4096"),
+    ]);
 }
 
 #[test]
@@ -1534,14 +1474,10 @@ fn help_shows_no_rustdoc_links_and_bench_takes_backend_auto() {
 
 #[test]
 fn seed_out_and_obstacle_file_errors_say_what_is_wrong() {
-    assert_bad_input(
-        &["fly", "--seed", "-1"],
-        "error: invalid value '-1' for '--seed <N>': -1 is not an integer in 0..=18446744073709551615",
-    );
-    assert_bad_input(
-        &["sweep", "--seed", "18446744073709551616"],
-        "error: invalid value '18446744073709551616' for '--seed <N>': 18446744073709551616 is not an integer in 0..=18446744073709551615",
-    );
+    assert_bad_inputs(&[
+        (&["fly", "--seed", "-1"], "error: invalid value '-1' for '--seed <N>': -1 is not an integer in 0..=18446744073709551615"),
+        (&["sweep", "--seed", "18446744073709551616"], "error: invalid value '18446744073709551616' for '--seed <N>': 18446744073709551616 is not an integer in 0..=18446744073709551615"),
+    ]);
     let dir = made_dir("input-errors");
     let file = write_file(&dir, "taken", b"a file");
     assert_bad_input(
