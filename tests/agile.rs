@@ -6,13 +6,7 @@ mod common;
 
 use quadmppi::backend::RolloutBackend;
 use quadmppi::controller::Controller;
-use quadmppi::scenario_file::load;
 use quadmppi::sim::fly;
-use std::path::Path;
-
-fn preset(name: &str) -> quadmppi::config::Scenario {
-    load(&Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("scenarios/{name}.toml"))).unwrap()
-}
 
 /// Most lateral acceleration the thrust can hold at constant altitude (m/s²).
 fn lateral_limit(s: &quadmppi::config::Scenario) -> f64 {
@@ -27,7 +21,7 @@ const MAX_BOUND_M: f64 = 1.2;
 
 #[test]
 fn the_agile_presets_are_as_hard_as_documented() {
-    let c = preset("agile-circle");
+    let c = common::shipped_scenario("agile-circle");
     let w = std::f64::consts::TAU / c.reference.period_s;
     let needed = c.reference.scale_m * w * w;
     assert!((lateral_limit(&c) - 12.26).abs() < 0.01);
@@ -36,7 +30,7 @@ fn the_agile_presets_are_as_hard_as_documented() {
         "circle needs {needed} of {}",
         lateral_limit(&c)
     );
-    let f = preset("agile-figure8");
+    let f = common::shipped_scenario("agile-figure8");
     let w = std::f64::consts::TAU / f.reference.period_s;
     let peak_speed_kmh = 2f64.sqrt() * f.reference.scale_m * w * 3.6;
     assert!(
@@ -48,7 +42,7 @@ fn the_agile_presets_are_as_hard_as_documented() {
 
 fn fly_both(backend: impl Fn() -> Option<Box<dyn RolloutBackend>>) {
     for name in ["agile-circle", "agile-figure8"] {
-        let s = preset(name);
+        let s = common::shipped_scenario(name);
         let Some(b) = backend() else { return };
         let kind = b.info().kind.name();
         let mut c = Controller::new(&s, b).unwrap();

@@ -8,9 +8,7 @@ use quadmppi::backend::RolloutBackend;
 use quadmppi::controller::Controller;
 use quadmppi::kernels::obstacles::obstacle_distance;
 use quadmppi::reference::Reference;
-use quadmppi::scenario_file::load;
 use quadmppi::sim::fly;
-use std::path::Path;
 
 const SHIPPED: [&str; 3] = [
     "obstacles-circle-ring",
@@ -18,14 +16,10 @@ const SHIPPED: [&str; 3] = [
     "obstacles-forest",
 ];
 
-fn shipped(name: &str) -> quadmppi::config::Scenario {
-    load(&Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("scenarios/{name}.toml"))).unwrap()
-}
-
 #[test]
 fn the_obstacles_are_in_the_way_of_the_reference() {
     for name in SHIPPED {
-        let s = shipped(name);
+        let s = common::shipped_scenario(name);
         assert!(!s.obstacles.is_empty(), "{name}");
         let r = Reference::generate(&s.reference, s.duration_s, s.model.dt_s);
         let radius = s.cost.vehicle_radius_m;
@@ -48,7 +42,7 @@ fn the_obstacles_are_in_the_way_of_the_reference() {
 
 fn fly_all(backend: impl Fn() -> Option<Box<dyn RolloutBackend>>) {
     for name in SHIPPED {
-        let s = shipped(name);
+        let s = common::shipped_scenario(name);
         let Some(b) = backend() else { return };
         let kind = b.info().kind.name();
         let mut c = Controller::new(&s, b).unwrap();

@@ -1,5 +1,7 @@
-//! Shared helpers for the integration tests: the GPU backend when there is one, and float
-//! comparisons that report index, actual, expected and difference.
+//! Shared helpers for the integration tests: the backends of the test matrix and the
+//! `backend_tests!` macro that writes a test once for each, the GPU backend when there is
+//! one, the shipped scenario files, float comparisons that report index, actual, expected
+//! and difference, and image checks.
 
 #![allow(dead_code)] // Each test binary uses its own subset.
 
@@ -30,6 +32,14 @@ pub fn gpu_backend() -> Option<GpuBackend> {
             None
         }
     }
+}
+
+/// The scenario file `scenarios/NAME.toml` shipped with the crate.
+#[cfg(feature = "harness")]
+pub fn shipped_scenario(name: &str) -> quadmppi::config::Scenario {
+    let path =
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("scenarios/{name}.toml"));
+    quadmppi::scenario_file::load(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
 }
 
 /// Asserts `|a − e| ≤ rel·max(|e|, floor)` element by element; the failure names the index.
