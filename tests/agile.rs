@@ -5,8 +5,6 @@
 mod common;
 
 use quadmppi::backend::RolloutBackend;
-use quadmppi::controller::Controller;
-use quadmppi::sim::fly;
 
 /// Most lateral acceleration the thrust can hold at constant altitude (m/s²).
 fn lateral_limit(s: &quadmppi::config::Scenario) -> f64 {
@@ -44,9 +42,7 @@ fn fly_both(backend: impl Fn() -> Option<Box<dyn RolloutBackend>>) {
     for name in ["agile-circle", "agile-figure8"] {
         let s = common::shipped_scenario(name);
         let Some(b) = backend() else { return };
-        let kind = b.info().kind.name();
-        let mut c = Controller::new(&s, b).unwrap();
-        let f = fly(&s, &mut c, |_| {}).unwrap();
+        let (f, kind) = common::fly_on_backend(&s, b);
         println!(
             "{name} on {kind}: RMS {:.3} m, max {:.3} m after loop 1; mean {:.1} km/h, peak {:.1} km/h; peak acceleration {:.1} m/s²",
             f.rms_position_error_after_first_loop_m,

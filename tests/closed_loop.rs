@@ -131,9 +131,7 @@ fn records(seed: u64, backend: Box<dyn RolloutBackend>) -> Vec<(f64, [f32; 13], 
 fn fly_short(preset: Preset, backend: Box<dyn RolloutBackend>) -> FlightSummary {
     let mut scenario = preset.scenario();
     scenario.duration_s = SHORT_S;
-    let kind = backend.info().kind.name();
-    let mut controller = Controller::new(&scenario, backend).unwrap();
-    let s = fly(&scenario, &mut controller, |_| {}).unwrap();
+    let (s, kind) = common::fly_on_backend(&scenario, backend);
     println!(
         "{} on {kind}, {SHORT_S} s: after loop 1 RMS {:.3} m, max {:.3} m; {:.2} km/h; wall {:.1} s",
         s.trajectory,

@@ -5,10 +5,8 @@
 mod common;
 
 use quadmppi::backend::RolloutBackend;
-use quadmppi::controller::Controller;
 use quadmppi::kernels::obstacles::obstacle_distance;
 use quadmppi::reference::Reference;
-use quadmppi::sim::fly;
 
 const SHIPPED: [&str; 3] = [
     "obstacles-circle-ring",
@@ -44,9 +42,7 @@ fn fly_all(backend: impl Fn() -> Option<Box<dyn RolloutBackend>>) {
     for name in SHIPPED {
         let s = common::shipped_scenario(name);
         let Some(b) = backend() else { return };
-        let kind = b.info().kind.name();
-        let mut c = Controller::new(&s, b).unwrap();
-        let f = fly(&s, &mut c, |_| {}).unwrap();
+        let (f, kind) = common::fly_on_backend(&s, b);
         println!(
             "{name} on {kind}: {} collisions, min clearance {:.3} m, RMS {:.3} m after loop 1 ({:.3} m outside obstacle zones), {:.1} km/h",
             f.collisions,

@@ -42,6 +42,18 @@ pub fn shipped_scenario(name: &str) -> quadmppi::config::Scenario {
     quadmppi::scenario_file::load(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
 }
 
+/// Flies `scenario` to its end on `backend`; returns the summary and the backend's name.
+#[cfg(feature = "harness")]
+pub fn fly_on_backend(
+    scenario: &quadmppi::config::Scenario,
+    backend: Box<dyn RolloutBackend>,
+) -> (quadmppi::sim::FlightSummary, &'static str) {
+    let kind = backend.info().kind.name();
+    let mut controller = quadmppi::controller::Controller::new(scenario, backend).unwrap();
+    let summary = quadmppi::sim::fly(scenario, &mut controller, |_| {}).unwrap();
+    (summary, kind)
+}
+
 /// Asserts `|a − e| ≤ rel·max(|e|, floor)` element by element; the failure names the index.
 pub fn assert_all_close(what: &str, actual: &[f32], expected: &[f32], rel: f64, floor: f64) -> f64 {
     assert_eq!(actual.len(), expected.len(), "{what}: lengths differ");
