@@ -1,12 +1,16 @@
-//! Shared helpers for the integration tests: the GPU backend when there is one, and float
-//! comparisons that report index, actual, expected and difference.
+//! Shared helpers for the integration tests: the backends of the test matrix and the
+//! `backend_tests!` macro that writes a test once for each, the GPU backend when there is
+//! one, the shipped scenario files, float comparisons that report index, actual, expected
+//! and difference, and image checks.
 
 #![allow(dead_code)] // Each test binary uses its own subset.
 
 use quadmppi::backend::cpu::{CpuBackend, CpuPath};
+#[cfg(feature = "gpu")]
 use quadmppi::backend::gpu::{GpuBackend, GpuOptions};
 use quadmppi::backend::RolloutBackend;
 
+#[cfg(feature = "gpu")]
 /// True when a missing GPU must fail the test: `QUADMPPI_REQUIRE_GPU=1`, or on CI (the
 /// `CI` variable set, as every CI service does).
 fn gpu_required() -> bool {
@@ -14,6 +18,7 @@ fn gpu_required() -> bool {
         || std::env::var("CI").is_ok_and(|v| !v.is_empty() && v != "0" && v != "false")
 }
 
+#[cfg(feature = "gpu")]
 /// The GPU backend on the best adapter wgpu finds (software included). Without one, says
 /// so loudly and returns `None`, or fails when a GPU is required (see `gpu_required`).
 pub fn gpu_backend() -> Option<GpuBackend> {
@@ -27,6 +32,26 @@ pub fn gpu_backend() -> Option<GpuBackend> {
             None
         }
     }
+}
+
+/// The scenario file `scenarios/NAME.toml` shipped with the crate.
+#[cfg(feature = "harness")]
+pub fn shipped_scenario(name: &str) -> quadmppi::config::Scenario {
+    let path =
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("scenarios/{name}.toml"));
+    quadmppi::scenario_file::load(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+}
+
+/// Flies `scenario` to its end on `backend`; returns the summary and the backend's name.
+#[cfg(feature = "harness")]
+pub fn fly_on_backend(
+    scenario: &quadmppi::config::Scenario,
+    backend: Box<dyn RolloutBackend>,
+) -> (quadmppi::sim::FlightSummary, &'static str) {
+    let kind = backend.info().kind.name();
+    let mut controller = quadmppi::controller::Controller::new(scenario, backend).unwrap();
+    let summary = quadmppi::sim::fly(scenario, &mut controller, |_| {}).unwrap();
+    (summary, kind)
 }
 
 /// Asserts `|a − e| ≤ rel·max(|e|, floor)` element by element; the failure names the index.
@@ -74,12 +99,14 @@ pub fn assert_image(path: &std::path::Path, size: (u32, u32), floor: f64) {
 }
 
 /// One backend of the test matrix by name: `cpu_lanes` (f32x8 lanes on every thread),
-/// `cpu_scalar` (the scalar twins, one thread) or `gpu` (`None` when it may be skipped).
+/// `cpu_scalar` (the scalar twins, one thread) or `gpu` (`None` when it may be skipped;
+/// built only with the `gpu` feature).
 pub fn matrix_backend(name: &str) -> Option<Box<dyn RolloutBackend>> {
     let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
     match name {
         "cpu_lanes" => Some(Box::new(CpuBackend::with_path(CpuPath::Lanes, threads))),
         "cpu_scalar" => Some(Box::new(CpuBackend::with_path(CpuPath::Scalar, 1))),
+        #[cfg(feature = "gpu")]
         "gpu" => gpu_backend().map(|g| Box::new(g) as Box<dyn RolloutBackend>),
         other => panic!("no backend named {other}"),
     }
@@ -88,7 +115,9 @@ pub fn matrix_backend(name: &str) -> Option<Box<dyn RolloutBackend>> {
 /// Writes a behaviour test once for every backend: `backend_tests! { fn name(make) { … } }`
 /// gives the tests `name::cpu_lanes`, `name::cpu_scalar` and `name::gpu`, where `make` is
 /// a `Fn() -> Option<Box<dyn RolloutBackend>>` making a fresh backend of that kind. A
-/// missing GPU then shows as one skipped test (or fails, see `gpu_backend`).
+/// missing GPU then shows as one skipped test (or fails, see `gpu_backend`); without the
+/// `gpu` feature there is no `name::gpu`. A new backend is one more test here and one more
+/// arm in `matrix_backend`.
 #[allow(unused_macros)] // Each test binary uses its own subset, as with the functions.
 macro_rules! backend_tests {
     ($(fn $name:ident($make:ident) $body:block)*) => {$(
@@ -111,6 +140,7 @@ macro_rules! backend_tests {
                 run("cpu_scalar")
             }
 
+            #[cfg(feature = "gpu")]
             #[test]
             fn gpu() {
                 run("gpu")
