@@ -308,10 +308,24 @@ fn bench_json_has_one_object_per_backend_and_k() {
             "iters",
             "ms_per_iter_median",
             "ms_per_iter_p90",
+            "ms_per_iter_p99",
+            "ms_per_iter_max",
+            "warmup_steps",
             "sample_steps_per_s",
         ] {
             assert!(row.get(key).is_some(), "missing {key}: {row}");
         }
+        let ms = |key: &str| row[key].as_f64().unwrap();
+        assert!(
+            ms("ms_per_iter_median") <= ms("ms_per_iter_p90")
+                && ms("ms_per_iter_p90") <= ms("ms_per_iter_p99")
+                && ms("ms_per_iter_p99") <= ms("ms_per_iter_max"),
+            "{row}"
+        );
+        // Three timed steps: the 99th percentile is the slowest of them.
+        assert_eq!(ms("ms_per_iter_p99"), ms("ms_per_iter_max"));
+        let warmup = row["warmup_steps"].as_u64().unwrap();
+        assert!((3..=500).contains(&warmup), "{row}");
         assert_eq!(row["backend"], "cpu");
         assert_eq!(row["samples"], k);
         assert_eq!(row["iters"], 3);
@@ -356,13 +370,21 @@ fn bench_writes_csv_and_a_throughput_plot() {
     );
     let stdout = String::from_utf8(out.stdout).unwrap();
     assert!(stdout.contains("lanes/scalar"), "ratios missing: {stdout}");
+    // The table shows the tail and says how it warmed up, as the JSON and CSV carry it.
+    assert!(
+        stdout.contains("| median ms | p90 ms | p99 ms | max ms |"),
+        "{stdout}"
+    );
+    assert!(
+        stdout.contains("2 timed steps a row, after ")
+            && stdout.contains(" untimed warm-up steps (at least 3 and 0.5 s, at most 500)"),
+        "{stdout}"
+    );
     let text = std::fs::read_to_string(&csv).unwrap();
     assert_eq!(text.lines().count(), 5, "header + 2 K × 2 paths: {text}");
-    assert!(text
-        .lines()
-        .next()
-        .unwrap()
-        .starts_with("backend,path,adapter,device_type,samples"));
+    let header = text.lines().next().unwrap();
+    assert!(header.starts_with("backend,path,adapter,device_type,samples"));
+    assert!(header.ends_with(",ms_per_iter_p99,ms_per_iter_max,warmup_steps"));
     common::assert_image(&png, (1000, 640), 50.0);
     assert_bad_inputs(&[
         (

@@ -29,7 +29,8 @@ pub(crate) struct BenchArgs {
     #[arg(long, value_name = "N", default_value = "20", allow_negative_numbers = true,
           value_parser = clap::value_parser!(u32).range(1..=quadmppi::config::MAX_HORIZON as i64))]
     horizon: u32,
-    /// Timed controller steps per backend and K (after two warm-up steps).
+    /// Timed controller steps per backend and K, after a warm-up of at least 3 steps and
+    /// 0.5 s (at most 500 steps) that is not timed
     #[arg(long, value_name = "N", default_value = "20", allow_negative_numbers = true,
           value_parser = clap::value_parser!(u32).range(1..))]
     iters: u32,
@@ -68,10 +69,10 @@ pub(crate) struct BenchArgs {
 }
 
 pub(crate) fn bench_csv(rows: &[quadmppi::harness::bench::BenchRow]) -> String {
-    let mut s = String::from("backend,path,adapter,device_type,samples,horizon,vehicles,batched,iters,ms_per_iter_median,ms_per_iter_p90,kernel_ms_median,sample_steps_per_s,peak_rss_mib\n");
+    let mut s = String::from("backend,path,adapter,device_type,samples,horizon,vehicles,batched,iters,ms_per_iter_median,ms_per_iter_p90,kernel_ms_median,sample_steps_per_s,peak_rss_mib,ms_per_iter_p99,ms_per_iter_max,warmup_steps\n");
     for r in rows {
         s.push_str(&format!(
-            "{},{},\"{}\",{},{},{},{},{},{},{},{},{},{},{}\n",
+            "{},{},\"{}\",{},{},{},{},{},{},{},{},{},{},{},{},{},{}\n",
             r.backend,
             r.path,
             r.adapter.replace('"', "'"),
@@ -85,7 +86,10 @@ pub(crate) fn bench_csv(rows: &[quadmppi::harness::bench::BenchRow]) -> String {
             r.ms_per_iter_p90,
             r.kernel_ms_median.map_or(String::new(), |m| format!("{m}")),
             r.sample_steps_per_s,
-            r.peak_rss_mib.map_or(String::new(), |m| format!("{m:.1}"))
+            r.peak_rss_mib.map_or(String::new(), |m| format!("{m:.1}")),
+            r.ms_per_iter_p99,
+            r.ms_per_iter_max,
+            r.warmup_steps
         ));
     }
     s
@@ -233,12 +237,12 @@ pub(crate) fn run_bench(args: BenchArgs) -> Result<(), CliError> {
         return Ok(());
     }
     println!(
-        "| backend | path | adapter | K | N | vehicles | median ms | p90 ms | kernel ms | sample-steps/s | peak RSS |"
+        "| backend | path | adapter | K | N | vehicles | median ms | p90 ms | p99 ms | max ms | kernel ms | sample-steps/s | peak RSS |"
     );
-    println!("|---|---|---|---|---|---|---|---|---|---|---|");
+    println!("|---|---|---|---|---|---|---|---|---|---|---|---|---|");
     for r in &rows {
         println!(
-            "| {} | {} | {} | {} | {} | {} | {:.3} | {:.3} | {} | {:.3e} | {} |",
+            "| {} | {} | {} | {} | {} | {} | {:.3} | {:.3} | {:.3} | {:.3} | {} | {:.3e} | {} |",
             r.backend,
             r.path,
             r.adapter,
@@ -251,6 +255,8 @@ pub(crate) fn run_bench(args: BenchArgs) -> Result<(), CliError> {
             },
             r.ms_per_iter_median,
             r.ms_per_iter_p90,
+            r.ms_per_iter_p99,
+            r.ms_per_iter_max,
             r.kernel_ms_median
                 .map_or("-".to_string(), |m| format!("{m:.3}")),
             r.sample_steps_per_s,
@@ -289,6 +295,23 @@ pub(crate) fn run_bench(args: BenchArgs) -> Result<(), CliError> {
     if !lines.is_empty() {
         println!("\nthroughput ratios: {}", lines.join("; "));
     }
+    let warmups: Vec<u32> = rows.iter().map(|r| r.warmup_steps).collect();
+    let (least, most) = (
+        warmups.iter().min().copied().unwrap_or(0),
+        warmups.iter().max().copied().unwrap_or(0),
+    );
+    println!(
+        "\n{} timed steps a row, after {} untimed warm-up steps (at least {} and {} s, at most {})",
+        args.iters,
+        if least == most {
+            least.to_string()
+        } else {
+            format!("{least}–{most}")
+        },
+        quadmppi::harness::bench::Warmup::MIN_STEPS,
+        quadmppi::harness::bench::Warmup::MIN_S,
+        quadmppi::harness::bench::Warmup::MAX_STEPS
+    );
     report_written(&written);
     Ok(())
 }

@@ -35,6 +35,12 @@ pub struct BenchRow {
     pub ms_per_iter_median: f64,
     /// 90th percentile (ms).
     pub ms_per_iter_p90: f64,
+    /// 99th percentile (ms, nearest rank: the slowest step below 100 timed steps).
+    pub ms_per_iter_p99: f64,
+    /// Slowest timed step (ms).
+    pub ms_per_iter_max: f64,
+    /// Steps run before the timed ones ([`Warmup`]).
+    pub warmup_steps: u32,
     /// B·K·N / median step time.
     pub sample_steps_per_s: f64,
     /// Median device time of the compute pass (ms) from timestamp queries, beside the wall
@@ -144,6 +150,7 @@ fn bench_row(
     mut times: Vec<f64>,
     mut kernel: Vec<f64>,
     pass_ms_median: Option<std::collections::BTreeMap<String, f64>>,
+    warmup_steps: u32,
 ) -> BenchRow {
     let median = quantile(&mut times, 0.5);
     BenchRow {
@@ -158,6 +165,9 @@ fn bench_row(
         iters: times.len() as u32,
         ms_per_iter_median: median,
         ms_per_iter_p90: quantile(&mut times, 0.9),
+        ms_per_iter_p99: quantile(&mut times, 0.99),
+        ms_per_iter_max: quantile(&mut times, 1.0),
+        warmup_steps,
         sample_steps_per_s: (shape.vehicles * shape.samples * shape.horizon) as f64
             / (median * 1e-3),
         kernel_ms_median: (!kernel.is_empty()).then(|| quantile(&mut kernel, 0.5)),
@@ -167,7 +177,44 @@ fn bench_row(
     }
 }
 
-/// Times `iters` controller steps (after two warm-up steps) of the circle scenario with
+/// How long a bench runs steps before it times them: at least [`Warmup::MIN_STEPS`] steps
+/// and [`Warmup::MIN_S`] of wall time, at most [`Warmup::MAX_STEPS`]. A controller's first
+/// steps are slower than the rest (threads waking, buffers touched for the first time, the
+/// clock ramping up), and a median over a few dozen steps would otherwise include them.
+#[derive(Clone, Copy, Debug)]
+pub struct Warmup {
+    started: std::time::Instant,
+    steps: u32,
+}
+
+impl Warmup {
+    /// Fewest warm-up steps.
+    pub const MIN_STEPS: u32 = 3;
+    /// Least warm-up wall time (s).
+    pub const MIN_S: f64 = 0.5;
+    /// Most warm-up steps, whatever the time.
+    pub const MAX_STEPS: u32 = 500;
+
+    fn start() -> Self {
+        Self {
+            started: std::time::Instant::now(),
+            steps: 0,
+        }
+    }
+
+    /// True while the step about to run is still a warm-up step; counts it.
+    fn warming(&mut self) -> bool {
+        let warm = self.steps >= Self::MAX_STEPS
+            || (self.steps >= Self::MIN_STEPS
+                && self.started.elapsed().as_secs_f64() >= Self::MIN_S);
+        if !warm {
+            self.steps += 1;
+        }
+        !warm
+    }
+}
+
+/// Times `iters` controller steps (after the [`Warmup`]) of the circle scenario with
 /// K = `samples`, N = `horizon` on `backend`, each from the reference state; hands the
 /// backend back so the next K reuses its device.
 pub fn time_controller_steps(
@@ -180,21 +227,25 @@ pub fn time_controller_steps(
     let mut scenario = crate::presets::Preset::Circle.scenario();
     scenario.mppi.samples = samples;
     scenario.mppi.horizon = horizon;
-    scenario.duration_s = (iters as f64 + 2.0) * scenario.model.dt_s;
+    scenario.duration_s = (iters + Warmup::MAX_STEPS) as f64 * scenario.model.dt_s;
     let mut controller = Controller::new(&scenario, backend)?;
     let dt = scenario.model.dt_s;
     let mut times = Vec::with_capacity(iters as usize);
     let mut kernel = Vec::with_capacity(iters as usize);
     let mut passes = Vec::with_capacity(iters as usize);
-    for i in 0..iters as usize + 2 {
+    let mut warmup = Warmup::start();
+    let mut i = 0usize;
+    while times.len() < iters as usize {
         if crate::harness::sim::interrupted() {
             return Err(ControlError::Interrupted);
         }
+        let warming = warmup.warming();
         let t = i as f64 * dt;
+        i += 1;
         let state = controller.reference().state_at(t);
         let t0 = std::time::Instant::now();
         controller.step(&state, t)?;
-        if i >= 2 {
+        if !warming {
             times.push(t0.elapsed().as_secs_f64() * 1e3);
             kernel.extend(controller.last_kernel_ms());
             passes.extend(controller.last_pass_ms());
@@ -210,11 +261,11 @@ pub fn time_controller_steps(
         batched: true,
     };
     let pass_ms = median_pass_ms(&passes);
-    let row = bench_row(&info, shape, times, kernel, pass_ms);
+    let row = bench_row(&info, shape, times, kernel, pass_ms, warmup.steps);
     Ok((row, backend))
 }
 
-/// Times `iters` fleet steps (after two warm-up steps) of `vehicles` circle vehicles side
+/// Times `iters` fleet steps (after the [`Warmup`]) of `vehicles` circle vehicles side
 /// by side ([`crate::harness::fleet::fleet_scenarios`], 10 m apart) with K = `samples`
 /// each, every vehicle from its reference state: batched into one job per step, or with
 /// `batched = false` one batch per vehicle after another. Hands the backend back.
@@ -230,7 +281,7 @@ pub fn time_fleet_steps(
     let mut base = crate::presets::Preset::Circle.scenario();
     base.mppi.samples = samples;
     base.mppi.horizon = horizon;
-    base.duration_s = (iters as f64 + 2.0) * base.model.dt_s;
+    base.duration_s = (iters + Warmup::MAX_STEPS) as f64 * base.model.dt_s;
     let scenarios = crate::harness::fleet::fleet_scenarios(&base, vehicles, 10.0, &[]);
     let mut fleet = Fleet::from_scenarios(&scenarios, backend)?;
     fleet.set_batched(batched);
@@ -245,19 +296,23 @@ pub fn time_fleet_steps(
     let mut times = Vec::with_capacity(iters as usize);
     let mut kernel = Vec::with_capacity(iters as usize);
     let mut passes = Vec::with_capacity(iters as usize);
-    for i in 0..iters as usize + 2 {
+    let mut warmup = Warmup::start();
+    let mut i = 0usize;
+    while times.len() < iters as usize {
         if crate::harness::sim::interrupted() {
             return Err(FleetError {
                 vehicle: None,
                 error: Box::new(ControlError::Interrupted),
             });
         }
+        let warming = warmup.warming();
         let t = i as f64 * dt;
+        i += 1;
         states.clear();
         states.extend((0..vehicles).map(|b| fleet.reference(b).state_at(t)));
         let t0 = std::time::Instant::now();
         fleet.step(&states, t, &mut out)?;
-        if i >= 2 {
+        if !warming {
             times.push(t0.elapsed().as_secs_f64() * 1e3);
             kernel.extend(fleet.last_kernel_ms());
             passes.extend(fleet.last_pass_ms());
@@ -277,7 +332,7 @@ pub fn time_fleet_steps(
         passes.clear();
     }
     let pass_ms = median_pass_ms(&passes);
-    let row = bench_row(&info, shape, times, kernel, pass_ms);
+    let row = bench_row(&info, shape, times, kernel, pass_ms, warmup.steps);
     Ok((row, fleet.into_backend()))
 }
 
