@@ -95,7 +95,7 @@ pub(super) fn lane_costs_16(
         constants: &StepConstants,
         record: impl FnMut(usize, &[F32x16; 4]),
     ) -> [f32; 16] {
-        let c = crate::kernels::rollout::rollout_samples::<F32x16>(
+        let c = rollout_samples::<F32x16>(
             first as u32,
             batch.state,
             batch.nominal,
@@ -182,10 +182,17 @@ pub(super) fn lane_costs_body(
     }
 }
 
-/// Costs of samples `first .. first + costs.len()` with the scalar twin.
-pub(super) fn scalar_costs(first: usize, costs: &mut [f32], batch: &RolloutBatch<'_>) {
+/// Costs of samples `first .. first + costs.len()` with the scalar twin (the rollout at
+/// one lane), each step weighted by the batch's `constants` instead of recomputing them
+/// per sample.
+pub(super) fn scalar_costs(
+    first: usize,
+    costs: &mut [f32],
+    batch: &RolloutBatch<'_>,
+    constants: &StepConstants,
+) {
     for (i, cost) in costs.iter_mut().enumerate() {
-        *cost = rollout(
+        *cost = rollout_samples::<f32>(
             (first + i) as u32,
             batch.state,
             batch.nominal,
@@ -194,6 +201,8 @@ pub(super) fn scalar_costs(first: usize, costs: &mut [f32], batch: &RolloutBatch
             &batch.rollout,
             &batch.dynamics,
             &batch.cost,
+            &constants.time_weight,
+            |_, _| {},
             |_, _| {},
         );
     }

@@ -27,7 +27,7 @@ use crate::kernels::reduce::{
     cost_range, search_temperature, softmax_weights, temperature_sums, weighted_noise_sum,
     weights_at_temperature, TemperatureRange, TemperatureSums, WeightStats, TEMPERATURE_CANDIDATES,
 };
-use crate::kernels::rollout::{rollout, RolloutParams};
+use crate::kernels::rollout::{rollout_samples, RolloutParams};
 use crate::kernels::MAX_HORIZON;
 use crate::state::ControlF32;
 pub use costs::has_avx512;
@@ -329,7 +329,7 @@ impl VehicleBuffers {
                     shared.avx512,
                 );
             } else {
-                scalar_costs(b * BLOCK, costs, batch);
+                scalar_costs(b * BLOCK, costs, batch, shared.constants);
             }
         };
         let costs = &mut self.costs[..];
