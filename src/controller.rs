@@ -67,6 +67,9 @@ pub struct StepStats {
     /// thrust m·g, zero body rates) was applied instead. Never true for a valid scenario
     /// in practice; it guards the plant against any NaN.
     pub safe_action: bool,
+    /// Optimisation passes (batches of K rollouts) this step ran: `mppi.iterations`, or
+    /// `mppi.warm_start_iterations` on a warm-starting step.
+    pub passes: u32,
 }
 
 /// The result of one control step.
@@ -95,12 +98,30 @@ pub(crate) struct VehicleControl {
     /// What the configuration fixes about each batch, packed once.
     plan: BatchPlan,
     recovery: bool,
-    /// True while the vehicle is lost and the recovery controller flies it.
+    /// True while the vehicle is lost and the recovery controller flies it (decided by
+    /// each step's `prepare`).
     recovering: bool,
+    /// `recovering` as the last finished step left it: the lost test's hysteresis.
+    recovering_last_step: bool,
     model: crate::config::ModelConfig,
     samples: usize,
     horizon: usize,
+    /// Control steps taken.
     iteration: u64,
+    /// Batches run (the noise counter): one per control step unless `mppi.iterations` or
+    /// a warm start runs more.
+    passes: u64,
+    /// `mppi.iterations` and `mppi.warm_start_iterations`.
+    mppi: crate::config::MppiConfig,
+    /// True when the next step starts the nominal afresh (the first step, or the first
+    /// after a recovery) and runs the warm-start passes.
+    warm_start: bool,
+    /// The commands sent that the vehicle has not applied yet (`model.delay_s`).
+    delay: crate::delay::CommandDelay,
+    /// The state the step in progress plans from (the measured one predicted over the
+    /// commands in flight), and its time.
+    planning: State,
+    planning_t: f64,
     nominal: Vec<ControlF32>,
     reference_slice: Vec<StateF32>,
     /// The control applied at the last step.
@@ -166,10 +187,21 @@ impl VehicleControl {
             plan: BatchPlan::from_config(config),
             recovery: m.recovery,
             recovering: false,
+            recovering_last_step: false,
             model: config.model.clone(),
             samples: m.samples,
             horizon: m.horizon,
             iteration: 0,
+            passes: 0,
+            mppi: m.clone(),
+            warm_start: true,
+            delay: crate::delay::CommandDelay::new(
+                config.model.delay_s,
+                config.model.dt_s,
+                [hover, 0.0, 0.0, 0.0],
+            ),
+            planning: State::hover_at(nalgebra::Vector3::zeros()),
+            planning_t: 0.0,
             nominal: vec![[hover, 0.0, 0.0, 0.0]; m.horizon],
             reference_slice: vec![[0.0; crate::state::NX]; m.horizon + 1],
             previous_control: [hover, 0.0, 0.0, 0.0],
@@ -247,13 +279,19 @@ impl VehicleControl {
     pub(crate) fn rollout_params(&self) -> RolloutParams {
         self.plan
             .rollout
-            .at_step(self.iteration, self.previous_control)
+            .at_step(self.passes, self.previous_control)
     }
 
-    /// Checks the inputs of a step and samples what its batch reads at `t_s`: the
-    /// reference over the horizon and the obstacles' positions. Returns the measured state
-    /// as the step uses it, its quaternion normalised.
-    pub(crate) fn prepare(&mut self, measured: &State, t_s: f64) -> Result<State, ControlError> {
+    /// The commands sent that the vehicle has not applied yet, oldest first.
+    pub(crate) fn commands_in_flight(&self) -> &crate::delay::CommandDelay {
+        &self.delay
+    }
+
+    /// Checks the inputs of a step and samples what its batch reads: the state predicted
+    /// over the commands in flight ([`crate::delay`]), and the reference over the horizon
+    /// and the obstacles' positions from the time that state is at (`t_s` plus the
+    /// delay). Decides whether the vehicle is lost.
+    pub(crate) fn prepare(&mut self, measured: &State, t_s: f64) -> Result<(), ControlError> {
         if !measured.is_finite() {
             return Err(ControlError::NonFiniteState(*measured));
         }
@@ -261,25 +299,76 @@ impl VehicleControl {
         if !t_s.is_finite() {
             return Err(ControlError::NonFiniteTime(t_s));
         }
-        self.measured_f32 = measured.to_f32();
-        self.reference
-            .horizon_into(t_s, self.dt, &mut self.reference_slice);
-        for (o, (c, seen)) in self.obstacles.iter_mut().zip(&self.obstacle_configs) {
-            *o = c.at(t_s - seen);
+        if self.delay.is_none() {
+            self.measured_f32 = measured.to_f32();
+            self.planning = measured;
+            self.planning_t = t_s;
+        } else {
+            self.measured_f32 = self.delay.predict(&measured.to_f32(), &self.plan.dynamics);
+            self.planning = State::from_f32(&self.measured_f32);
+            self.planning_t = t_s + self.delay.delay_s();
         }
-        Ok(measured)
+        let t = self.planning_t;
+        self.reference
+            .horizon_into(t, self.dt, &mut self.reference_slice);
+        for (o, (c, seen)) in self.obstacles.iter_mut().zip(&self.obstacle_configs) {
+            *o = c.at(t - seen);
+        }
+        // A vehicle far off its path or nearly inverted is flown back by the recovery
+        // controller: there, a few hundred rollouts can keep choosing worse.
+        let target = self.reference.state_at(t);
+        self.recovering = self.recovery
+            && crate::recovery::is_lost(&self.planning, &target, self.recovering_last_step);
+        Ok(())
     }
 
-    /// The batch of the step [`VehicleControl::prepare`] began.
+    /// The batches the step [`VehicleControl::prepare`] began runs: the warm-start passes
+    /// on the first step and after a recovery, one while the recovery controller flies
+    /// (its batch only tells whether the update is usable), `mppi.iterations` otherwise.
+    pub(crate) fn passes_this_step(&self) -> usize {
+        if self.recovering {
+            1
+        } else {
+            self.mppi.passes(self.warm_start)
+        }
+    }
+
+    /// The batch of the step [`VehicleControl::prepare`] began, for its next pass.
     pub(crate) fn batch(&self) -> RolloutBatch<'_> {
         self.plan.batch(
             &self.measured_f32,
             &self.nominal,
             &self.reference_slice,
             &self.obstacles,
-            self.iteration,
+            self.passes,
             self.previous_control,
         )
+    }
+
+    /// True when a pass's update cannot be used: every rollout non-finite or colliding, or
+    /// a non-finite update.
+    fn unusable(&self, weights: &WeightStats, update: &[ControlF32]) -> bool {
+        weights.all_nonfinite(self.samples) || update.iter().flatten().any(|v| !v.is_finite())
+    }
+
+    /// Adds a pass's update to the nominal, when it is usable.
+    fn apply_update(&mut self, weights: &WeightStats, update: &[ControlF32]) -> bool {
+        let unusable = self.unusable(weights, update);
+        if !unusable {
+            for (u, du) in self.nominal.iter_mut().zip(update) {
+                for c in 0..4 {
+                    u[c] += du[c];
+                }
+            }
+        }
+        unusable
+    }
+
+    /// Ends a pass of the step [`VehicleControl::prepare`] began that is not its last:
+    /// the nominal takes the update and the next pass samples around it.
+    pub(crate) fn absorb(&mut self, weights: &WeightStats, update: &[ControlF32]) {
+        self.apply_update(weights, update);
+        self.passes += 1;
     }
 
     /// Keeps the prepared batch's inputs while recording is on.
@@ -302,38 +391,26 @@ impl VehicleControl {
         saved.obstacles.clone_from(&self.obstacles);
     }
 
-    /// Ends the step [`VehicleControl::prepare`] began, from the backend's weighting
+    /// Ends the step [`VehicleControl::prepare`] began, from its last pass's weighting
     /// statistics and `update` (`Σ_k w_k δu_k` per horizon step): the nominal's update or
-    /// the recovery, the PID, the clip and the shift.
+    /// the recovery, the PID, the clip and the shift. `passes` is how many ran.
     pub(crate) fn finish(
         &mut self,
-        measured: &State,
-        t_s: f64,
         weights: &WeightStats,
         update: &[ControlF32],
+        passes: usize,
     ) -> StepOutput {
         self.save_batch();
+        let (t_s, measured) = (self.planning_t, self.planning);
         let target = self.reference.state_at(t_s);
-        let unusable =
-            weights.all_nonfinite(self.samples) || update.iter().flatten().any(|v| !v.is_finite());
-        // A vehicle far off its path or nearly inverted is flown back by the recovery
-        // controller too: there, a few hundred rollouts can keep choosing worse.
-        self.recovering =
-            self.recovery && crate::recovery::is_lost(measured, &target, self.recovering);
+        let unusable = self.apply_update(weights, update);
         let recovered = (unusable || self.recovering) && self.recovery;
         let kept = unusable && !self.recovery;
-        if !unusable {
-            for (u, du) in self.nominal.iter_mut().zip(update) {
-                for c in 0..4 {
-                    u[c] += du[c];
-                }
-            }
-        }
         let pid_thrust = self.pid.update(target.p.z, measured.p.z);
         let mut u = if recovered {
             let ahead = self.reference.state_at(t_s + self.dt);
             let accel = (ahead.v - target.v) / self.dt;
-            let r = crate::recovery::recovery_control(measured, &target, &accel, &self.model);
+            let r = crate::recovery::recovery_control(&measured, &target, &accel, &self.model);
             let r = [r[0] as f32, r[1] as f32, r[2] as f32, r[3] as f32];
             // Restart the nominal from the recovery command, so the next step samples
             // around a sane control instead of the one that failed.
@@ -349,10 +426,14 @@ impl VehicleControl {
             u = [self.plan.cost.hover[0], 0.0, 0.0, 0.0];
         }
         self.previous_control = u;
+        self.delay.send(u);
+        self.warm_start = recovered;
+        self.recovering_last_step = self.recovering;
         self.nominal.rotate_left(1);
         let last = self.horizon - 1;
         self.nominal[last] = self.nominal[last.saturating_sub(1)];
         self.iteration += 1;
+        self.passes += 1;
         StepOutput {
             control: [u[0] as f64, u[1] as f64, u[2] as f64, u[3] as f64],
             pid_thrust,
@@ -365,6 +446,7 @@ impl VehicleControl {
                 recovered,
                 temperature: weights.temperature,
                 safe_action,
+                passes: passes as u32,
             },
         }
     }
@@ -539,16 +621,37 @@ impl Controller {
     /// [`crate::state::QUATERNION_NORM_TOLERANCE`] of 1 (it is normalised); otherwise the
     /// error says which, and no step is taken.
     ///
-    /// Asks the reference for the horizon `t_s, t_s + dt, …`, runs K rollouts, updates
-    /// the nominal with the weighted noise, adds the altitude PID to the first control's
-    /// thrust, clips, and shifts the nominal by one step: call it once per
-    /// [`Controller::dt_s`].
+    /// Predicts the state over the commands in flight (with `model.delay_s` > 0; the
+    /// measured state itself otherwise), asks the reference for the horizon from the time
+    /// that state is at, `t, t + dt, …`, runs K rollouts and updates the nominal with the
+    /// weighted noise (as many times as the step's passes: `mppi.iterations`, or
+    /// `mppi.warm_start_iterations` on the first step and after a recovery), adds the
+    /// altitude PID to the first control's thrust, clips, and shifts the nominal by one
+    /// step: call it once per [`Controller::dt_s`]. On a backend error in a later pass the
+    /// nominal keeps the earlier passes' updates.
     pub fn step(&mut self, measured: &State, t_s: f64) -> Result<StepOutput, ControlError> {
-        let measured = self.vehicle.prepare(measured, t_s)?;
+        self.vehicle.prepare(measured, t_s)?;
+        let passes = self.vehicle.passes_this_step();
+        for _ in 1..passes {
+            let weights = self
+                .backend
+                .run_batch(&self.vehicle.batch(), &mut self.update)?;
+            self.vehicle.absorb(&weights, &self.update);
+        }
         let weights = self
             .backend
             .run_batch(&self.vehicle.batch(), &mut self.update)?;
-        Ok(self.vehicle.finish(&measured, t_s, &weights, &self.update))
+        Ok(self.vehicle.finish(&weights, &self.update, passes))
+    }
+
+    /// The commands sent that the vehicle has not applied yet (`model.delay_s`), oldest
+    /// first; empty without a delay.
+    pub fn commands_in_flight(&self) -> Vec<ControlF32> {
+        self.vehicle
+            .commands_in_flight()
+            .in_flight()
+            .copied()
+            .collect()
     }
 
     /// The packed sampling parameters of the next batch.

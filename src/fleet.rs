@@ -322,15 +322,46 @@ impl Fleet {
                     .map_err(FleetError::of(v))?;
             }
         }
-        let mut active = std::mem::take(&mut self.stepping);
-        active.clear();
-        for g in 0..self.group_count() {
-            active.extend((0..b).filter(|&v| self.active[v] && self.groups[v] == g));
-        }
-        if active.is_empty() {
-            self.stepping = active;
+        let passes: Vec<usize> = self
+            .vehicles
+            .iter()
+            .map(VehicleControl::passes_this_step)
+            .collect();
+        let most = (0..b).filter(|&v| self.active[v]).map(|v| passes[v]).max();
+        let Some(most) = most else {
             return Ok(());
+        };
+        let mut active = std::mem::take(&mut self.stepping);
+        let n = self.vehicles[0].horizon();
+        // Pass p runs the vehicles that need more than p passes; each vehicle's last pass
+        // finishes its step.
+        for pass in 0..most {
+            active.clear();
+            for g in 0..self.group_count() {
+                active.extend(
+                    (0..b).filter(|&v| self.active[v] && self.groups[v] == g && passes[v] > pass),
+                );
+            }
+            if let Err(e) = self.run_pass(&active) {
+                self.stepping = active;
+                return Err(e);
+            }
+            for (i, &v) in active.iter().enumerate() {
+                let (stats, update) = (&self.stats[i], &self.updates[i * n..(i + 1) * n]);
+                if pass + 1 < passes[v] {
+                    self.vehicles[v].absorb(stats, update);
+                } else {
+                    out[v] = self.vehicles[v].finish(stats, update, passes[v]);
+                }
+            }
         }
+        self.stepping = active;
+        Ok(())
+    }
+
+    /// Runs one pass of the vehicles `active` (grouped by settings group), their updates
+    /// and statistics into `self.updates` and `self.stats` in `active`'s order.
+    fn run_pass(&mut self, active: &[usize]) -> Result<(), FleetError> {
         let n = self.vehicles[0].horizon();
         self.updates.clear();
         self.updates.resize(active.len() * n, [0.0; 4]);
@@ -359,22 +390,6 @@ impl Fleet {
             };
             start = end;
         }
-        drop(batches);
-        if let Err(e) = ran {
-            self.stepping = active;
-            return Err(FleetError::fleet(e));
-        }
-        for (i, &v) in active.iter().enumerate() {
-            // `prepare` accepted it, so this is the state it packed (its quaternion normalised).
-            let state = measured[v].with_unit_quaternion().unwrap_or(measured[v]);
-            out[v] = self.vehicles[v].finish(
-                &state,
-                t_s,
-                &self.stats[i],
-                &self.updates[i * n..(i + 1) * n],
-            );
-        }
-        self.stepping = active;
-        Ok(())
+        ran.map_err(FleetError::fleet)
     }
 }

@@ -92,6 +92,7 @@
 pub mod backend;
 pub mod config;
 pub mod controller;
+pub mod delay;
 pub mod fleet;
 pub mod kernels;
 pub mod overrides;

@@ -49,6 +49,12 @@ pub struct ScenarioOverrides {
     pub sensor_noise_m: Option<f64>,
     /// `disturbance.delay_steps` (steps).
     pub delay_steps: Option<usize>,
+    /// `model.delay_s` (s).
+    pub model_delay_s: Option<f64>,
+    /// `mppi.iterations`.
+    pub iterations: Option<usize>,
+    /// `mppi.warm_start_iterations`.
+    pub warm_start_iterations: Option<usize>,
 }
 
 impl ScenarioOverrides {
@@ -74,6 +80,12 @@ impl ScenarioOverrides {
         set(&mut s.mppi.weighting, self.weighting);
         set(&mut s.cost.time_alignment, self.time_alignment);
         set(&mut s.pid.sign, self.pid_sign);
+        set(&mut s.model.delay_s, self.model_delay_s);
+        set(&mut s.mppi.iterations, self.iterations);
+        set(
+            &mut s.mppi.warm_start_iterations,
+            self.warm_start_iterations,
+        );
         let d = &mut s.disturbance;
         set(&mut d.mass_error, self.mass_error);
         set(&mut d.wind_m_s, self.wind_m_s);
@@ -114,6 +126,9 @@ mod tests {
             gust_m_s: Some(1.0),
             sensor_noise_m: Some(0.02),
             delay_steps: Some(2),
+            model_delay_s: Some(0.1),
+            iterations: Some(3),
+            warm_start_iterations: Some(40),
         };
         o.apply(&mut s);
         let mut expected = base;
@@ -136,6 +151,9 @@ mod tests {
         expected.disturbance.gust_m_s = 1.0;
         expected.disturbance.sensor_noise_m = 0.02;
         expected.disturbance.delay_steps = 2;
+        expected.model.delay_s = 0.1;
+        expected.mppi.iterations = 3;
+        expected.mppi.warm_start_iterations = 40;
         assert_eq!(s, expected);
     }
 }

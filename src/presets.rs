@@ -223,6 +223,11 @@ fn precise(paper: Scenario, name: &str) -> Scenario {
     s.mppi.ess_min_samples = 32.0;
     s.mppi.noise_correlation = 0.6;
     s.mppi.recovery = true;
+    // Two passes per step halve the error at every K (the second samples around the
+    // first's average); fifty on the first state let the nominal leave hover before the
+    // first command, which took the start's swing from 1.16 m to 0.17 m (docs/precise.md).
+    s.mppi.iterations = 2;
+    s.mppi.warm_start_iterations = 50;
     // The paper's integral gain needs minutes to learn a 20 % mass error (its ±5 m·s bound
     // caps it at 1 N); five times it cancels one within seconds at no cost undisturbed.
     s.pid.ki = 1.0;

@@ -94,6 +94,22 @@ impl State {
         x
     }
 
+    /// The state a kernel's f32 layout holds (the inverse of [`State::to_f32`]).
+    pub fn from_f32(x: &StateF32) -> Self {
+        let v3 = |i: usize| nalgebra::Vector3::new(x[i] as f64, x[i + 1] as f64, x[i + 2] as f64);
+        Self {
+            p: v3(P),
+            q: nalgebra::Quaternion::new(
+                x[Q] as f64,
+                x[Q + 1] as f64,
+                x[Q + 2] as f64,
+                x[Q + 3] as f64,
+            ),
+            v: v3(V),
+            w: v3(W),
+        }
+    }
+
     /// The state with its quaternion normalised, when its norm is within
     /// [`QUATERNION_NORM_TOLERANCE`] of 1; a norm within 1e-9 of 1 is left as it is.
     pub fn with_unit_quaternion(&self) -> Result<Self, QuaternionNormError> {

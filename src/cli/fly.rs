@@ -77,6 +77,17 @@ pub(crate) struct FlyArgs {
     /// Use the paper code's altitude-error sign (e = z − z_ref) instead of the paper's.
     #[arg(long)]
     code_pid_sign: bool,
+    /// Optimisation passes per control step (mppi.iterations), each a batch of K rollouts
+    /// around the nominal the last one updated [default: the scenario's; 1 for the presets]
+    #[arg(long, value_name = "N",
+          value_parser = clap::value_parser!(u32).range(1..=quadmppi::config::MAX_ITERATIONS as i64))]
+    iterations: Option<u32>,
+    /// Passes of the first step and of the first after a recovery
+    /// (mppi.warm_start_iterations), so the nominal converges before the first command
+    /// [default: the scenario's; 0 for the paper presets]
+    #[arg(long, value_name = "N",
+          value_parser = clap::value_parser!(u32).range(0..=quadmppi::config::MAX_ITERATIONS as i64))]
+    warm_start_iterations: Option<u32>,
     #[command(flatten)]
     world: WorldArgs,
     #[command(flatten)]
@@ -244,6 +255,8 @@ impl FlyArgs {
             weighting: self.weighting,
             time_alignment: self.lagged.then_some(TimeAlignment::Lagged),
             pid_sign: self.code_pid_sign.then_some(PidSign::Code),
+            iterations: self.iterations.map(|n| n as usize),
+            warm_start_iterations: self.warm_start_iterations.map(|n| n as usize),
             ..self.world.overrides()
         }
     }

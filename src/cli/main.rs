@@ -175,6 +175,22 @@ struct WorldArgs {
     #[arg(long, value_name = "STEPS", allow_negative_numbers = true,
           value_parser = clap::value_parser!(u32).range(0..=quadmppi::config::MAX_DELAY_STEPS as i64))]
     delay: Option<u32>,
+    /// The delay the controller is told, in seconds (model.delay_s): it predicts the
+    /// measured state over the commands still in flight and plans from there. Separate from
+    /// --delay, the plant's, so a mismatch can be flown; need not be a multiple of the
+    /// control step [default: the scenario's; 0 for the presets]
+    #[arg(long, value_name = "S", allow_negative_numbers = true, value_parser = model_delay)]
+    model_delay: Option<f64>,
+}
+
+/// A delay in seconds, in [0, MAX_MODEL_DELAY_S].
+fn model_delay(s: &str) -> Result<f64, String> {
+    let most = quadmppi::config::MAX_MODEL_DELAY_S;
+    number_where(
+        s,
+        |v| (0.0..=most).contains(&v),
+        &format!("a delay in seconds in [0, {most}]"),
+    )
 }
 
 impl WorldArgs {
@@ -186,6 +202,7 @@ impl WorldArgs {
             gust_m_s: self.gust,
             sensor_noise_m: self.sensor_noise,
             delay_steps: self.delay.map(|d| d as usize),
+            model_delay_s: self.model_delay,
             ..ScenarioOverrides::default()
         }
     }

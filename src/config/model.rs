@@ -31,7 +31,18 @@ pub struct ModelConfig {
     pub dt_s: f64,
     /// Gravity's magnitude (m/s²). Default 9.81.
     pub gravity_m_s2: f64,
+    /// The controller's belief of the delay between a command leaving it and the vehicle
+    /// applying it (s), at most [`MAX_MODEL_DELAY_S`]. The controller keeps the commands in
+    /// flight, predicts the measured state over them with this model and plans from the
+    /// predicted state (`crate::delay`). A delay that is not a multiple of `dt_s` is
+    /// predicted exactly: the oldest command in flight over the fraction of a step, then the
+    /// others over whole steps, and the reference is sampled from the measurement time plus
+    /// the delay. The plant's own delay is `disturbance.delay_steps`. Default 0.
+    pub delay_s: f64,
 }
+
+/// Longest delay the controller can be told (s).
+pub const MAX_MODEL_DELAY_S: f64 = 10.0;
 
 impl Default for ModelConfig {
     fn default() -> Self {
@@ -48,6 +59,7 @@ impl Default for ModelConfig {
             max_thrust_rate_n_s: 0.0,
             dt_s: 0.05,
             gravity_m_s2: crate::state::G,
+            delay_s: 0.0,
         }
     }
 }
@@ -89,6 +101,16 @@ impl ModelConfig {
             ));
         }
         non_negative("model.gravity_m_s2", self.gravity_m_s2)?;
+        non_negative("model.delay_s", self.delay_s)?;
+        if self.delay_s > MAX_MODEL_DELAY_S {
+            return Err(bad(
+                "model.delay_s",
+                format!(
+                    "must be at most {MAX_MODEL_DELAY_S} s (got {})",
+                    self.delay_s
+                ),
+            ));
+        }
         Ok(())
     }
 

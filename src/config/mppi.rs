@@ -117,7 +117,21 @@ pub struct MppiConfig {
     pub recovery: bool,
     /// Noise seed; the same seed gives a bit-identical run. Default 0.
     pub seed: u64,
+    /// Optimisation passes per control step, in 1..=[`MAX_ITERATIONS`]: each pass samples
+    /// K rollouts around the nominal the previous pass updated, so the command of one step
+    /// reflects several weighted averages. Each pass costs a batch. Default 1 (the paper's).
+    pub iterations: usize,
+    /// Passes of the first control step, and of the first step after the recovery
+    /// controller hands the vehicle back: the nominal, which starts at hover (or at the
+    /// recovery command), converges on the first state before any command is applied, so a
+    /// flight does not start with a swing. 0 runs `iterations` passes there too; at most
+    /// [`MAX_ITERATIONS`]. Default 0 (the paper's).
+    pub warm_start_iterations: usize,
 }
+
+/// Most optimisation passes one control step may run (`mppi.iterations`,
+/// `mppi.warm_start_iterations`).
+pub const MAX_ITERATIONS: usize = 1000;
 
 /// The paper's circle preset (its Table V and Section IV).
 impl Default for MppiConfig {
@@ -134,6 +148,8 @@ impl Default for MppiConfig {
             first_step_noise: 1.0,
             recovery: false,
             seed: 0,
+            iterations: 1,
+            warm_start_iterations: 0,
         }
     }
 }
@@ -190,6 +206,21 @@ impl MppiConfig {
                 format!("must be in [0, 1) (got {a})"),
             ));
         }
+        if self.iterations == 0 || self.iterations > MAX_ITERATIONS {
+            return Err(bad(
+                "mppi.iterations",
+                format!("must be in 1..={MAX_ITERATIONS} (got {})", self.iterations),
+            ));
+        }
+        if self.warm_start_iterations > MAX_ITERATIONS {
+            return Err(bad(
+                "mppi.warm_start_iterations",
+                format!(
+                    "must be in 0..={MAX_ITERATIONS} (got {})",
+                    self.warm_start_iterations
+                ),
+            ));
+        }
         for (i, v) in self.noise_sigma.iter().enumerate() {
             let field = format!("mppi.noise_sigma[{i}]");
             non_negative(&field, *v)?;
@@ -201,6 +232,16 @@ impl MppiConfig {
             }
         }
         Ok(())
+    }
+
+    /// Passes of a control step: `warm_start_iterations` (when more than `iterations`) on a
+    /// warm-starting step, `iterations` otherwise.
+    pub fn passes(&self, warm_start: bool) -> usize {
+        if warm_start {
+            self.iterations.max(self.warm_start_iterations)
+        } else {
+            self.iterations
+        }
     }
 
     /// The effective sample size `lambda = "auto"` aims for: `ess_target · K`, at least

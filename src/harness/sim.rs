@@ -148,6 +148,14 @@ pub struct FlightSummary {
     pub weighting: crate::kernels::reduce::Weighting,
     /// `paper` or `code`.
     pub pid_sign: crate::config::PidSign,
+    /// Optimisation passes (batches of K rollouts) run in the whole flight.
+    pub passes: u64,
+    /// Steps that ran the warm-start passes (the first, and the first after each recovery).
+    pub warm_start_steps: u64,
+    /// The plant's delay between a command and its application (s).
+    pub plant_delay_s: f64,
+    /// The delay the controller was told (`model.delay_s`, s).
+    pub model_delay_s: f64,
 }
 
 /// Flies `scenario` with `controller`, calling `observe` after every plant step.
@@ -343,6 +351,8 @@ pub struct FlightMetrics {
     kept_nominal_steps: u64,
     safe_action_steps: u64,
     recovery_steps: u64,
+    passes: u64,
+    warm_start_steps: u64,
     lambda_sum: f64,
     lambda_n: usize,
     rate_change_sum: f64,
@@ -376,6 +386,8 @@ impl FlightMetrics {
             kept_nominal_steps: 0,
             safe_action_steps: 0,
             recovery_steps: 0,
+            passes: 0,
+            warm_start_steps: 0,
             lambda_sum: 0.0,
             lambda_n: 0,
             rate_change_sum: 0.0,
@@ -440,6 +452,8 @@ impl FlightMetrics {
         self.kept_nominal_steps += u64::from(st.kept_previous_nominal);
         self.safe_action_steps += u64::from(st.safe_action);
         self.recovery_steps += u64::from(st.recovered);
+        self.passes += st.passes as u64;
+        self.warm_start_steps += u64::from(st.passes as usize > s.mppi.iterations);
         if st.temperature.is_finite() {
             self.lambda_sum += st.temperature as f64;
             self.lambda_n += 1;
@@ -540,6 +554,10 @@ impl FlightMetrics {
             time_alignment: s.cost.time_alignment,
             weighting: s.mppi.weighting,
             pid_sign: s.pid.sign,
+            passes: self.passes,
+            warm_start_steps: self.warm_start_steps,
+            plant_delay_s: s.disturbance.delay_steps as f64 * s.model.dt_s,
+            model_delay_s: s.model.delay_s,
         }
     }
 }

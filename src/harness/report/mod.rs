@@ -118,6 +118,8 @@ pub fn summary_text(s: &FlightSummary, obstacles: usize) -> String {
          kept nominal      {} (every rollout at zero weight, or the update non-finite)\n\
          temperature       mean λ {:.3} (cost units)\n\
          recovery          {} flown by the recovery controller\n\
+         passes            {} in {} ({} warm-started)\n\
+         delay             plant {:.3} s, controller told {:.3} s\n\
          smoothness        |Δ rate command| {:.3} rad/s, |Δ thrust| {:.3} N per step\n\
          wall time         {:.2} s\n",
         s.ms_per_step_median,
@@ -129,6 +131,11 @@ pub fn summary_text(s: &FlightSummary, obstacles: usize) -> String {
         plural(s.kept_nominal_steps, "step"),
         s.mean_lambda,
         plural(s.recovery_steps, "step"),
+        s.passes,
+        plural(s.steps as u64, "step"),
+        s.warm_start_steps,
+        s.plant_delay_s,
+        s.model_delay_s,
         s.mean_rate_command_change_rad_s,
         s.mean_thrust_change_n,
         s.wall_time_s,
