@@ -644,6 +644,13 @@ impl Controller {
         Ok(self.vehicle.finish(&weights, &self.update, passes))
     }
 
+    /// The state the last step planned from and the time it is at: the measured state
+    /// predicted over the commands in flight, `model.delay_s` after the measurement (the
+    /// measured state and its time without a delay).
+    pub fn planning_state(&self) -> (State, f64) {
+        (self.vehicle.planning, self.vehicle.planning_t)
+    }
+
     /// The commands sent that the vehicle has not applied yet (`model.delay_s`), oldest
     /// first; empty without a delay.
     pub fn commands_in_flight(&self) -> Vec<ControlF32> {

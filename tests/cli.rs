@@ -101,6 +101,10 @@ fn bad_flags_name_the_flag_and_exit_2() {
         (&["fly", "--backend", "tpu"], "error: invalid value 'tpu' for '--backend <BACKEND>'"),
         (&["fly", "--bogus"], "error: unexpected argument '--bogus'"),
         (&["reproduce", "--duration", "0"], "'--duration <S>': must be a positive finite number (got 0)"),
+        (&["fly", "--model-delay", "-0.1"], "'--model-delay <S>': must be a delay in seconds in [0, 10] (got -0.1)"),
+        (&["fly", "--model-delay", "11"], "'--model-delay <S>': must be a delay in seconds in [0, 10] (got 11)"),
+        (&["fly", "--iterations", "0"], "error: invalid value '0' for '--iterations <N>'"),
+        (&["fly", "--warm-start-iterations", "1001"], "error: invalid value '1001' for '--warm-start-iterations <N>'"),
     ]);
 }
 
