@@ -123,6 +123,10 @@ pub(crate) struct VehicleControl {
     planning: State,
     planning_t: f64,
     nominal: Vec<ControlF32>,
+    /// The recovery controller's sequence over the horizon (`mppi.recovery_sample`).
+    recovery_sequence: Vec<ControlF32>,
+    /// A pass's update with the helper samples weighed in.
+    mixed_update: Vec<ControlF32>,
     reference_slice: Vec<StateF32>,
     /// The control applied at the last step.
     previous_control: ControlF32,
@@ -203,6 +207,8 @@ impl VehicleControl {
             planning: State::hover_at(nalgebra::Vector3::zeros()),
             planning_t: 0.0,
             nominal: vec![[hover, 0.0, 0.0, 0.0]; m.horizon],
+            recovery_sequence: vec![[hover, 0.0, 0.0, 0.0]; m.horizon],
+            mixed_update: Vec::with_capacity(m.horizon),
             reference_slice: vec![[0.0; crate::state::NX]; m.horizon + 1],
             previous_control: [hover, 0.0, 0.0, 0.0],
             pid: AltitudePid::new(config.pid.clone(), config.model.dt_s),
@@ -351,9 +357,24 @@ impl VehicleControl {
         weights.all_nonfinite(self.samples) || update.iter().flatten().any(|v| !v.is_finite())
     }
 
-    /// Adds a pass's update to the nominal, when it is usable.
-    fn apply_update(&mut self, weights: &WeightStats, update: &[ControlF32]) -> bool {
-        let unusable = self.unusable(weights, update);
+    /// Adds a pass's update to the nominal, when it is usable, after weighing in the
+    /// helper samples (`mppi.nominal_sample`, `mppi.recovery_sample`; [`crate::helpers`]).
+    /// Returns whether it was unusable and the statistics with the helpers counted.
+    fn apply_update(
+        &mut self,
+        weights: &WeightStats,
+        update: &[ControlF32],
+    ) -> (bool, WeightStats) {
+        let mut weights = *weights;
+        let mut unusable = self.unusable(&weights, update);
+        let update = if self.mppi.nominal_sample || self.mppi.recovery_sample {
+            let helped = self.weigh_in_helpers(&mut weights, update);
+            unusable =
+                !helped && unusable || self.mixed_update.iter().flatten().any(|v| !v.is_finite());
+            &self.mixed_update
+        } else {
+            update
+        };
         if !unusable {
             for (u, du) in self.nominal.iter_mut().zip(update) {
                 for c in 0..4 {
@@ -361,13 +382,56 @@ impl VehicleControl {
                 }
             }
         }
-        unusable
+        (unusable, weights)
+    }
+
+    /// The pass's update with the helper samples weighed in, into `mixed_update`; true
+    /// when any helper had a finite cost.
+    fn weigh_in_helpers(&mut self, weights: &mut WeightStats, update: &[ControlF32]) -> bool {
+        self.mixed_update.clear();
+        self.mixed_update.extend_from_slice(update);
+        let rollout = self.rollout_params();
+        let cost = CostParams {
+            obstacle_count: self.obstacles.len() as u32,
+            ..self.plan.cost
+        };
+        let inputs = crate::helpers::HelperInputs {
+            state: &self.measured_f32,
+            nominal: &self.nominal,
+            reference: &self.reference_slice,
+            obstacles: &self.obstacles,
+            rollout: &rollout,
+            dynamics: &self.plan.dynamics,
+            cost: &cost,
+        };
+        let mut helpers: Vec<(&[ControlF32], f32)> = Vec::with_capacity(2);
+        if self.mppi.nominal_sample {
+            helpers.push((
+                &self.nominal,
+                crate::helpers::sequence_cost(&inputs, &self.nominal),
+            ));
+        }
+        if self.mppi.recovery_sample {
+            crate::helpers::recovery_policy(
+                &self.measured_f32,
+                &self.reference_slice,
+                self.previous_control[0],
+                &self.model,
+                &self.plan.dynamics,
+                &mut self.recovery_sequence,
+            );
+            helpers.push((
+                &self.recovery_sequence,
+                crate::helpers::sequence_cost(&inputs, &self.recovery_sequence),
+            ));
+        }
+        crate::helpers::weigh_in(&helpers, &self.nominal, weights, &mut self.mixed_update)
     }
 
     /// Ends a pass of the step [`VehicleControl::prepare`] began that is not its last:
     /// the nominal takes the update and the next pass samples around it.
     pub(crate) fn absorb(&mut self, weights: &WeightStats, update: &[ControlF32]) {
-        self.apply_update(weights, update);
+        let _ = self.apply_update(weights, update);
         self.passes += 1;
     }
 
@@ -403,7 +467,8 @@ impl VehicleControl {
         self.save_batch();
         let (t_s, measured) = (self.planning_t, self.planning);
         let target = self.reference.state_at(t_s);
-        let unusable = self.apply_update(weights, update);
+        let (unusable, weights) = self.apply_update(weights, update);
+        let weights = &weights;
         let recovered = (unusable || self.recovering) && self.recovery;
         let kept = unusable && !self.recovery;
         let pid_thrust = self.pid.update(target.p.z, measured.p.z);

@@ -94,6 +94,7 @@ pub mod config;
 pub mod controller;
 pub mod delay;
 pub mod fleet;
+pub mod helpers;
 pub mod kernels;
 pub mod overrides;
 pub mod pid;

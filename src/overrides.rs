@@ -55,6 +55,10 @@ pub struct ScenarioOverrides {
     pub iterations: Option<usize>,
     /// `mppi.warm_start_iterations`.
     pub warm_start_iterations: Option<usize>,
+    /// `mppi.nominal_sample`.
+    pub nominal_sample: Option<bool>,
+    /// `mppi.recovery_sample`.
+    pub recovery_sample: Option<bool>,
 }
 
 impl ScenarioOverrides {
@@ -86,6 +90,8 @@ impl ScenarioOverrides {
             &mut s.mppi.warm_start_iterations,
             self.warm_start_iterations,
         );
+        set(&mut s.mppi.nominal_sample, self.nominal_sample);
+        set(&mut s.mppi.recovery_sample, self.recovery_sample);
         let d = &mut s.disturbance;
         set(&mut d.mass_error, self.mass_error);
         set(&mut d.wind_m_s, self.wind_m_s);
@@ -129,6 +135,8 @@ mod tests {
             model_delay_s: Some(0.1),
             iterations: Some(3),
             warm_start_iterations: Some(40),
+            nominal_sample: Some(true),
+            recovery_sample: Some(true),
         };
         o.apply(&mut s);
         let mut expected = base;
@@ -154,6 +162,8 @@ mod tests {
         expected.model.delay_s = 0.1;
         expected.mppi.iterations = 3;
         expected.mppi.warm_start_iterations = 40;
+        expected.mppi.nominal_sample = true;
+        expected.mppi.recovery_sample = true;
         assert_eq!(s, expected);
     }
 }

@@ -228,6 +228,10 @@ fn precise(paper: Scenario, name: &str) -> Scenario {
     // first command, which took the start's swing from 1.16 m to 0.17 m (docs/precise.md).
     s.mppi.iterations = 2;
     s.mppi.warm_start_iterations = 50;
+    // The recovery controller's policy, weighed in as one more sample, keeps a small K
+    // from losing the path (K = 128 on the figure-8: 0.12 m where the random samples
+    // alone lose it) and costs nothing at K = 4096.
+    s.mppi.recovery_sample = true;
     // The paper's integral gain needs minutes to learn a 20 % mass error (its ±5 m·s bound
     // caps it at 1 N); five times it cancels one within seconds at no cost undisturbed.
     s.pid.ki = 1.0;

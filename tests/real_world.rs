@@ -135,9 +135,11 @@ fn a_warm_start_takes_the_swing_out_of_the_start() {
     let mut s = Preset::PreciseCircle.scenario();
     s.duration_s = 3.0;
     let warm = fly_cpu(&s);
-    // The preset as it was before warm starts and the second pass.
+    // The preset as it was before warm starts, the second pass and the recovery sample
+    // (which alone takes the swing to 0.34 m).
     s.mppi.warm_start_iterations = 0;
     s.mppi.iterations = 1;
+    s.mppi.recovery_sample = false;
     let cold = fly_cpu(&s);
     println!(
         "max error warm {:.3} m, cold {:.3} m",
@@ -174,5 +176,34 @@ fn bad_delays_and_pass_counts_are_refused_by_name() {
     check(
         &|s| s.mppi.warm_start_iterations = 1001,
         "mppi.warm_start_iterations must be in 0..=1000 (got 1001)",
+    );
+}
+
+#[test]
+fn the_recovery_sample_keeps_a_small_k_on_the_path() {
+    // Measured (K = 128, seed 2, 25 s): the random samples alone lose the figure-8 (1.91 m
+    // RMS, 185 recovery steps); with the recovery policy weighed in, 0.119 m and none.
+    let mut s = Preset::PreciseFigure8.scenario();
+    s.duration_s = 25.0;
+    s.mppi.samples = 128;
+    s.mppi.seed = 2;
+    let helped = fly_cpu(&s);
+    s.mppi.recovery_sample = false;
+    let alone = fly_cpu(&s);
+    println!(
+        "helped {:.4} m ({} recovery steps), alone {:.4} m ({})",
+        helped.rms_position_error_after_first_loop_m,
+        helped.recovery_steps,
+        alone.rms_position_error_after_first_loop_m,
+        alone.recovery_steps
+    );
+    assert!(
+        helped.rms_position_error_after_first_loop_m < 0.16,
+        "{helped:?}"
+    );
+    assert_eq!(helped.recovery_steps, 0, "{helped:?}");
+    assert!(
+        alone.rms_position_error_after_first_loop_m > 1.0,
+        "{alone:?}"
     );
 }

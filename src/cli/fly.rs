@@ -88,10 +88,39 @@ pub(crate) struct FlyArgs {
     #[arg(long, value_name = "N",
           value_parser = clap::value_parser!(u32).range(0..=quadmppi::config::MAX_ITERATIONS as i64))]
     warm_start_iterations: Option<u32>,
+    /// Helper samples weighed in beside the K random rollouts, without noise: `nominal`
+    /// (the shifted nominal), `recovery` (the recovery controller's policy rolled out over
+    /// the horizon), `both` or `none` (mppi.nominal_sample, mppi.recovery_sample)
+    /// [default: the scenario's; none for the paper presets]
+    #[arg(long, value_enum, value_name = "WHICH")]
+    helper_samples: Option<HelperSamples>,
     #[command(flatten)]
     world: WorldArgs,
     #[command(flatten)]
     output: OutputArgs,
+}
+
+/// Which helper samples a flight weighs in (`--helper-samples`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub(crate) enum HelperSamples {
+    /// No helper.
+    None,
+    /// The shifted nominal.
+    Nominal,
+    /// The recovery controller's policy.
+    Recovery,
+    /// Both.
+    Both,
+}
+
+impl HelperSamples {
+    fn nominal(self) -> bool {
+        matches!(self, HelperSamples::Nominal | HelperSamples::Both)
+    }
+
+    fn recovery(self) -> bool {
+        matches!(self, HelperSamples::Recovery | HelperSamples::Both)
+    }
 }
 
 /// Flights up to this long (s) always get `flight.gif` with `--out`; longer ones need
@@ -257,6 +286,8 @@ impl FlyArgs {
             pid_sign: self.code_pid_sign.then_some(PidSign::Code),
             iterations: self.iterations.map(|n| n as usize),
             warm_start_iterations: self.warm_start_iterations.map(|n| n as usize),
+            nominal_sample: self.helper_samples.map(HelperSamples::nominal),
+            recovery_sample: self.helper_samples.map(HelperSamples::recovery),
             ..self.world.overrides()
         }
     }

@@ -127,6 +127,13 @@ pub struct MppiConfig {
     /// flight does not start with a swing. 0 runs `iterations` passes there too; at most
     /// [`MAX_ITERATIONS`]. Default 0 (the paper's).
     pub warm_start_iterations: usize,
+    /// Weigh in, beside the K noisy rollouts, the shifted nominal flown without noise: a
+    /// pass can then keep the nominal when the random samples are all worse. Default false.
+    pub nominal_sample: bool,
+    /// Weigh in the recovery controller's policy (`crate::recovery`) rolled out over the
+    /// horizon by the model: a safe sequence the weighting can pick when the random samples
+    /// are poor (small K, far off the path). Default false.
+    pub recovery_sample: bool,
 }
 
 /// Most optimisation passes one control step may run (`mppi.iterations`,
@@ -150,6 +157,8 @@ impl Default for MppiConfig {
             seed: 0,
             iterations: 1,
             warm_start_iterations: 0,
+            nominal_sample: false,
+            recovery_sample: false,
         }
     }
 }

@@ -40,6 +40,10 @@ pub struct WeightStats {
     /// The temperature the weights used, in cost units: λ for `plain`, λ·(S_max − S_min) + ε
     /// for `normalized`, the chosen one under `lambda = "auto"` (NaN when none is finite).
     pub temperature: f32,
+    /// `Σ_k exp(−(S_k − S_min) / T)` over the finite costs, what the weights were
+    /// normalised by (at least 1; 0 when none is finite), so more samples can be weighed
+    /// in afterwards at the same temperature (`crate::helpers`).
+    pub weight_sum: f32,
 }
 
 impl WeightStats {
@@ -268,6 +272,7 @@ pub fn weights_at_temperature(
             nonfinite_samples: nonfinite,
             collided_samples: collided,
             temperature: f32::NAN,
+            weight_sum: 0.0,
         };
     }
     let inv_t = 1.0 / temperature;
@@ -297,6 +302,7 @@ pub fn weights_at_temperature(
         nonfinite_samples: nonfinite,
         collided_samples: collided,
         temperature: temperature as f32,
+        weight_sum: sum as f32,
     }
 }
 
@@ -424,6 +430,7 @@ pub fn combine_blocks(
             nonfinite_samples: nonfinite,
             collided_samples: collided,
             temperature: f32::NAN,
+            weight_sum: 0.0,
         };
     }
     for (u, a) in update.iter_mut().zip(&acc) {
@@ -436,6 +443,7 @@ pub fn combine_blocks(
         nonfinite_samples: nonfinite,
         collided_samples: collided,
         temperature: temperature as f32,
+        weight_sum: sum[0] as f32,
     }
 }
 

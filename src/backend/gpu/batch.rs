@@ -189,6 +189,7 @@ fn vehicle_stats(result: &[f32], samples: usize, batch: &RolloutBatch<'_>) -> We
             nonfinite_samples: nonfinite,
             collided_samples: collided,
             temperature: f32::NAN,
+            weight_sum: 0.0,
         };
     }
     WeightStats {
@@ -202,6 +203,7 @@ fn vehicle_stats(result: &[f32], samples: usize, batch: &RolloutBatch<'_>) -> We
         } else {
             fixed_temperature(batch.weighting, batch.lambda, result[0], result[1]) as f32
         },
+        weight_sum: result[4],
     }
 }
 
