@@ -321,6 +321,19 @@ fn check_batch_with(
         1e-3,
         1.0,
     );
+    // The weight sum the helper samples are weighed in against (crate::helpers).
+    assert_all_close(
+        &format!("{name} weight sum"),
+        &[stats.weight_sum],
+        &[cpu_stats.weight_sum],
+        1e-3,
+        1.0,
+    );
+    assert!(
+        stats.weight_sum >= 1.0,
+        "{name}: weight sum {}",
+        stats.weight_sum
+    );
     assert_eq!(stats.nonfinite_samples, cpu_stats.nonfinite_samples);
     let flat = |u: &[ControlF32]| u.iter().flatten().copied().collect::<Vec<f32>>();
     let worst = assert_all_close(
