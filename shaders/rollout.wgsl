@@ -41,6 +41,9 @@ fn rollout(base: u32, rp: RolloutParams, sample: u32) -> f32 {
             total += oc.x;
             collided = collided || oc.y > 0.0;
         }
+        if (cp.limits.mask != 0u) {
+            total += limit_cost(x, cp.limits);
+        }
         previous = u;
     }
     var finite = is_finite_f32(total);

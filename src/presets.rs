@@ -200,6 +200,7 @@ impl Preset {
             },
             disturbance: DisturbanceConfig::default(),
             obstacles: Vec::new(),
+            limits: crate::config::LimitsConfig::default(),
         }
     }
 }

@@ -98,6 +98,24 @@ impl Fixture {
         self
     }
 
+    /// Declares every limit close around the start state, so many rollouts pass inside the
+    /// margins and some break limits: a floor 10 cm below it, a ceiling 40 cm above, a box
+    /// whose −y face is 30 cm away, a tilt of 30° and a speed 0.1 m/s under its own.
+    fn with_limits(mut self) -> Self {
+        let x = self.state.map(|v| v as f64);
+        let speed = (x[7] * x[7] + x[8] * x[8] + x[9] * x[9]).sqrt();
+        self.scenario.limits = quadmppi::config::LimitsConfig {
+            floor_m: Some(x[2] - 0.1),
+            ceiling_m: Some(x[2] + 0.4),
+            box_min_m: Some([x[0] - 3.0, x[1] - 0.3, 0.0]),
+            box_max_m: Some([x[0] + 3.0, x[1] + 3.0, 10.0]),
+            max_tilt_deg: Some(30.0),
+            max_speed_m_s: Some(speed - 0.1),
+            ..Default::default()
+        };
+        self
+    }
+
     fn batch(&self, iteration: u64) -> RolloutBatch<'_> {
         let mut plan = BatchPlan::from_config(&self.scenario.controller_config());
         plan.rollout.seed = seed_key(self.scenario.mppi.seed ^ 0xABCD_EF01_2345);
@@ -255,6 +273,13 @@ fn check_batch_with(
         f.scenario.mppi.lambda = Lambda::Fixed(40.0);
     }
     tune(&mut f.scenario.mppi);
+    check_fixture(backend, &f);
+}
+
+/// The batch of `f`'s step 9 on `backend` against the scalar twin: costs, reduction,
+/// update, and the CPU backend's update.
+fn check_fixture(backend: &mut dyn RolloutBackend, f: &Fixture) {
+    let weighting = f.scenario.mppi.weighting;
     let batch = f.batch(9);
     let n = batch.rollout.horizon as usize;
     let k = batch.rollout.samples as usize;
@@ -542,6 +567,46 @@ fn obstacle_costs_match_on_every_backend() {
     );
     assert_eq!(stats_free.nonfinite_samples, 0);
     assert!(stats.min_cost > stats_free.min_cost);
+}
+
+#[test]
+fn limit_costs_match_on_every_backend() {
+    // Lanes, the scalar path and WGSL against the scalar twin, with every limit declared
+    // and rollouts inside the margins and past the limits.
+    let mut f = Fixture::new(Preset::Figure8, 3000, 6).with_limits();
+    check_fixture(&mut CpuBackend::new(), &f);
+    check_fixture(
+        &mut CpuBackend::with_path(quadmppi::backend::cpu::CpuPath::Scalar, 1),
+        &f,
+    );
+    if let Some(mut gpu) = gpu_backend() {
+        check_fixture(&mut gpu, &f);
+    }
+    f.scenario.mppi.weighting = Weighting::Plain;
+    f.scenario.mppi.lambda = Lambda::Fixed(40.0);
+    check_fixture(&mut CpuBackend::new(), &f);
+    if let Some(mut gpu) = gpu_backend() {
+        check_fixture(&mut gpu, &f);
+    }
+    // The limits are really in play: every rollout pays for them, none is dropped.
+    let free = Fixture::new(Preset::Figure8, 3000, 6);
+    let costs = |f: &Fixture| {
+        let mut b = CpuBackend::new();
+        let mut update = vec![[0.0f32; 4]; 20];
+        let stats = b.run_batch(&f.batch(9), &mut update).unwrap();
+        let mut costs = vec![0.0f32; 3000];
+        b.last_costs(&mut costs).unwrap();
+        (stats, costs)
+    };
+    let (stats, limited) = costs(&f);
+    let (_, free) = costs(&free);
+    let dearer = limited.iter().zip(&free).filter(|(l, f)| l > f).count();
+    println!(
+        "limits: {dearer} of 3000 rollouts cost more; min cost {}",
+        stats.min_cost
+    );
+    assert_eq!(stats.nonfinite_samples, 0);
+    assert_eq!(dearer, 3000);
 }
 
 /// A 60 s circle on `backend`: (RMS, max) position error.

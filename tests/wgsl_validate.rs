@@ -8,15 +8,17 @@
 use quadmppi::kernels::batch::{BatchParams, ReduceParams};
 use quadmppi::kernels::cost::CostParams;
 use quadmppi::kernels::dynamics::DynamicsParams;
+use quadmppi::kernels::limits::LimitParams;
 use quadmppi::kernels::obstacles::Obstacle;
 use quadmppi::kernels::rollout::RolloutParams;
 use std::mem::{offset_of, size_of};
 use wgpu::naga;
 
 /// The shared files, in the order they are concatenated in front of each stage.
-const SHARED: [&str; 6] = [
+const SHARED: [&str; 7] = [
     "shaders/shared/rng.wgsl",
     "shaders/shared/dynamics.wgsl",
+    "shaders/shared/limits.wgsl",
     "shaders/shared/cost.wgsl",
     "shaders/shared/batch.wgsl",
     "shaders/shared/obstacles.wgsl",
@@ -144,6 +146,22 @@ fn check_shared_layouts(module: &naga::Module) {
             heading_min_speed,
             obstacle_count,
             obstacle,
+            limits,
+        ]
+    );
+    assert_same_layout!(
+        module,
+        "LimitParams",
+        LimitParams,
+        [
+            mask,
+            weight,
+            violation_weight,
+            pad0,
+            altitude,
+            box_min,
+            box_max,
+            margins
         ]
     );
     assert_same_layout!(
@@ -189,7 +207,7 @@ fn check_shared_layouts(module: &naga::Module) {
 
     // The contract's numbers, independent of the Rust structs.
     assert_eq!(struct_layout(module, "DynamicsParams").0, 48);
-    assert_eq!(struct_layout(module, "CostParams").0, 176);
+    assert_eq!(struct_layout(module, "CostParams").0, 256);
     assert_eq!(
         offset_of_member(module, "CostParams", "progress_thresholds"),
         64
@@ -206,10 +224,10 @@ fn check_shared_layouts(module: &naga::Module) {
         48
     );
     assert_eq!(struct_layout(module, "ReduceParams").0, 32);
-    assert_eq!(struct_layout(module, "BatchParams").0, 336);
+    assert_eq!(struct_layout(module, "BatchParams").0, 416);
     assert_eq!(offset_of_member(module, "BatchParams", "dynamics"), 80);
     assert_eq!(offset_of_member(module, "BatchParams", "cost"), 128);
-    assert_eq!(offset_of_member(module, "BatchParams", "reduce"), 304);
+    assert_eq!(offset_of_member(module, "BatchParams", "reduce"), 384);
 }
 
 /// Every binding of group 0 has the kind the one explicit bind group layout gives it:

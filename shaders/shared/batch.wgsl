@@ -7,7 +7,7 @@
 // each: workgroup_id.z is the vehicle v, and (x, y) span its G = batch.reduce.groups
 // workgroups of samples (2-D when G > 65535). Per-vehicle regions lie one after another:
 //
-//   binding 0  uniform             BatchParams (336 bytes): what the vehicles share
+//   binding 0  uniform             BatchParams (416 bytes): what the vehicles share
 //   binding 1  storage, read       inputs, input_stride() floats per vehicle:
 //                                  [0, 13) start state, [13, 16) unused,
 //                                  [16, 16 + 4N) nominal controls (4 per step),
@@ -83,7 +83,7 @@ struct ReduceParams {
     pad1: u32,
 }
 
-// Everything one batch reads (336 bytes).
+// Everything one batch reads (416 bytes).
 struct BatchParams {
     rollout: RolloutParams,
     dynamics: DynamicsParams,

@@ -3,7 +3,8 @@
 // WGSL twin of `src/kernels/cost.rs`. One call costs one state (reached after a horizon
 // step) and the clipped control that produced it against one reference sample.
 //
-// Concatenated after `shaders/shared/dynamics.wgsl` (uses State, Control, P, Q, V, W).
+// Concatenated after `shaders/shared/dynamics.wgsl` (uses State, Control, P, Q, V, W) and
+// `shaders/shared/limits.wgsl` (LimitParams).
 
 // Most progressive-reward levels a cost can hold.
 const MAX_PROGRESS_LEVELS: u32 = 8u;
@@ -11,7 +12,7 @@ const MAX_PROGRESS_LEVELS: u32 = 8u;
 // 1/π as Rust's `core::f32::consts::FRAC_1_PI` rounds it.
 const FRAC_1_PI: f32 = 0.3183098861837907;
 
-// The cost's weights as the kernels read them (176 bytes).
+// The cost's weights as the kernels read them (256 bytes).
 //
 // Keep in sync with `struct CostParams` in `src/kernels/cost.rs`. Every group is a
 // 4-vector so the layout is identical in uniform and storage buffers.
@@ -47,6 +48,8 @@ struct CostParams {
     obstacle_count: u32,
     // Obstacle terms: vehicle radius (m), safety margin (m), clearance-penalty weight, unused.
     obstacle: vec4<f32>,
+    // The declared limits (shaders/shared/limits.wgsl); a zero mask declares none.
+    limits: LimitParams,
 }
 
 // The reference sample that the state reached after horizon step `step` is compared with.

@@ -46,7 +46,10 @@ impl BatchPlan {
                 [hover as f32, 0.0, 0.0, 0.0],
             ),
             dynamics: config.model.to_kernel(),
-            cost: config.cost.to_kernel(hover),
+            cost: CostParams {
+                limits: config.limits.to_kernel(),
+                ..config.cost.to_kernel(hover)
+            },
             weighting: config.mppi.weighting,
             lambda,
             ess_target,

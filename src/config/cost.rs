@@ -177,6 +177,7 @@ impl CostConfig {
                 self.obstacle_weight as f32,
                 0.0,
             ],
+            limits: crate::kernels::limits::LimitParams::default(),
         }
     }
 }

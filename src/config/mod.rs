@@ -99,6 +99,7 @@ fn finite(field: &str, v: f64) -> Result<(), ConfigError> {
 
 mod cost;
 mod disturbance;
+mod limits;
 mod model;
 mod mppi;
 mod obstacles;
@@ -108,6 +109,7 @@ mod scenario;
 
 pub use cost::*;
 pub use disturbance::*;
+pub use limits::*;
 pub use model::*;
 pub use mppi::*;
 pub use obstacles::*;

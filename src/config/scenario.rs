@@ -29,6 +29,8 @@ pub struct ControllerConfig {
     pub mppi: MppiConfig,
     /// Altitude PID.
     pub pid: PidConfig,
+    /// Declared limits (none by default).
+    pub limits: LimitsConfig,
 }
 
 impl ControllerConfig {
@@ -37,7 +39,8 @@ impl ControllerConfig {
         self.model.validate()?;
         self.cost.validate()?;
         self.mppi.validate()?;
-        self.pid.validate()
+        self.pid.validate()?;
+        self.limits.validate()
     }
 }
 
@@ -70,6 +73,8 @@ pub struct Scenario {
     /// Obstacles, at most 64 (none by default); `[[obstacles]]` tables in TOML.
     #[serde(skip_serializing_if = "Vec::is_empty")]
     pub obstacles: Vec<ObstacleConfig>,
+    /// Declared limits (none by default): costs in the rollouts, checks in the harness.
+    pub limits: LimitsConfig,
 }
 
 /// The paper's circle preset, 400 s.
@@ -87,6 +92,7 @@ impl Default for Scenario {
             reference: ReferenceConfig::default(),
             disturbance: DisturbanceConfig::default(),
             obstacles: Vec::new(),
+            limits: LimitsConfig::default(),
         }
     }
 }
@@ -103,6 +109,7 @@ impl Scenario {
         self.reference.validate()?;
         self.disturbance.validate()?;
         validate_obstacles(&self.obstacles)?;
+        self.limits.validate()?;
         if self.steps() == 0 {
             return Err(bad(
                 "duration_s",
@@ -130,6 +137,7 @@ impl Scenario {
             cost: self.cost.clone(),
             mppi: self.mppi.clone(),
             pid: self.pid.clone(),
+            limits: self.limits.clone(),
         }
     }
 
@@ -137,6 +145,7 @@ impl Scenario {
     pub fn cost_params(&self) -> CostParams {
         CostParams {
             obstacle_count: self.obstacles.len() as u32,
+            limits: self.limits.to_kernel(),
             ..self.cost.to_kernel(self.model.hover_thrust_n())
         }
     }

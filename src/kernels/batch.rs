@@ -68,10 +68,10 @@ pub struct BatchParams {
     pub reduce: ReduceParams,
 }
 
-const _: () = assert!(core::mem::size_of::<BatchParams>() == 336);
+const _: () = assert!(core::mem::size_of::<BatchParams>() == 416);
 const _: () = assert!(core::mem::offset_of!(BatchParams, dynamics) == 80);
 const _: () = assert!(core::mem::offset_of!(BatchParams, cost) == 128);
-const _: () = assert!(core::mem::offset_of!(BatchParams, reduce) == 304);
+const _: () = assert!(core::mem::offset_of!(BatchParams, reduce) == 384);
 
 /// Offset (floats) of the start state in the inputs buffer.
 pub const INPUT_STATE_OFFSET: usize = 0;

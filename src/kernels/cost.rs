@@ -7,6 +7,7 @@
 
 use super::dynamics::raise_to;
 use super::lanes::Lanes;
+use super::limits::LimitParams;
 use crate::state::{StateF32, NX, P, Q, V, W};
 use bytemuck::{Pod, Zeroable};
 
@@ -51,9 +52,11 @@ pub struct CostParams {
     pub obstacle_count: u32,
     /// Obstacle terms: vehicle radius (m), safety margin (m), clearance-penalty weight, unused.
     pub obstacle: [f32; 4],
+    /// The declared limits (`kernels::limits`); a zero mask declares none.
+    pub limits: LimitParams,
 }
 
-const _: () = assert!(core::mem::size_of::<CostParams>() == 176);
+const _: () = assert!(core::mem::size_of::<CostParams>() == 256);
 
 impl CostParams {
     /// Threshold of progressive level `i`.

@@ -9,6 +9,7 @@
 //! | `reduce.rs` | `shaders/reduce.wgsl` |
 //! | `batch.rs` | `shaders/shared/batch.wgsl` (layout only) |
 //! | `obstacles.rs` | `shaders/shared/obstacles.wgsl` |
+//! | `limits.rs` | `shaders/shared/limits.wgsl` |
 //!
 //! Every kernel is written once over a lane type ([`lanes::Lanes`]): `f32` is the scalar
 //! twin, `wide`'s f32x8 and the backend's AVX-512 f32x16 the CPU lanes.
@@ -24,6 +25,7 @@ pub mod batch;
 pub mod cost;
 pub mod dynamics;
 pub mod lanes;
+pub mod limits;
 pub mod obstacles;
 pub mod reduce;
 pub mod rng;

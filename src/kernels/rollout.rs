@@ -7,6 +7,7 @@
 use super::cost::{reference_index, smoothness_cost, time_weight, weighted_stage_cost, CostParams};
 use super::dynamics::{clip_control, rk4_step, DynamicsParams};
 use super::lanes::Lanes;
+use super::limits::limit_cost;
 use super::obstacles::{obstacle_cost, Obstacle};
 use super::rng::normal4;
 use super::MAX_HORIZON;
@@ -209,6 +210,9 @@ pub fn rollout_samples<F: Lanes>(
             );
             total += c;
             collided = collided.or(hit);
+        }
+        if cp.limits.mask != 0 {
+            total += limit_cost(&x, &cp.limits);
         }
         previous = u;
     }

@@ -2,7 +2,7 @@
 //! followed by its entry points, in dependency order.
 
 /// `shaders/shared/*.wgsl` that every module holds, in the order the modules need them.
-pub const SHARED: [(&str, &str); 6] = [
+pub const SHARED: [(&str, &str); 7] = [
     (
         "shaders/shared/rng.wgsl",
         include_str!("../../../shaders/shared/rng.wgsl"),
@@ -10,6 +10,10 @@ pub const SHARED: [(&str, &str); 6] = [
     (
         "shaders/shared/dynamics.wgsl",
         include_str!("../../../shaders/shared/dynamics.wgsl"),
+    ),
+    (
+        "shaders/shared/limits.wgsl",
+        include_str!("../../../shaders/shared/limits.wgsl"),
     ),
     (
         "shaders/shared/cost.wgsl",

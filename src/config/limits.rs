@@ -1,0 +1,286 @@
+//! Declared limits: where and how the vehicle may fly, as costs in the rollouts and checks
+//! in the harness.
+
+use super::*;
+use crate::kernels::limits::{
+    LimitParams, LIMIT_BOX, LIMIT_CEILING, LIMIT_FLOOR, LIMIT_SPEED, LIMIT_TILT,
+};
+
+/// Declared limits (all off by default): a floor and a ceiling on the altitude, a box to
+/// stay inside, a maximum tilt and a maximum speed. Each declared limit costs the rollouts
+/// that near or break it (`kernels::limits`), the harness counts the plant's steps past it,
+/// and a reference that breaks it is refused before flying.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct LimitsConfig {
+    /// Least altitude (m, world z up) of the vehicle's centre. Default none.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub floor_m: Option<f64>,
+    /// Greatest altitude (m). Default none.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub ceiling_m: Option<f64>,
+    /// The box's least corner (m, world x, y, z); declared with `box_max_m`. Default none.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub box_min_m: Option<[f64; 3]>,
+    /// The box's greatest corner (m). Default none.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub box_max_m: Option<[f64; 3]>,
+    /// Greatest tilt (degrees): the angle between the body z axis (the thrust) and the
+    /// vertical. Default none.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub max_tilt_deg: Option<f64>,
+    /// Greatest speed (m/s, world). Default none.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub max_speed_m_s: Option<f64>,
+    /// Margin inside the floor, the ceiling and the box's faces (m) where the penalty
+    /// grows. Default 0.25.
+    pub margin_m: f64,
+    /// Margin inside the maximum tilt (degrees). Default 5.
+    pub tilt_margin_deg: f64,
+    /// Margin inside the maximum speed (m/s). Default 0.5.
+    pub speed_margin_m_s: f64,
+    /// Weight w of the penalty `w·(1 − slack/margin)²` per horizon step. Default 1000.
+    pub weight: f64,
+    /// Weight v of the steep term `v·(−slack/margin)` added past a limit, per horizon
+    /// step: one margin past costs `4w + v`. Default 10000.
+    pub violation_weight: f64,
+}
+
+impl Default for LimitsConfig {
+    fn default() -> Self {
+        Self {
+            floor_m: None,
+            ceiling_m: None,
+            box_min_m: None,
+            box_max_m: None,
+            max_tilt_deg: None,
+            max_speed_m_s: None,
+            margin_m: 0.25,
+            tilt_margin_deg: 5.0,
+            speed_margin_m_s: 0.5,
+            weight: 1000.0,
+            violation_weight: 10_000.0,
+        }
+    }
+}
+
+impl LimitsConfig {
+    /// True when any limit is declared.
+    pub fn any(&self) -> bool {
+        self.floor_m.is_some()
+            || self.ceiling_m.is_some()
+            || self.box_min_m.is_some()
+            || self.max_tilt_deg.is_some()
+            || self.max_speed_m_s.is_some()
+    }
+
+    /// Checks every field; the error names the first bad one.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        if let Some(f) = self.floor_m {
+            finite("limits.floor_m", f)?;
+        }
+        if let Some(c) = self.ceiling_m {
+            finite("limits.ceiling_m", c)?;
+            if let Some(f) = self.floor_m {
+                if c <= f {
+                    return Err(bad(
+                        "limits.ceiling_m",
+                        format!("must be above limits.floor_m = {f} m (got {c})"),
+                    ));
+                }
+            }
+        }
+        match (self.box_min_m, self.box_max_m) {
+            (None, None) => {}
+            (Some(_), None) => {
+                return Err(bad(
+                    "limits.box_max_m",
+                    "must be given with limits.box_min_m",
+                ))
+            }
+            (None, Some(_)) => {
+                return Err(bad(
+                    "limits.box_min_m",
+                    "must be given with limits.box_max_m",
+                ))
+            }
+            (Some(lo), Some(hi)) => {
+                for i in 0..3 {
+                    finite(&format!("limits.box_min_m[{i}]"), lo[i])?;
+                    finite(&format!("limits.box_max_m[{i}]"), hi[i])?;
+                    if hi[i] <= lo[i] {
+                        return Err(bad(
+                            &format!("limits.box_max_m[{i}]"),
+                            format!(
+                                "must be above limits.box_min_m[{i}] = {} m (got {})",
+                                lo[i], hi[i]
+                            ),
+                        ));
+                    }
+                }
+            }
+        }
+        if let Some(t) = self.max_tilt_deg {
+            if !(t.is_finite() && t > 0.0 && t < 180.0) {
+                return Err(bad(
+                    "limits.max_tilt_deg",
+                    format!("must be in (0, 180) degrees (got {t})"),
+                ));
+            }
+        }
+        if let Some(v) = self.max_speed_m_s {
+            positive("limits.max_speed_m_s", v)?;
+        }
+        positive("limits.margin_m", self.margin_m)?;
+        positive("limits.tilt_margin_deg", self.tilt_margin_deg)?;
+        positive("limits.speed_margin_m_s", self.speed_margin_m_s)?;
+        non_negative("limits.weight", self.weight)?;
+        non_negative("limits.violation_weight", self.violation_weight)?;
+        Ok(())
+    }
+
+    /// The limits as the f32 kernels read them; a zero mask when none is declared.
+    pub fn to_kernel(&self) -> LimitParams {
+        let mut l = LimitParams {
+            weight: self.weight as f32,
+            violation_weight: self.violation_weight as f32,
+            margins: [
+                self.margin_m as f32,
+                self.tilt_margin_deg.to_radians() as f32,
+                self.speed_margin_m_s as f32,
+                0.0,
+            ],
+            ..LimitParams::default()
+        };
+        if let Some(f) = self.floor_m {
+            l.mask |= LIMIT_FLOOR;
+            l.altitude[0] = f as f32;
+        }
+        if let Some(c) = self.ceiling_m {
+            l.mask |= LIMIT_CEILING;
+            l.altitude[1] = c as f32;
+        }
+        if let (Some(lo), Some(hi)) = (self.box_min_m, self.box_max_m) {
+            l.mask |= LIMIT_BOX;
+            for i in 0..3 {
+                l.box_min[i] = lo[i] as f32;
+                l.box_max[i] = hi[i] as f32;
+            }
+        }
+        if let Some(t) = self.max_tilt_deg {
+            l.mask |= LIMIT_TILT;
+            l.altitude[2] = t.to_radians() as f32;
+        }
+        if let Some(v) = self.max_speed_m_s {
+            l.mask |= LIMIT_SPEED;
+            l.altitude[3] = v as f32;
+        }
+        l
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn refused(l: &LimitsConfig) -> String {
+        l.validate().unwrap_err().to_string()
+    }
+
+    #[test]
+    fn no_limits_are_declared_by_default_and_pack_to_a_zero_mask() {
+        let l = LimitsConfig::default();
+        l.validate().unwrap();
+        assert!(!l.any());
+        assert_eq!(l.to_kernel().mask, 0);
+    }
+
+    #[test]
+    fn declared_limits_pack_their_bits_and_values() {
+        let l = LimitsConfig {
+            floor_m: Some(0.5),
+            ceiling_m: Some(9.0),
+            box_min_m: Some([-5.0, -6.0, 0.0]),
+            box_max_m: Some([5.0, 6.0, 10.0]),
+            max_tilt_deg: Some(45.0),
+            max_speed_m_s: Some(6.0),
+            ..LimitsConfig::default()
+        };
+        l.validate().unwrap();
+        let k = l.to_kernel();
+        assert_eq!(k.mask, 31);
+        assert_eq!(k.altitude, [0.5, 9.0, 45f32.to_radians(), 6.0]);
+        assert_eq!(k.box_min, [-5.0, -6.0, 0.0, 0.0]);
+        assert_eq!(k.box_max, [5.0, 6.0, 10.0, 0.0]);
+        assert_eq!(k.margins, [0.25, 5f32.to_radians(), 0.5, 0.0]);
+        assert_eq!((k.weight, k.violation_weight), (1000.0, 10_000.0));
+    }
+
+    #[test]
+    fn bad_limits_are_refused_naming_the_key() {
+        let base = LimitsConfig::default();
+        let l = LimitsConfig {
+            floor_m: Some(2.0),
+            ceiling_m: Some(1.0),
+            ..base.clone()
+        };
+        assert_eq!(
+            refused(&l),
+            "limits.ceiling_m must be above limits.floor_m = 2 m (got 1)"
+        );
+        let l = LimitsConfig {
+            floor_m: Some(f64::NAN),
+            ..base.clone()
+        };
+        assert_eq!(refused(&l), "limits.floor_m must be finite (got NaN)");
+        let l = LimitsConfig {
+            box_min_m: Some([0.0; 3]),
+            ..base.clone()
+        };
+        assert_eq!(
+            refused(&l),
+            "limits.box_max_m must be given with limits.box_min_m"
+        );
+        let l = LimitsConfig {
+            box_min_m: Some([0.0, 0.0, 5.0]),
+            box_max_m: Some([1.0, 1.0, 3.0]),
+            ..base.clone()
+        };
+        assert_eq!(
+            refused(&l),
+            "limits.box_max_m[2] must be above limits.box_min_m[2] = 5 m (got 3)"
+        );
+        let l = LimitsConfig {
+            max_tilt_deg: Some(180.0),
+            ..base.clone()
+        };
+        assert_eq!(
+            refused(&l),
+            "limits.max_tilt_deg must be in (0, 180) degrees (got 180)"
+        );
+        let l = LimitsConfig {
+            max_speed_m_s: Some(0.0),
+            ..base.clone()
+        };
+        assert_eq!(
+            refused(&l),
+            "limits.max_speed_m_s must be a positive finite number (got 0)"
+        );
+        let l = LimitsConfig {
+            margin_m: -1.0,
+            ..base.clone()
+        };
+        assert_eq!(
+            refused(&l),
+            "limits.margin_m must be a positive finite number (got -1)"
+        );
+        let l = LimitsConfig {
+            violation_weight: f64::INFINITY,
+            ..base
+        };
+        assert_eq!(
+            refused(&l),
+            "limits.violation_weight must be a non-negative finite number (got inf)"
+        );
+    }
+}

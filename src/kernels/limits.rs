@@ -1,0 +1,180 @@
+//! Declared limits in the cost: a floor and a ceiling (altitude), a box to stay inside, a
+//! maximum tilt and a maximum speed.
+//!
+//! CPU twin of `shaders/shared/limits.wgsl`, written once over a lane type ([`Lanes`]).
+//! Each declared limit gives a slack, how far inside it a state is (m, rad or m/s). Within
+//! the limit's margin of it a smooth penalty `w·(1 − slack/margin)²` grows, reaching `w`
+//! on the limit and growing on quadratically beyond it, so the weighting leans away from
+//! the limit before a rollout reaches it; past the limit a steep linear term
+//! `v·(−slack/margin)` adds to it. Continuous, not a jump: a state within float noise of a
+//! limit costs the same on every backend within float noise. Not infinite like a
+//! collision: when every rollout breaks a limit (a state already past it) the weighting
+//! must still pick the least bad way back.
+
+use super::lanes::Lanes;
+use crate::state::{NX, P, Q, V};
+use bytemuck::{Pod, Zeroable};
+
+/// `LimitParams::mask` bit of the floor (`altitude[0]`).
+pub const LIMIT_FLOOR: u32 = 1;
+/// `LimitParams::mask` bit of the ceiling (`altitude[1]`).
+pub const LIMIT_CEILING: u32 = 2;
+/// `LimitParams::mask` bit of the box (`box_min`, `box_max`).
+pub const LIMIT_BOX: u32 = 4;
+/// `LimitParams::mask` bit of the maximum tilt (`altitude[2]`).
+pub const LIMIT_TILT: u32 = 8;
+/// `LimitParams::mask` bit of the maximum speed (`altitude[3]`).
+pub const LIMIT_SPEED: u32 = 16;
+
+/// The declared limits as the kernels read them; a field of
+/// [`super::cost::CostParams`]. A zero `mask` declares none and the rollout skips the
+/// term, so its costs are those of a cost without limits, bit for bit.
+///
+/// Keep in sync with `struct LimitParams` in `shaders/shared/limits.wgsl`.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
+pub struct LimitParams {
+    /// Which limits are declared: an or of [`LIMIT_FLOOR`], [`LIMIT_CEILING`],
+    /// [`LIMIT_BOX`], [`LIMIT_TILT`], [`LIMIT_SPEED`].
+    pub mask: u32,
+    /// Weight `w` of the penalty `w·(1 − slack/margin)²` per step.
+    pub weight: f32,
+    /// Weight `v` of the term `v·(−slack/margin)` past a limit, per step.
+    pub violation_weight: f32,
+    /// Padding to a 16-byte multiple.
+    pub pad0: f32,
+    /// Floor (m, z up), ceiling (m), maximum tilt (rad, the body z axis from the vertical),
+    /// maximum speed (m/s).
+    pub altitude: [f32; 4],
+    /// The box's least corner (m, world), then unused.
+    pub box_min: [f32; 4],
+    /// The box's greatest corner (m, world), then unused.
+    pub box_max: [f32; 4],
+    /// Margins inside the limits where the penalty grows: position (m, floor, ceiling and
+    /// box), tilt (rad), speed (m/s), then unused.
+    pub margins: [f32; 4],
+}
+
+const _: () = assert!(core::mem::size_of::<LimitParams>() == 80);
+
+/// The penalty of one limit at `slack` (how far inside it, in its unit): 0 beyond `margin`
+/// inside, `w·(1 − slack/margin)²` nearer, plus `v·(−slack/margin)` past it (slack < 0).
+#[inline(always)]
+pub fn limit_penalty<F: Lanes>(slack: F, margin: f32, l: &LimitParams) -> F {
+    let s = F::splat;
+    let x = s(1.0) - slack / s(margin);
+    let near = slack.cmp_lt(s(margin));
+    let past = slack.cmp_lt(F::ZERO);
+    near.blend(s(l.weight) * x * x, F::ZERO)
+        + past.blend(s(l.violation_weight) * (x - s(1.0)), F::ZERO)
+}
+
+/// The tilt (rad) of attitude `q` (w, x, y, z): the angle between the body z axis and the
+/// world's, `2·atan2(√(qx² + qy²), √(qw² + qz²))`, well-conditioned near 0 and exact for
+/// quaternions of any norm.
+#[inline(always)]
+pub fn tilt_angle<F: Lanes>(qw: F, qx: F, qy: F, qz: F) -> F {
+    F::splat(2.0) * (qx * qx + qy * qy).sqrt().atan2((qw * qw + qz * qz).sqrt())
+}
+
+/// The declared limits' cost of state `x` (one per lane).
+#[inline(always)]
+pub fn limit_cost<F: Lanes>(x: &[F; NX], l: &LimitParams) -> F {
+    let s = F::splat;
+    let mut cost = F::ZERO;
+    let position_margin = l.margins[0];
+    if l.mask & LIMIT_FLOOR != 0 {
+        cost += limit_penalty(x[P + 2] - s(l.altitude[0]), position_margin, l);
+    }
+    if l.mask & LIMIT_CEILING != 0 {
+        cost += limit_penalty(s(l.altitude[1]) - x[P + 2], position_margin, l);
+    }
+    if l.mask & LIMIT_BOX != 0 {
+        for i in 0..3 {
+            cost += limit_penalty(x[P + i] - s(l.box_min[i]), position_margin, l);
+            cost += limit_penalty(s(l.box_max[i]) - x[P + i], position_margin, l);
+        }
+    }
+    if l.mask & LIMIT_TILT != 0 {
+        let tilt = tilt_angle(x[Q], x[Q + 1], x[Q + 2], x[Q + 3]);
+        cost += limit_penalty(s(l.altitude[2]) - tilt, l.margins[1], l);
+    }
+    if l.mask & LIMIT_SPEED != 0 {
+        let speed = (x[V] * x[V] + x[V + 1] * x[V + 1] + x[V + 2] * x[V + 2]).sqrt();
+        cost += limit_penalty(s(l.altitude[3]) - speed, l.margins[2], l);
+    }
+    cost
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn params(mask: u32) -> LimitParams {
+        LimitParams {
+            mask,
+            weight: 1000.0,
+            violation_weight: 10_000.0,
+            altitude: [0.5, 6.0, 45f32.to_radians(), 4.0],
+            box_min: [-3.0, -3.0, 0.0, 0.0],
+            box_max: [3.0, 3.0, 8.0, 0.0],
+            margins: [0.25, 5f32.to_radians(), 0.5, 0.0],
+            ..LimitParams::default()
+        }
+    }
+
+    fn level(x: f32, y: f32, z: f32) -> [f32; NX] {
+        let mut s = [0.0f32; NX];
+        s[Q] = 1.0;
+        s[P] = x;
+        s[P + 1] = y;
+        s[P + 2] = z;
+        s
+    }
+
+    #[test]
+    fn the_penalty_is_zero_beyond_the_margin_and_grows_through_the_limit() {
+        let l = params(LIMIT_FLOOR);
+        assert_eq!(limit_penalty(0.25f32, 0.25, &l), 0.0);
+        assert_eq!(limit_penalty(1.0f32, 0.25, &l), 0.0);
+        assert!((limit_penalty(0.125f32, 0.25, &l) - 250.0).abs() < 1e-3);
+        assert!((limit_penalty(0.0f32, 0.25, &l) - 1000.0).abs() < 1e-3);
+        // 0.25 m past the floor (one margin): w·2² + v·1; 0.05 m past, w·1.2² + v·0.2.
+        assert!((limit_penalty(-0.25f32, 0.25, &l) - 14_000.0).abs() < 1e-2);
+        assert!((limit_penalty(-0.05f32, 0.25, &l) - 3_440.0).abs() < 1e-2);
+    }
+
+    #[test]
+    fn each_declared_limit_costs_its_own_slack() {
+        let floor = params(LIMIT_FLOOR);
+        assert_eq!(limit_cost(&level(0.0, 0.0, 4.0), &floor), 0.0);
+        assert!((limit_cost(&level(0.0, 0.0, 0.625), &floor) - 250.0).abs() < 1e-2);
+        assert!((limit_cost(&level(0.0, 0.0, 0.25), &floor) - 14_000.0).abs() < 1e-1);
+        let ceiling = params(LIMIT_CEILING);
+        assert!((limit_cost(&level(0.0, 0.0, 6.0), &ceiling) - 1000.0).abs() < 1e-2);
+        // The box: 0.125 m inside x_max and 0.125 m inside z_min, 250 each.
+        let boxed = params(LIMIT_BOX);
+        assert_eq!(limit_cost(&level(0.0, 0.0, 4.0), &boxed), 0.0);
+        assert!((limit_cost(&level(2.875, 0.0, 0.125), &boxed) - 500.0).abs() < 1e-2);
+        // A 50° roll: 5° past 45°, one margin, so w·2² + v·1.
+        let tilt = params(LIMIT_TILT);
+        let h = 25f32.to_radians();
+        let mut rolled = level(0.0, 0.0, 4.0);
+        rolled[Q] = h.cos();
+        rolled[Q + 1] = h.sin();
+        assert!((tilt_angle(rolled[Q], rolled[Q + 1], 0.0, 0.0) - 50f32.to_radians()).abs() < 1e-5);
+        assert!((limit_cost(&rolled, &tilt) - 14_000.0).abs() < 1.0);
+        // A yaw is no tilt.
+        let mut yawed = level(0.0, 0.0, 4.0);
+        yawed[Q] = h.cos();
+        yawed[Q + 3] = h.sin();
+        assert_eq!(limit_cost(&yawed, &tilt), 0.0);
+        // 3.75 m/s against 4 m/s with a 0.5 m/s margin: halfway in, 250.
+        let speed = params(LIMIT_SPEED);
+        let mut fast = level(0.0, 0.0, 4.0);
+        fast[V] = 2.25;
+        fast[V + 1] = 3.0;
+        assert!((limit_cost(&fast, &speed) - 250.0).abs() < 1e-2);
+        assert_eq!(limit_cost(&fast, &params(0)), 0.0);
+    }
+}
