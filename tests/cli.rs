@@ -1185,7 +1185,7 @@ fn a_fleet_flies_each_vehicle_through_its_own_course_and_reports_its_clearance()
         csv.lines()
             .next()
             .unwrap()
-            .ends_with(",recovery_steps,collisions,min_clearance_m"),
+            .ends_with(",recovery_steps,collisions,min_clearance_m,limit_violations"),
         "{csv}"
     );
     assert!(csv.lines().nth(1).unwrap().contains(",0,0."), "{csv}");

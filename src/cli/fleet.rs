@@ -277,10 +277,10 @@ fn bases_or(base: &Scenario, bases: Vec<Scenario>) -> Vec<Scenario> {
 
 /// One row per vehicle.
 fn fleet_csv(s: &FleetSummary) -> String {
-    let mut csv = String::from("vehicle,scenario,trajectory,seed,steps,diverged,rms_position_error_m,max_position_error_m,rms_position_error_after_first_loop_m,max_position_error_after_first_loop_m,mean_speed_kmh,recovery_steps,collisions,min_clearance_m\n");
+    let mut csv = String::from("vehicle,scenario,trajectory,seed,steps,diverged,rms_position_error_m,max_position_error_m,rms_position_error_after_first_loop_m,max_position_error_after_first_loop_m,mean_speed_kmh,recovery_steps,collisions,min_clearance_m,limit_violations\n");
     for (b, f) in s.flights.iter().enumerate() {
         csv.push_str(&format!(
-            "{b},{},{},{},{},{},{},{},{},{},{},{},{},{}\n",
+            "{b},{},{},{},{},{},{},{},{},{},{},{},{},{},{}\n",
             f.scenario,
             f.trajectory,
             f.seed,
@@ -293,7 +293,9 @@ fn fleet_csv(s: &FleetSummary) -> String {
             f.mean_speed_kmh,
             f.recovery_steps,
             f.collisions,
-            f.min_clearance_m.map_or(String::new(), |c| c.to_string())
+            f.min_clearance_m.map_or(String::new(), |c| c.to_string()),
+            f.limit_violations
+                .map_or(String::new(), |l| l.total().to_string())
         ));
     }
     csv
@@ -342,6 +344,18 @@ fn fleet_text(s: &FleetSummary) -> String {
             s.vehicles_collided,
             s.vehicles,
             s.min_clearance_m.unwrap_or(f64::NAN)
+        ));
+    }
+    if let Some(n) = s.limit_violations {
+        let vehicles = s
+            .flights
+            .iter()
+            .filter(|f| f.limit_violations.is_some_and(|l| l.total() > 0))
+            .count();
+        t.push_str(&format!(
+            "  limits: {} past a limit on {vehicles}/{} vehicles\n",
+            plural(n, "step"),
+            s.vehicles
         ));
     }
     t.push('\n');

@@ -61,6 +61,10 @@ pub struct FleetSummary {
     /// Least clearance of any vehicle to its obstacles (m, its radius included); absent
     /// without obstacles.
     pub min_clearance_m: Option<f64>,
+    /// Plant steps past a declared limit (`[limits]`), over every vehicle; absent when no
+    /// vehicle declares one.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub limit_violations: Option<u64>,
     /// Each vehicle's flight, in fleet order. Its `ms_per_step_*` are the fleet's step
     /// times, which all vehicles share, and its `wall_time_s` the fleet's.
     pub flights: Vec<FlightSummary>,
@@ -179,6 +183,10 @@ pub fn fly_fleet(
             .iter()
             .filter_map(|s| s.min_clearance_m)
             .reduce(f64::min),
+        limit_violations: summaries
+            .iter()
+            .filter_map(|s| s.limit_violations.map(|l| l.total()))
+            .reduce(|a, b| a + b),
         flights: summaries,
     })
 }

@@ -109,6 +109,9 @@ pub struct Row {
     pub diverged: usize,
     /// Mean speed over seeds (km/h).
     pub mean_speed_kmh: f64,
+    /// Plant steps past a declared limit, summed over seeds; absent when none is declared.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub limit_violations: Option<u64>,
 }
 
 /// The scenario of every case and seed, case-major: `scenario` with the case's
@@ -152,6 +155,10 @@ pub fn rows(cases: &[Case], seeds: usize, flown: &[FlightSummary]) -> Vec<Row> {
                 max_position_error_after_first_loop_m: max,
                 diverged,
                 mean_speed_kmh: speed,
+                limit_violations: runs
+                    .iter()
+                    .filter_map(|f| f.limit_violations.map(|l| l.total()))
+                    .reduce(|a, b| a + b),
             }
         })
         .collect()

@@ -140,6 +140,9 @@ pub struct FlightSummary {
     /// zone (obstacle + vehicle radius + margin + 0.5 m), the first loop included; absent
     /// without obstacles or when no step is clear.
     pub rms_position_error_outside_obstacle_zones_m: Option<f64>,
+    /// Plant steps past each declared limit (`[limits]`); absent when none is declared.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub limit_violations: Option<crate::harness::limits::LimitViolations>,
     /// Noise seed.
     pub seed: u64,
     /// `aligned` or `lagged`.
@@ -352,6 +355,7 @@ pub struct FlightMetrics {
     min_clearance: f64,
     clear_sq: f64,
     clear_n: usize,
+    limits: Option<crate::harness::limits::LimitViolations>,
 }
 
 impl FlightMetrics {
@@ -385,6 +389,10 @@ impl FlightMetrics {
             min_clearance: f64::INFINITY,
             clear_sq: 0.0,
             clear_n: 0,
+            limits: scenario
+                .limits
+                .any()
+                .then(crate::harness::limits::LimitViolations::default),
         }
     }
 
@@ -428,6 +436,9 @@ impl FlightMetrics {
                 self.clear_sq += err * err;
                 self.clear_n += 1;
             }
+        }
+        if let Some(l) = &mut self.limits {
+            l.observe(&s.limits, &r.state);
         }
         let v = r.state.v;
         self.speed_sum += v.norm();
@@ -536,6 +547,7 @@ impl FlightMetrics {
             min_clearance_m: min_clearance.is_finite().then_some(min_clearance),
             rms_position_error_outside_obstacle_zones_m: (self.clear_n > 0)
                 .then(|| (self.clear_sq / self.clear_n as f64).sqrt()),
+            limit_violations: self.limits,
             seed: s.mppi.seed,
             time_alignment: s.cost.time_alignment,
             weighting: s.mppi.weighting,

@@ -101,6 +101,15 @@ pub fn summary_text(s: &FlightSummary, obstacles: usize) -> String {
             t.push_str(&format!("outside zones     RMS {r:.3} m\n"));
         }
     }
+    if let Some(l) = &s.limit_violations {
+        t.push_str(&format!(
+            "limits            {}; altitude {:.3}–{:.3} m, max tilt {:.1}°\n",
+            l.describe(),
+            l.lowest_m,
+            l.highest_m,
+            l.max_tilt_deg,
+        ));
+    }
     // A rollout gets zero weight when it hits an obstacle (grown by the vehicle radius) or
     // when its cost or state goes non-finite; the two are counted apart.
     let why = if obstacles > 0 {
