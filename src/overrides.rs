@@ -49,6 +49,16 @@ pub struct ScenarioOverrides {
     pub sensor_noise_m: Option<f64>,
     /// `disturbance.delay_steps` (steps).
     pub delay_steps: Option<usize>,
+    /// `limits.floor_m` (m), declaring a floor.
+    pub floor_m: Option<f64>,
+    /// `limits.ceiling_m` (m), declaring a ceiling.
+    pub ceiling_m: Option<f64>,
+    /// `limits.max_tilt_deg` (degrees), declaring a maximum tilt.
+    pub max_tilt_deg: Option<f64>,
+    /// `limits.max_speed_m_s` (m/s), declaring a maximum speed.
+    pub max_speed_m_s: Option<f64>,
+    /// `cost.obstacle_margin_m` (m).
+    pub obstacle_margin_m: Option<f64>,
 }
 
 impl ScenarioOverrides {
@@ -80,6 +90,12 @@ impl ScenarioOverrides {
         set(&mut d.gust_m_s, self.gust_m_s);
         set(&mut d.sensor_noise_m, self.sensor_noise_m);
         set(&mut d.delay_steps, self.delay_steps);
+        let l = &mut s.limits;
+        set(&mut l.floor_m, self.floor_m.map(Some));
+        set(&mut l.ceiling_m, self.ceiling_m.map(Some));
+        set(&mut l.max_tilt_deg, self.max_tilt_deg.map(Some));
+        set(&mut l.max_speed_m_s, self.max_speed_m_s.map(Some));
+        set(&mut s.cost.obstacle_margin_m, self.obstacle_margin_m);
     }
 }
 
@@ -114,6 +130,11 @@ mod tests {
             gust_m_s: Some(1.0),
             sensor_noise_m: Some(0.02),
             delay_steps: Some(2),
+            floor_m: Some(0.5),
+            ceiling_m: Some(9.0),
+            max_tilt_deg: Some(45.0),
+            max_speed_m_s: Some(6.0),
+            obstacle_margin_m: Some(0.7),
         };
         o.apply(&mut s);
         let mut expected = base;
@@ -136,6 +157,11 @@ mod tests {
         expected.disturbance.gust_m_s = 1.0;
         expected.disturbance.sensor_noise_m = 0.02;
         expected.disturbance.delay_steps = 2;
+        expected.limits.floor_m = Some(0.5);
+        expected.limits.ceiling_m = Some(9.0);
+        expected.limits.max_tilt_deg = Some(45.0);
+        expected.limits.max_speed_m_s = Some(6.0);
+        expected.cost.obstacle_margin_m = 0.7;
         assert_eq!(s, expected);
     }
 }

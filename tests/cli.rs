@@ -1529,3 +1529,121 @@ fn seed_out_and_obstacle_file_errors_say_what_is_wrong() {
     );
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn a_reference_that_breaks_a_declared_limit_is_refused_naming_it_and_writes_nothing() {
+    let dir = made_dir("limits");
+    let boxed = write_file(
+        &dir,
+        "boxed.toml",
+        "name = \"boxed\"\nduration_s = 2.0\n[limits]\nbox_min_m = [-3.0, -5.0, 0.0]\nbox_max_m = [3.0, 5.0, 8.0]\n",
+    );
+    let tilted = write_file(
+        &dir,
+        "tilted.toml",
+        "name = \"tilted\"\n[limits]\nmax_tilt_deg = 200.0\n",
+    );
+    let out = dir.join("out");
+    let out = out.to_str().unwrap();
+    assert_bad_inputs(&[
+        (
+            &["fly", "--altitude", "-5", "--floor", "0.5", "--out", out],
+            "error: limits.floor_m = 0.5 m is above the reference, at z = -5 m at t = 0 s",
+        ),
+        (
+            &["fly", "--ceiling", "3", "--out", out],
+            "error: limits.ceiling_m = 3 m is below the reference, at z = 4 m at t = 0 s",
+        ),
+        (
+            &["fly", "--trajectory", "figure8", "--max-speed", "3", "--out", out],
+            "error: limits.max_speed_m_s = 3 m/s is below the reference's speed, 7.109 m/s at t = 0 s",
+        ),
+        (
+            &["fly", "--config", boxed.to_str().unwrap(), "--out", out],
+            "error: limits.box_max_m[0] = 3 m is below the reference, at x = 4 m at t = 0 s",
+        ),
+        (
+            &["fleet", "--vehicles", "2", "--ceiling", "3.9", "--out", out],
+            "error: vehicle 0: limits.ceiling_m = 3.9 m is below the reference, at z = 4 m at t = 0 s",
+        ),
+        (
+            &["fly", "--floor", "5", "--ceiling", "4"],
+            "error: limits.ceiling_m must be above limits.floor_m = 5 m (got 4)",
+        ),
+        (
+            &["fly", "--max-tilt", "200"],
+            "error: limits.max_tilt_deg must be in (0, 180) degrees (got 200)",
+        ),
+        (
+            &["fly", "--max-tilt", "0"],
+            "error: invalid value '0' for '--max-tilt <DEG>': must be a positive finite number (got 0)",
+        ),
+        (
+            &["fly", "--obstacle-margin", "-1"],
+            "error: invalid value '-1' for '--obstacle-margin <M>': must be a positive finite number (got -1)",
+        ),
+        (
+            &["fly", "--config", tilted.to_str().unwrap()],
+            "tilted.toml:3: limits.max_tilt_deg must be in (0, 180) degrees (got 200)",
+        ),
+    ]);
+    assert!(!dir.join("out").exists(), "a refused flight made its --out");
+    // Without a floor a path under the ground is flown, with a note saying so.
+    let (_, stderr) = run_ok(&["fly", "--altitude", "-5", "--duration", "0.2", "-q"]);
+    assert_eq!(
+        stderr.trim_end(),
+        "note: the reference goes below the ground (z = 0), at z = -5 m at t = 0 s; flown \
+         without a floor (declare one with --floor or limits.floor_m)"
+    );
+}
+
+#[test]
+fn declared_limits_are_counted_in_fly_and_fleet_summaries() {
+    let (v, _) = run_json(&[
+        "fly",
+        "--duration",
+        "2",
+        "--samples",
+        "256",
+        "--backend",
+        "cpu",
+        "--floor",
+        "3.5",
+        "--max-tilt",
+        "45",
+        "--json",
+        "-q",
+    ]);
+    let l = &v["limit_violations"];
+    assert_eq!(
+        (
+            &l["floor"],
+            &l["ceiling"],
+            &l["box"],
+            &l["tilt"],
+            &l["speed"]
+        ),
+        (&0.into(), &0.into(), &0.into(), &0.into(), &0.into()),
+        "{l}"
+    );
+    assert!(l["lowest_m"].as_f64().unwrap() > 3.5, "{l}");
+    assert!(l["max_tilt_deg"].as_f64().unwrap() < 45.0, "{l}");
+    let (v, _) = run_json(&["fly", "--duration", "1", "--samples", "64", "--json", "-q"]);
+    assert!(v.get("limit_violations").is_none(), "none declared: {v}");
+    let (v, _) = run_json(&[
+        "fleet",
+        "--vehicles",
+        "2",
+        "--duration",
+        "1",
+        "--samples",
+        "64",
+        "--backend",
+        "cpu",
+        "--max-tilt",
+        "60",
+        "--json",
+        "-q",
+    ]);
+    assert_eq!(v["limit_violations"], 0, "{}", v["limit_violations"]);
+}

@@ -59,6 +59,8 @@ pub(crate) struct FleetArgs {
     /// Hide the progress bar.
     #[arg(long, short)]
     quiet: bool,
+    #[command(flatten)]
+    limits: LimitArgs,
 }
 
 /// The most vehicles `quadmppi fleet` flies at once.
@@ -79,7 +81,7 @@ pub(crate) fn run_fleet(args: FleetArgs) -> Result<(), CliError> {
         samples: args.samples.map(|k| k as usize),
         seed: args.seed,
         backend: args.backend,
-        ..ScenarioOverrides::default()
+        ..args.limits.overrides()
     };
     overrides.apply(&mut base);
     if args.duration.is_some() {
@@ -89,6 +91,14 @@ pub(crate) fn run_fleet(args: FleetArgs) -> Result<(), CliError> {
     let (bases, warning) = shape_bases(&base, &source, &args, &overrides);
     for s in &bases {
         s.validate().map_err(|e| usage(e.to_string()))?;
+    }
+    // Each vehicle's own path (spread apart), before --out is made.
+    if bases.iter().any(|s| s.limits.any()) {
+        let spread = fleet_scenarios_from(&bases, args.vehicles as usize, args.spread);
+        for (v, s) in spread.iter().enumerate() {
+            quadmppi::harness::limits::check_scenario_reference(s)
+                .map_err(|e| usage(format!("vehicle {v}: {e}")))?;
+        }
     }
     if let Some(dir) = &args.out {
         prepare_out_dir(dir)?;

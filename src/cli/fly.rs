@@ -80,6 +80,8 @@ pub(crate) struct FlyArgs {
     #[command(flatten)]
     world: WorldArgs,
     #[command(flatten)]
+    limits: LimitArgs,
+    #[command(flatten)]
     output: OutputArgs,
 }
 
@@ -108,6 +110,32 @@ pub(crate) fn fly_scenario(
     let mut controller = Controller::new(scenario, backend).map_err(|e| usage(e.to_string()))?;
     if let Some(r) = reference {
         controller.set_reference(r.clone());
+    }
+    scenario
+        .limits
+        .check_reference(
+            controller.reference(),
+            scenario.duration_s,
+            scenario.model.dt_s,
+        )
+        .map_err(|e| usage(e.to_string()))?;
+    // The plant has no ground; a path below z = 0 is most likely a mistaken altitude.
+    if scenario.limits.floor_m.is_none() {
+        let ground = quadmppi::config::LimitsConfig {
+            floor_m: Some(0.0),
+            ..Default::default()
+        };
+        if let Err(e) = ground.check_reference(
+            controller.reference(),
+            scenario.duration_s,
+            scenario.model.dt_s,
+        ) {
+            let (_, below) = e.reason.split_once(", ").unwrap_or(("", &e.reason));
+            eprintln!(
+                "note: the reference goes below the ground (z = 0), {below}; flown without a \
+                 floor (declare one with --floor or limits.floor_m)"
+            );
+        }
     }
     if let Some(dir) = clear {
         clear_earlier_run(dir)?;
@@ -229,6 +257,7 @@ impl FlyArgs {
     /// The flags that override one scenario field each (the scenario file, the preset, and
     /// the reference are chosen before, in [`run_fly`]).
     fn overrides(&self) -> ScenarioOverrides {
+        let limits = self.limits.overrides();
         ScenarioOverrides {
             duration_s: self.duration,
             backend: self.backend,
@@ -244,6 +273,11 @@ impl FlyArgs {
             weighting: self.weighting,
             time_alignment: self.lagged.then_some(TimeAlignment::Lagged),
             pid_sign: self.code_pid_sign.then_some(PidSign::Code),
+            floor_m: limits.floor_m,
+            ceiling_m: limits.ceiling_m,
+            max_tilt_deg: limits.max_tilt_deg,
+            max_speed_m_s: limits.max_speed_m_s,
+            obstacle_margin_m: limits.obstacle_margin_m,
             ..self.world.overrides()
         }
     }
@@ -349,6 +383,14 @@ pub(crate) fn run_fly(args: FlyArgs) -> Result<(), CliError> {
     check_animate(&args.output)?;
     // After the checks, so that bad input gets its one line of error alone.
     scenario.validate().map_err(|e| usage(e.to_string()))?;
+    // Before --out is made, so a refused reference leaves nothing behind.
+    match &reference {
+        Some(r) => scenario
+            .limits
+            .check_reference(r, scenario.duration_s, scenario.model.dt_s),
+        None => quadmppi::harness::limits::check_scenario_reference(&scenario),
+    }
+    .map_err(|e| usage(e.to_string()))?;
     if let BaseSource::File { warning: Some(w) } = &source {
         eprintln!("warning: {w}");
     }

@@ -191,6 +191,45 @@ impl WorldArgs {
     }
 }
 
+/// Declared limits and the obstacle safety margin, each onto its `[limits]` or `[cost]` key.
+#[derive(Args)]
+struct LimitArgs {
+    /// Declare a floor: the least altitude in m (limits.floor_m) [default: the scenario's;
+    /// none for the presets]
+    #[arg(long, value_name = "M", allow_negative_numbers = true, value_parser = finite_number)]
+    floor: Option<f64>,
+    /// Declare a ceiling: the greatest altitude in m (limits.ceiling_m) [default: the
+    /// scenario's; none for the presets]
+    #[arg(long, value_name = "M", allow_negative_numbers = true, value_parser = finite_number)]
+    ceiling: Option<f64>,
+    /// Declare a maximum tilt from the vertical in degrees, in (0, 180)
+    /// (limits.max_tilt_deg) [default: the scenario's; none for the presets]
+    #[arg(long, value_name = "DEG", allow_negative_numbers = true, value_parser = positive_number)]
+    max_tilt: Option<f64>,
+    /// Declare a maximum speed in m/s (limits.max_speed_m_s) [default: the scenario's; none
+    /// for the presets]
+    #[arg(long, value_name = "M_S", allow_negative_numbers = true, value_parser = positive_number)]
+    max_speed: Option<f64>,
+    /// Safety margin around obstacles in m, inside which the clearance penalty grows
+    /// (cost.obstacle_margin_m) [default: the scenario's; 0.5 for the presets]
+    #[arg(long, value_name = "M", allow_negative_numbers = true, value_parser = positive_number)]
+    obstacle_margin: Option<f64>,
+}
+
+impl LimitArgs {
+    /// The flags given, each onto its field.
+    fn overrides(&self) -> ScenarioOverrides {
+        ScenarioOverrides {
+            floor_m: self.floor,
+            ceiling_m: self.ceiling,
+            max_tilt_deg: self.max_tilt,
+            max_speed_m_s: self.max_speed,
+            obstacle_margin_m: self.obstacle_margin,
+            ..ScenarioOverrides::default()
+        }
+    }
+}
+
 /// How a command failed; each maps to one exit code and one line on stderr.
 #[derive(Debug)]
 pub(crate) enum CliError {

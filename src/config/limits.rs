@@ -139,6 +139,83 @@ impl LimitsConfig {
         Ok(())
     }
 
+    /// Checks that `reference`, sampled every `dt_s` from 0 to `duration_s`, keeps every
+    /// declared position and speed limit (its attitude is not a command, so the tilt is
+    /// not checked); the error names the limit, where the reference breaks it and when:
+    /// `limits.floor_m = 0.5 m is above the reference, at z = -5 m at t = 0 s`.
+    pub fn check_reference(
+        &self,
+        reference: &dyn crate::reference::ReferenceSource,
+        duration_s: f64,
+        dt_s: f64,
+    ) -> Result<(), ConfigError> {
+        if !self.any() {
+            return Ok(());
+        }
+        let axis = ["x", "y", "z"];
+        let steps = (duration_s / dt_s).round() as usize;
+        for i in 0..=steps {
+            let t = i as f64 * dt_s;
+            let r = reference.state_at(t);
+            let (p, when) = (r.p, format!("at t = {} s", rounded(t)));
+            if let Some(f) = self.floor_m.filter(|f| p.z < *f) {
+                return Err(bad(
+                    "limits.floor_m",
+                    format!(
+                        "= {f} m is above the reference, at z = {} m {when}",
+                        rounded(p.z)
+                    ),
+                ));
+            }
+            if let Some(c) = self.ceiling_m.filter(|c| p.z > *c) {
+                return Err(bad(
+                    "limits.ceiling_m",
+                    format!(
+                        "= {c} m is below the reference, at z = {} m {when}",
+                        rounded(p.z)
+                    ),
+                ));
+            }
+            if let (Some(lo), Some(hi)) = (self.box_min_m, self.box_max_m) {
+                for k in 0..3 {
+                    if p[k] < lo[k] {
+                        return Err(bad(
+                            &format!("limits.box_min_m[{k}]"),
+                            format!(
+                                "= {} m is above the reference, at {} = {} m {when}",
+                                lo[k],
+                                axis[k],
+                                rounded(p[k])
+                            ),
+                        ));
+                    }
+                    if p[k] > hi[k] {
+                        return Err(bad(
+                            &format!("limits.box_max_m[{k}]"),
+                            format!(
+                                "= {} m is below the reference, at {} = {} m {when}",
+                                hi[k],
+                                axis[k],
+                                rounded(p[k])
+                            ),
+                        ));
+                    }
+                }
+            }
+            let speed = r.v.norm();
+            if let Some(m) = self.max_speed_m_s.filter(|m| speed > *m) {
+                return Err(bad(
+                    "limits.max_speed_m_s",
+                    format!(
+                        "= {m} m/s is below the reference's speed, {} m/s {when}",
+                        rounded(speed)
+                    ),
+                ));
+            }
+        }
+        Ok(())
+    }
+
     /// The limits as the f32 kernels read them; a zero mask when none is declared.
     pub fn to_kernel(&self) -> LimitParams {
         let mut l = LimitParams {
@@ -179,6 +256,11 @@ impl LimitsConfig {
     }
 }
 
+/// `v` to three decimals, without trailing zeros (`-5`, `1.25`, `5.027`).
+fn rounded(v: f64) -> f64 {
+    (v * 1e3).round() / 1e3
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -214,6 +296,66 @@ mod tests {
         assert_eq!(k.box_max, [5.0, 6.0, 10.0, 0.0]);
         assert_eq!(k.margins, [0.25, 5f32.to_radians(), 0.5, 0.0]);
         assert_eq!((k.weight, k.violation_weight), (1000.0, 10_000.0));
+    }
+
+    #[test]
+    fn a_reference_that_breaks_a_limit_is_refused_naming_it_and_when() {
+        use crate::reference::Reference;
+        // The default circle: radius 4 m at 4 m, 5 s a loop (5.027 m/s).
+        let circle = Reference::generate(&ReferenceConfig::default(), 10.0, 0.05);
+        let check = |l: LimitsConfig| {
+            l.check_reference(&circle, 10.0, 0.05)
+                .map_err(|e| e.to_string())
+        };
+        let base = LimitsConfig::default();
+        assert_eq!(
+            check(LimitsConfig {
+                floor_m: Some(3.5),
+                ceiling_m: Some(4.5),
+                box_min_m: Some([-4.0, -4.0, 3.0]),
+                box_max_m: Some([4.0, 4.0, 5.0]),
+                max_speed_m_s: Some(5.1),
+                ..base.clone()
+            }),
+            Ok(())
+        );
+        assert_eq!(
+            check(LimitsConfig {
+                floor_m: Some(4.5),
+                ..base.clone()
+            }),
+            Err("limits.floor_m = 4.5 m is above the reference, at z = 4 m at t = 0 s".into())
+        );
+        assert_eq!(
+            check(LimitsConfig {
+                ceiling_m: Some(3.0),
+                ..base.clone()
+            }),
+            Err("limits.ceiling_m = 3 m is below the reference, at z = 4 m at t = 0 s".into())
+        );
+        // The circle starts at (4, 0): y = 4·sin(2πt/5) passes 3 m at t = 0.675 s, so the
+        // first sample past it is t = 0.7 s (y = 3.082 m).
+        assert_eq!(
+            check(LimitsConfig {
+                box_min_m: Some([-5.0, -5.0, 0.0]),
+                box_max_m: Some([5.0, 3.0, 8.0]),
+                ..base.clone()
+            }),
+            Err(
+                "limits.box_max_m[1] = 3 m is below the reference, at y = 3.082 m at t = 0.7 s"
+                    .into()
+            )
+        );
+        assert_eq!(
+            check(LimitsConfig {
+                max_speed_m_s: Some(5.0),
+                ..base.clone()
+            }),
+            Err(
+                "limits.max_speed_m_s = 5 m/s is below the reference's speed, 5.027 m/s at t = 0 s"
+                    .into()
+            )
+        );
     }
 
     #[test]

@@ -90,6 +90,14 @@ pub fn fly_fleet(
             })),
         });
     }
+    for (v, s) in scenarios.iter().enumerate() {
+        s.limits
+            .check_reference(fleet.reference(v), s.duration_s, s.model.dt_s)
+            .map_err(|e| FleetError {
+                vehicle: Some(v),
+                error: Box::new(ControlError::Config(e)),
+            })?;
+    }
     let dt = fleet.dt_s();
     let mut flights: Vec<Flight> = scenarios
         .iter()

@@ -1,7 +1,7 @@
 //! The declared limits checked on the plant: each flight step's state against the
 //! scenario's `[limits]`, counted per kind.
 
-use crate::config::LimitsConfig;
+use crate::config::{ConfigError, LimitsConfig, Scenario};
 use crate::state::State;
 use serde::Serialize;
 
@@ -40,6 +40,22 @@ impl Default for LimitViolations {
             max_tilt_deg: 0.0,
         }
     }
+}
+
+/// Checks the scenario's own reference (its shape, for its whole flight) against its
+/// declared limits ([`LimitsConfig::check_reference`]).
+pub fn check_scenario_reference(s: &Scenario) -> Result<(), ConfigError> {
+    if !s.limits.any() {
+        return Ok(());
+    }
+    let reference = crate::reference::Reference::for_flight(
+        &s.reference,
+        s.duration_s,
+        s.model.dt_s,
+        s.mppi.horizon,
+    );
+    s.limits
+        .check_reference(&reference, s.duration_s, s.model.dt_s)
 }
 
 /// The tilt of `s` (degrees): the angle between its body z axis and the vertical.

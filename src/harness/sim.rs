@@ -193,6 +193,11 @@ pub fn fly_with_snapshots(
 > {
     let mut snapshots = Vec::new();
     scenario.validate()?;
+    scenario.limits.check_reference(
+        controller.reference(),
+        scenario.duration_s,
+        scenario.model.dt_s,
+    )?;
     let mut flight = Flight::new(scenario, controller.reference().state_at(0.0));
     let started = Instant::now();
     let mut interrupted_at_s = None;
