@@ -59,7 +59,7 @@ fn flags_override_the_file() {
 #[test]
 fn malformed_files_each_give_their_error_and_write_nothing() {
     let cases: &[(&str, &str)] = &[
-        ("samplez = 3\n", ":1: unknown field `samplez`, expected one of `name`, `duration_s`, `divergence_threshold_m`, `backend`, `model`, `cost`, `mppi`, `pid`, `reference`, `disturbance`, `obstacles`"),
+        ("samplez = 3\n", ":1: unknown field `samplez`, expected one of `name`, `duration_s`, `divergence_threshold_m`, `backend`, `model`, `cost`, `mppi`, `pid`, `reference`, `disturbance`, `obstacles`, `limits`"),
         ("[mppi]\nsample = 3\n", ":2: unknown field `sample`, expected one of `samples`, `horizon`, `lambda`, `ess_target`, `ess_min_samples`, `weighting`, `noise_sigma`, `noise_correlation`, `first_step_noise`, `recovery`, `seed`"),
         ("[mppi]\nsamples = \"many\"\n", ":2: mppi.samples must be a whole number (got the string \"many\")"),
         ("[mppi]\nsamples = \"500\"\n", ":2: mppi.samples must be a whole number (got the string \"500\")"),
