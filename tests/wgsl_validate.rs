@@ -153,16 +153,7 @@ fn check_shared_layouts(module: &naga::Module) {
         module,
         "LimitParams",
         LimitParams,
-        [
-            mask,
-            weight,
-            violation_weight,
-            pad0,
-            altitude,
-            box_min,
-            box_max,
-            margins
-        ]
+        [mask, weight, cap, pad0, altitude, box_min, box_max, margins]
     );
     assert_same_layout!(
         module,

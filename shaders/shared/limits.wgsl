@@ -17,8 +17,8 @@ struct LimitParams {
     mask: u32,
     // Weight w of the penalty w·(1 − slack/margin)² per step.
     weight: f32,
-    // Weight v of the term v·(−slack/margin) past a limit, per step.
-    violation_weight: f32,
+    // The most one limit costs per step: the penalty's cap.
+    cap: f32,
     // Padding to a 16-byte multiple.
     pad0: f32,
     // Floor (m, z up), ceiling (m), maximum tilt (rad), maximum speed (m/s).
@@ -32,17 +32,12 @@ struct LimitParams {
 }
 
 // The penalty of one limit at `slack` (how far inside it): 0 beyond `margin` inside,
-// w·(1 − slack/margin)² nearer, plus v·(−slack/margin) past it.
+// w·(1 − slack/margin)² nearer and past it, at most the cap.
 fn limit_penalty(slack: f32, margin: f32, l: LimitParams) -> f32 {
     let x = 1.0 - slack / margin;
-    var cost = 0.0;
-    if (slack < margin) {
-        cost = l.weight * x * x;
-    }
-    if (slack < 0.0) {
-        cost += l.violation_weight * (x - 1.0);
-    }
-    return cost;
+    let penalty = l.weight * x * x;
+    let capped = select(l.cap, penalty, penalty < l.cap);
+    return select(0.0, capped, slack < margin);
 }
 
 // The tilt (rad) of attitude (w, x, y, z): the angle between the body z axis and the world's.

@@ -39,11 +39,12 @@ pub struct LimitsConfig {
     pub tilt_margin_deg: f64,
     /// Margin inside the maximum speed (m/s). Default 0.5.
     pub speed_margin_m_s: f64,
-    /// Weight w of the penalty `w·(1 − slack/margin)²` per horizon step. Default 1000.
+    /// Weight w of the penalty `w·(1 − slack/margin)²` per horizon step and limit: w on
+    /// the limit, capped at 4w from one margin past it on. Default 300: on the obstacle
+    /// scenarios with a 45° tilt limit, 1000 kept the limits but tripled the tracking
+    /// error (the range-normalised temperature widens with the penalties), 100 let the
+    /// figure-8 tilt past 45° (docs/obstacles.md).
     pub weight: f64,
-    /// Weight v of the steep term `v·(−slack/margin)` added past a limit, per horizon
-    /// step: one margin past costs `4w + v`. Default 10000.
-    pub violation_weight: f64,
 }
 
 impl Default for LimitsConfig {
@@ -58,8 +59,7 @@ impl Default for LimitsConfig {
             margin_m: 0.25,
             tilt_margin_deg: 5.0,
             speed_margin_m_s: 0.5,
-            weight: 1000.0,
-            violation_weight: 10_000.0,
+            weight: 300.0,
         }
     }
 }
@@ -135,7 +135,6 @@ impl LimitsConfig {
         positive("limits.tilt_margin_deg", self.tilt_margin_deg)?;
         positive("limits.speed_margin_m_s", self.speed_margin_m_s)?;
         non_negative("limits.weight", self.weight)?;
-        non_negative("limits.violation_weight", self.violation_weight)?;
         Ok(())
     }
 
@@ -220,7 +219,7 @@ impl LimitsConfig {
     pub fn to_kernel(&self) -> LimitParams {
         let mut l = LimitParams {
             weight: self.weight as f32,
-            violation_weight: self.violation_weight as f32,
+            cap: 4.0 * self.weight as f32,
             margins: [
                 self.margin_m as f32,
                 self.tilt_margin_deg.to_radians() as f32,
@@ -295,7 +294,7 @@ mod tests {
         assert_eq!(k.box_min, [-5.0, -6.0, 0.0, 0.0]);
         assert_eq!(k.box_max, [5.0, 6.0, 10.0, 0.0]);
         assert_eq!(k.margins, [0.25, 5f32.to_radians(), 0.5, 0.0]);
-        assert_eq!((k.weight, k.violation_weight), (1000.0, 10_000.0));
+        assert_eq!((k.weight, k.cap), (300.0, 1200.0));
     }
 
     #[test]
@@ -417,12 +416,12 @@ mod tests {
             "limits.margin_m must be a positive finite number (got -1)"
         );
         let l = LimitsConfig {
-            violation_weight: f64::INFINITY,
+            weight: f64::INFINITY,
             ..base
         };
         assert_eq!(
             refused(&l),
-            "limits.violation_weight must be a non-negative finite number (got inf)"
+            "limits.weight must be a non-negative finite number (got inf)"
         );
     }
 }

@@ -5,11 +5,13 @@
 //! Each declared limit gives a slack, how far inside it a state is (m, rad or m/s). Within
 //! the limit's margin of it a smooth penalty `w·(1 − slack/margin)²` grows, reaching `w`
 //! on the limit and growing on quadratically beyond it, so the weighting leans away from
-//! the limit before a rollout reaches it; past the limit a steep linear term
-//! `v·(−slack/margin)` adds to it. Continuous, not a jump: a state within float noise of a
-//! limit costs the same on every backend within float noise. Not infinite like a
-//! collision: when every rollout breaks a limit (a state already past it) the weighting
-//! must still pick the least bad way back.
+//! the limit before a rollout reaches it, up to a cap (one margin past the limit, `4w`, as
+//! the config packs it) where it stays. Bounded, so a few rollouts far past a limit do not
+//! stretch the range-normalised temperature's cost range and flatten every other
+//! rollout's weight; continuous, so a state within float noise of a limit costs the same
+//! on every backend within float noise; finite, unlike a collision, so when every rollout
+//! breaks a limit (a state already past it) the weighting still picks the least bad way
+//! back.
 
 use super::lanes::Lanes;
 use crate::state::{NX, P, Q, V};
@@ -39,8 +41,8 @@ pub struct LimitParams {
     pub mask: u32,
     /// Weight `w` of the penalty `w·(1 − slack/margin)²` per step.
     pub weight: f32,
-    /// Weight `v` of the term `v·(−slack/margin)` past a limit, per step.
-    pub violation_weight: f32,
+    /// The most one limit costs per step: the penalty's cap.
+    pub cap: f32,
     /// Padding to a 16-byte multiple.
     pub pad0: f32,
     /// Floor (m, z up), ceiling (m), maximum tilt (rad, the body z axis from the vertical),
@@ -58,15 +60,14 @@ pub struct LimitParams {
 const _: () = assert!(core::mem::size_of::<LimitParams>() == 80);
 
 /// The penalty of one limit at `slack` (how far inside it, in its unit): 0 beyond `margin`
-/// inside, `w·(1 − slack/margin)²` nearer, plus `v·(−slack/margin)` past it (slack < 0).
+/// inside, `w·(1 − slack/margin)²` nearer and past it, at most the cap.
 #[inline(always)]
 pub fn limit_penalty<F: Lanes>(slack: F, margin: f32, l: &LimitParams) -> F {
     let s = F::splat;
     let x = s(1.0) - slack / s(margin);
-    let near = slack.cmp_lt(s(margin));
-    let past = slack.cmp_lt(F::ZERO);
-    near.blend(s(l.weight) * x * x, F::ZERO)
-        + past.blend(s(l.violation_weight) * (x - s(1.0)), F::ZERO)
+    let penalty = s(l.weight) * x * x;
+    let capped = penalty.cmp_lt(s(l.cap)).blend(penalty, s(l.cap));
+    slack.cmp_lt(s(margin)).blend(capped, F::ZERO)
 }
 
 /// The tilt (rad) of attitude `q` (w, x, y, z): the angle between the body z axis and the
@@ -114,7 +115,7 @@ mod tests {
         LimitParams {
             mask,
             weight: 1000.0,
-            violation_weight: 10_000.0,
+            cap: 4000.0,
             altitude: [0.5, 6.0, 45f32.to_radians(), 4.0],
             box_min: [-3.0, -3.0, 0.0, 0.0],
             box_max: [3.0, 3.0, 8.0, 0.0],
@@ -139,9 +140,10 @@ mod tests {
         assert_eq!(limit_penalty(1.0f32, 0.25, &l), 0.0);
         assert!((limit_penalty(0.125f32, 0.25, &l) - 250.0).abs() < 1e-3);
         assert!((limit_penalty(0.0f32, 0.25, &l) - 1000.0).abs() < 1e-3);
-        // 0.25 m past the floor (one margin): w·2² + v·1; 0.05 m past, w·1.2² + v·0.2.
-        assert!((limit_penalty(-0.25f32, 0.25, &l) - 14_000.0).abs() < 1e-2);
-        assert!((limit_penalty(-0.05f32, 0.25, &l) - 3_440.0).abs() < 1e-2);
+        // 0.05 m past the floor: w·1.2²; one margin (0.25 m) past and beyond, the cap 4w.
+        assert!((limit_penalty(-0.05f32, 0.25, &l) - 1440.0).abs() < 1e-2);
+        assert_eq!(limit_penalty(-0.25f32, 0.25, &l), 4000.0);
+        assert_eq!(limit_penalty(-3.0f32, 0.25, &l), 4000.0);
     }
 
     #[test]
@@ -149,21 +151,21 @@ mod tests {
         let floor = params(LIMIT_FLOOR);
         assert_eq!(limit_cost(&level(0.0, 0.0, 4.0), &floor), 0.0);
         assert!((limit_cost(&level(0.0, 0.0, 0.625), &floor) - 250.0).abs() < 1e-2);
-        assert!((limit_cost(&level(0.0, 0.0, 0.25), &floor) - 14_000.0).abs() < 1e-1);
+        assert!((limit_cost(&level(0.0, 0.0, 0.45), &floor) - 1440.0).abs() < 1e-1);
         let ceiling = params(LIMIT_CEILING);
         assert!((limit_cost(&level(0.0, 0.0, 6.0), &ceiling) - 1000.0).abs() < 1e-2);
         // The box: 0.125 m inside x_max and 0.125 m inside z_min, 250 each.
         let boxed = params(LIMIT_BOX);
         assert_eq!(limit_cost(&level(0.0, 0.0, 4.0), &boxed), 0.0);
         assert!((limit_cost(&level(2.875, 0.0, 0.125), &boxed) - 500.0).abs() < 1e-2);
-        // A 50° roll: 5° past 45°, one margin, so w·2² + v·1.
+        // A 50° roll: 5° past 45° with a 5° margin, so w·2², the cap.
         let tilt = params(LIMIT_TILT);
         let h = 25f32.to_radians();
         let mut rolled = level(0.0, 0.0, 4.0);
         rolled[Q] = h.cos();
         rolled[Q + 1] = h.sin();
         assert!((tilt_angle(rolled[Q], rolled[Q + 1], 0.0, 0.0) - 50f32.to_radians()).abs() < 1e-5);
-        assert!((limit_cost(&rolled, &tilt) - 14_000.0).abs() < 1.0);
+        assert!((limit_cost(&rolled, &tilt) - 4000.0).abs() < 1.0);
         // A yaw is no tilt.
         let mut yawed = level(0.0, 0.0, 4.0);
         yawed[Q] = h.cos();
