@@ -59,6 +59,16 @@ pub struct ScenarioOverrides {
     pub nominal_sample: Option<bool>,
     /// `mppi.recovery_sample`.
     pub recovery_sample: Option<bool>,
+    /// `limits.floor_m` (m), declaring a floor.
+    pub floor_m: Option<f64>,
+    /// `limits.ceiling_m` (m), declaring a ceiling.
+    pub ceiling_m: Option<f64>,
+    /// `limits.max_tilt_deg` (degrees), declaring a maximum tilt.
+    pub max_tilt_deg: Option<f64>,
+    /// `limits.max_speed_m_s` (m/s), declaring a maximum speed.
+    pub max_speed_m_s: Option<f64>,
+    /// `cost.obstacle_margin_m` (m).
+    pub obstacle_margin_m: Option<f64>,
 }
 
 impl ScenarioOverrides {
@@ -98,6 +108,12 @@ impl ScenarioOverrides {
         set(&mut d.gust_m_s, self.gust_m_s);
         set(&mut d.sensor_noise_m, self.sensor_noise_m);
         set(&mut d.delay_steps, self.delay_steps);
+        let l = &mut s.limits;
+        set(&mut l.floor_m, self.floor_m.map(Some));
+        set(&mut l.ceiling_m, self.ceiling_m.map(Some));
+        set(&mut l.max_tilt_deg, self.max_tilt_deg.map(Some));
+        set(&mut l.max_speed_m_s, self.max_speed_m_s.map(Some));
+        set(&mut s.cost.obstacle_margin_m, self.obstacle_margin_m);
     }
 }
 
@@ -137,6 +153,11 @@ mod tests {
             warm_start_iterations: Some(40),
             nominal_sample: Some(true),
             recovery_sample: Some(true),
+            floor_m: Some(0.5),
+            ceiling_m: Some(9.0),
+            max_tilt_deg: Some(45.0),
+            max_speed_m_s: Some(6.0),
+            obstacle_margin_m: Some(0.7),
         };
         o.apply(&mut s);
         let mut expected = base;
@@ -164,6 +185,11 @@ mod tests {
         expected.mppi.warm_start_iterations = 40;
         expected.mppi.nominal_sample = true;
         expected.mppi.recovery_sample = true;
+        expected.limits.floor_m = Some(0.5);
+        expected.limits.ceiling_m = Some(9.0);
+        expected.limits.max_tilt_deg = Some(45.0);
+        expected.limits.max_speed_m_s = Some(6.0);
+        expected.cost.obstacle_margin_m = 0.7;
         assert_eq!(s, expected);
     }
 }

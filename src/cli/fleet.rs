@@ -59,6 +59,8 @@ pub(crate) struct FleetArgs {
     /// Hide the progress bar.
     #[arg(long, short)]
     quiet: bool,
+    #[command(flatten)]
+    limits: LimitArgs,
 }
 
 /// The most vehicles `quadmppi fleet` flies at once.
@@ -79,7 +81,7 @@ pub(crate) fn run_fleet(args: FleetArgs) -> Result<(), CliError> {
         samples: args.samples.map(|k| k as usize),
         seed: args.seed,
         backend: args.backend,
-        ..ScenarioOverrides::default()
+        ..args.limits.overrides()
     };
     overrides.apply(&mut base);
     if args.duration.is_some() {
@@ -89,6 +91,14 @@ pub(crate) fn run_fleet(args: FleetArgs) -> Result<(), CliError> {
     let (bases, warning) = shape_bases(&base, &source, &args, &overrides);
     for s in &bases {
         s.validate().map_err(|e| usage(e.to_string()))?;
+    }
+    // Each vehicle's own path (spread apart), before --out is made.
+    if bases.iter().any(|s| s.limits.any()) {
+        let spread = fleet_scenarios_from(&bases, args.vehicles as usize, args.spread);
+        for (v, s) in spread.iter().enumerate() {
+            quadmppi::harness::limits::check_scenario_reference(s)
+                .map_err(|e| usage(format!("vehicle {v}: {e}")))?;
+        }
     }
     if let Some(dir) = &args.out {
         prepare_out_dir(dir)?;
@@ -277,10 +287,10 @@ fn bases_or(base: &Scenario, bases: Vec<Scenario>) -> Vec<Scenario> {
 
 /// One row per vehicle.
 fn fleet_csv(s: &FleetSummary) -> String {
-    let mut csv = String::from("vehicle,scenario,trajectory,seed,steps,diverged,rms_position_error_m,max_position_error_m,rms_position_error_after_first_loop_m,max_position_error_after_first_loop_m,mean_speed_kmh,recovery_steps,collisions,min_clearance_m\n");
+    let mut csv = String::from("vehicle,scenario,trajectory,seed,steps,diverged,rms_position_error_m,max_position_error_m,rms_position_error_after_first_loop_m,max_position_error_after_first_loop_m,mean_speed_kmh,recovery_steps,collisions,min_clearance_m,limit_violations\n");
     for (b, f) in s.flights.iter().enumerate() {
         csv.push_str(&format!(
-            "{b},{},{},{},{},{},{},{},{},{},{},{},{},{}\n",
+            "{b},{},{},{},{},{},{},{},{},{},{},{},{},{},{}\n",
             f.scenario,
             f.trajectory,
             f.seed,
@@ -293,7 +303,9 @@ fn fleet_csv(s: &FleetSummary) -> String {
             f.mean_speed_kmh,
             f.recovery_steps,
             f.collisions,
-            f.min_clearance_m.map_or(String::new(), |c| c.to_string())
+            f.min_clearance_m.map_or(String::new(), |c| c.to_string()),
+            f.limit_violations
+                .map_or(String::new(), |l| l.total().to_string())
         ));
     }
     csv
@@ -342,6 +354,18 @@ fn fleet_text(s: &FleetSummary) -> String {
             s.vehicles_collided,
             s.vehicles,
             s.min_clearance_m.unwrap_or(f64::NAN)
+        ));
+    }
+    if let Some(n) = s.limit_violations {
+        let vehicles = s
+            .flights
+            .iter()
+            .filter(|f| f.limit_violations.is_some_and(|l| l.total() > 0))
+            .count();
+        t.push_str(&format!(
+            "  limits: {} past a limit on {vehicles}/{} vehicles\n",
+            plural(n, "step"),
+            s.vehicles
         ));
     }
     t.push('\n');
