@@ -560,7 +560,7 @@ fn flights_too_long_to_hold_are_refused_naming_the_limit() {
 fn a_diverged_flight_writes_its_output_and_exits_3() {
     let dir = temp_dir("diverged");
     // Four steps of delay the controller is not told of throw the precise circle off its
-    // path within 3 s.
+    // path within 2 s.
     let (code, stdout, stderr) = run(&[
         "fly",
         "--trajectory",
@@ -580,12 +580,12 @@ fn a_diverged_flight_writes_its_output_and_exits_3() {
     assert_eq!(code, Some(3), "{stderr}");
     assert_eq!(
         stderr.trim_end().lines().last().unwrap(),
-        "error: precise-circle diverged at 2.70 s of 5 s: the position error passed divergence_threshold_m = 5 m"
+        "error: precise-circle diverged at 1.60 s of 5 s: the position error passed divergence_threshold_m = 5 m"
     );
     let v: serde_json::Value = serde_json::from_str(&stdout).unwrap();
     assert_eq!(
         (v["diverged"].as_bool(), v["steps"].as_u64()),
-        (Some(true), Some(54))
+        (Some(true), Some(32))
     );
     assert!(v.get("interrupted_at_s").is_none(), "{v}");
     let (_, help, _) = run(&["--help"]);

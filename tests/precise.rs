@@ -32,25 +32,27 @@ fn assert_ess_on_target(s: &Scenario, f: &FlightSummary) {
     );
 }
 
-/// Bounds from `quadmppi fly --trajectory P --seed S` over seeds 0–19
-/// (docs/measurements/2026-12-13-precise.md), with a margin: (RMS after loop 1, max after
-/// loop 1, mean |Δω_d|, mean |ΔF|).
-/// Measured medians: circle 0.0152 / 0.024 m, 0.129 rad/s, 0.288 N; tilted circle
-/// 0.0175 / 0.028 m, 0.131 rad/s, 0.303 N; figure-8 0.0333 / 0.066 m, 0.454 rad/s,
-/// 0.697 N (its path alone asks 0.27 rad/s and 0.57 N per step).
+/// Bounds from `quadmppi fly --trajectory P --seed S --duration 60`, seeds 0 and 1
+/// (docs/measurements/2026-12-17-real-world.md), with a margin: (RMS after loop 1, max
+/// after loop 1, mean |Δω_d|, mean |ΔF|). Measured: circle 0.0040–0.0044 / 0.008–0.011 m,
+/// 0.178 rad/s, 0.38–0.41 N; tilted circle 0.0044–0.0045 / 0.010 m, 0.18 rad/s,
+/// 0.39–0.42 N; figure-8 0.021 / 0.048–0.049 m, 0.56–0.58 rad/s, 0.72 N (its path alone
+/// asks 0.27 rad/s and 0.57 N per step). The second pass per step that took the error
+/// from 1.5 cm to 4 mm costs a third more thrust change per step.
 fn bounds(p: Preset) -> (f64, f64, f64, f64) {
     match p {
-        Preset::PreciseCircle => (0.02, 0.035, 0.16, 0.35),
-        Preset::PreciseTiltedCircle => (0.022, 0.04, 0.16, 0.36),
-        _ => (0.045, 0.1, 0.5, 0.75),
+        Preset::PreciseCircle => (0.008, 0.02, 0.22, 0.48),
+        Preset::PreciseTiltedCircle => (0.008, 0.02, 0.22, 0.5),
+        _ => (0.035, 0.08, 0.7, 0.85),
     }
 }
 
-#[test]
-fn precise_presets_fly_400_s_on_two_seeds_within_their_bounds() {
+/// Each precise preset for `duration_s` on seeds 0 and 1, within [`bounds`].
+fn presets_fly_within_their_bounds(duration_s: f64) {
     for p in Preset::PRECISE {
         for seed in [0, 1] {
             let mut s = p.scenario();
+            s.duration_s = duration_s;
             s.mppi.seed = seed;
             let f = fly_on(&s, cpu());
             let (rms, max, dw, df) = bounds(p);
@@ -66,7 +68,10 @@ fn precise_presets_fly_400_s_on_two_seeds_within_their_bounds() {
                 f.recovery_steps
             );
             assert!(!f.diverged, "{} seed {seed} diverged", p.name());
-            assert_eq!(f.loops_completed, 80);
+            assert_eq!(
+                f.loops_completed,
+                (duration_s / s.reference.period_s).round() as u64
+            );
             assert!(f.rms_position_error_after_first_loop_m < rms, "{f:?}");
             assert!(f.max_position_error_after_first_loop_m < max, "{f:?}");
             assert!(f.mean_rate_command_change_rad_s < dw, "{f:?}");
@@ -76,6 +81,17 @@ fn precise_presets_fly_400_s_on_two_seeds_within_their_bounds() {
             assert_eq!(f.recovery_steps, 0);
         }
     }
+}
+
+#[test]
+fn precise_presets_fly_60_s_on_two_seeds_within_their_bounds() {
+    presets_fly_within_their_bounds(60.0);
+}
+
+#[test]
+#[ignore = "six 400 s flights at K = 4096, two passes a step: minutes; run with --ignored"]
+fn precise_presets_fly_400_s_on_two_seeds_within_their_bounds() {
+    presets_fly_within_their_bounds(400.0);
 }
 
 #[test]
@@ -190,45 +206,47 @@ fn the_last_second_of_a_flight_is_flown_like_the_rest() {
 
 #[test]
 fn a_lost_vehicle_is_flown_back_by_the_recovery_controller() {
-    // precise-figure8 at K = 500, seed 19: at 379 s MPPI over-banks at a lobe (75°, then
-    // inverted) and the flight diverges at 382 s. With recovery on, the recovery
-    // controller takes over once the vehicle is lost (over 1.5 m off or tilted past 80°)
-    // and hands back at 1 m and 60°: the flight holds the whole 400 s.
-    let mut s = Preset::PreciseFigure8.scenario();
-    s.mppi.samples = 500;
-    s.mppi.seed = 19;
-    let held = fly_on(&s, cpu());
-    println!(
-        "recovery on: diverged {}, RMS after loop 1 {:.3} m, max {:.3} m, recovery steps {}",
-        held.diverged,
-        held.rms_position_error_after_first_loop_m,
-        held.max_position_error_after_first_loop_m,
-        held.recovery_steps
-    );
-    assert!(!held.diverged);
+    // The vehicle starts 2.5 m off the precise circle, level and at rest: lost (over 1.5 m
+    // off), so the recovery controller flies it until it is back within 1 m, then MPPI
+    // takes it the rest of the way.
+    let s = {
+        let mut s = Preset::PreciseCircle.scenario();
+        s.duration_s = 10.0;
+        s
+    };
+    let mut c = Controller::new(&s, cpu()).unwrap();
+    let mut state = c.reference().state_at(0.0);
+    state.p.x += 2.5;
+    state.v = nalgebra::Vector3::zeros();
+    let mut plant = quadmppi::harness::plant::Plant::new(s.model.clone(), state);
+    let (mut recovered, mut late_max) = (0, 0.0f64);
+    for i in 0..200 {
+        let t = i as f64 * s.model.dt_s;
+        let out = c.step(&plant.state, t).unwrap();
+        recovered += usize::from(out.stats.recovered);
+        plant.step(out.control);
+        let error = (plant.state.p - c.reference().state_at(t + s.model.dt_s).p).norm();
+        if t >= 5.0 {
+            late_max = late_max.max(error);
+        }
+    }
+    println!("{recovered} recovery steps, max error over the last 5 s {late_max:.4} m");
     assert!(
-        held.recovery_steps > 0 && held.recovery_steps < 200,
-        "{held:?}"
+        recovered > 0 && recovered < 40,
+        "{recovered} recovery steps"
     );
-    assert!(held.rms_position_error_after_first_loop_m < 0.3, "{held:?}");
-    s.mppi.recovery = false;
-    let lost = fly_on(&s, cpu());
-    println!(
-        "recovery off: diverged {} at {:.2} s",
-        lost.diverged, lost.flown_s
-    );
-    assert!(lost.diverged && lost.flown_s > 370.0, "{lost:?}");
+    assert!(late_max < 0.05, "max error over the last 5 s {late_max} m");
 }
 
 /// Bounds of the short precise flight (RMS, max after loop 1, mean |ΔF|), from the numbers
 /// measured on each backend (seed 0, 15 s, K = 1024) with a margin. Measured, the same on
-/// cpu_lanes, cpu_scalar and gpu (lavapipe): circle 0.0266 / 0.0396 m, 0.503 N; tilted
-/// circle 0.0272 / 0.0421 m, 0.517 N; figure-8 0.0794 / 0.1356 m, 0.724 N.
+/// cpu_lanes, cpu_scalar and gpu (lavapipe): circle 0.0063 / 0.0115 m, 0.731 N; tilted
+/// circle 0.0080 / 0.0133 m, 0.775 N; figure-8 0.0299 / 0.0513 m, 0.844 N.
 fn short_bounds(p: Preset) -> (f64, f64, f64) {
     match p {
-        Preset::PreciseCircle => (0.035, 0.055, 0.6),
-        Preset::PreciseTiltedCircle => (0.035, 0.06, 0.62),
-        _ => (0.1, 0.2, 0.85),
+        Preset::PreciseCircle => (0.012, 0.025, 0.85),
+        Preset::PreciseTiltedCircle => (0.014, 0.025, 0.9),
+        _ => (0.05, 0.09, 1.0),
     }
 }
 
