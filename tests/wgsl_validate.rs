@@ -153,7 +153,16 @@ fn check_shared_layouts(module: &naga::Module) {
         module,
         "LimitParams",
         LimitParams,
-        [mask, weight, cap, pad0, altitude, box_min, box_max, margins]
+        [
+            mask,
+            weight,
+            cap,
+            pad0,
+            altitude,
+            box_min,
+            box_max,
+            inverse_margins
+        ]
     );
     assert_same_layout!(
         module,

@@ -220,12 +220,7 @@ impl LimitsConfig {
         let mut l = LimitParams {
             weight: self.weight as f32,
             cap: 4.0 * self.weight as f32,
-            margins: [
-                self.margin_m as f32,
-                self.tilt_margin_deg.to_radians() as f32,
-                self.speed_margin_m_s as f32,
-                0.0,
-            ],
+            inverse_margins: [(1.0 / self.margin_m) as f32, 0.0, 0.0, 0.0],
             ..LimitParams::default()
         };
         if let Some(f) = self.floor_m {
@@ -243,13 +238,22 @@ impl LimitsConfig {
                 l.box_max[i] = hi[i] as f32;
             }
         }
+        // The tilt's and the speed's slacks are a cosine and a square (kernels::limits);
+        // a margin wider than the limit starts the penalty at level flight or rest.
         if let Some(t) = self.max_tilt_deg {
+            let (max, edge) = (
+                t.to_radians(),
+                (t - self.tilt_margin_deg).max(0.0).to_radians(),
+            );
             l.mask |= LIMIT_TILT;
-            l.altitude[2] = t.to_radians() as f32;
+            l.altitude[2] = max.cos() as f32;
+            l.inverse_margins[1] = (1.0 / (edge.cos() - max.cos())) as f32;
         }
         if let Some(v) = self.max_speed_m_s {
+            let edge = (v - self.speed_margin_m_s).max(0.0);
             l.mask |= LIMIT_SPEED;
-            l.altitude[3] = v as f32;
+            l.altitude[3] = (v * v) as f32;
+            l.inverse_margins[2] = (1.0 / (v * v - edge * edge)) as f32;
         }
         l
     }
@@ -290,10 +294,23 @@ mod tests {
         l.validate().unwrap();
         let k = l.to_kernel();
         assert_eq!(k.mask, 31);
-        assert_eq!(k.altitude, [0.5, 9.0, 45f32.to_radians(), 6.0]);
+        let cos = |deg: f64| deg.to_radians().cos();
+        assert_eq!(
+            k.altitude,
+            [0.5, 9.0, cos(45.0) as f32, 36.0],
+            "the tilt as a cosine, the speed squared"
+        );
         assert_eq!(k.box_min, [-5.0, -6.0, 0.0, 0.0]);
         assert_eq!(k.box_max, [5.0, 6.0, 10.0, 0.0]);
-        assert_eq!(k.margins, [0.25, 5f32.to_radians(), 0.5, 0.0]);
+        assert_eq!(
+            k.inverse_margins,
+            [
+                4.0,
+                (1.0 / (cos(40.0) - cos(45.0))) as f32,
+                (1.0 / (36.0 - 5.5 * 5.5)) as f32,
+                0.0
+            ]
+        );
         assert_eq!((k.weight, k.cap), (300.0, 1200.0));
     }
 
