@@ -72,3 +72,37 @@ backend_tests! {
         fly_all(make)
     }
 }
+
+/// The precise twins on seeds 0 and 1, 30 s at most each, on the CPU: no collision and
+/// at least 0.2 m of clearance, with the RMS errors measured on seeds 0–4 (docs/obstacles.md)
+/// as bounds: forest 0.506–0.521 m, ring 0.766–0.770 m (its first 30 s), figure-8
+/// 0.199–0.205 m; the least clearances were 0.264, 0.267 and 0.403 m.
+#[test]
+fn the_precise_obstacle_twins_keep_0_2_m_clear() {
+    for (name, rms_bound) in [
+        ("obstacles-forest-precise", 0.56),
+        ("obstacles-circle-ring-precise", 0.80),
+        ("obstacles-figure8-moving-precise", 0.23),
+    ] {
+        for seed in [0, 1] {
+            let mut s = common::shipped_scenario(name);
+            s.duration_s = s.duration_s.min(30.0);
+            s.mppi.seed = seed;
+            let backend = Box::new(quadmppi::backend::cpu::CpuBackend::new());
+            let (f, _) = common::fly_on_backend(&s, backend);
+            let clearance = f.min_clearance_m.unwrap();
+            println!(
+                "{name} seed {seed}: {} collisions, min clearance {clearance:.3} m, RMS {:.3} m",
+                f.collisions, f.rms_position_error_m
+            );
+            assert_eq!(f.collisions, 0, "{name} seed {seed}");
+            assert!(clearance >= 0.2, "{name} seed {seed}: {clearance}");
+            assert!(
+                f.rms_position_error_m < rms_bound,
+                "{name} seed {seed}: RMS {}",
+                f.rms_position_error_m
+            );
+            assert_eq!(f.recovery_steps, 0, "{name} seed {seed}");
+        }
+    }
+}
