@@ -1646,4 +1646,21 @@ fn declared_limits_are_counted_in_fly_and_fleet_summaries() {
         "-q",
     ]);
     assert_eq!(v["limit_violations"], 0, "{}", v["limit_violations"]);
+    let (v, _) = run_json(&[
+        "robustness",
+        "--axes",
+        "--seeds",
+        "1",
+        "--duration",
+        "1",
+        "--backend",
+        "cpu",
+        "--max-speed",
+        "20",
+        "--json",
+        "-q",
+    ]);
+    let rows = v.as_array().unwrap();
+    assert_eq!(rows.len(), 9);
+    assert!(rows.iter().all(|r| r["limit_violations"] == 0), "{v}");
 }

@@ -33,6 +33,8 @@ pub(crate) struct RobustnessArgs {
     /// whole grid as one fleet (same results, bit for bit on the CPU; slower)
     #[arg(long)]
     one_by_one: bool,
+    #[command(flatten)]
+    limits: LimitArgs,
 }
 
 pub(crate) fn run_robustness(args: RobustnessArgs) -> Result<(), CliError> {
@@ -42,8 +44,11 @@ pub(crate) fn run_robustness(args: RobustnessArgs) -> Result<(), CliError> {
     }
     let mut scenario = args.trajectory.scenario();
     scenario.duration_s = args.duration;
+    args.limits.overrides().apply(&mut scenario);
     check_flight_length(&scenario, &format!("--duration {} s", args.duration))?;
     scenario.validate().map_err(|e| usage(e.to_string()))?;
+    quadmppi::harness::limits::check_scenario_reference(&scenario)
+        .map_err(|e| usage(e.to_string()))?;
     if let Some(dir) = &args.out {
         clear_earlier_run(dir)?;
     }
@@ -139,6 +144,15 @@ pub(crate) fn run_robustness(args: RobustnessArgs) -> Result<(), CliError> {
         let json = serde_json::to_string_pretty(&rows).expect("rows serialise");
         write_atomic(&dir.join("robustness.json"), json.as_bytes())
             .map_err(|e| runtime(format!("{}: {e}", dir.display())))?;
+    }
+    if scenario.limits.any() {
+        let past: u64 = rows.iter().filter_map(|r| r.limit_violations).sum();
+        let settings = rows.iter().filter(|r| r.limit_violations > Some(0)).count();
+        table.push_str(&format!(
+            "\nlimits: {} past a limit, in {settings} of {} settings\n",
+            plural(past, "step"),
+            rows.len()
+        ));
     }
     if args.json {
         println!("{}", serde_json::to_string(&rows).expect("rows serialise"));
