@@ -1630,6 +1630,36 @@ fn declared_limits_are_counted_in_fly_and_fleet_summaries() {
     assert!(l["max_tilt_deg"].as_f64().unwrap() < 45.0, "{l}");
     let (v, _) = run_json(&["fly", "--duration", "1", "--samples", "64", "--json", "-q"]);
     assert!(v.get("limit_violations").is_none(), "none declared: {v}");
+    // The circle banks 33° at 5 m/s on its 4 m radius. A 20° limit of weight 0 is only
+    // watched: the flight is the free one, and its steps past 20° are counted as tilt.
+    let dir = made_dir("watched");
+    let watched = write_file(
+        &dir,
+        "watched.toml",
+        "name = \"watched\"\n[limits]\nmax_tilt_deg = 20.0\nweight = 0.0\n",
+    );
+    let flight = |extra: &[&str]| {
+        let mut args = vec![
+            "fly",
+            "--duration",
+            "3",
+            "--samples",
+            "256",
+            "--backend",
+            "cpu",
+            "--json",
+            "-q",
+        ];
+        args.extend_from_slice(extra);
+        run_json(&args).0
+    };
+    let v = flight(&["--config", watched.to_str().unwrap()]);
+    let free = flight(&[]);
+    let l = &v["limit_violations"];
+    assert!(l["tilt"].as_u64().unwrap() > 0, "{l}");
+    assert_eq!(l["floor"], 0, "{l}");
+    assert!(l["max_tilt_deg"].as_f64().unwrap() > 30.0, "{l}");
+    assert_eq!(v["rms_position_error_m"], free["rms_position_error_m"]);
     let (v, _) = run_json(&[
         "fleet",
         "--vehicles",

@@ -104,7 +104,12 @@ impl LimitViolations {
         if parts.is_empty() {
             "0 steps past a limit".to_string()
         } else {
-            format!("{} steps past a limit ({})", self.total(), parts.join(", "))
+            let steps = if self.total() == 1 { "step" } else { "steps" };
+            format!(
+                "{} {steps} past a limit ({})",
+                self.total(),
+                parts.join(", ")
+            )
         }
     }
 }
