@@ -89,3 +89,45 @@ proptest! {
         prop_assert!(summary.steps >= 1);
     }
 }
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 24, ..ProptestConfig::default() })]
+
+    /// Declared limits of any value: refused with a message, or flown (past them or not)
+    /// with finite controls; a flight that is refused for its reference never starts.
+    #[test]
+    fn random_limits_are_refused_or_fly_with_finite_controls(
+        floor in mostly(-2.0, 5.0),
+        ceiling in mostly(3.0, 10.0),
+        tilt in mostly(1.0, 179.0),
+        speed in mostly(0.5, 10.0),
+        margin in mostly(0.01, 2.0),
+        weight in mostly(0.0, 1e5),
+    ) {
+        let mut s = Preset::Circle.scenario();
+        s.duration_s = 0.5;
+        s.mppi.samples = 64;
+        s.limits = quadmppi::config::LimitsConfig {
+            floor_m: Some(floor),
+            ceiling_m: Some(ceiling),
+            max_tilt_deg: Some(tilt),
+            max_speed_m_s: Some(speed),
+            margin_m: margin,
+            weight,
+            ..Default::default()
+        };
+        if let Err(e) = s.validate() {
+            prop_assert!(e.field.starts_with("limits."), "{e}");
+            return Ok(());
+        }
+        let mut c = Controller::new(&s, create_backend(BackendChoice::Cpu).unwrap()).unwrap();
+        let mut finite = true;
+        match fly(&s, &mut c, |r| finite &= r.control.iter().all(|u| u.is_finite())) {
+            Ok(summary) => {
+                prop_assert!(finite, "a non-finite control was applied");
+                prop_assert!(summary.limit_violations.is_some());
+            }
+            Err(e) => prop_assert!(e.to_string().starts_with("limits."), "{e}"),
+        }
+    }
+}
