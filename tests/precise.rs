@@ -1,4 +1,5 @@
-//! The precise presets: 400 s on two seeds each within measured bounds and smoother than
+//! The precise presets: 60 s on two seeds each within measured bounds (400 s with
+//! `--ignored`) and smoother than
 //! the paper's; a K = 500 seed that a fixed temperature loses, held by the adaptive one;
 //! the GPU backend within 5 % of the CPU; the end of a flight flown like the rest; and on
 //! every backend of the test matrix (`backend_tests!`) a short flight of each precise preset.
