@@ -10,8 +10,9 @@
 // parameters `rp`); +∞ when it collides with an obstacle, else NaN when any part of it is
 // not finite.
 //
-// Reads the start state, the N nominal controls and the N + 1 reference samples (the
-// current one first) from the vehicle's `inputs`.
+// Reads the start state, the disturbance acceleration added to the model's v̇, the N
+// nominal controls and the N + 1 reference samples (the current one first) from the
+// vehicle's `inputs`.
 fn rollout(base: u32, rp: RolloutParams, sample: u32) -> f32 {
     let dp = batch.dynamics;
     let cp = batch.cost;
@@ -22,13 +23,25 @@ fn rollout(base: u32, rp: RolloutParams, sample: u32) -> f32 {
     var previous = Control(0.0, 0.0, 0.0, 0.0);
     var applied_thrust = rp.previous_control[0];
     var du = Control(0.0, 0.0, 0.0, 0.0);
+    let a = vec3<f32>(
+        inputs[base + INPUT_DISTURBANCE_OFFSET],
+        inputs[base + INPUT_DISTURBANCE_OFFSET + 1u],
+        inputs[base + INPUT_DISTURBANCE_OFFSET + 2u],
+    );
+    // The same for every sample of the vehicle: a uniform branch, and exactly the
+    // undisturbed step when there is no disturbance.
+    let disturbed = any(a != vec3<f32>(0.0));
     for (var step = 0u; step < rp.horizon; step++) {
         let n = load_control(base + INPUT_NOMINAL_OFFSET + 4u * step);
         du = correlated_noise(rp, sample, step, du);
         let raw = Control(n[0] + du[0], n[1] + du[1], n[2] + du[2], n[3] + du[3]);
         let u = clip_control(raw, applied_thrust, dp);
         applied_thrust = u[0];
-        x = rk4_step(x, u, dp);
+        if (disturbed) {
+            x = rk4_step_disturbed(x, u, a, dp);
+        } else {
+            x = rk4_step(x, u, dp);
+        }
         let r = load_state(reference_offset + NX * reference_index(step, cp));
         total += stage_cost(x, u, r, step, rp.horizon, cp);
         if (step > 0u) {

@@ -15,7 +15,7 @@ use quadmppi::kernels::reduce::{
     auto_softmax_weights, softmax_weights, weighted_noise_sum, Weighting,
 };
 use quadmppi::kernels::rng::{normal4, seed_key};
-use quadmppi::kernels::rollout::rollout;
+use quadmppi::kernels::rollout::{rollout, rollout_disturbed};
 use quadmppi::presets::Preset;
 use quadmppi::reference::Reference;
 use quadmppi::sim::fly;
@@ -246,6 +246,18 @@ fn check_batch_with(
     obstacles: bool,
     tune: impl Fn(&mut quadmppi::config::MppiConfig),
 ) {
+    check_disturbed_batch_with(backend, weighting, obstacles, tune, [0.0; 3]);
+}
+
+/// [`check_batch_with`] with the rollouts under the disturbance acceleration `disturbance`
+/// (m/s², world frame).
+fn check_disturbed_batch_with(
+    backend: &mut dyn RolloutBackend,
+    weighting: Weighting,
+    obstacles: bool,
+    tune: impl Fn(&mut quadmppi::config::MppiConfig),
+    disturbance: [f32; 3],
+) {
     let mut f = Fixture::new(Preset::Figure8, 3000, 6);
     if obstacles {
         f = f.with_obstacles();
@@ -255,7 +267,7 @@ fn check_batch_with(
         f.scenario.mppi.lambda = Lambda::Fixed(40.0);
     }
     tune(&mut f.scenario.mppi);
-    let batch = f.batch(9);
+    let batch = f.batch(9).with_disturbance(disturbance);
     let n = batch.rollout.horizon as usize;
     let k = batch.rollout.samples as usize;
     let mut update = vec![[0.0f32; 4]; n];
@@ -264,12 +276,13 @@ fn check_batch_with(
     backend.last_costs(&mut costs).unwrap();
     let expected: Vec<f32> = (0..k)
         .map(|s| {
-            rollout(
+            rollout_disturbed(
                 s as u32,
                 batch.state,
                 batch.nominal,
                 batch.reference,
                 batch.obstacles,
+                &batch.disturbance_m_s2,
                 &batch.rollout,
                 &batch.dynamics,
                 &batch.cost,
@@ -390,6 +403,64 @@ fn batch_costs_and_update_match_on_every_backend() {
                 check_batch(&mut plain_gpu(), weighting, false);
             }
         }
+    }
+}
+
+#[test]
+fn disturbed_costs_and_update_match_on_every_backend() {
+    // About a 3 m/s wind's drag and a 20 % mass error together: enough to move every
+    // rollout's cost well past the tolerances.
+    let disturbance = [0.9f32, -0.6, -1.8];
+    let none = |_: &mut quadmppi::config::MppiConfig| {};
+    for weighting in [Weighting::Normalized, Weighting::Plain] {
+        check_disturbed_batch_with(&mut CpuBackend::new(), weighting, false, none, disturbance);
+        check_disturbed_batch_with(
+            &mut CpuBackend::with_path(quadmppi::backend::cpu::CpuPath::Scalar, 1),
+            weighting,
+            false,
+            none,
+            disturbance,
+        );
+        if let Some(mut gpu) = gpu_backend() {
+            check_disturbed_batch_with(&mut gpu, weighting, false, none, disturbance);
+        }
+    }
+    // The disturbance does reach the costs: every sample's cost moves.
+    let f = Fixture::new(Preset::Figure8, 3000, 6);
+    let batch = f.batch(9);
+    for s in 0..64 {
+        let cost = |a: &[f32; 3]| {
+            rollout_disturbed(
+                s,
+                batch.state,
+                batch.nominal,
+                batch.reference,
+                batch.obstacles,
+                a,
+                &batch.rollout,
+                &batch.dynamics,
+                &batch.cost,
+                |_, _| {},
+            )
+        };
+        let (calm, disturbed) = (cost(&[0.0; 3]), cost(&disturbance));
+        assert!(
+            (disturbed - calm).abs() > 1e-3 * calm.abs(),
+            "sample {s}: cost {calm} undisturbed, {disturbed} disturbed"
+        );
+        // And a zero one is the undisturbed rollout, bit for bit.
+        let plain = rollout(
+            s,
+            batch.state,
+            batch.nominal,
+            batch.reference,
+            batch.obstacles,
+            &batch.rollout,
+            &batch.dynamics,
+            &batch.cost,
+            |_, _| {},
+        );
+        assert_eq!(plain.to_bits(), calm.to_bits());
     }
 }
 

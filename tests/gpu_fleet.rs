@@ -599,3 +599,76 @@ fn bench_rows_carry_each_passs_median_device_time() {
     assert_eq!(row.samples, 200);
     assert_eq!(row.pass_ms_median.is_some(), timestamps);
 }
+
+/// Two copies of one vehicle under different disturbance accelerations, on `backend`: each
+/// vehicle's update in the fleet is its batch's alone, whose costs are the scalar twin's
+/// under its own disturbance, and the two vehicles' costs and updates differ.
+fn check_vehicles_keep_their_disturbances(backend: &mut dyn RolloutBackend, name: &str) {
+    let fleet = Fleet::new(Mode::PlainFixed, 500, 1, false);
+    let one = fleet.batches()[0];
+    let disturbances = [[0.0f32, 0.0, 0.0], [1.2, -0.5, -2.0]];
+    let batches: Vec<RolloutBatch<'_>> = disturbances
+        .iter()
+        .map(|&a| one.with_disturbance(a))
+        .collect();
+    let n = fleet.horizon();
+    let k = fleet.scenario.mppi.samples;
+    let mut updates = vec![[f32::NAN; 4]; 2 * n];
+    let mut stats = vec![WeightStats::default(); 2];
+    backend
+        .run_fleet(&batches, &mut updates, &mut stats)
+        .unwrap();
+    let mut costs = vec![0.0f32; 2 * k];
+    for (v, batch) in batches.iter().enumerate() {
+        let mut update = vec![[0.0f32; 4]; n];
+        backend.run_batch(batch, &mut update).unwrap();
+        backend.last_costs(&mut costs[v * k..(v + 1) * k]).unwrap();
+        assert_close(
+            &format!("{name} vehicle {v} update"),
+            &flat(&updates[v * n..(v + 1) * n]),
+            &flat(&update),
+            1e-5,
+            1e-30,
+        );
+        let expected: Vec<f32> = (0..k as u32)
+            .map(|s| {
+                quadmppi::kernels::rollout::rollout_disturbed(
+                    s,
+                    batch.state,
+                    batch.nominal,
+                    batch.reference,
+                    batch.obstacles,
+                    &batch.disturbance_m_s2,
+                    &batch.rollout,
+                    &batch.dynamics,
+                    &batch.cost,
+                    |_, _| {},
+                )
+            })
+            .collect();
+        assert_all_close(
+            &format!("{name} vehicle {v} costs"),
+            &costs[v * k..(v + 1) * k],
+            &expected,
+            1e-5,
+            1.0,
+        );
+    }
+    let moved = (0..k)
+        .filter(|&s| (costs[s] - costs[k + s]).abs() > 1e-3 * costs[s].abs())
+        .count();
+    assert_eq!(
+        moved, k,
+        "{name}: the disturbance moves every sample's cost"
+    );
+    let du = |v: usize| flat(&updates[v * n..(v + 1) * n]);
+    assert_ne!(du(0), du(1), "{name}: the two vehicles' updates differ");
+}
+
+#[test]
+fn each_vehicle_of_a_fleet_keeps_its_own_disturbance() {
+    check_vehicles_keep_their_disturbances(&mut CpuBackend::new(), "cpu");
+    if let Some(mut gpu) = gpu_backend() {
+        check_vehicles_keep_their_disturbances(&mut gpu, "gpu");
+    }
+}

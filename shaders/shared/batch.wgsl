@@ -110,6 +110,8 @@ const MAX_WG: u32 = 256u;
 
 // Where the start state, nominal controls and reference samples lie in `inputs`.
 const INPUT_STATE_OFFSET: u32 = 0u;
+// The disturbance acceleration (3 floats, m/s², world frame), after the 13-float state.
+const INPUT_DISTURBANCE_OFFSET: u32 = 13u;
 const INPUT_NOMINAL_OFFSET: u32 = 16u;
 fn input_reference_offset(horizon: u32) -> u32 {
     return INPUT_NOMINAL_OFFSET + 4u * horizon;

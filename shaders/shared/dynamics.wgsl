@@ -120,6 +120,16 @@ fn dynamics(x: State, u: Control, p: DynamicsParams) -> State {
     return dx;
 }
 
+// `dynamics` with a disturbance acceleration `a` (m/s², world frame) added to v̇ after the
+// model's terms; the rollouts call it only for a nonzero disturbance.
+fn disturbed_dynamics(x: State, u: Control, a: vec3<f32>, p: DynamicsParams) -> State {
+    var dx = dynamics(x, u, p);
+    dx[V] += a.x;
+    dx[V + 1u] += a.y;
+    dx[V + 2u] += a.z;
+    return dx;
+}
+
 fn add_scaled(x: State, k: State, h: f32) -> State {
     // Unrolled with constant indices so the state stays in registers (an indexed loop
     // sends the array to scratch memory on some drivers, lavapipe among them).
@@ -171,6 +181,34 @@ fn rk4_step(x: State, u: Control, p: DynamicsParams) -> State {
     let k2 = dynamics(add_scaled(x, k1, 0.5 * h), u, p);
     let k3 = dynamics(add_scaled(x, k2, 0.5 * h), u, p);
     let k4 = dynamics(add_scaled(x, k3, h), u, p);
+    var y = State(
+        x[0] + h / 6.0 * (k1[0] + 2.0 * k2[0] + 2.0 * k3[0] + k4[0]),
+        x[1] + h / 6.0 * (k1[1] + 2.0 * k2[1] + 2.0 * k3[1] + k4[1]),
+        x[2] + h / 6.0 * (k1[2] + 2.0 * k2[2] + 2.0 * k3[2] + k4[2]),
+        x[3] + h / 6.0 * (k1[3] + 2.0 * k2[3] + 2.0 * k3[3] + k4[3]),
+        x[4] + h / 6.0 * (k1[4] + 2.0 * k2[4] + 2.0 * k3[4] + k4[4]),
+        x[5] + h / 6.0 * (k1[5] + 2.0 * k2[5] + 2.0 * k3[5] + k4[5]),
+        x[6] + h / 6.0 * (k1[6] + 2.0 * k2[6] + 2.0 * k3[6] + k4[6]),
+        x[7] + h / 6.0 * (k1[7] + 2.0 * k2[7] + 2.0 * k3[7] + k4[7]),
+        x[8] + h / 6.0 * (k1[8] + 2.0 * k2[8] + 2.0 * k3[8] + k4[8]),
+        x[9] + h / 6.0 * (k1[9] + 2.0 * k2[9] + 2.0 * k3[9] + k4[9]),
+        x[10] + h / 6.0 * (k1[10] + 2.0 * k2[10] + 2.0 * k3[10] + k4[10]),
+        x[11] + h / 6.0 * (k1[11] + 2.0 * k2[11] + 2.0 * k3[11] + k4[11]),
+        x[12] + h / 6.0 * (k1[12] + 2.0 * k2[12] + 2.0 * k3[12] + k4[12]),
+    );
+    project_state(&y, p);
+    return y;
+}
+
+// `rk4_step` of `disturbed_dynamics`: the disturbance acceleration `a` (m/s², world frame)
+// held over the step with the control. (A copy of rk4_step's body, as WGSL has no function
+// arguments to pass the derivative by.)
+fn rk4_step_disturbed(x: State, u: Control, a: vec3<f32>, p: DynamicsParams) -> State {
+    let h = p.dt;
+    let k1 = disturbed_dynamics(x, u, a, p);
+    let k2 = disturbed_dynamics(add_scaled(x, k1, 0.5 * h), u, a, p);
+    let k3 = disturbed_dynamics(add_scaled(x, k2, 0.5 * h), u, a, p);
+    let k4 = disturbed_dynamics(add_scaled(x, k3, h), u, a, p);
     var y = State(
         x[0] + h / 6.0 * (k1[0] + 2.0 * k2[0] + 2.0 * k3[0] + k4[0]),
         x[1] + h / 6.0 * (k1[1] + 2.0 * k2[1] + 2.0 * k3[1] + k4[1]),

@@ -47,12 +47,31 @@ pub struct RolloutBatch<'a> {
     /// so the weights' effective sample size is this many samples (the weighting is then
     /// plain). 0 uses the fixed `lambda`.
     pub ess_target: f32,
+    /// The disturbance acceleration (m/s², world frame) the rollouts add to the model's v̇:
+    /// the disturbance observer's estimate (`crate::observer`), zero without one. Each
+    /// vehicle of a fleet has its own.
+    pub disturbance_m_s2: [f32; 3],
 }
 
 impl RolloutBatch<'_> {
-    /// Checks that the slices hold what the horizon needs and `update` can take it.
+    /// This batch with the rollouts' disturbance acceleration `a` (m/s², world frame).
+    pub fn with_disturbance(self, a: [f32; 3]) -> Self {
+        Self {
+            disturbance_m_s2: a,
+            ..self
+        }
+    }
+
+    /// Checks that the slices hold what the horizon needs and `update` can take it, and
+    /// that the disturbance is finite.
     pub fn check_lengths(&self, update_len: usize) -> Result<(), BackendError> {
         let n = self.rollout.horizon as usize;
+        if self.disturbance_m_s2.iter().any(|a| !a.is_finite()) {
+            return Err(BackendError::InvalidInput {
+                field: "disturbance_m_s2",
+                reason: format!("must be finite (got {:?})", self.disturbance_m_s2),
+            });
+        }
         let max_obstacles = crate::kernels::obstacles::MAX_OBSTACLES;
         if self.obstacles.len() > max_obstacles {
             return Err(BackendError::TooLarge {
@@ -99,7 +118,8 @@ impl RolloutBatch<'_> {
 
 /// Checks that a fleet's batches can run as one: at least one vehicle, the same sample
 /// count, horizon, model, cost, weighting and temperature settings for every vehicle (each
-/// keeps its own state, nominal, reference, obstacles, seed stream and previous control),
+/// keeps its own state, disturbance, nominal, reference, obstacles, seed stream and previous
+/// control),
 /// each batch's lengths as [`RolloutBatch::check_lengths`] asks, and outputs of B·N
 /// updates and B statistics.
 pub fn check_fleet(

@@ -78,6 +78,7 @@ impl BatchPlan {
             weighting: self.weighting,
             lambda: self.lambda,
             ess_target: self.ess_target,
+            disturbance_m_s2: [0.0; 3],
         }
     }
 }

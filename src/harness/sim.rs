@@ -580,6 +580,49 @@ mod tests {
     }
 
     #[test]
+    fn a_disturbance_acceleration_in_the_rollouts_is_the_plants_constant_wind() {
+        // Drag acts on the air-relative velocity, so a steady wind w adds exactly the
+        // constant acceleration (c_v/m)·w: the rollouts' disturbance input.
+        let model = ModelConfig::default();
+        let dp = model.to_kernel();
+        let wind = Vector3::new(3.0, -2.0, 0.5);
+        let a = wind * (model.linear_drag / model.mass_kg);
+        let a32 = [a.x as f32, a.y as f32, a.z as f32];
+        let mut s = State::hover_at(Vector3::new(1.0, -2.0, 4.0));
+        s.q = Quaternion::new(0.9, 0.1, -0.2, 0.3).normalize();
+        s.v = Vector3::new(3.0, -1.0, 0.5);
+        s.w = Vector3::new(0.4, -0.3, 1.1);
+        let u = [13.0, 1.5, -2.0, 0.7];
+        let mut plant = Plant::new(model.clone(), s);
+        let mut x32 = s.to_f32();
+        let mut calm = s.to_f32();
+        for _ in 0..20 {
+            plant.step_in_wind(u, &wind);
+            let uc = clip_control(&[13.0, 1.5, -2.0, 0.7], 0.0, &dp);
+            x32 = crate::kernels::dynamics::rk4_step_disturbed(&x32, &uc, &a32, &dp);
+            calm = rk4_step(&calm, &uc, &dp);
+        }
+        let ours = plant.state.to_f32();
+        for i in 0..crate::state::NX {
+            let d = (x32[i] - ours[i]).abs();
+            assert!(
+                d < 2e-5 * (1.0 + ours[i].abs()),
+                "index {i}: f32 {} f64 {} diff {d}",
+                x32[i],
+                ours[i]
+            );
+        }
+        // Without the disturbance input the prediction misses the wind by far more.
+        let missed = (0..3)
+            .map(|i| (calm[7 + i] - ours[7 + i]).abs())
+            .fold(0.0, f32::max);
+        assert!(
+            missed > 0.1,
+            "the wind moved the velocity by only {missed} m/s"
+        );
+    }
+
+    #[test]
     fn quantile_is_nearest_rank() {
         let mut v: Vec<f64> = (1..=100).map(f64::from).collect();
         assert_eq!(quantile(&mut v, 0.5), 50.0);

@@ -75,6 +75,9 @@ const _: () = assert!(core::mem::offset_of!(BatchParams, reduce) == 304);
 
 /// Offset (floats) of the start state in the inputs buffer.
 pub const INPUT_STATE_OFFSET: usize = 0;
+/// Offset (floats) of the disturbance acceleration (3 floats, m/s², world frame) in the
+/// inputs buffer, after the 13-float state.
+pub const INPUT_DISTURBANCE_OFFSET: usize = 13;
 /// Offset (floats) of the nominal controls in the inputs buffer.
 pub const INPUT_NOMINAL_OFFSET: usize = 16;
 

@@ -168,26 +168,67 @@ pub fn project_state<F: Lanes>(x: &mut [F; NX], p: &DynamicsParams) {
     }
 }
 
+/// [`dynamics`] with a disturbance acceleration `a` (m/s², world frame) added to v̇: what
+/// the disturbance observer (`crate::observer`) estimates the model misses (wind, mass and
+/// drag error). Added after the model's terms, so a zero `a` would only change the signs
+/// of zeros; the rollouts call it only for a nonzero disturbance.
+#[inline(always)]
+pub fn disturbed_dynamics<F: Lanes>(
+    x: &[F; NX],
+    u: &[F; 4],
+    a: &[F; 3],
+    p: &DynamicsParams,
+) -> [F; NX] {
+    let mut dx = dynamics(x, u, p);
+    for i in 0..3 {
+        dx[V + i] += a[i];
+    }
+    dx
+}
+
 /// One classic RK4 step of `dt` with the (clipped) control held, then [`project_state`].
 #[inline(always)]
 pub fn rk4_step<F: Lanes>(x: &[F; NX], u: &[F; 4], p: &DynamicsParams) -> [F; NX] {
+    rk4_with(x, p, |s| dynamics(s, u, p))
+}
+
+/// [`rk4_step`] of [`disturbed_dynamics`]: the disturbance acceleration `a` (m/s², world
+/// frame) held over the step with the control.
+#[inline(always)]
+pub fn rk4_step_disturbed<F: Lanes>(
+    x: &[F; NX],
+    u: &[F; 4],
+    a: &[F; 3],
+    p: &DynamicsParams,
+) -> [F; NX] {
+    rk4_with(x, p, |s| disturbed_dynamics(s, u, a, p))
+}
+
+/// The RK4 step of `derivative` (the state's time derivative at a state), then
+/// [`project_state`].
+#[inline(always)]
+fn rk4_with<F: Lanes>(
+    x: &[F; NX],
+    p: &DynamicsParams,
+    derivative: impl Fn(&[F; NX]) -> [F; NX],
+) -> [F; NX] {
     let h = F::splat(p.dt);
     let half_h = F::splat(0.5 * p.dt);
     let sixth = F::splat(p.dt / 6.0);
     let two = F::splat(2.0);
     // `k1 + 2·k2 + 2·k3 + k4` adds left to right, so it is summed as each slope comes: the
     // same operations in the same order, with one slope less held at a time.
-    let k1 = dynamics(x, u, p);
-    let k2 = dynamics(&add_scaled(x, &k1, half_h), u, p);
+    let k1 = derivative(x);
+    let k2 = derivative(&add_scaled(x, &k1, half_h));
     let mut sum = [F::ZERO; NX];
     for i in 0..NX {
         sum[i] = k1[i] + two * k2[i];
     }
-    let k3 = dynamics(&add_scaled(x, &k2, half_h), u, p);
+    let k3 = derivative(&add_scaled(x, &k2, half_h));
     for i in 0..NX {
         sum[i] += two * k3[i];
     }
-    let k4 = dynamics(&add_scaled(x, &k3, h), u, p);
+    let k4 = derivative(&add_scaled(x, &k3, h));
     let mut y = [F::ZERO; NX];
     for i in 0..NX {
         y[i] = x[i] + sixth * (sum[i] + k4[i]);

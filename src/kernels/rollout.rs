@@ -5,7 +5,7 @@
 //! [`rollout`] is it at `f32`, one sample.
 
 use super::cost::{reference_index, smoothness_cost, time_weight, weighted_stage_cost, CostParams};
-use super::dynamics::{clip_control, rk4_step, DynamicsParams};
+use super::dynamics::{clip_control, rk4_step, rk4_step_disturbed, DynamicsParams};
 use super::lanes::Lanes;
 use super::obstacles::{obstacle_cost, Obstacle};
 use super::rng::normal4;
@@ -139,6 +139,28 @@ pub fn rollout(
     cp: &CostParams,
     visit: impl FnMut(u32, &StateF32),
 ) -> f32 {
+    rollout_disturbed(
+        sample, x0, nominal, reference, obstacles, &[0.0; 3], rp, dp, cp, visit,
+    )
+}
+
+/// [`rollout`] under a disturbance acceleration `disturbance` (m/s², world frame) added to
+/// the model's v̇ at every step (see `kernels::dynamics::disturbed_dynamics`); all zeros is
+/// [`rollout`] bit for bit.
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+pub fn rollout_disturbed(
+    sample: u32,
+    x0: &StateF32,
+    nominal: &[ControlF32],
+    reference: &[StateF32],
+    obstacles: &[Obstacle],
+    disturbance: &[f32; 3],
+    rp: &RolloutParams,
+    dp: &DynamicsParams,
+    cp: &CostParams,
+    visit: impl FnMut(u32, &StateF32),
+) -> f32 {
     let mut weights = [0.0f32; MAX_HORIZON];
     for (j, w) in weights.iter_mut().enumerate().take(rp.horizon as usize) {
         *w = time_weight(j as u32, cp);
@@ -149,6 +171,7 @@ pub fn rollout(
         nominal,
         reference,
         obstacles,
+        disturbance,
         rp,
         dp,
         cp,
@@ -163,6 +186,10 @@ pub fn rollout(
 /// `time_weights[j]` is step j's [`time_weight`] (computed once per batch). `record` sees
 /// each step's noise δu (before clipping), so a caller can keep it for the weighted sum
 /// instead of regenerating it, and `visit` each state reached; pass `|_, _| {}` for none.
+/// `disturbance` (m/s², world frame) is added to v̇ ([`rollout_disturbed`]); when all
+/// three are zero the undisturbed step runs, so the costs are those of no disturbance bit
+/// for bit.
+#[allow(clippy::too_many_arguments)]
 #[inline(always)]
 pub fn rollout_samples<F: Lanes>(
     first: u32,
@@ -170,6 +197,7 @@ pub fn rollout_samples<F: Lanes>(
     nominal: &[ControlF32],
     reference: &[StateF32],
     obstacles: &[Obstacle],
+    disturbance: &[f32; 3],
     rp: &RolloutParams,
     dp: &DynamicsParams,
     cp: &CostParams,
@@ -183,6 +211,9 @@ pub fn rollout_samples<F: Lanes>(
     let mut previous = [F::ZERO; 4];
     let mut applied_thrust = F::splat(rp.previous_control[0]);
     let mut du = [F::ZERO; 4];
+    // The same for every sample of the batch, so one branch for all lanes.
+    let disturbed = disturbance.iter().any(|&a| a != 0.0);
+    let a: [F; 3] = core::array::from_fn(|i| F::splat(disturbance[i]));
     for step in 0..rp.horizon {
         let n = nominal[step as usize];
         du = correlated_noise(rp, first, step, &du);
@@ -190,7 +221,11 @@ pub fn rollout_samples<F: Lanes>(
         let raw: [F; 4] = core::array::from_fn(|c| F::splat(n[c]) + du[c]);
         let u = clip_control(&raw, applied_thrust, dp);
         applied_thrust = u[0];
-        x = rk4_step(&x, &u, dp);
+        x = if disturbed {
+            rk4_step_disturbed(&x, &u, &a, dp)
+        } else {
+            rk4_step(&x, &u, dp)
+        };
         visit(step, &x);
         let r = &reference[reference_index(step, cp)];
         total += weighted_stage_cost(&x, &u, r, step, rp.horizon, time_weights[step as usize], cp);

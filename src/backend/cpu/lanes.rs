@@ -56,8 +56,8 @@ impl StepConstants {
     }
 }
 
-/// `kernels::rollout::rollout` for samples `first .. first + 8`: their costs, +∞ where they
-/// collide and NaN where otherwise not finite.
+/// `kernels::rollout::rollout_disturbed` for samples `first .. first + 8`: their costs, +∞
+/// where they collide and NaN where otherwise not finite.
 ///
 /// `record` sees each step's noise δu (before clipping), so a caller can keep it for the
 /// weighted sum instead of regenerating it; pass `|_, _| {}` to keep none.
@@ -69,6 +69,7 @@ pub fn rollout_x8(
     nominal: &[ControlF32],
     reference: &[StateF32],
     obstacles: &[Obstacle],
+    disturbance: &[f32; 3],
     rp: &RolloutParams,
     dp: &DynamicsParams,
     cp: &CostParams,
@@ -81,6 +82,7 @@ pub fn rollout_x8(
         nominal,
         reference,
         obstacles,
+        disturbance,
         rp,
         dp,
         cp,

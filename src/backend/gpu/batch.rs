@@ -9,7 +9,7 @@ use crate::kernels::reduce::{effective_sample_size, fixed_temperature};
 type Stage<'a> = (&'static str, &'a wgpu::ComputePipeline, (u32, u32, u32));
 
 impl GpuBackend {
-    /// Packs the fleet's inputs: each vehicle's state, nominal, reference and obstacles at
+    /// Packs the fleet's inputs: each vehicle's state, disturbance, nominal, reference and obstacles at
     /// its stride, and its sampling parameters.
     fn pack_inputs(&mut self, batches: &[RolloutBatch<'_>]) {
         let first = &batches[0];
@@ -24,6 +24,8 @@ impl GpuBackend {
             .zip(self.inputs_scratch.chunks_exact_mut(stride))
         {
             inputs[..NX].copy_from_slice(batch.state);
+            inputs[INPUT_DISTURBANCE_OFFSET..INPUT_DISTURBANCE_OFFSET + 3]
+                .copy_from_slice(&batch.disturbance_m_s2);
             for (j, u) in batch.nominal[..n].iter().enumerate() {
                 inputs[INPUT_NOMINAL_OFFSET + 4 * j..INPUT_NOMINAL_OFFSET + 4 * j + 4]
                     .copy_from_slice(u);

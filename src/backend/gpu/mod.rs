@@ -23,8 +23,8 @@ pub mod shaders;
 use super::{BackendError, BackendInfo, BackendKind, RolloutBackend, RolloutBatch};
 use crate::kernels::batch::{
     input_len, input_obstacle_offset, input_reference_offset, partials_len, result_len,
-    BatchParams, ReduceParams, INPUT_NOMINAL_OFFSET, NOISE_SAMPLES, RESULT_TEMPERATURE_OFFSET,
-    RESULT_UPDATE_OFFSET, TEMPERATURE_CHUNK,
+    BatchParams, ReduceParams, INPUT_DISTURBANCE_OFFSET, INPUT_NOMINAL_OFFSET, NOISE_SAMPLES,
+    RESULT_TEMPERATURE_OFFSET, RESULT_UPDATE_OFFSET, TEMPERATURE_CHUNK,
 };
 use crate::kernels::reduce::{WeightStats, Weighting};
 use crate::kernels::rollout::RolloutParams;
