@@ -67,6 +67,14 @@ pub struct StepStats {
     /// thrust m·g, zero body rates) was applied instead. Never true for a valid scenario
     /// in practice; it guards the plant against any NaN.
     pub safe_action: bool,
+    /// The disturbance observer's estimate of the unmodelled acceleration across the
+    /// thrust axis (m/s², world frame) this step's rollouts added to their dynamics; zero
+    /// with `observer.enabled` off.
+    pub disturbance_m_s2: [f32; 3],
+    /// The observer's estimate of the thrust the plant gives per newton the model expects
+    /// (below 1 for a plant heavier than the model), by which this step's thrust command
+    /// was divided; 1 with `observer.enabled` off (0 in a default `StepStats`).
+    pub thrust_efficiency: f32,
 }
 
 /// The result of one control step.
@@ -118,6 +126,11 @@ pub(crate) struct VehicleControl {
     /// The last batch's inputs, kept only while recording is on.
     last_batch: Option<SavedBatch>,
     record: bool,
+    /// The disturbance observer, with `observer.enabled`.
+    observer: Option<crate::observer::DisturbanceObserver>,
+    /// The measured state (as the kernels read it) of the last finished step, which the
+    /// observer learns from at the next.
+    last_measured: Option<StateF32>,
 }
 
 /// The inputs of one batch, enough to replay any of its rollouts.
@@ -128,6 +141,7 @@ struct SavedBatch {
     reference: Vec<StateF32>,
     obstacles: Vec<crate::kernels::obstacles::Obstacle>,
     rollout: RolloutParams,
+    disturbance_m_s2: [f32; 3],
 }
 
 /// One rollout of a batch, replayed: its cost and the positions it passed through.
@@ -181,6 +195,13 @@ impl VehicleControl {
             dt: config.model.dt_s,
             measured_f32: [0.0; crate::state::NX],
             record: false,
+            observer: config.observer.enabled.then(|| {
+                crate::observer::DisturbanceObserver::new(
+                    &config.observer,
+                    config.model.to_kernel(),
+                )
+            }),
+            last_measured: None,
         })
     }
 
@@ -262,6 +283,10 @@ impl VehicleControl {
             return Err(ControlError::NonFiniteTime(t_s));
         }
         self.measured_f32 = measured.to_f32();
+        let applied = self.applied_control_for_observer();
+        if let (Some(o), Some(last)) = (&mut self.observer, &self.last_measured) {
+            o.update(last, &applied, &self.measured_f32);
+        }
         self.reference
             .horizon_into(t_s, self.dt, &mut self.reference_slice);
         for (o, (c, seen)) in self.obstacles.iter_mut().zip(&self.obstacle_configs) {
@@ -272,14 +297,50 @@ impl VehicleControl {
 
     /// The batch of the step [`VehicleControl::prepare`] began.
     pub(crate) fn batch(&self) -> RolloutBatch<'_> {
-        self.plan.batch(
-            &self.measured_f32,
-            &self.nominal,
-            &self.reference_slice,
-            &self.obstacles,
-            self.iteration,
-            self.previous_control,
-        )
+        self.plan
+            .batch(
+                &self.measured_f32,
+                &self.nominal,
+                &self.reference_slice,
+                &self.obstacles,
+                self.iteration,
+                self.previous_control,
+            )
+            .with_disturbance(self.disturbance_estimate())
+    }
+
+    /// The disturbance observer's estimate (m/s², world frame); zero without one.
+    pub(crate) fn disturbance_estimate(&self) -> [f32; 3] {
+        self.observer.as_ref().map_or([0.0; 3], |o| o.estimate())
+    }
+
+    /// The observer's estimate of the plant's thrust per newton of the model's; 1 without
+    /// an observer.
+    pub(crate) fn thrust_efficiency(&self) -> f64 {
+        self.observer
+            .as_ref()
+            .map_or(1.0, |o| o.thrust_efficiency())
+    }
+
+    /// The command `u` the model asks for, as the plant should get it: with the observer,
+    /// its thrust divided by the observed thrust efficiency, so that the plant's thrust is
+    /// the model's (a heavier plant gets more).
+    fn for_the_plant(&self, u: ControlF32) -> ControlF32 {
+        match &self.observer {
+            Some(o) => [
+                (u[0] as f64 / o.thrust_efficiency()) as f32,
+                u[1],
+                u[2],
+                u[3],
+            ],
+            None => u,
+        }
+    }
+
+    /// The control the plant flew over the last control period, which the observer
+    /// compares the measured motion against: the last command returned.
+    fn applied_control_for_observer(&self) -> ControlF32 {
+        self.previous_control
     }
 
     /// Keeps the prepared batch's inputs while recording is on.
@@ -288,15 +349,18 @@ impl VehicleControl {
             return;
         }
         let rollout = self.rollout_params();
+        let disturbance_m_s2 = self.disturbance_estimate();
         let saved = self.last_batch.get_or_insert_with(|| SavedBatch {
             state: self.measured_f32,
             nominal: Vec::new(),
             reference: Vec::new(),
             obstacles: Vec::new(),
             rollout,
+            disturbance_m_s2,
         });
         saved.state = self.measured_f32;
         saved.rollout = rollout;
+        saved.disturbance_m_s2 = disturbance_m_s2;
         saved.nominal.clone_from(&self.nominal);
         saved.reference.clone_from(&self.reference_slice);
         saved.obstacles.clone_from(&self.obstacles);
@@ -332,23 +396,37 @@ impl VehicleControl {
         let pid_thrust = self.pid.update(target.p.z, measured.p.z);
         let mut u = if recovered {
             let ahead = self.reference.state_at(t_s + self.dt);
-            let accel = (ahead.v - target.v) / self.dt;
+            let mut accel = (ahead.v - target.v) / self.dt;
+            // The observed disturbance pushes as well: command what is left.
+            let [ax, ay, az] = self.disturbance_estimate().map(|a| a as f64);
+            accel -= nalgebra::Vector3::new(ax, ay, az);
             let r = crate::recovery::recovery_control(measured, &target, &accel, &self.model);
             let r = [r[0] as f32, r[1] as f32, r[2] as f32, r[3] as f32];
             // Restart the nominal from the recovery command, so the next step samples
             // around a sane control instead of the one that failed.
             self.nominal.fill(r);
-            clip_control(&r, self.previous_control[0], &self.plan.dynamics)
+            clip_control(
+                &self.for_the_plant(r),
+                self.previous_control[0],
+                &self.plan.dynamics,
+            )
         } else {
             let mut u0 = self.nominal[0];
             u0[0] += pid_thrust as f32;
-            clip_control(&u0, self.previous_control[0], &self.plan.dynamics)
+            clip_control(
+                &self.for_the_plant(u0),
+                self.previous_control[0],
+                &self.plan.dynamics,
+            )
         };
         let safe_action = u.iter().any(|v| !v.is_finite());
         if safe_action {
             u = [self.plan.cost.hover[0], 0.0, 0.0, 0.0];
         }
         self.previous_control = u;
+        if self.observer.is_some() {
+            self.last_measured = Some(self.measured_f32);
+        }
         self.nominal.rotate_left(1);
         let last = self.horizon - 1;
         self.nominal[last] = self.nominal[last.saturating_sub(1)];
@@ -365,6 +443,8 @@ impl VehicleControl {
                 recovered,
                 temperature: weights.temperature,
                 safe_action,
+                disturbance_m_s2: self.disturbance_estimate(),
+                thrust_efficiency: self.thrust_efficiency() as f32,
             },
         }
     }
@@ -465,12 +545,13 @@ impl Controller {
         };
         let replay = |sample: u32, rp: &RolloutParams| {
             let mut positions = Vec::with_capacity(v.horizon);
-            let cost = crate::kernels::rollout::rollout(
+            let cost = crate::kernels::rollout::rollout_disturbed(
                 sample,
                 &b.state,
                 &b.nominal,
                 &b.reference,
                 &b.obstacles,
+                &b.disturbance_m_s2,
                 rp,
                 &v.plan.dynamics,
                 &cost,
@@ -499,6 +580,20 @@ impl Controller {
             nominal,
             reference,
         }))
+    }
+
+    /// The disturbance observer's current estimate of the unmodelled acceleration (m/s²,
+    /// world frame), which the next step's rollouts add to their dynamics; zero with
+    /// `observer.enabled` off.
+    pub fn disturbance_estimate(&self) -> [f32; 3] {
+        self.vehicle.disturbance_estimate()
+    }
+
+    /// The disturbance observer's current estimate of the thrust the plant gives per
+    /// newton the model expects, by which the thrust command is divided; 1 with
+    /// `observer.enabled` off.
+    pub fn thrust_efficiency(&self) -> f64 {
+        self.vehicle.thrust_efficiency()
     }
 
     /// Hands the backend back (its device and buffers stay built for reuse).

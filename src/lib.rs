@@ -94,6 +94,7 @@ pub mod config;
 pub mod controller;
 pub mod fleet;
 pub mod kernels;
+pub mod observer;
 pub mod overrides;
 pub mod pid;
 pub mod presets;

@@ -49,6 +49,8 @@ pub struct ScenarioOverrides {
     pub sensor_noise_m: Option<f64>,
     /// `disturbance.delay_steps` (steps).
     pub delay_steps: Option<usize>,
+    /// `observer.enabled`.
+    pub observer: Option<bool>,
 }
 
 impl ScenarioOverrides {
@@ -80,6 +82,7 @@ impl ScenarioOverrides {
         set(&mut d.gust_m_s, self.gust_m_s);
         set(&mut d.sensor_noise_m, self.sensor_noise_m);
         set(&mut d.delay_steps, self.delay_steps);
+        set(&mut s.observer.enabled, self.observer);
     }
 }
 
@@ -114,6 +117,7 @@ mod tests {
             gust_m_s: Some(1.0),
             sensor_noise_m: Some(0.02),
             delay_steps: Some(2),
+            observer: Some(true),
         };
         o.apply(&mut s);
         let mut expected = base;
@@ -136,6 +140,7 @@ mod tests {
         expected.disturbance.gust_m_s = 1.0;
         expected.disturbance.sensor_noise_m = 0.02;
         expected.disturbance.delay_steps = 2;
+        expected.observer.enabled = true;
         assert_eq!(s, expected);
     }
 }

@@ -2,8 +2,8 @@
 //! published, and our precise mode over the same shapes and vehicle.
 
 use crate::config::{
-    BackendChoice, CostConfig, DisturbanceConfig, Lambda, ModelConfig, MppiConfig, PidConfig,
-    ReferenceConfig, Scenario, Shape,
+    BackendChoice, CostConfig, DisturbanceConfig, Lambda, ModelConfig, MppiConfig, ObserverConfig,
+    PidConfig, ReferenceConfig, Scenario, Shape,
 };
 use crate::kernels::reduce::Weighting;
 
@@ -194,6 +194,7 @@ impl Preset {
                 ..MppiConfig::default()
             },
             pid: PidConfig::default(),
+            observer: ObserverConfig::default(),
             reference: ReferenceConfig {
                 shape: self.shape(),
                 ..ReferenceConfig::default()

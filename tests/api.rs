@@ -464,3 +464,37 @@ backend_tests! {
         assert!(told > 0.0, "collided after set_obstacles: clearance {told}");
     }
 }
+
+#[test]
+fn a_snapshot_replays_the_rollouts_under_the_observed_disturbance() {
+    let mut scenario = Preset::PreciseCircle.scenario();
+    scenario.mppi.samples = 256;
+    scenario.observer.enabled = true;
+    scenario.disturbance.mass_error = 0.2;
+    scenario.disturbance.wind_m_s = 3.0;
+    let mut c = Controller::new(&scenario, cpu()).unwrap();
+    let truth = quadmppi::disturbance::plant_model(&scenario.model, &scenario.disturbance);
+    let mut plant = Plant::new(truth, c.reference().state_at(0.0));
+    let wind = quadmppi::nalgebra::Vector3::new(3.0, 0.0, 0.0);
+    c.record_batches(true);
+    let mut last = None;
+    for k in 0..40 {
+        let out = c.step(&plant.state, k as f64 * c.dt_s()).unwrap();
+        plant.step_in_wind(out.control, &wind);
+        last = Some(out.stats);
+    }
+    let stats = last.unwrap();
+    let a = stats.disturbance_m_s2;
+    assert!(a.iter().map(|x| x * x).sum::<f32>().sqrt() > 0.05, "{a:?}");
+    assert_eq!(c.disturbance_estimate(), a);
+    assert!(c.thrust_efficiency() < 0.9, "{}", c.thrust_efficiency());
+    // The best replayed rollout is the backend's cheapest: the replay adds the same
+    // disturbance as the batch did.
+    let snap = c.snapshot(3).unwrap().unwrap();
+    let best = snap.best[0].cost;
+    assert!(
+        (best - stats.min_cost).abs() <= 1e-5 * stats.min_cost.abs(),
+        "replayed {best}, backend {}",
+        stats.min_cost
+    );
+}

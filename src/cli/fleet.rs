@@ -59,6 +59,8 @@ pub(crate) struct FleetArgs {
     /// Hide the progress bar.
     #[arg(long, short)]
     quiet: bool,
+    #[command(flatten)]
+    observer: super::ObserverArgs,
 }
 
 /// The most vehicles `quadmppi fleet` flies at once.
@@ -79,6 +81,7 @@ pub(crate) fn run_fleet(args: FleetArgs) -> Result<(), CliError> {
         samples: args.samples.map(|k| k as usize),
         seed: args.seed,
         backend: args.backend,
+        observer: args.observer.enabled(),
         ..ScenarioOverrides::default()
     };
     overrides.apply(&mut base);

@@ -175,6 +175,34 @@ struct WorldArgs {
     #[arg(long, value_name = "STEPS", allow_negative_numbers = true,
           value_parser = clap::value_parser!(u32).range(0..=quadmppi::config::MAX_DELAY_STEPS as i64))]
     delay: Option<u32>,
+    #[command(flatten)]
+    observer: ObserverArgs,
+}
+
+/// Whether the controller observes the disturbance.
+#[derive(Args)]
+pub(crate) struct ObserverArgs {
+    /// Estimate the unmodelled acceleration (wind, mass and drag error) from each step's
+    /// measured state and add it to the rollouts' dynamics (observer.enabled)
+    /// [default: the scenario's]
+    #[arg(long, conflicts_with = "no_observer")]
+    observer: bool,
+    /// Turn the disturbance observer off (observer.enabled = false)
+    #[arg(long)]
+    no_observer: bool,
+}
+
+impl ObserverArgs {
+    /// `observer.enabled` as the flags set it; `None` when neither is given.
+    pub(crate) fn enabled(&self) -> Option<bool> {
+        if self.observer {
+            Some(true)
+        } else if self.no_observer {
+            Some(false)
+        } else {
+            None
+        }
+    }
 }
 
 impl WorldArgs {
@@ -186,6 +214,7 @@ impl WorldArgs {
             gust_m_s: self.gust,
             sensor_noise_m: self.sensor_noise,
             delay_steps: self.delay.map(|d| d as usize),
+            observer: self.observer.enabled(),
             ..ScenarioOverrides::default()
         }
     }

@@ -33,6 +33,8 @@ pub(crate) struct RobustnessArgs {
     /// whole grid as one fleet (same results, bit for bit on the CPU; slower)
     #[arg(long)]
     one_by_one: bool,
+    #[command(flatten)]
+    observer: super::ObserverArgs,
 }
 
 pub(crate) fn run_robustness(args: RobustnessArgs) -> Result<(), CliError> {
@@ -42,6 +44,9 @@ pub(crate) fn run_robustness(args: RobustnessArgs) -> Result<(), CliError> {
     }
     let mut scenario = args.trajectory.scenario();
     scenario.duration_s = args.duration;
+    if let Some(on) = args.observer.enabled() {
+        scenario.observer.enabled = on;
+    }
     check_flight_length(&scenario, &format!("--duration {} s", args.duration))?;
     scenario.validate().map_err(|e| usage(e.to_string()))?;
     if let Some(dir) = &args.out {

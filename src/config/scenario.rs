@@ -29,6 +29,8 @@ pub struct ControllerConfig {
     pub mppi: MppiConfig,
     /// Altitude PID.
     pub pid: PidConfig,
+    /// The disturbance observer (off by default).
+    pub observer: ObserverConfig,
 }
 
 impl ControllerConfig {
@@ -37,7 +39,8 @@ impl ControllerConfig {
         self.model.validate()?;
         self.cost.validate()?;
         self.mppi.validate()?;
-        self.pid.validate()
+        self.pid.validate()?;
+        self.observer.validate(self.model.dt_s)
     }
 }
 
@@ -63,6 +66,8 @@ pub struct Scenario {
     pub mppi: MppiConfig,
     /// Altitude PID.
     pub pid: PidConfig,
+    /// The disturbance observer (off by default).
+    pub observer: ObserverConfig,
     /// The reference path.
     pub reference: ReferenceConfig,
     /// How the simulated world differs from the model (none by default).
@@ -84,6 +89,7 @@ impl Default for Scenario {
             cost: CostConfig::default(),
             mppi: MppiConfig::default(),
             pid: PidConfig::default(),
+            observer: ObserverConfig::default(),
             reference: ReferenceConfig::default(),
             disturbance: DisturbanceConfig::default(),
             obstacles: Vec::new(),
@@ -100,6 +106,7 @@ impl Scenario {
         self.cost.validate()?;
         self.mppi.validate()?;
         self.pid.validate()?;
+        self.observer.validate(self.model.dt_s)?;
         self.reference.validate()?;
         self.disturbance.validate()?;
         validate_obstacles(&self.obstacles)?;
@@ -130,6 +137,7 @@ impl Scenario {
             cost: self.cost.clone(),
             mppi: self.mppi.clone(),
             pid: self.pid.clone(),
+            observer: self.observer.clone(),
         }
     }
 

@@ -1,0 +1,287 @@
+//! The disturbance observer: an estimate of the acceleration the model misses (wind, mass
+//! and drag error), from what each step's measured state shows against the model's
+//! prediction, for the rollouts to add to their dynamics.
+//!
+//! At every step after the first it predicts the velocity from the previous measured state
+//! and the control applied over the interval with the rollouts' own model
+//! (`kernels::dynamics::rk4_step_disturbed`, under the estimate so far), so
+//! `estimate + (v_measured − v_predicted)/dt` is one raw, unbiased but noisy sample of the
+//! unmodelled acceleration. Measured velocities carry sensor noise, which that difference
+//! divided by dt turns into a white noise of √2·σ_v/dt (2.8 m/s² at the CLI's
+//! `--sensor-noise 0.02`); the samples are therefore low-passed by two first-order stages
+//! of half the time constant each (a critically damped second-order filter), whose
+//! response falls off as 1/ω² where the differenced noise rises as ω, so the noise left
+//! shrinks far faster with the time constant than one stage's would. The estimate is
+//! clamped to a largest norm, so a wild measurement cannot throw the rollouts far.
+
+use crate::config::ObserverConfig;
+use crate::kernels::dynamics::{rk4_step_disturbed, DynamicsParams};
+use crate::state::{ControlF32, StateF32, V};
+
+/// The disturbance observer of one vehicle (see the module documentation).
+#[derive(Clone, Debug)]
+pub struct DisturbanceObserver {
+    dynamics: DynamicsParams,
+    /// Gain of each filter stage per step, `1 − exp(−dt / (τ/2))`.
+    gain: f64,
+    max_norm: f64,
+    /// The first stage's outputs: the acceleration across the thrust axis (m/s², world
+    /// frame) and the thrust efficiency.
+    stage1: [f64; 4],
+    /// The second stage's: the estimate across the thrust axis (m/s², world frame,
+    /// clamped) and the thrust efficiency (clamped).
+    estimate: [f64; 4],
+}
+
+impl DisturbanceObserver {
+    /// An observer with `config`'s filter and clamp predicting with `dynamics` (the
+    /// rollouts' model; its `dt` is the control period), its estimate zero and its thrust
+    /// efficiency 1.
+    pub fn new(config: &ObserverConfig, dynamics: DynamicsParams) -> Self {
+        let stage_tau = 0.5 * config.time_constant_s;
+        Self {
+            gain: 1.0 - (-(dynamics.dt as f64) / stage_tau).exp(),
+            max_norm: config.max_accel_m_s2,
+            dynamics,
+            stage1: [0.0, 0.0, 0.0, 1.0],
+            estimate: [0.0, 0.0, 0.0, 1.0],
+        }
+    }
+
+    /// The current estimate of the unmodelled acceleration across the thrust axis (m/s²,
+    /// world frame), as the rollouts read it.
+    pub fn estimate(&self) -> [f32; 3] {
+        [
+            self.estimate[0] as f32,
+            self.estimate[1] as f32,
+            self.estimate[2] as f32,
+        ]
+    }
+
+    /// The thrust the plant gives per newton the model expects, as estimated: below 1 for
+    /// a plant heavier than the model. The controller divides its thrust command by it.
+    pub fn thrust_efficiency(&self) -> f64 {
+        self.estimate[3]
+    }
+
+    /// Learns from one control period: the state measured at its start, the control
+    /// applied to the plant over it (clipped, as the plant applies it) and the state
+    /// measured at its end. A non-finite sample is skipped.
+    pub fn update(&mut self, previous: &StateF32, applied: &ControlF32, current: &StateF32) {
+        let a = self.estimate();
+        // The model at the thrust the plant gave as estimated, so the velocity's miss is
+        // what the estimate still lacks.
+        let efficiency = self.thrust_efficiency() as f32;
+        let modelled = [applied[0] * efficiency, applied[1], applied[2], applied[3]];
+        let predicted = rk4_step_disturbed(previous, &modelled, &a, &self.dynamics);
+        let dt = self.dynamics.dt as f64;
+        let miss: [f64; 3] =
+            core::array::from_fn(|i| (current[V + i] as f64 - predicted[V + i] as f64) / dt);
+        let thrust_accel = applied[0] as f64 / self.dynamics.mass as f64;
+        if miss.iter().any(|r| !r.is_finite()) || thrust_accel.is_nan() || thrust_accel <= 0.0 {
+            return;
+        }
+        // Along the thrust axis the miss is a thrust error (mass error, mostly), which
+        // scales with the thrust; across it, an acceleration (wind drag, mostly).
+        let b3 = body_z(previous);
+        let along = miss[0] * b3[0] + miss[1] * b3[1] + miss[2] * b3[2];
+        let raw = [
+            self.estimate[0] + miss[0] - along * b3[0],
+            self.estimate[1] + miss[1] - along * b3[1],
+            self.estimate[2] + miss[2] - along * b3[2],
+            self.estimate[3] + along / thrust_accel,
+        ];
+        for ((first, second), raw) in self.stage1.iter_mut().zip(&mut self.estimate).zip(raw) {
+            *first += self.gain * (raw - *first);
+            *second += self.gain * (*first - *second);
+        }
+        let norm = (0..3)
+            .map(|i| self.estimate[i] * self.estimate[i])
+            .sum::<f64>()
+            .sqrt();
+        if norm > self.max_norm {
+            let s = self.max_norm / norm;
+            for i in 0..3 {
+                self.estimate[i] *= s;
+                self.stage1[i] *= s;
+            }
+        }
+        // The same bound on the thrust error at hover: |1 − efficiency|·g ≤ the largest norm.
+        let spread = (self.max_norm / self.dynamics.gravity as f64).min(0.9);
+        self.estimate[3] = self.estimate[3].clamp(1.0 - spread, 1.0 + spread);
+        self.stage1[3] = self.stage1[3].clamp(1.0 - spread, 1.0 + spread);
+    }
+}
+
+/// The body z axis (the thrust's direction) of `x` in the world frame.
+fn body_z(x: &StateF32) -> [f64; 3] {
+    let q = [x[3] as f64, x[4] as f64, x[5] as f64, x[6] as f64];
+    let (w, i, j, k) = (q[0], q[1], q[2], q[3]);
+    [
+        2.0 * (i * k + w * j),
+        2.0 * (j * k - w * i),
+        1.0 - 2.0 * (i * i + j * j),
+    ]
+}
+
+#[cfg(all(test, feature = "harness"))]
+mod tests {
+    use super::*;
+    use crate::config::{DisturbanceConfig, ModelConfig};
+    use crate::harness::disturbance::{plant_model, World};
+    use crate::harness::plant::{plant_derivative, Plant};
+    use crate::state::State;
+    use nalgebra::{Quaternion, Vector3};
+
+    /// Flies a tilted plant `steps` steps under a steady thrust in the world of
+    /// `disturbance` (mismatch, wind, sensor noise), observing it with time constant `tau`;
+    /// returns the observer, the true unmodelled acceleration across the thrust axis at the
+    /// end (the plant's model minus the controller's at the true state; steady, as the
+    /// attitude is) and the RMS error (m/s²) of the estimate over the last quarter.
+    fn observe(
+        disturbance: &DisturbanceConfig,
+        tau: f64,
+        steps: usize,
+    ) -> (DisturbanceObserver, [f64; 3], f64) {
+        let model = ModelConfig::default();
+        let truth = plant_model(&model, disturbance);
+        let config = ObserverConfig {
+            enabled: true,
+            time_constant_s: tau,
+            max_accel_m_s2: 5.0,
+        };
+        let mut observer = DisturbanceObserver::new(&config, model.to_kernel());
+        let mut s = State::hover_at(Vector3::new(0.0, 0.0, 4.0));
+        s.q = Quaternion::new(0.99, 0.05, -0.05, 0.0).normalize();
+        let mut plant = Plant::new(truth.clone(), s);
+        let mut world = World::new(disturbance, model.dt_s, 4, [0.0; 4]);
+        let mut measured = world.measure(&plant.state).to_f32();
+        let mut wind = Vector3::zeros();
+        let mut estimates = Vec::new();
+        for k in 0..steps {
+            let u = [14.5, 0.0, 0.0, 0.0];
+            wind = world.wind();
+            let applied = plant.step_in_wind(u, &wind).map(|v| v as f32);
+            let next = world.measure(&plant.state).to_f32();
+            observer.update(&measured, &applied, &next);
+            measured = next;
+            if k >= 3 * steps / 4 {
+                estimates.push(observer.estimate());
+            }
+        }
+        let s = plant.state;
+        let u = [plant.applied_thrust, 0.0, 0.0, 0.0];
+        let miss = plant_derivative(&s, &u, &truth, &wind).v
+            - plant_derivative(&s, &u, &model, &Vector3::zeros()).v;
+        let b3 = body_z(&s.to_f32());
+        let b3 = Vector3::new(b3[0], b3[1], b3[2]);
+        let across = miss - b3 * miss.dot(&b3);
+        let across = [across.x, across.y, across.z];
+        let squares: f64 = estimates
+            .iter()
+            .map(|e| {
+                (0..3)
+                    .map(|i| (e[i] as f64 - across[i]).powi(2))
+                    .sum::<f64>()
+            })
+            .sum();
+        let rms = (squares / estimates.len() as f64).sqrt();
+        (observer, across, rms)
+    }
+
+    #[test]
+    fn a_steady_wind_and_mass_error_are_learnt() {
+        let d = DisturbanceConfig {
+            mass_error: 0.2,
+            wind_m_s: 3.0,
+            ..DisturbanceConfig::default()
+        };
+        let (observer, across, rms) = observe(&d, 1.0, 300);
+        assert!(rms < 0.03, "RMS estimate error {rms} m/s²");
+        // The wind's drag (0.25 m/s² along x), less its part along the tilting thrust axis.
+        let norm = across.iter().map(|a| a * a).sum::<f64>().sqrt();
+        assert!(norm > 0.1, "true disturbance across the thrust {across:?}");
+        let estimate = observer.estimate();
+        for i in 0..3 {
+            assert!(
+                (estimate[i] as f64 - across[i]).abs() < 0.01,
+                "axis {i}: estimate {estimate:?}, truth {across:?}"
+            );
+        }
+        let efficiency = observer.thrust_efficiency();
+        assert!(
+            (efficiency - 1.0 / 1.2).abs() < 1e-3,
+            "thrust efficiency {efficiency}, truth {}",
+            1.0 / 1.2
+        );
+    }
+
+    #[test]
+    fn sensor_noise_leaves_a_small_estimate_error() {
+        let d = DisturbanceConfig {
+            mass_error: 0.2,
+            wind_m_s: 3.0,
+            sensor_noise_m: 0.02,
+            ..DisturbanceConfig::default()
+        };
+        let (observer, _, rms) = observe(&d, 1.0, 600);
+        // The raw samples' noise is √2·0.1/0.05 = 2.8 m/s² per axis, 4.9 m/s² in norm.
+        assert!(rms < 0.3, "RMS estimate error {rms} m/s²");
+        eprintln!("RMS estimate error under 0.02 m of sensor noise: {rms} m/s²");
+        let efficiency = observer.thrust_efficiency();
+        assert!(
+            (efficiency - 1.0 / 1.2).abs() < 0.02,
+            "thrust efficiency {efficiency}"
+        );
+    }
+
+    #[test]
+    fn the_estimate_is_clamped_and_nothing_without_a_disturbance() {
+        let model = ModelConfig::default();
+        let config = ObserverConfig {
+            enabled: true,
+            time_constant_s: 0.2,
+            max_accel_m_s2: 1.5,
+        };
+        let strong = DisturbanceConfig {
+            wind_m_s: 50.0,
+            mass_error: 2.0,
+            ..DisturbanceConfig::default()
+        };
+        let start = State::hover_at(Vector3::new(0.0, 0.0, 9.0));
+        let mut observer = DisturbanceObserver::new(&config, model.to_kernel());
+        let mut plant = Plant::new(plant_model(&model, &strong), start);
+        let mut calm = DisturbanceObserver::new(&config, model.to_kernel());
+        let mut still = Plant::new(model.clone(), start);
+        let wind = Vector3::new(50.0, 0.0, 0.0);
+        for _ in 0..40 {
+            let (x0, c0) = (plant.state.to_f32(), still.state.to_f32());
+            let u = plant
+                .step_in_wind([12.0, 0.0, 0.0, 0.0], &wind)
+                .map(|v| v as f32);
+            let uc = still.step([12.0, 0.0, 0.0, 0.0]).map(|v| v as f32);
+            observer.update(&x0, &u, &plant.state.to_f32());
+            calm.update(&c0, &uc, &still.state.to_f32());
+        }
+        let norm = observer
+            .estimate()
+            .iter()
+            .map(|a| a * a)
+            .sum::<f32>()
+            .sqrt();
+        assert!((norm - 1.5).abs() < 1e-5, "norm {norm}");
+        // At most 1.5 m/s² of thrust error at hover: efficiency ≥ 1 − 1.5/9.81.
+        let least = 1.0 - 1.5 / 9.81;
+        assert!(
+            (observer.thrust_efficiency() - least).abs() < 1e-6,
+            "efficiency {}, least {least}",
+            observer.thrust_efficiency()
+        );
+        assert!(
+            calm.estimate().iter().all(|a| a.abs() < 1e-4),
+            "{:?}",
+            calm.estimate()
+        );
+        assert!((calm.thrust_efficiency() - 1.0).abs() < 1e-5);
+    }
+}
