@@ -186,13 +186,22 @@ fn fly_json_has_the_documented_keys_and_out_writes_log_and_summary() {
     let csv = std::fs::read_to_string(dir.join("flight.csv")).unwrap();
     let mut lines = csv.lines();
     let header: Vec<&str> = lines.next().unwrap().split(',').collect();
-    assert_eq!(header.len(), 42);
+    assert_eq!(header.len(), 46);
     assert_eq!(header[0], "step");
     assert_eq!(&header[35..37], ["nonfinite_samples", "collided_samples"]);
     assert_eq!(&header[39..42], ["lambda", "recovered", "control_ms"]);
+    assert_eq!(
+        &header[42..46],
+        [
+            "disturbance_x_m_s2",
+            "disturbance_y_m_s2",
+            "disturbance_z_m_s2",
+            "thrust_efficiency"
+        ]
+    );
     let rows: Vec<&str> = lines.collect();
     assert_eq!(rows.len(), 120);
-    assert!(rows.iter().all(|r| r.split(',').count() == 42));
+    assert!(rows.iter().all(|r| r.split(',').count() == 46));
     let file: serde_json::Value = read_json(&dir.join("summary.json"));
     assert_eq!(file["rms_position_error_m"], v["rms_position_error_m"]);
     let leftovers: Vec<_> = std::fs::read_dir(&dir)
@@ -1528,4 +1537,58 @@ fn seed_out_and_obstacle_file_errors_say_what_is_wrong() {
         ),
     );
     let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn the_observer_flag_reports_its_estimate_and_conflicts_with_its_opposite() {
+    let fly = |extra: &[&str]| {
+        let mut args = vec![
+            "fly",
+            "--trajectory",
+            "precise-circle",
+            "--duration",
+            "4",
+            "--samples",
+            "256",
+            "--backend",
+            "cpu",
+            "--mass-error",
+            "0.2",
+            "--wind",
+            "3",
+            "--json",
+            "-q",
+        ];
+        args.extend_from_slice(extra);
+        quadmppi(&args)
+    };
+    let on = fly(&["--observer"]);
+    assert!(
+        on.status.success(),
+        "{}",
+        String::from_utf8_lossy(&on.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&on.stdout).unwrap();
+    // A 20 % heavier plant gives 1/1.2 = 0.83 of the model's thrust.
+    let efficiency = v["last_thrust_efficiency"].as_f64().unwrap();
+    assert!((0.78..0.88).contains(&efficiency), "{efficiency}");
+    assert!(v["mean_disturbance_m_s2"].as_f64().unwrap() > 0.0);
+    assert_eq!(v["last_disturbance_m_s2"].as_array().unwrap().len(), 3);
+    let off = fly(&["--no-observer"]);
+    assert!(
+        off.status.success(),
+        "{}",
+        String::from_utf8_lossy(&off.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&off.stdout).unwrap();
+    assert!(v.get("last_thrust_efficiency").is_none(), "{v}");
+    assert!(v.get("mean_disturbance_m_s2").is_none(), "{v}");
+    let both = fly(&["--observer", "--no-observer"]);
+    assert_eq!(both.status.code(), Some(2));
+    assert!(
+        String::from_utf8_lossy(&both.stderr)
+            .contains("the argument '--observer' cannot be used with '--no-observer'"),
+        "{}",
+        String::from_utf8_lossy(&both.stderr)
+    );
 }

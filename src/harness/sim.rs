@@ -148,6 +148,18 @@ pub struct FlightSummary {
     pub weighting: crate::kernels::reduce::Weighting,
     /// `paper` or `code`.
     pub pid_sign: crate::config::PidSign,
+    /// With `observer.enabled`: the mean norm of the disturbance observer's estimate
+    /// across the thrust axis over the flight (m/s²); absent (not serialised) without it.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub mean_disturbance_m_s2: Option<f64>,
+    /// With `observer.enabled`: the observer's last estimate across the thrust axis (m/s²,
+    /// world frame); absent without it.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub last_disturbance_m_s2: Option<[f64; 3]>,
+    /// With `observer.enabled`: the observer's last thrust efficiency (the plant's thrust
+    /// per newton of the model's); absent without it.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub last_thrust_efficiency: Option<f64>,
 }
 
 /// Flies `scenario` with `controller`, calling `observe` after every plant step.
@@ -352,6 +364,9 @@ pub struct FlightMetrics {
     min_clearance: f64,
     clear_sq: f64,
     clear_n: usize,
+    disturbance_norm_sum: f64,
+    last_disturbance: [f64; 3],
+    last_thrust_efficiency: f64,
 }
 
 impl FlightMetrics {
@@ -385,6 +400,9 @@ impl FlightMetrics {
             min_clearance: f64::INFINITY,
             clear_sq: 0.0,
             clear_n: 0,
+            disturbance_norm_sum: 0.0,
+            last_disturbance: [0.0; 3],
+            last_thrust_efficiency: 1.0,
         }
     }
 
@@ -440,6 +458,10 @@ impl FlightMetrics {
         self.kept_nominal_steps += u64::from(st.kept_previous_nominal);
         self.safe_action_steps += u64::from(st.safe_action);
         self.recovery_steps += u64::from(st.recovered);
+        let a = st.disturbance_m_s2.map(f64::from);
+        self.disturbance_norm_sum += (a[0] * a[0] + a[1] * a[1] + a[2] * a[2]).sqrt();
+        self.last_disturbance = a;
+        self.last_thrust_efficiency = st.thrust_efficiency as f64;
         if st.temperature.is_finite() {
             self.lambda_sum += st.temperature as f64;
             self.lambda_n += 1;
@@ -540,6 +562,10 @@ impl FlightMetrics {
             time_alignment: s.cost.time_alignment,
             weighting: s.mppi.weighting,
             pid_sign: s.pid.sign,
+            mean_disturbance_m_s2: (s.observer.enabled && n > 0)
+                .then(|| self.disturbance_norm_sum / n as f64),
+            last_disturbance_m_s2: s.observer.enabled.then_some(self.last_disturbance),
+            last_thrust_efficiency: s.observer.enabled.then_some(self.last_thrust_efficiency),
         }
     }
 }

@@ -1,4 +1,5 @@
-//! The per-step flight log as CSV: time, state, reference, control, error, statistics.
+//! The per-step flight log as CSV: time, state, reference, control, error, statistics and
+//! the disturbance observer's estimate.
 
 use super::atomic::AtomicFile;
 use crate::harness::sim::StepRecord;
@@ -10,7 +11,8 @@ use std::path::Path;
 pub const CSV_HEADER: &str = "step,t_s,px,py,pz,qw,qx,qy,qz,vx,vy,vz,wx,wy,wz,\
 ref_px,ref_py,ref_pz,ref_qw,ref_qx,ref_qy,ref_qz,ref_vx,ref_vy,ref_vz,ref_wx,ref_wy,ref_wz,\
 thrust_n,rate_cmd_x,rate_cmd_y,rate_cmd_z,position_error_m,min_cost,effective_sample_size,\
-nonfinite_samples,collided_samples,kept_previous_nominal,safe_action,lambda,recovered,control_ms";
+nonfinite_samples,collided_samples,kept_previous_nominal,safe_action,lambda,recovered,control_ms,\
+disturbance_x_m_s2,disturbance_y_m_s2,disturbance_z_m_s2,thrust_efficiency";
 
 /// Streams step records into a CSV file that appears only when committed.
 pub struct CsvLog {
@@ -52,7 +54,7 @@ impl CsvLog {
         let s = &r.stats;
         writeln!(
             w,
-            ",{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
+            ",{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
             r.control[0],
             r.control[1],
             r.control[2],
@@ -66,7 +68,11 @@ impl CsvLog {
             u8::from(s.safe_action),
             s.temperature,
             u8::from(s.recovered),
-            r.control_ms
+            r.control_ms,
+            s.disturbance_m_s2[0],
+            s.disturbance_m_s2[1],
+            s.disturbance_m_s2[2],
+            s.thrust_efficiency
         )
     }
 

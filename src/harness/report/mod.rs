@@ -101,6 +101,16 @@ pub fn summary_text(s: &FlightSummary, obstacles: usize) -> String {
             t.push_str(&format!("outside zones     RMS {r:.3} m\n"));
         }
     }
+    if let (Some(mean), Some(a), Some(e)) = (
+        s.mean_disturbance_m_s2,
+        s.last_disturbance_m_s2,
+        s.last_thrust_efficiency,
+    ) {
+        t.push_str(&format!(
+            "disturbance       mean |a| {mean:.3} m/s², last ({:.3}, {:.3}, {:.3}) m/s², thrust efficiency {e:.3}\n",
+            a[0], a[1], a[2]
+        ));
+    }
     // A rollout gets zero weight when it hits an obstacle (grown by the vehicle radius) or
     // when its cost or state goes non-finite; the two are counted apart.
     let why = if obstacles > 0 {
