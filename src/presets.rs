@@ -208,8 +208,8 @@ impl Preset {
 /// Our precise mode over a paper scenario: the same vehicle, shape and tracking weights,
 /// without the stage floor and the progressive and heading rewards (which flatten the cost
 /// within about 0.4 m of the reference), weighted with the adaptive temperature, explored
-/// with smooth noise, and recovering from an unusable step instead of keeping a stale
-/// nominal.
+/// with smooth noise, recovering from an unusable step instead of keeping a stale
+/// nominal, and observing the disturbance the model misses.
 fn precise(paper: Scenario, name: &str) -> Scenario {
     let mut s = paper;
     s.name = name.to_string();
@@ -224,6 +224,10 @@ fn precise(paper: Scenario, name: &str) -> Scenario {
     s.mppi.ess_min_samples = 32.0;
     s.mppi.noise_correlation = 0.6;
     s.mppi.recovery = true;
+    // The disturbance observer: undisturbed it changes the error by under 0.1 mm; with
+    // +20 % mass, 3 m/s of wind and 2 cm of sensor noise it nearly halves it
+    // (docs/robustness.md).
+    s.observer.enabled = true;
     // The paper's integral gain needs minutes to learn a 20 % mass error (its ±5 m·s bound
     // caps it at 1 N); five times it cancels one within seconds at no cost undisturbed.
     s.pid.ki = 1.0;

@@ -194,9 +194,12 @@ fn a_lost_vehicle_is_flown_back_by_the_recovery_controller() {
     // inverted) and the flight diverges at 382 s. With recovery on, the recovery
     // controller takes over once the vehicle is lost (over 1.5 m off or tilted past 80°)
     // and hands back at 1 m and 60°: the flight holds the whole 400 s.
+    // (Measured before the disturbance observer; with it, this seed no longer loses the
+    // vehicle, so it is off here to keep the lost vehicle this test needs.)
     let mut s = Preset::PreciseFigure8.scenario();
     s.mppi.samples = 500;
     s.mppi.seed = 19;
+    s.observer.enabled = false;
     let held = fly_on(&s, cpu());
     println!(
         "recovery on: diverged {}, RMS after loop 1 {:.3} m, max {:.3} m, recovery steps {}",

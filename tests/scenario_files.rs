@@ -59,7 +59,8 @@ fn flags_override_the_file() {
 #[test]
 fn malformed_files_each_give_their_error_and_write_nothing() {
     let cases: &[(&str, &str)] = &[
-        ("samplez = 3\n", ":1: unknown field `samplez`, expected one of `name`, `duration_s`, `divergence_threshold_m`, `backend`, `model`, `cost`, `mppi`, `pid`, `reference`, `disturbance`, `obstacles`"),
+        ("samplez = 3\n", ":1: unknown field `samplez`, expected one of `name`, `duration_s`, `divergence_threshold_m`, `backend`, `model`, `cost`, `mppi`, `pid`, `observer`, `reference`, `disturbance`, `obstacles`"),
+        ("[observer]\nenable = true\n", ":2: unknown field `enable`, expected one of `enabled`, `time_constant_s`, `max_accel_m_s2`"),
         ("[mppi]\nsample = 3\n", ":2: unknown field `sample`, expected one of `samples`, `horizon`, `lambda`, `ess_target`, `ess_min_samples`, `weighting`, `noise_sigma`, `noise_correlation`, `first_step_noise`, `recovery`, `seed`"),
         ("[mppi]\nsamples = \"many\"\n", ":2: mppi.samples must be a whole number (got the string \"many\")"),
         ("[mppi]\nsamples = \"500\"\n", ":2: mppi.samples must be a whole number (got the string \"500\")"),
@@ -84,6 +85,7 @@ fn malformed_files_each_give_their_error_and_write_nothing() {
         ("[pid]\nintegral_limit = -5.0\n", ":2: pid.integral_limit must be a non-negative finite number (got -5)"),
         ("[disturbance]\nmass_error = -2.0\n", ":2: disturbance.mass_error must be in (-0.9, 10] (got -2)"),
         ("[disturbance]\ndelay_steps = 500\n", ":2: disturbance.delay_steps must be at most 100 (got 500)"),
+        ("[observer]\nenabled = true\nmax_accel_m_s2 = -1.0\n", ":3: observer.max_accel_m_s2 must be a positive finite number (got -1)"),
         ("[disturbance]\nwindd = 3.0\n", ":2: unknown field `windd`, expected one of `mass_error`, `drag_error`, `wind_m_s`, `wind_direction_deg`, `gust_m_s`, `gust_time_constant_s`, `sensor_noise_m`, `delay_steps`"),
     ];
     let dir = std::env::temp_dir().join(format!("quadmppi-bad-scenarios-{}", std::process::id()));
