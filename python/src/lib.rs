@@ -20,6 +20,7 @@ use pyo3::types::PyInt;
 use quadmppi::backend::cpu::{CpuBackend, CpuPath};
 use quadmppi::backend::RolloutBackend;
 use quadmppi::config::MAX_SAMPLES;
+use quadmppi::overrides::ScenarioOverrides;
 use quadmppi::presets::Preset;
 use scenario::{int_arg, overrides, scenario_source};
 use std::path::PathBuf;
@@ -27,7 +28,7 @@ use std::path::PathBuf;
 /// Flies a scenario with the library's f64 plant and returns its summary: the same dict as
 /// `quadmppi fly --json` prints.
 #[pyfunction]
-#[pyo3(signature = (preset=None, *, config=None, toml=None, duration=None, backend=None, seed=None, samples=None, horizon=None))]
+#[pyo3(signature = (preset=None, *, config=None, toml=None, duration=None, backend=None, seed=None, samples=None, horizon=None, observer=None))]
 #[allow(clippy::too_many_arguments)] // The Python signature: one keyword per option.
 fn fly<'py>(
     py: Python<'py>,
@@ -39,9 +40,13 @@ fn fly<'py>(
     seed: Option<&Bound<'py, PyAny>>,
     samples: Option<&Bound<'py, PyAny>>,
     horizon: Option<&Bound<'py, PyAny>>,
+    observer: Option<bool>,
 ) -> PyResult<Bound<'py, PyAny>> {
     let mut scenario = scenario_source(preset, config, toml)?;
-    let given = overrides(backend, samples, horizon, seed, duration)?;
+    let given = ScenarioOverrides {
+        observer,
+        ..overrides(backend, samples, horizon, seed, duration)?
+    };
     given.apply(&mut scenario);
     if let Some(d) = given.duration_s {
         if let Some(why) = quadmppi::config::flight_too_long(d, scenario.model.dt_s) {

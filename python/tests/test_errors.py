@@ -16,7 +16,7 @@ PRESETS = "circle, figure8, tilted-circle, precise-circle, precise-figure8, prec
 # tests/scenario_files.rs checks them for `quadmppi fly --config FILE`.
 CONFIG_CASES = [
     ({"samplez": 3}, "samplez = 3\n",
-     "unknown field `samplez`, expected one of `name`, `duration_s`, `divergence_threshold_m`, `backend`, `model`, `cost`, `mppi`, `pid`, `reference`, `disturbance`, `obstacles`"),
+     "unknown field `samplez`, expected one of `name`, `duration_s`, `divergence_threshold_m`, `backend`, `model`, `cost`, `mppi`, `pid`, `observer`, `reference`, `disturbance`, `obstacles`"),
     ({"mppi": {"sample": 3}}, "[mppi]\nsample = 3\n",
      "unknown field `sample`, expected one of `samples`, `horizon`, `lambda`, `ess_target`, `ess_min_samples`, `weighting`, `noise_sigma`, `noise_correlation`, `first_step_noise`, `recovery`, `seed`"),
     ({"mppi": {"samples": "500"}}, "[mppi]\nsamples = \"500\"\n",

@@ -23,6 +23,19 @@ def test_fly_matches_the_cli_json(cli):
             assert ours[key] == theirs[key], key
 
 
+def test_fly_observer_keyword_turns_the_disturbance_observer_on_and_off():
+    # The precise presets observe the disturbance; observer=False flies without.
+    on = quadmppi.fly("precise-circle", duration=3, seed=5, samples=256, backend="cpu")
+    off = quadmppi.fly("precise-circle", duration=3, seed=5, samples=256, backend="cpu", observer=False)
+    assert abs(on["last_thrust_efficiency"] - 1.0) < 1e-3
+    assert len(on["last_disturbance_m_s2"]) == 3
+    assert "last_thrust_efficiency" not in off and "mean_disturbance_m_s2" not in off
+    circle = quadmppi.fly("circle", duration=3, samples=256, backend="cpu", observer=True)
+    assert "last_thrust_efficiency" in circle
+    with pytest.raises(TypeError):
+        quadmppi.fly("circle", duration=3, backend="cpu", observer="yes")
+
+
 def test_fly_summary():
     s = quadmppi.fly("circle", duration=6, backend="cpu", seed=1, samples=300)
     assert (s["steps"], s["samples"], s["seed"], s["backend"], s["trajectory"]) == (120, 300, 1, "cpu", "circle")

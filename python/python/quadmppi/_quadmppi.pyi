@@ -304,11 +304,13 @@ def fly(
     seed: Optional[int] = None,
     samples: Optional[int] = None,
     horizon: Optional[int] = None,
+    observer: Optional[bool] = None,
 ) -> dict[str, Any]:
     """Flies a scenario with the library's f64 plant; the summary of ``quadmppi fly --json``.
 
     The scenario comes from ``preset``, ``config`` or ``toml`` as for ``Controller``; the
-    keywords override its fields. Keys include ``rms_position_error_m``,
+    keywords override its fields (``observer``: ``observer.enabled``, as ``--observer`` and
+    ``--no-observer``). Keys include ``rms_position_error_m``,
     ``max_position_error_m``, ``rms_position_error_after_first_loop_m`` (None under one
     loop), ``ms_per_step_median``, ``diverged``, ``backend``, ``samples`` and ``seed``.
     The GIL is released during the flight; it runs to its end (Ctrl-C waits for it).
