@@ -8,7 +8,7 @@
 //! ([`CommandDelay::predict`]) and plans the next command from the state at t + D, which is
 //! when that command will act.
 
-use crate::kernels::dynamics::{rk4_step, DynamicsParams};
+use crate::kernels::dynamics::{rk4_step, rk4_step_disturbed, DynamicsParams};
 use crate::state::{ControlF32, StateF32};
 use std::collections::VecDeque;
 
@@ -100,9 +100,25 @@ impl CommandDelay {
     }
 
     /// The state `measured` leads to when the vehicle flies the commands in flight, by the
-    /// model `p` (its RK4 step): the state at the measurement time plus the delay. The
-    /// measured state itself when there is no delay.
-    pub fn predict(&self, measured: &StateF32, p: &DynamicsParams) -> StateF32 {
+    /// model `p` (its RK4 step) with the observed `disturbance` acceleration (m/s², world)
+    /// and `thrust_efficiency` (the plant's thrust per newton commanded; 1 and zero without
+    /// an observer, `crate::observer`): the state at the measurement time plus the delay.
+    /// The measured state itself when there is no delay.
+    pub fn predict(
+        &self,
+        measured: &StateF32,
+        p: &DynamicsParams,
+        disturbance: &[f32; 3],
+        thrust_efficiency: f32,
+    ) -> StateF32 {
+        let step = |x: &StateF32, u: &ControlF32, p: &DynamicsParams| {
+            let u = [u[0] * thrust_efficiency, u[1], u[2], u[3]];
+            if *disturbance == [0.0; 3] {
+                rk4_step(x, &u, p)
+            } else {
+                rk4_step_disturbed(x, &u, disturbance, p)
+            }
+        };
         let mut x = *measured;
         let mut commands = self.in_flight.iter();
         if self.fraction > 0.0 {
@@ -111,11 +127,11 @@ impl CommandDelay {
                     dt: self.fraction * p.dt,
                     ..*p
                 };
-                x = rk4_step(&x, u, &part);
+                x = step(&x, u, &part);
             }
         }
         for u in commands {
-            x = rk4_step(&x, u, p);
+            x = step(&x, u, p);
         }
         x
     }
@@ -164,7 +180,10 @@ mod tests {
         let mut d = CommandDelay::new(0.1, 0.05, HOVER);
         d.send(a);
         d.send(b);
-        assert_eq!(d.predict(&x0, &p), rk4_step(&rk4_step(&x0, &a, &p), &b, &p));
+        assert_eq!(
+            d.predict(&x0, &p, &[0.0; 3], 1.0),
+            rk4_step(&rk4_step(&x0, &a, &p), &b, &p)
+        );
         // 0.07 s: the older command for 0.02 s, then the newer for a whole step.
         let mut f = CommandDelay::new(0.07, 0.05, HOVER);
         f.send(a);
@@ -174,13 +193,16 @@ mod tests {
             ..p
         };
         let expected = rk4_step(&rk4_step(&x0, &a, &part), &b, &p);
-        let got = f.predict(&x0, &p);
+        let got = f.predict(&x0, &p, &[0.0; 3], 1.0);
         for i in 0..crate::state::NX {
             assert!(
                 (got[i] - expected[i]).abs() <= 1e-6,
                 "{i}: {got:?} {expected:?}"
             );
         }
-        assert_eq!(CommandDelay::new(0.0, 0.05, HOVER).predict(&x0, &p), x0);
+        assert_eq!(
+            CommandDelay::new(0.0, 0.05, HOVER).predict(&x0, &p, &[0.0; 3], 1.0),
+            x0
+        );
     }
 }

@@ -11,10 +11,10 @@
 
 use crate::config::ModelConfig;
 use crate::kernels::cost::CostParams;
-use crate::kernels::dynamics::{clip_control, rk4_step, DynamicsParams};
+use crate::kernels::dynamics::{clip_control, rk4_step_disturbed, DynamicsParams};
 use crate::kernels::obstacles::Obstacle;
 use crate::kernels::reduce::WeightStats;
-use crate::kernels::rollout::{rollout, RolloutParams};
+use crate::kernels::rollout::{rollout_disturbed, RolloutParams};
 use crate::state::{ControlF32, State, StateF32};
 
 /// What a helper is rolled out from: the batch's inputs.
@@ -33,6 +33,8 @@ pub struct HelperInputs<'a> {
     pub dynamics: &'a DynamicsParams,
     /// The cost (its obstacle count set).
     pub cost: &'a CostParams,
+    /// The disturbance acceleration the batch's rollouts add (m/s², world).
+    pub disturbance: &'a [f32; 3],
 }
 
 /// The recovery controller's commands along the horizon: from `x0`, each step's command is
@@ -43,10 +45,16 @@ pub fn recovery_policy(
     x0: &StateF32,
     reference: &[StateF32],
     previous_thrust: f32,
+    disturbance: &[f32; 3],
     model: &ModelConfig,
     dp: &DynamicsParams,
     out: &mut [ControlF32],
 ) {
+    let pushed = nalgebra::Vector3::new(
+        disturbance[0] as f64,
+        disturbance[1] as f64,
+        disturbance[2] as f64,
+    );
     let dt = dp.dt as f64;
     let mut x = *x0;
     let mut applied = previous_thrust;
@@ -55,11 +63,12 @@ pub fn recovery_policy(
             State::from_f32(&reference[j]),
             State::from_f32(&reference[(j + 1).min(reference.len() - 1)]),
         );
-        let accel = (ahead.v - target.v) / dt;
+        // The observed disturbance pushes as well: command what is left.
+        let accel = (ahead.v - target.v) / dt - pushed;
         let r = crate::recovery::recovery_control(&State::from_f32(&x), &target, &accel, model);
         *u = clip_control(&r.map(|v| v as f32), applied, dp);
         applied = u[0];
-        x = rk4_step(&x, u, dp);
+        x = rk4_step_disturbed(&x, u, disturbance, dp);
     }
 }
 
@@ -71,12 +80,13 @@ pub fn sequence_cost(inputs: &HelperInputs<'_>, sequence: &[ControlF32]) -> f32 
         noise_correlation: 0.0,
         ..*inputs.rollout
     };
-    rollout(
+    rollout_disturbed(
         0,
         inputs.state,
         sequence,
         inputs.reference,
         inputs.obstacles,
+        inputs.disturbance,
         &noiseless,
         inputs.dynamics,
         inputs.cost,
@@ -229,10 +239,10 @@ mod tests {
         let reference = vec![State::hover_at(nalgebra::Vector3::new(0.0, 0.0, 4.0)).to_f32(); 41];
         let start = State::hover_at(nalgebra::Vector3::new(1.0, 0.0, 3.5)).to_f32();
         let mut u = vec![[0.0f32; 4]; 40];
-        recovery_policy(&start, &reference, 11.87, &model, &dp, &mut u);
+        recovery_policy(&start, &reference, 11.87, &[0.0; 3], &model, &dp, &mut u);
         let mut x = start;
         for c in &u {
-            x = rk4_step(&x, c, &dp);
+            x = crate::kernels::dynamics::rk4_step(&x, c, &dp);
         }
         let off = |x: &StateF32| ((x[0]).powi(2) + x[1].powi(2) + (x[2] - 4.0).powi(2)).sqrt();
         assert!(

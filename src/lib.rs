@@ -96,6 +96,7 @@ pub mod delay;
 pub mod fleet;
 pub mod helpers;
 pub mod kernels;
+pub mod observer;
 pub mod overrides;
 pub mod pid;
 pub mod presets;

@@ -69,6 +69,8 @@ pub struct ScenarioOverrides {
     pub max_speed_m_s: Option<f64>,
     /// `cost.obstacle_margin_m` (m).
     pub obstacle_margin_m: Option<f64>,
+    /// `observer.enabled`.
+    pub observer: Option<bool>,
 }
 
 impl ScenarioOverrides {
@@ -114,6 +116,7 @@ impl ScenarioOverrides {
         set(&mut l.max_tilt_deg, self.max_tilt_deg.map(Some));
         set(&mut l.max_speed_m_s, self.max_speed_m_s.map(Some));
         set(&mut s.cost.obstacle_margin_m, self.obstacle_margin_m);
+        set(&mut s.observer.enabled, self.observer);
     }
 }
 
@@ -158,6 +161,7 @@ mod tests {
             max_tilt_deg: Some(45.0),
             max_speed_m_s: Some(6.0),
             obstacle_margin_m: Some(0.7),
+            observer: Some(true),
         };
         o.apply(&mut s);
         let mut expected = base;
@@ -190,6 +194,7 @@ mod tests {
         expected.limits.max_tilt_deg = Some(45.0);
         expected.limits.max_speed_m_s = Some(6.0);
         expected.cost.obstacle_margin_m = 0.7;
+        expected.observer.enabled = true;
         assert_eq!(s, expected);
     }
 }

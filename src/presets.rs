@@ -2,8 +2,8 @@
 //! published, and our precise mode over the same shapes and vehicle.
 
 use crate::config::{
-    BackendChoice, CostConfig, DisturbanceConfig, Lambda, ModelConfig, MppiConfig, PidConfig,
-    ReferenceConfig, Scenario, Shape,
+    BackendChoice, CostConfig, DisturbanceConfig, Lambda, ModelConfig, MppiConfig, ObserverConfig,
+    PidConfig, ReferenceConfig, Scenario, Shape,
 };
 use crate::kernels::reduce::Weighting;
 
@@ -194,6 +194,7 @@ impl Preset {
                 ..MppiConfig::default()
             },
             pid: PidConfig::default(),
+            observer: ObserverConfig::default(),
             reference: ReferenceConfig {
                 shape: self.shape(),
                 ..ReferenceConfig::default()
@@ -208,8 +209,8 @@ impl Preset {
 /// Our precise mode over a paper scenario: the same vehicle, shape and tracking weights,
 /// without the stage floor and the progressive and heading rewards (which flatten the cost
 /// within about 0.4 m of the reference), weighted with the adaptive temperature, explored
-/// with smooth noise, and recovering from an unusable step instead of keeping a stale
-/// nominal.
+/// with smooth noise, recovering from an unusable step instead of keeping a stale
+/// nominal, and observing the disturbance the model misses.
 fn precise(paper: Scenario, name: &str) -> Scenario {
     let mut s = paper;
     s.name = name.to_string();
@@ -233,6 +234,10 @@ fn precise(paper: Scenario, name: &str) -> Scenario {
     // from losing the path (K = 128 on the figure-8: 0.12 m where the random samples
     // alone lose it) and costs nothing at K = 4096.
     s.mppi.recovery_sample = true;
+    // The disturbance observer: undisturbed it changes the error by under 0.1 mm; with
+    // +20 % mass, 3 m/s of wind and 2 cm of sensor noise it nearly halves it
+    // (docs/robustness.md).
+    s.observer.enabled = true;
     // The paper's integral gain needs minutes to learn a 20 % mass error (its ±5 m·s bound
     // caps it at 1 N); five times it cancels one within seconds at no cost undisturbed.
     s.pid.ki = 1.0;

@@ -15,7 +15,7 @@ use quadmppi::kernels::reduce::{
     auto_softmax_weights, softmax_weights, weighted_noise_sum, Weighting,
 };
 use quadmppi::kernels::rng::{normal4, seed_key};
-use quadmppi::kernels::rollout::rollout;
+use quadmppi::kernels::rollout::{rollout, rollout_disturbed};
 use quadmppi::presets::Preset;
 use quadmppi::reference::Reference;
 use quadmppi::sim::fly;
@@ -264,6 +264,18 @@ fn check_batch_with(
     obstacles: bool,
     tune: impl Fn(&mut quadmppi::config::MppiConfig),
 ) {
+    check_disturbed_batch_with(backend, weighting, obstacles, tune, [0.0; 3]);
+}
+
+/// [`check_batch_with`] with the rollouts under the disturbance acceleration `disturbance`
+/// (m/s², world frame).
+fn check_disturbed_batch_with(
+    backend: &mut dyn RolloutBackend,
+    weighting: Weighting,
+    obstacles: bool,
+    tune: impl Fn(&mut quadmppi::config::MppiConfig),
+    disturbance: [f32; 3],
+) {
     let mut f = Fixture::new(Preset::Figure8, 3000, 6);
     if obstacles {
         f = f.with_obstacles();
@@ -273,14 +285,15 @@ fn check_batch_with(
         f.scenario.mppi.lambda = Lambda::Fixed(40.0);
     }
     tune(&mut f.scenario.mppi);
-    check_fixture(backend, &f);
+    check_fixture(backend, &f, disturbance);
 }
 
-/// The batch of `f`'s step 9 on `backend` against the scalar twin: costs, reduction,
-/// update, and the CPU backend's update.
-fn check_fixture(backend: &mut dyn RolloutBackend, f: &Fixture) {
+/// The batch of `f`'s step 9 on `backend`, its rollouts under the disturbance acceleration
+/// `disturbance`, against the scalar twin: costs, reduction, update, and the CPU backend's
+/// update.
+fn check_fixture(backend: &mut dyn RolloutBackend, f: &Fixture, disturbance: [f32; 3]) {
     let weighting = f.scenario.mppi.weighting;
-    let batch = f.batch(9);
+    let batch = f.batch(9).with_disturbance(disturbance);
     let n = batch.rollout.horizon as usize;
     let k = batch.rollout.samples as usize;
     let mut update = vec![[0.0f32; 4]; n];
@@ -289,12 +302,13 @@ fn check_fixture(backend: &mut dyn RolloutBackend, f: &Fixture) {
     backend.last_costs(&mut costs).unwrap();
     let expected: Vec<f32> = (0..k)
         .map(|s| {
-            rollout(
+            rollout_disturbed(
                 s as u32,
                 batch.state,
                 batch.nominal,
                 batch.reference,
                 batch.obstacles,
+                &batch.disturbance_m_s2,
                 &batch.rollout,
                 &batch.dynamics,
                 &batch.cost,
@@ -428,6 +442,64 @@ fn batch_costs_and_update_match_on_every_backend() {
                 check_batch(&mut plain_gpu(), weighting, false);
             }
         }
+    }
+}
+
+#[test]
+fn disturbed_costs_and_update_match_on_every_backend() {
+    // About a 3 m/s wind's drag and a 20 % mass error together: enough to move every
+    // rollout's cost well past the tolerances.
+    let disturbance = [0.9f32, -0.6, -1.8];
+    let none = |_: &mut quadmppi::config::MppiConfig| {};
+    for weighting in [Weighting::Normalized, Weighting::Plain] {
+        check_disturbed_batch_with(&mut CpuBackend::new(), weighting, false, none, disturbance);
+        check_disturbed_batch_with(
+            &mut CpuBackend::with_path(quadmppi::backend::cpu::CpuPath::Scalar, 1),
+            weighting,
+            false,
+            none,
+            disturbance,
+        );
+        if let Some(mut gpu) = gpu_backend() {
+            check_disturbed_batch_with(&mut gpu, weighting, false, none, disturbance);
+        }
+    }
+    // The disturbance does reach the costs: every sample's cost moves.
+    let f = Fixture::new(Preset::Figure8, 3000, 6);
+    let batch = f.batch(9);
+    for s in 0..64 {
+        let cost = |a: &[f32; 3]| {
+            rollout_disturbed(
+                s,
+                batch.state,
+                batch.nominal,
+                batch.reference,
+                batch.obstacles,
+                a,
+                &batch.rollout,
+                &batch.dynamics,
+                &batch.cost,
+                |_, _| {},
+            )
+        };
+        let (calm, disturbed) = (cost(&[0.0; 3]), cost(&disturbance));
+        assert!(
+            (disturbed - calm).abs() > 1e-3 * calm.abs(),
+            "sample {s}: cost {calm} undisturbed, {disturbed} disturbed"
+        );
+        // And a zero one is the undisturbed rollout, bit for bit.
+        let plain = rollout(
+            s,
+            batch.state,
+            batch.nominal,
+            batch.reference,
+            batch.obstacles,
+            &batch.rollout,
+            &batch.dynamics,
+            &batch.cost,
+            |_, _| {},
+        );
+        assert_eq!(plain.to_bits(), calm.to_bits());
     }
 }
 
@@ -587,19 +659,20 @@ fn limit_costs_match_on_every_backend() {
     // Lanes, the scalar path and WGSL against the scalar twin, with every limit declared
     // and rollouts inside the margins and past the limits.
     let mut f = Fixture::new(Preset::Figure8, 3000, 6).with_limits();
-    check_fixture(&mut CpuBackend::new(), &f);
+    check_fixture(&mut CpuBackend::new(), &f, [0.0; 3]);
     check_fixture(
         &mut CpuBackend::with_path(quadmppi::backend::cpu::CpuPath::Scalar, 1),
         &f,
+        [0.0; 3],
     );
     if let Some(mut gpu) = gpu_backend() {
-        check_fixture(&mut gpu, &f);
+        check_fixture(&mut gpu, &f, [0.0; 3]);
     }
     f.scenario.mppi.weighting = Weighting::Plain;
     f.scenario.mppi.lambda = Lambda::Fixed(40.0);
-    check_fixture(&mut CpuBackend::new(), &f);
+    check_fixture(&mut CpuBackend::new(), &f, [0.0; 3]);
     if let Some(mut gpu) = gpu_backend() {
-        check_fixture(&mut gpu, &f);
+        check_fixture(&mut gpu, &f, [0.0; 3]);
     }
     // The limits are really in play: every rollout pays for them, none is dropped.
     let free = Fixture::new(Preset::Figure8, 3000, 6);

@@ -61,6 +61,8 @@ pub(crate) struct FleetArgs {
     quiet: bool,
     #[command(flatten)]
     limits: LimitArgs,
+    #[command(flatten)]
+    observer: super::ObserverArgs,
 }
 
 /// The most vehicles `quadmppi fleet` flies at once.
@@ -81,6 +83,7 @@ pub(crate) fn run_fleet(args: FleetArgs) -> Result<(), CliError> {
         samples: args.samples.map(|k| k as usize),
         seed: args.seed,
         backend: args.backend,
+        observer: args.observer.enabled(),
         ..args.limits.overrides()
     };
     overrides.apply(&mut base);

@@ -181,6 +181,8 @@ struct WorldArgs {
     /// control step [default: the scenario's; 0 for the presets]
     #[arg(long, value_name = "S", allow_negative_numbers = true, value_parser = model_delay)]
     model_delay: Option<f64>,
+    #[command(flatten)]
+    observer: ObserverArgs,
 }
 
 /// A delay in seconds, in [0, MAX_MODEL_DELAY_S].
@@ -193,6 +195,32 @@ fn model_delay(s: &str) -> Result<f64, String> {
     )
 }
 
+/// Whether the controller observes the disturbance.
+#[derive(Args)]
+pub(crate) struct ObserverArgs {
+    /// Estimate the unmodelled acceleration (wind, mass and drag error) from each step's
+    /// measured state and add it to the rollouts' dynamics (observer.enabled)
+    /// [default: the scenario's]
+    #[arg(long, conflicts_with = "no_observer")]
+    observer: bool,
+    /// Turn the disturbance observer off (observer.enabled = false)
+    #[arg(long)]
+    no_observer: bool,
+}
+
+impl ObserverArgs {
+    /// `observer.enabled` as the flags set it; `None` when neither is given.
+    pub(crate) fn enabled(&self) -> Option<bool> {
+        if self.observer {
+            Some(true)
+        } else if self.no_observer {
+            Some(false)
+        } else {
+            None
+        }
+    }
+}
+
 impl WorldArgs {
     /// The flags given, each onto its `scenario.disturbance` field.
     fn overrides(&self) -> ScenarioOverrides {
@@ -203,6 +231,7 @@ impl WorldArgs {
             sensor_noise_m: self.sensor_noise,
             delay_steps: self.delay.map(|d| d as usize),
             model_delay_s: self.model_delay,
+            observer: self.observer.enabled(),
             ..ScenarioOverrides::default()
         }
     }

@@ -35,6 +35,8 @@ pub(crate) struct RobustnessArgs {
     one_by_one: bool,
     #[command(flatten)]
     limits: LimitArgs,
+    #[command(flatten)]
+    observer: super::ObserverArgs,
 }
 
 pub(crate) fn run_robustness(args: RobustnessArgs) -> Result<(), CliError> {
@@ -45,6 +47,9 @@ pub(crate) fn run_robustness(args: RobustnessArgs) -> Result<(), CliError> {
     let mut scenario = args.trajectory.scenario();
     scenario.duration_s = args.duration;
     args.limits.overrides().apply(&mut scenario);
+    if let Some(on) = args.observer.enabled() {
+        scenario.observer.enabled = on;
+    }
     check_flight_length(&scenario, &format!("--duration {} s", args.duration))?;
     scenario.validate().map_err(|e| usage(e.to_string()))?;
     quadmppi::harness::limits::check_scenario_reference(&scenario)

@@ -31,6 +31,8 @@ pub struct ControllerConfig {
     pub pid: PidConfig,
     /// Declared limits (none by default).
     pub limits: LimitsConfig,
+    /// The disturbance observer (off by default).
+    pub observer: ObserverConfig,
 }
 
 impl ControllerConfig {
@@ -40,7 +42,8 @@ impl ControllerConfig {
         self.cost.validate()?;
         self.mppi.validate()?;
         self.pid.validate()?;
-        self.limits.validate()
+        self.limits.validate()?;
+        self.observer.validate(self.model.dt_s)
     }
 }
 
@@ -66,6 +69,8 @@ pub struct Scenario {
     pub mppi: MppiConfig,
     /// Altitude PID.
     pub pid: PidConfig,
+    /// The disturbance observer (off by default).
+    pub observer: ObserverConfig,
     /// The reference path.
     pub reference: ReferenceConfig,
     /// How the simulated world differs from the model (none by default).
@@ -89,6 +94,7 @@ impl Default for Scenario {
             cost: CostConfig::default(),
             mppi: MppiConfig::default(),
             pid: PidConfig::default(),
+            observer: ObserverConfig::default(),
             reference: ReferenceConfig::default(),
             disturbance: DisturbanceConfig::default(),
             obstacles: Vec::new(),
@@ -106,6 +112,7 @@ impl Scenario {
         self.cost.validate()?;
         self.mppi.validate()?;
         self.pid.validate()?;
+        self.observer.validate(self.model.dt_s)?;
         self.reference.validate()?;
         self.disturbance.validate()?;
         validate_obstacles(&self.obstacles)?;
@@ -138,6 +145,7 @@ impl Scenario {
             mppi: self.mppi.clone(),
             pid: self.pid.clone(),
             limits: self.limits.clone(),
+            observer: self.observer.clone(),
         }
     }
 

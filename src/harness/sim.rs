@@ -159,6 +159,18 @@ pub struct FlightSummary {
     pub plant_delay_s: f64,
     /// The delay the controller was told (`model.delay_s`, s).
     pub model_delay_s: f64,
+    /// With `observer.enabled`: the mean norm of the disturbance observer's estimate
+    /// across the thrust axis over the flight (m/s²); absent (not serialised) without it.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub mean_disturbance_m_s2: Option<f64>,
+    /// With `observer.enabled`: the observer's last estimate across the thrust axis (m/s²,
+    /// world frame); absent without it.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub last_disturbance_m_s2: Option<[f64; 3]>,
+    /// With `observer.enabled`: the observer's last thrust efficiency (the plant's thrust
+    /// per newton of the model's); absent without it.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub last_thrust_efficiency: Option<f64>,
 }
 
 /// Flies `scenario` with `controller`, calling `observe` after every plant step.
@@ -371,6 +383,9 @@ pub struct FlightMetrics {
     clear_sq: f64,
     clear_n: usize,
     limits: Option<crate::harness::limits::LimitViolations>,
+    disturbance_norm_sum: f64,
+    last_disturbance: [f64; 3],
+    last_thrust_efficiency: f64,
 }
 
 impl FlightMetrics {
@@ -410,6 +425,9 @@ impl FlightMetrics {
                 .limits
                 .any()
                 .then(crate::harness::limits::LimitViolations::default),
+            disturbance_norm_sum: 0.0,
+            last_disturbance: [0.0; 3],
+            last_thrust_efficiency: 1.0,
         }
     }
 
@@ -470,6 +488,10 @@ impl FlightMetrics {
         self.recovery_steps += u64::from(st.recovered);
         self.passes += st.passes as u64;
         self.warm_start_steps += u64::from(st.passes as usize > s.mppi.iterations);
+        let a = st.disturbance_m_s2.map(f64::from);
+        self.disturbance_norm_sum += (a[0] * a[0] + a[1] * a[1] + a[2] * a[2]).sqrt();
+        self.last_disturbance = a;
+        self.last_thrust_efficiency = st.thrust_efficiency as f64;
         if st.temperature.is_finite() {
             self.lambda_sum += st.temperature as f64;
             self.lambda_n += 1;
@@ -575,6 +597,10 @@ impl FlightMetrics {
             warm_start_steps: self.warm_start_steps,
             plant_delay_s: s.disturbance.delay_steps as f64 * s.model.dt_s,
             model_delay_s: s.model.delay_s,
+            mean_disturbance_m_s2: (s.observer.enabled && n > 0)
+                .then(|| self.disturbance_norm_sum / n as f64),
+            last_disturbance_m_s2: s.observer.enabled.then_some(self.last_disturbance),
+            last_thrust_efficiency: s.observer.enabled.then_some(self.last_thrust_efficiency),
         }
     }
 }
@@ -612,6 +638,49 @@ mod tests {
                 ours[i]
             );
         }
+    }
+
+    #[test]
+    fn a_disturbance_acceleration_in_the_rollouts_is_the_plants_constant_wind() {
+        // Drag acts on the air-relative velocity, so a steady wind w adds exactly the
+        // constant acceleration (c_v/m)·w: the rollouts' disturbance input.
+        let model = ModelConfig::default();
+        let dp = model.to_kernel();
+        let wind = Vector3::new(3.0, -2.0, 0.5);
+        let a = wind * (model.linear_drag / model.mass_kg);
+        let a32 = [a.x as f32, a.y as f32, a.z as f32];
+        let mut s = State::hover_at(Vector3::new(1.0, -2.0, 4.0));
+        s.q = Quaternion::new(0.9, 0.1, -0.2, 0.3).normalize();
+        s.v = Vector3::new(3.0, -1.0, 0.5);
+        s.w = Vector3::new(0.4, -0.3, 1.1);
+        let u = [13.0, 1.5, -2.0, 0.7];
+        let mut plant = Plant::new(model.clone(), s);
+        let mut x32 = s.to_f32();
+        let mut calm = s.to_f32();
+        for _ in 0..20 {
+            plant.step_in_wind(u, &wind);
+            let uc = clip_control(&[13.0, 1.5, -2.0, 0.7], 0.0, &dp);
+            x32 = crate::kernels::dynamics::rk4_step_disturbed(&x32, &uc, &a32, &dp);
+            calm = rk4_step(&calm, &uc, &dp);
+        }
+        let ours = plant.state.to_f32();
+        for i in 0..crate::state::NX {
+            let d = (x32[i] - ours[i]).abs();
+            assert!(
+                d < 2e-5 * (1.0 + ours[i].abs()),
+                "index {i}: f32 {} f64 {} diff {d}",
+                x32[i],
+                ours[i]
+            );
+        }
+        // Without the disturbance input the prediction misses the wind by far more.
+        let missed = (0..3)
+            .map(|i| (calm[7 + i] - ours[7 + i]).abs())
+            .fold(0.0, f32::max);
+        assert!(
+            missed > 0.1,
+            "the wind moved the velocity by only {missed} m/s"
+        );
     }
 
     #[test]
