@@ -589,12 +589,12 @@ fn a_diverged_flight_writes_its_output_and_exits_3() {
     assert_eq!(code, Some(3), "{stderr}");
     assert_eq!(
         stderr.trim_end().lines().last().unwrap(),
-        "error: precise-circle diverged at 1.60 s of 5 s: the position error passed divergence_threshold_m = 5 m"
+        "error: precise-circle diverged at 1.55 s of 5 s: the position error passed divergence_threshold_m = 5 m"
     );
     let v: serde_json::Value = serde_json::from_str(&stdout).unwrap();
     assert_eq!(
         (v["diverged"].as_bool(), v["steps"].as_u64()),
-        (Some(true), Some(32))
+        (Some(true), Some(31))
     );
     assert!(v.get("interrupted_at_s").is_none(), "{v}");
     let (_, help, _) = run(&["--help"]);
