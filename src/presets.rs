@@ -230,10 +230,10 @@ fn precise(paper: Scenario, name: &str) -> Scenario {
     // first command, which took the start's swing from 1.16 m to 0.17 m (docs/precise.md).
     s.mppi.iterations = 2;
     s.mppi.warm_start_iterations = 50;
-    // The recovery controller's policy, weighed in as one more sample, keeps a small K
-    // from losing the path (K = 128 on the figure-8: 0.12 m where the random samples
-    // alone lose it) and costs nothing at K = 4096.
-    s.mppi.recovery_sample = true;
+    // The recovery controller's policy as a helper sample (mppi.recovery_sample) keeps a
+    // K of 128 on the figure-8, but at K = 500 and up it changes nothing, and under an
+    // unmodelled 2-step delay it pulls towards a policy that is not delay-robust (1 of 10
+    // seeds diverged with it, none without): off here, on for small K (docs/real-world.md).
     // The disturbance observer: undisturbed it changes the error by under 0.1 mm; with
     // +20 % mass, 3 m/s of wind and 2 cm of sensor noise it nearly halves it
     // (docs/robustness.md).

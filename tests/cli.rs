@@ -568,12 +568,12 @@ fn flights_too_long_to_hold_are_refused_naming_the_limit() {
 #[test]
 fn a_diverged_flight_writes_its_output_and_exits_3() {
     let dir = temp_dir("diverged");
-    // Four steps of delay the controller is not told of throw the precise circle off its
-    // path within 2 s.
+    // Four steps of delay the controller is not told of throw the paper's circle (which
+    // stays as it is) off its path within 3 s.
     let (code, stdout, stderr) = run(&[
         "fly",
         "--trajectory",
-        "precise-circle",
+        "circle",
         "--delay",
         "4",
         "--samples",
@@ -589,12 +589,12 @@ fn a_diverged_flight_writes_its_output_and_exits_3() {
     assert_eq!(code, Some(3), "{stderr}");
     assert_eq!(
         stderr.trim_end().lines().last().unwrap(),
-        "error: precise-circle diverged at 1.55 s of 5 s: the position error passed divergence_threshold_m = 5 m"
+        "error: circle diverged at 2.10 s of 5 s: the position error passed divergence_threshold_m = 5 m"
     );
     let v: serde_json::Value = serde_json::from_str(&stdout).unwrap();
     assert_eq!(
         (v["diverged"].as_bool(), v["steps"].as_u64()),
-        (Some(true), Some(31))
+        (Some(true), Some(42))
     );
     assert!(v.get("interrupted_at_s").is_none(), "{v}");
     let (_, help, _) = run(&["--help"]);

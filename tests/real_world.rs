@@ -120,9 +120,9 @@ fn an_untold_delay_of_two_steps_does_not_throw_the_precise_circle_off() {
             "seed {seed}: RMS after loop 1 {:.4} m, max {:.3} m, {} recovery steps",
             f.rms_position_error_after_first_loop_m, f.max_position_error_m, f.recovery_steps
         );
-        // Measured: RMS 0.65 / 0.96 m, max 1.40 / 2.45 m, 20 / 70 recovery steps on seeds
-        // 0 / 1: it holds, badly. The second pass plans harder on a model that is 0.1 s
-        // wrong; told of the delay it holds 4 mm, and told one step wrong either way 1-2 cm.
+        // Measured over seeds 0-9: RMS 0.48-0.89 m, none diverged (with the recovery sample,
+        // 1 of 10 did): it holds, coarsely. Told of the delay it holds 4-5 mm, and told one
+        // step wrong either way 1-2 cm.
         assert!(!f.diverged, "{f:?}");
         assert!(f.max_position_error_m < 3.0, "{f:?}");
     }
@@ -188,6 +188,7 @@ fn the_recovery_sample_keeps_a_small_k_on_the_path() {
     s.duration_s = 25.0;
     s.mppi.samples = 128;
     s.mppi.seed = 2;
+    s.mppi.recovery_sample = true;
     let helped = fly_cpu(&s);
     s.mppi.recovery_sample = false;
     let alone = fly_cpu(&s);
