@@ -5,7 +5,7 @@
 //! per `model.dt_s` with the measured state and the time, and apply the control it returns.
 //! Obstacles can be replaced between steps ([`Controller::set_obstacles`]).
 
-use crate::backend::{BackendError, BackendInfo, BatchPlan, RolloutBackend, RolloutBatch};
+use crate::backend::{BackendInfo, BatchPlan, RolloutBackend, RolloutBatch};
 use crate::config::{ConfigError, ControllerConfig, ObstacleConfig, Scenario};
 use crate::kernels::cost::CostParams;
 use crate::kernels::dynamics::clip_control;
@@ -14,82 +14,13 @@ use crate::kernels::rollout::RolloutParams;
 use crate::pid::AltitudePid;
 use crate::reference::{Reference, ReferenceSource};
 use crate::state::{ControlF32, State, StateF32};
-use serde::Serialize;
 
-/// Why a control step produced no control.
-#[derive(Clone, Debug, PartialEq, thiserror::Error)]
-pub enum ControlError {
-    /// The measured state has a NaN or infinite component.
-    #[error("the measured state is not finite: {0:?}")]
-    NonFiniteState(State),
-    /// The measured attitude quaternion's norm is too far from 1 to be an attitude (see
-    /// [`crate::state::QUATERNION_NORM_TOLERANCE`]); a near-unit one is normalised instead.
-    #[error("state.q: {0}")]
-    QuaternionNorm(#[from] crate::state::QuaternionNormError),
-    /// The time given to [`Controller::step`] is NaN or infinite.
-    #[error("the step time must be finite (got {0})")]
-    NonFiniteTime(f64),
-    /// The configuration is invalid.
-    #[error(transparent)]
-    Config(#[from] ConfigError),
-    /// The backend failed.
-    #[error(transparent)]
-    Backend(#[from] BackendError),
-    /// The flight was stopped by [`crate::harness::sim::interrupt`] (e.g. on Ctrl-C).
-    #[error("interrupted")]
-    Interrupted,
-}
+mod snapshot;
+mod step;
 
-/// How one control step went.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
-pub struct StepStats {
-    /// Smallest rollout cost (NaN when no rollout was finite).
-    pub min_cost: f32,
-    /// Effective sample size of the weights, 1/Σw² (1 ≤ ESS ≤ K; 0 when none was finite).
-    pub effective_sample_size: f32,
-    /// Rollouts whose cost or state went non-finite (NaN or infinite) without colliding.
-    /// Until `collided_samples` existed this counted collided rollouts too.
-    pub nonfinite_samples: u32,
-    /// Rollouts that collided with an obstacle (grown by the vehicle radius). Both kinds get
-    /// zero weight.
-    pub collided_samples: u32,
-    /// True when every rollout was non-finite, or the update was, and the previous
-    /// nominal was kept unchanged.
-    pub kept_previous_nominal: bool,
-    /// True when, with `mppi.recovery` on, the recovery controller's command was applied
-    /// and the nominal restarted from it: the update was unusable (every rollout
-    /// non-finite or colliding, or a non-finite update), or the vehicle was lost (see
-    /// `crate::recovery::is_lost`).
-    pub recovered: bool,
-    /// The temperature the weights used (cost units; see `WeightStats::temperature`).
-    pub temperature: f32,
-    /// True when the control came out non-finite and the documented safe action (hover
-    /// thrust m·g, zero body rates) was applied instead. Never true for a valid scenario
-    /// in practice; it guards the plant against any NaN.
-    pub safe_action: bool,
-    /// Optimisation passes (batches of K rollouts) this step ran: `mppi.iterations`, or
-    /// `mppi.warm_start_iterations` on a warm-starting step.
-    pub passes: u32,
-    /// The disturbance observer's estimate of the unmodelled acceleration across the
-    /// thrust axis (m/s², world frame) this step's rollouts added to their dynamics; zero
-    /// with `observer.enabled` off.
-    pub disturbance_m_s2: [f32; 3],
-    /// The observer's estimate of the thrust the plant gives per newton the model expects
-    /// (below 1 for a plant heavier than the model), by which this step's thrust command
-    /// was divided; 1 with `observer.enabled` off (0 in a default `StepStats`).
-    pub thrust_efficiency: f32,
-}
-
-/// The result of one control step.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct StepOutput {
-    /// The control to apply: thrust (N) and body-rate commands (rad/s), clipped.
-    pub control: [f64; 4],
-    /// The altitude PID's thrust correction (N), before clipping.
-    pub pid_thrust: f64,
-    /// How the step went.
-    pub stats: StepStats,
-}
+use snapshot::SavedBatch;
+pub use snapshot::{BatchSnapshot, RolloutTrace};
+pub use step::{ControlError, StepOutput, StepStats};
 
 /// MPPI over a rollout backend plus the altitude PID.
 pub struct Controller {
@@ -158,39 +89,6 @@ pub(crate) struct VehicleControl {
     /// The measured state (as the kernels read it) of the last finished step, which the
     /// observer learns from at the next.
     last_measured: Option<StateF32>,
-}
-
-/// The inputs of one batch, enough to replay any of its rollouts.
-#[derive(Clone, Debug)]
-struct SavedBatch {
-    state: StateF32,
-    nominal: Vec<ControlF32>,
-    reference: Vec<StateF32>,
-    obstacles: Vec<crate::kernels::obstacles::Obstacle>,
-    rollout: RolloutParams,
-    disturbance_m_s2: [f32; 3],
-}
-
-/// One rollout of a batch, replayed: its cost and the positions it passed through.
-#[derive(Clone, Debug, PartialEq)]
-pub struct RolloutTrace {
-    /// Sample index k.
-    pub sample: u32,
-    /// Total cost (`f32::INFINITY` when not finite).
-    pub cost: f32,
-    /// Position after each horizon step (m, world).
-    pub positions: Vec<[f32; 3]>,
-}
-
-/// The best rollouts of one step, the nominal's prediction and the reference slice.
-#[derive(Clone, Debug)]
-pub struct BatchSnapshot {
-    /// Lowest-cost rollouts, best first.
-    pub best: Vec<RolloutTrace>,
-    /// The nominal sequence flown without noise, before this step's update.
-    pub nominal: Vec<[f32; 3]>,
-    /// Reference positions of the slice (N + 1, the current one first).
-    pub reference: Vec<[f32; 3]>,
 }
 
 impl VehicleControl {
@@ -510,29 +408,6 @@ impl VehicleControl {
         self.passes += 1;
     }
 
-    /// Keeps the prepared batch's inputs while recording is on.
-    fn save_batch(&mut self) {
-        if !self.record {
-            return;
-        }
-        let rollout = self.rollout_params();
-        let disturbance_m_s2 = self.disturbance_estimate();
-        let saved = self.last_batch.get_or_insert_with(|| SavedBatch {
-            state: self.measured_f32,
-            nominal: Vec::new(),
-            reference: Vec::new(),
-            obstacles: Vec::new(),
-            rollout,
-            disturbance_m_s2,
-        });
-        saved.state = self.measured_f32;
-        saved.rollout = rollout;
-        saved.disturbance_m_s2 = disturbance_m_s2;
-        saved.nominal.clone_from(&self.nominal);
-        saved.reference.clone_from(&self.reference_slice);
-        saved.obstacles.clone_from(&self.obstacles);
-    }
-
     /// Ends the step [`VehicleControl::prepare`] began, from its last pass's weighting
     /// statistics and `update` (`Σ_k w_k δu_k` per horizon step): the nominal's update or
     /// the recovery, the PID, the clip and the shift. `passes` is how many ran.
@@ -676,71 +551,6 @@ impl Controller {
     /// The control period (s): call [`Controller::step`] this often.
     pub fn dt_s(&self) -> f64 {
         self.vehicle.dt_s()
-    }
-
-    /// Keeps each batch's inputs (a copy of N controls and N + 1 reference samples per
-    /// step) so [`Controller::snapshot`] can replay its rollouts. Off by default, so a
-    /// control step does no extra work unless pictures are asked for.
-    pub fn record_batches(&mut self, on: bool) {
-        self.vehicle.record = on;
-        if !on {
-            self.vehicle.last_batch = None;
-        }
-    }
-
-    /// The `n` lowest-cost rollouts of the last step, replayed with the scalar kernel (the
-    /// same counters give the same noise), plus the nominal's prediction. `None` unless
-    /// [`Controller::record_batches`] was on for that step.
-    pub fn snapshot(&mut self, n: usize) -> Result<Option<BatchSnapshot>, ControlError> {
-        let v = &self.vehicle;
-        let Some(b) = &v.last_batch else {
-            return Ok(None);
-        };
-        let mut costs = vec![0.0f32; v.samples];
-        self.backend.last_costs(&mut costs)?;
-        let mut order: Vec<u32> = (0..v.samples as u32).collect();
-        order.sort_by(|&a, &c| costs[a as usize].total_cmp(&costs[c as usize]));
-        let cost = CostParams {
-            obstacle_count: b.obstacles.len() as u32,
-            ..v.plan.cost
-        };
-        let replay = |sample: u32, rp: &RolloutParams| {
-            let mut positions = Vec::with_capacity(v.horizon);
-            let cost = crate::kernels::rollout::rollout_disturbed(
-                sample,
-                &b.state,
-                &b.nominal,
-                &b.reference,
-                &b.obstacles,
-                &b.disturbance_m_s2,
-                rp,
-                &v.plan.dynamics,
-                &cost,
-                |_, x: &StateF32| positions.push([x[0], x[1], x[2]]),
-            );
-            RolloutTrace {
-                sample,
-                cost,
-                positions,
-            }
-        };
-        let best = order
-            .iter()
-            .take(n)
-            .map(|&k| replay(k, &b.rollout))
-            .collect();
-        let noiseless = RolloutParams {
-            sigma: [0.0; 4],
-            noise_correlation: 0.0,
-            ..b.rollout
-        };
-        let nominal = replay(0, &noiseless).positions;
-        let reference = b.reference.iter().map(|r| [r[0], r[1], r[2]]).collect();
-        Ok(Some(BatchSnapshot {
-            best,
-            nominal,
-            reference,
-        }))
     }
 
     /// The disturbance observer's current estimate of the unmodelled acceleration (m/s²,

@@ -154,7 +154,7 @@ pub(crate) fn fly_scenario(
     scenario
         .limits
         .check_reference(
-            controller.reference(),
+            |t| controller.reference().state_at(t),
             scenario.duration_s,
             scenario.model.dt_s,
         )
@@ -166,7 +166,7 @@ pub(crate) fn fly_scenario(
             ..Default::default()
         };
         if let Err(e) = ground.check_reference(
-            controller.reference(),
+            |t| controller.reference().state_at(t),
             scenario.duration_s,
             scenario.model.dt_s,
         ) {
@@ -429,9 +429,11 @@ pub(crate) fn run_fly(args: FlyArgs) -> Result<(), CliError> {
     scenario.validate().map_err(|e| usage(e.to_string()))?;
     // Before --out is made, so a refused reference leaves nothing behind.
     match &reference {
-        Some(r) => scenario
-            .limits
-            .check_reference(r, scenario.duration_s, scenario.model.dt_s),
+        Some(r) => scenario.limits.check_reference(
+            |t| quadmppi::reference::ReferenceSource::state_at(r, t),
+            scenario.duration_s,
+            scenario.model.dt_s,
+        ),
         None => quadmppi::harness::limits::check_scenario_reference(&scenario),
     }
     .map_err(|e| usage(e.to_string()))?;

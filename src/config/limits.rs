@@ -138,13 +138,15 @@ impl LimitsConfig {
         Ok(())
     }
 
-    /// Checks that `reference`, sampled every `dt_s` from 0 to `duration_s`, keeps every
+    /// Checks that the reference (`state_at`, its state at a time, e.g.
+    /// `|t| r.state_at(t)` of a `crate::reference::ReferenceSource`), sampled every `dt_s`
+    /// from 0 to `duration_s`, keeps every
     /// declared position and speed limit (its attitude is not a command, so the tilt is
     /// not checked); the error names the limit, where the reference breaks it and when:
     /// `limits.floor_m = 0.5 m is above the reference, at z = -5 m at t = 0 s`.
     pub fn check_reference(
         &self,
-        reference: &dyn crate::reference::ReferenceSource,
+        state_at: impl Fn(f64) -> crate::state::State,
         duration_s: f64,
         dt_s: f64,
     ) -> Result<(), ConfigError> {
@@ -155,7 +157,7 @@ impl LimitsConfig {
         let steps = (duration_s / dt_s).round() as usize;
         for i in 0..=steps {
             let t = i as f64 * dt_s;
-            let r = reference.state_at(t);
+            let r = state_at(t);
             let (p, when) = (r.p, format!("at t = {} s", rounded(t)));
             if let Some(f) = self.floor_m.filter(|f| p.z < *f) {
                 return Err(bad(
@@ -316,11 +318,20 @@ mod tests {
 
     #[test]
     fn a_reference_that_breaks_a_limit_is_refused_naming_it_and_when() {
-        use crate::reference::Reference;
-        // The default circle: radius 4 m at 4 m, 5 s a loop (5.027 m/s).
-        let circle = Reference::generate(&ReferenceConfig::default(), 10.0, 0.05);
+        // The default circle: radius 4 m at 4 m, 5 s a loop (5.027 m/s), as its formula
+        // gives it (config sits below the reference module, so the test writes it out).
+        let w = 2.0 * std::f64::consts::PI / 5.0;
+        let circle = |t: f64| {
+            let mut s = crate::state::State::hover_at(nalgebra::Vector3::new(
+                4.0 * (w * t).cos(),
+                4.0 * (w * t).sin(),
+                4.0,
+            ));
+            s.v = nalgebra::Vector3::new(-4.0 * w * (w * t).sin(), 4.0 * w * (w * t).cos(), 0.0);
+            s
+        };
         let check = |l: LimitsConfig| {
-            l.check_reference(&circle, 10.0, 0.05)
+            l.check_reference(circle, 10.0, 0.05)
                 .map_err(|e| e.to_string())
         };
         let base = LimitsConfig::default();

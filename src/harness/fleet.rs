@@ -92,7 +92,11 @@ pub fn fly_fleet(
     }
     for (v, s) in scenarios.iter().enumerate() {
         s.limits
-            .check_reference(fleet.reference(v), s.duration_s, s.model.dt_s)
+            .check_reference(
+                |t| fleet.reference(v).state_at(t),
+                s.duration_s,
+                s.model.dt_s,
+            )
             .map_err(|e| FleetError {
                 vehicle: Some(v),
                 error: Box::new(ControlError::Config(e)),

@@ -54,8 +54,11 @@ pub fn check_scenario_reference(s: &Scenario) -> Result<(), ConfigError> {
         s.model.dt_s,
         s.mppi.horizon,
     );
-    s.limits
-        .check_reference(&reference, s.duration_s, s.model.dt_s)
+    s.limits.check_reference(
+        |t| crate::reference::ReferenceSource::state_at(&reference, t),
+        s.duration_s,
+        s.model.dt_s,
+    )
 }
 
 /// The tilt of `s` (degrees): the angle between its body z axis and the vertical.

@@ -40,9 +40,8 @@ pub struct WeightStats {
     /// The temperature the weights used, in cost units: λ for `plain`, λ·(S_max − S_min) + ε
     /// for `normalized`, the chosen one under `lambda = "auto"` (NaN when none is finite).
     pub temperature: f32,
-    /// `Σ_k exp(−(S_k − S_min) / T)` over the finite costs, what the weights were
-    /// normalised by (at least 1; 0 when none is finite), so more samples can be weighed
-    /// in afterwards at the same temperature (`crate::helpers`).
+    /// `Σ_k exp(−(S_k − S_min) / T)` over the finite costs (≥ 1; 0 when none is): what the
+    /// weights were normalised by, so `crate::helpers` can weigh more samples in.
     pub weight_sum: f32,
 }
 
