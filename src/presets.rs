@@ -238,9 +238,6 @@ fn precise(paper: Scenario, name: &str) -> Scenario {
     // +20 % mass, 3 m/s of wind and 2 cm of sensor noise it nearly halves it
     // (docs/robustness.md).
     s.observer.enabled = true;
-    // Over 2 s rather than the default 1 s: under 2 cm of sensor noise the heavier, windy
-    // circle's error falls from 0.0403 to 0.0377 m (seeds 0-4) and nothing else moves.
-    s.observer.time_constant_s = 2.0;
     // The paper's integral gain needs minutes to learn a 20 % mass error (its ±5 m·s bound
     // caps it at 1 N); five times it cancels one within seconds at no cost undisturbed.
     s.pid.ki = 1.0;
