@@ -230,6 +230,14 @@ pub struct PyStepStats {
     safe_action: bool,
     /// The altitude PID's thrust correction (N), before clipping.
     pid_thrust_n: f64,
+    /// Optimisation passes the step ran (`mppi.iterations`, or the warm start's).
+    passes: u32,
+    /// The disturbance observer's estimate across the thrust axis (m/s², world); zeros
+    /// without the observer.
+    disturbance_m_s2: [f64; 3],
+    /// The observer's thrust efficiency (the plant's thrust per newton of the model's); 1
+    /// without the observer.
+    thrust_efficiency: f64,
     /// Wall time of the Rust step (rollouts, weighting, PID), milliseconds, without the
     /// Python call around it.
     step_ms: f64,
@@ -248,6 +256,9 @@ impl PyStepStats {
             recovered: s.recovered,
             safe_action: s.safe_action,
             pid_thrust_n: out.pid_thrust,
+            passes: s.passes,
+            disturbance_m_s2: s.disturbance_m_s2.map(f64::from),
+            thrust_efficiency: s.thrust_efficiency as f64,
             step_ms,
         }
     }
@@ -267,6 +278,9 @@ impl PyStepStats {
         d.set_item("recovered", self.recovered)?;
         d.set_item("safe_action", self.safe_action)?;
         d.set_item("pid_thrust_n", self.pid_thrust_n)?;
+        d.set_item("passes", self.passes)?;
+        d.set_item("disturbance_m_s2", self.disturbance_m_s2)?;
+        d.set_item("thrust_efficiency", self.thrust_efficiency)?;
         d.set_item("step_ms", self.step_ms)?;
         Ok(d)
     }
@@ -275,7 +289,8 @@ impl PyStepStats {
         let b = |v: bool| if v { "True" } else { "False" };
         format!(
             "StepStats(min_cost={}, effective_sample_size={}, temperature={}, nonfinite_samples={}, \
-             collided_samples={}, kept_previous_nominal={}, recovered={}, safe_action={}, pid_thrust_n={}, step_ms={})",
+             collided_samples={}, kept_previous_nominal={}, recovered={}, safe_action={}, pid_thrust_n={}, passes={}, \
+             thrust_efficiency={}, step_ms={})",
             crate::convert::float_text(self.min_cost),
             crate::convert::float_text(self.effective_sample_size),
             crate::convert::float_text(self.temperature),
@@ -285,6 +300,8 @@ impl PyStepStats {
             b(self.recovered),
             b(self.safe_action),
             crate::convert::float_text(self.pid_thrust_n),
+            self.passes,
+            crate::convert::float_text(self.thrust_efficiency),
             crate::convert::float_text(self.step_ms),
         )
     }

@@ -52,8 +52,23 @@ def test_step_returns_thrust_and_rates_and_stats(ctrl):
     assert set(d) == {
         "min_cost", "effective_sample_size", "temperature", "nonfinite_samples",
         "collided_samples", "kept_previous_nominal", "recovered", "safe_action", "pid_thrust_n", "step_ms",
+        "passes", "disturbance_m_s2", "thrust_efficiency",
     }
+    # The paper's circle: one pass a step, no observer.
+    assert st.passes == 1 and d["passes"] == 1
+    assert st.disturbance_m_s2 == [0.0, 0.0, 0.0] and st.thrust_efficiency == 1.0
     assert "StepStats(min_cost=" in repr(st)
+
+
+def test_a_precise_controller_warm_starts_then_runs_two_passes_a_step():
+    c = quadmppi.Controller("precise-circle", backend="cpu", samples=256, seed=0)
+    s = c.reference_state(0.0)
+    c.step(s, 0.0)
+    assert c.stats.passes == 50
+    c.step(c.reference_state(0.05), 0.05)
+    assert c.stats.passes == 2
+    # The observer is on: its efficiency is estimated (near 1 for the exact model).
+    assert abs(c.stats.thrust_efficiency - 1.0) < 0.05
 
 
 def test_lists_and_float32_are_states_too(ctrl):

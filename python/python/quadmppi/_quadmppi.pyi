@@ -82,9 +82,15 @@ class StepStats:
     """True when the control came out non-finite and hover thrust with zero rates was applied."""
     pid_thrust_n: float
     """The altitude PID's thrust correction (N), before clipping."""
+    passes: int
+    """Optimisation passes the step ran (``mppi.iterations``, or ``mppi.warm_start_iterations`` on a warm start)."""
+    disturbance_m_s2: list[float]
+    """The disturbance observer's estimate across the thrust axis (m/s^2, world); zeros without the observer."""
+    thrust_efficiency: float
+    """The observer's thrust efficiency (the plant's thrust per newton of the model's); 1 without it."""
     step_ms: float
     """Wall time of the Rust step (ms), without the Python call around it."""
-    def to_dict(self) -> dict[str, Union[float, int, bool]]:
+    def to_dict(self) -> dict[str, Union[float, int, bool, list[float]]]:
         """The statistics as a dict with the attributes' names."""
 
 @final
