@@ -7,7 +7,6 @@
 
 use crate::backend::{BackendInfo, BatchPlan, RolloutBackend, RolloutBatch};
 use crate::config::{ConfigError, ControllerConfig, ObstacleConfig, Scenario};
-use crate::kernels::cost::CostParams;
 use crate::kernels::dynamics::clip_control;
 use crate::kernels::reduce::WeightStats;
 use crate::kernels::rollout::RolloutParams;
@@ -358,47 +357,36 @@ impl VehicleControl {
     /// The pass's update with the helper samples weighed in, into `mixed_update`; true
     /// when any helper had a finite cost.
     fn weigh_in_helpers(&mut self, weights: &mut WeightStats, update: &[ControlF32]) -> bool {
-        self.mixed_update.clear();
-        self.mixed_update.extend_from_slice(update);
-        let rollout = self.rollout_params();
-        let cost = CostParams {
-            obstacle_count: self.obstacles.len() as u32,
-            ..self.plan.cost
-        };
-        let disturbance = self.disturbance_estimate();
-        let inputs = crate::helpers::HelperInputs {
-            disturbance: &disturbance,
-            state: &self.measured_f32,
-            nominal: &self.nominal,
-            reference: &self.reference_slice,
-            obstacles: &self.obstacles,
-            rollout: &rollout,
-            dynamics: &self.plan.dynamics,
-            cost: &cost,
-        };
+        // Out of `self` while the pass's batch borrows it, and back after.
+        let mut mixed = std::mem::take(&mut self.mixed_update);
+        let mut recovery = std::mem::take(&mut self.recovery_sequence);
+        mixed.clear();
+        mixed.extend_from_slice(update);
+        let batch = self.batch();
         let mut helpers: Vec<(&[ControlF32], f32)> = Vec::with_capacity(2);
         if self.mppi.nominal_sample {
             helpers.push((
-                &self.nominal,
-                crate::helpers::sequence_cost(&inputs, &self.nominal),
+                batch.nominal,
+                crate::helpers::sequence_cost(&batch, batch.nominal),
             ));
         }
         if self.mppi.recovery_sample {
             crate::helpers::recovery_policy(
-                &self.measured_f32,
-                &self.reference_slice,
+                batch.state,
+                batch.reference,
                 self.previous_control[0],
-                &disturbance,
+                &batch.disturbance_m_s2,
                 &self.model,
-                &self.plan.dynamics,
-                &mut self.recovery_sequence,
+                &batch.dynamics,
+                &mut recovery,
             );
-            helpers.push((
-                &self.recovery_sequence,
-                crate::helpers::sequence_cost(&inputs, &self.recovery_sequence),
-            ));
+            helpers.push((&recovery, crate::helpers::sequence_cost(&batch, &recovery)));
         }
-        crate::helpers::weigh_in(&helpers, &self.nominal, weights, &mut self.mixed_update)
+        let helped = crate::helpers::weigh_in(&helpers, batch.nominal, weights, &mut mixed);
+        drop(helpers);
+        self.mixed_update = mixed;
+        self.recovery_sequence = recovery;
+        helped
     }
 
     /// Ends a pass of the step [`VehicleControl::prepare`] began that is not its last:

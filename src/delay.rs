@@ -93,12 +93,6 @@ impl CommandDelay {
         };
     }
 
-    /// Replaces every command in flight with `command` (after a recovery hand-over, say,
-    /// when the commands sent no longer describe what a replanned nominal expects).
-    pub fn fill(&mut self, command: ControlF32) {
-        self.in_flight.iter_mut().for_each(|c| *c = command);
-    }
-
     /// The state `measured` leads to when the vehicle flies the commands in flight, by the
     /// model `p` (its RK4 step) with the observed `disturbance` acceleration (m/s², world)
     /// and `thrust_efficiency` (the plant's thrust per newton commanded; 1 and zero without

@@ -9,33 +9,12 @@
 //! backend's weighted update. The backends are untouched, so the helpers act alike on
 //! every backend; without helpers nothing here runs.
 
+use crate::backend::RolloutBatch;
 use crate::config::ModelConfig;
-use crate::kernels::cost::CostParams;
 use crate::kernels::dynamics::{clip_control, rk4_step_disturbed, DynamicsParams};
-use crate::kernels::obstacles::Obstacle;
 use crate::kernels::reduce::WeightStats;
 use crate::kernels::rollout::{rollout_disturbed, RolloutParams};
 use crate::state::{ControlF32, State, StateF32};
-
-/// What a helper is rolled out from: the batch's inputs.
-pub struct HelperInputs<'a> {
-    /// The state the batch starts from.
-    pub state: &'a StateF32,
-    /// The nominal the batch sampled around (N controls).
-    pub nominal: &'a [ControlF32],
-    /// The reference slice (N + 1 samples).
-    pub reference: &'a [StateF32],
-    /// The obstacles at the batch's time.
-    pub obstacles: &'a [Obstacle],
-    /// The batch's sampling parameters (its noise is not used).
-    pub rollout: &'a RolloutParams,
-    /// The model as the kernels read it.
-    pub dynamics: &'a DynamicsParams,
-    /// The cost (its obstacle count set).
-    pub cost: &'a CostParams,
-    /// The disturbance acceleration the batch's rollouts add (m/s², world).
-    pub disturbance: &'a [f32; 3],
-}
 
 /// The recovery controller's commands along the horizon: from `x0`, each step's command is
 /// [`crate::recovery::recovery_control`] at the model's predicted state against the
@@ -72,24 +51,25 @@ pub fn recovery_policy(
     }
 }
 
-/// The cost of flying `sequence` (N controls) without noise: the scalar rollout kernel's,
-/// so a helper is costed exactly as a sample whose noise is `sequence − nominal`.
-pub fn sequence_cost(inputs: &HelperInputs<'_>, sequence: &[ControlF32]) -> f32 {
+/// The cost of flying `sequence` (N controls) without noise from `batch`'s state, against
+/// its reference, obstacles and disturbance: the scalar rollout kernel's, so a helper is
+/// costed exactly as a sample whose noise is `sequence − nominal`.
+pub fn sequence_cost(batch: &RolloutBatch<'_>, sequence: &[ControlF32]) -> f32 {
     let noiseless = RolloutParams {
         sigma: [0.0; 4],
         noise_correlation: 0.0,
-        ..*inputs.rollout
+        ..batch.rollout
     };
     rollout_disturbed(
         0,
-        inputs.state,
+        batch.state,
         sequence,
-        inputs.reference,
-        inputs.obstacles,
-        inputs.disturbance,
+        batch.reference,
+        batch.obstacles,
+        &batch.disturbance_m_s2,
         &noiseless,
-        inputs.dynamics,
-        inputs.cost,
+        &batch.dynamics,
+        &batch.cost,
         |_, _| {},
     )
 }

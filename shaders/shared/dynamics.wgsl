@@ -174,13 +174,9 @@ fn project_state(x: ptr<function, State>, p: DynamicsParams) {
     }
 }
 
-// One classic RK4 step of `dt` with the (clipped) control held, then `project_state`.
-fn rk4_step(x: State, u: Control, p: DynamicsParams) -> State {
-    let h = p.dt;
-    let k1 = dynamics(x, u, p);
-    let k2 = dynamics(add_scaled(x, k1, 0.5 * h), u, p);
-    let k3 = dynamics(add_scaled(x, k2, 0.5 * h), u, p);
-    let k4 = dynamics(add_scaled(x, k3, h), u, p);
+// The RK4 step from `x` with slopes `k1 … k4` over `h`, then `project_state`: what
+// `rk4_step` and `rk4_step_disturbed` share.
+fn rk4_combine(x: State, k1: State, k2: State, k3: State, k4: State, h: f32, p: DynamicsParams) -> State {
     var y = State(
         x[0] + h / 6.0 * (k1[0] + 2.0 * k2[0] + 2.0 * k3[0] + k4[0]),
         x[1] + h / 6.0 * (k1[1] + 2.0 * k2[1] + 2.0 * k3[1] + k4[1]),
@@ -200,30 +196,24 @@ fn rk4_step(x: State, u: Control, p: DynamicsParams) -> State {
     return y;
 }
 
+// One classic RK4 step of `dt` with the (clipped) control held, then `project_state`.
+fn rk4_step(x: State, u: Control, p: DynamicsParams) -> State {
+    let h = p.dt;
+    let k1 = dynamics(x, u, p);
+    let k2 = dynamics(add_scaled(x, k1, 0.5 * h), u, p);
+    let k3 = dynamics(add_scaled(x, k2, 0.5 * h), u, p);
+    let k4 = dynamics(add_scaled(x, k3, h), u, p);
+    return rk4_combine(x, k1, k2, k3, k4, h, p);
+}
+
 // `rk4_step` of `disturbed_dynamics`: the disturbance acceleration `a` (m/s², world frame)
-// held over the step with the control. (A copy of rk4_step's body, as WGSL has no function
-// arguments to pass the derivative by.)
+// held over the step with the control. (WGSL cannot pass the derivative as a function, so
+// the four slopes are written out here and combined by `rk4_combine`.)
 fn rk4_step_disturbed(x: State, u: Control, a: vec3<f32>, p: DynamicsParams) -> State {
     let h = p.dt;
     let k1 = disturbed_dynamics(x, u, a, p);
     let k2 = disturbed_dynamics(add_scaled(x, k1, 0.5 * h), u, a, p);
     let k3 = disturbed_dynamics(add_scaled(x, k2, 0.5 * h), u, a, p);
     let k4 = disturbed_dynamics(add_scaled(x, k3, h), u, a, p);
-    var y = State(
-        x[0] + h / 6.0 * (k1[0] + 2.0 * k2[0] + 2.0 * k3[0] + k4[0]),
-        x[1] + h / 6.0 * (k1[1] + 2.0 * k2[1] + 2.0 * k3[1] + k4[1]),
-        x[2] + h / 6.0 * (k1[2] + 2.0 * k2[2] + 2.0 * k3[2] + k4[2]),
-        x[3] + h / 6.0 * (k1[3] + 2.0 * k2[3] + 2.0 * k3[3] + k4[3]),
-        x[4] + h / 6.0 * (k1[4] + 2.0 * k2[4] + 2.0 * k3[4] + k4[4]),
-        x[5] + h / 6.0 * (k1[5] + 2.0 * k2[5] + 2.0 * k3[5] + k4[5]),
-        x[6] + h / 6.0 * (k1[6] + 2.0 * k2[6] + 2.0 * k3[6] + k4[6]),
-        x[7] + h / 6.0 * (k1[7] + 2.0 * k2[7] + 2.0 * k3[7] + k4[7]),
-        x[8] + h / 6.0 * (k1[8] + 2.0 * k2[8] + 2.0 * k3[8] + k4[8]),
-        x[9] + h / 6.0 * (k1[9] + 2.0 * k2[9] + 2.0 * k3[9] + k4[9]),
-        x[10] + h / 6.0 * (k1[10] + 2.0 * k2[10] + 2.0 * k3[10] + k4[10]),
-        x[11] + h / 6.0 * (k1[11] + 2.0 * k2[11] + 2.0 * k3[11] + k4[11]),
-        x[12] + h / 6.0 * (k1[12] + 2.0 * k2[12] + 2.0 * k3[12] + k4[12]),
-    );
-    project_state(&y, p);
-    return y;
+    return rk4_combine(x, k1, k2, k3, k4, h, p);
 }
