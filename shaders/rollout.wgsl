@@ -21,6 +21,7 @@ fn rollout(base: u32, rp: RolloutParams, sample: u32) -> f32 {
     var collided = false;
     var previous = Control(0.0, 0.0, 0.0, 0.0);
     var applied_thrust = rp.previous_control[0];
+    var motor = rp.motor_thrust;
     var du = Control(0.0, 0.0, 0.0, 0.0);
     let a = vec3<f32>(
         inputs[base + INPUT_DISTURBANCE_OFFSET],
@@ -36,12 +37,17 @@ fn rollout(base: u32, rp: RolloutParams, sample: u32) -> f32 {
         var dp = batch.dynamics;
         dp.dt = knot.step_s;
         dp.rate_decay_half = knot.rate_decay_half;
+        dp.thrust_decay_half = knot.thrust_decay_half;
         let n = load_control(base + INPUT_NOMINAL_OFFSET + 4u * step);
         du = correlated_noise(rp, knot, sample, step, du);
         let raw = Control(n[0] + du[0], n[1] + du[1], n[2] + du[2], n[3] + du[3]);
         let u = clip_control(raw, applied_thrust, dp);
         applied_thrust = u[0];
-        if (disturbed) {
+        if (dp.thrust_decay_half > 0.0) {
+            let lagged = lagged_controls(u, motor, dp.thrust_decay_half);
+            motor = lagged.end[0];
+            x = rk4_staged(x, lagged.start, lagged.half, lagged.end, disturbed, a, dp);
+        } else if (disturbed) {
             x = rk4_step_disturbed(x, u, a, dp);
         } else {
             x = rk4_step(x, u, dp);

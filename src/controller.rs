@@ -76,6 +76,13 @@ pub(crate) struct VehicleControl {
     reference_slice: Vec<StateF32>,
     /// The control applied at the last step.
     previous_control: ControlF32,
+    /// The motors' thrust (N, the model's) at the measurement, tracked from the commands
+    /// the vehicle applied through the model's thrust lag (`model.thrust_time_constant_s`;
+    /// the hover thrust, unused, without one).
+    motor_thrust: f32,
+    /// The motors' thrust at the state the step in progress plans from: `motor_thrust`
+    /// carried over the commands in flight.
+    planning_motor_thrust: f32,
     pid: AltitudePid,
     /// What the controller tracks, sampled each step over the horizon.
     reference: Box<dyn ReferenceSource>,
@@ -136,6 +143,8 @@ impl VehicleControl {
             mixed_update: Vec::with_capacity(n),
             reference_slice: vec![[0.0; crate::state::NX]; n + 1],
             previous_control: [hover, 0.0, 0.0, 0.0],
+            motor_thrust: hover,
+            planning_motor_thrust: hover,
             pid: AltitudePid::new(config.pid.clone(), config.model.dt_s),
             reference,
             last_batch: None,
@@ -216,9 +225,13 @@ impl VehicleControl {
 
     /// The packed sampling parameters of the next batch.
     pub(crate) fn rollout_params(&self) -> RolloutParams {
-        self.plan
-            .rollout
-            .at_step(self.passes, self.previous_control)
+        RolloutParams {
+            motor_thrust: self.planning_motor_thrust,
+            ..self
+                .plan
+                .rollout
+                .at_step(self.passes, self.previous_control)
+        }
     }
 
     /// The commands sent that the vehicle has not applied yet, oldest first.
@@ -240,20 +253,29 @@ impl VehicleControl {
         }
         let now = measured.to_f32();
         let applied = self.applied_control_for_observer();
+        // The model's thrust over the last period, the plant's command times the thrust
+        // efficiency it was divided by.
+        let commanded = applied[0] * self.thrust_efficiency() as f32;
         if let (Some(o), Some(last)) = (&mut self.observer, &self.last_measured) {
-            o.update(last, &applied, &now);
+            o.update_lagged(last, &applied, self.motor_thrust, &now);
+        }
+        let lag = self.plan.dynamics.thrust_decay_half;
+        if lag > 0.0 {
+            self.motor_thrust = commanded + (self.motor_thrust - commanded) * (lag * lag);
         }
         self.measured_now = now;
         if self.delay.is_none() {
             self.measured_f32 = now;
             self.planning = measured;
             self.planning_t = t_s;
+            self.planning_motor_thrust = self.motor_thrust;
         } else {
-            self.measured_f32 = self.delay.predict(
+            (self.measured_f32, self.planning_motor_thrust) = self.delay.predict(
                 &now,
                 &self.plan.dynamics,
                 &self.disturbance_estimate(),
                 self.thrust_efficiency() as f32,
+                self.motor_thrust,
             );
             self.planning = State::from_f32(&self.measured_f32);
             self.planning_t = t_s + self.delay.delay_s();
@@ -295,6 +317,7 @@ impl VehicleControl {
                 self.previous_control,
             )
             .with_disturbance(self.disturbance_estimate())
+            .with_motor_thrust(self.planning_motor_thrust)
     }
 
     /// The disturbance observer's estimate (m/s², world frame); zero without one.

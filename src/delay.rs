@@ -8,7 +8,7 @@
 //! ([`CommandDelay::predict`]) and plans the next command from the state at t + D, which is
 //! when that command will act.
 
-use crate::kernels::dynamics::{rk4_step, rk4_step_disturbed, DynamicsParams};
+use crate::kernels::dynamics::{lagged_controls, rk4_staged, DynamicsParams};
 use crate::state::{ControlF32, StateF32};
 use std::collections::VecDeque;
 
@@ -97,20 +97,28 @@ impl CommandDelay {
     /// model `p` (its RK4 step) with the observed `disturbance` acceleration (m/s², world)
     /// and `thrust_efficiency` (the plant's thrust per newton commanded; 1 and zero without
     /// an observer, `crate::observer`): the state at the measurement time plus the delay.
-    /// The measured state itself when there is no delay.
+    /// The measured state itself when there is no delay. With a thrust lag
+    /// (`p.thrust_decay_half` > 0) the motors' thrust starts at `motor_thrust` (N, the
+    /// model's) and is returned as the commands leave it; without one it is returned as
+    /// given.
     pub fn predict(
         &self,
         measured: &StateF32,
         p: &DynamicsParams,
         disturbance: &[f32; 3],
         thrust_efficiency: f32,
-    ) -> StateF32 {
-        let step = |x: &StateF32, u: &ControlF32, p: &DynamicsParams| {
+        motor_thrust: f32,
+    ) -> (StateF32, f32) {
+        let a = (*disturbance != [0.0; 3]).then_some(disturbance);
+        let mut motor = motor_thrust;
+        let mut step = |x: &StateF32, u: &ControlF32, p: &DynamicsParams| {
             let u = [u[0] * thrust_efficiency, u[1], u[2], u[3]];
-            if *disturbance == [0.0; 3] {
-                rk4_step(x, &u, p)
+            if p.thrust_decay_half > 0.0 {
+                let [u0, u_half, u_end] = lagged_controls(&u, motor, p.thrust_decay_half);
+                motor = u_end[0];
+                rk4_staged(x, [&u0, &u_half, &u_end], a, p)
             } else {
-                rk4_step_disturbed(x, &u, disturbance, p)
+                rk4_staged(x, [&u, &u, &u], a, p)
             }
         };
         let mut x = *measured;
@@ -124,7 +132,7 @@ impl CommandDelay {
         for u in commands {
             x = step(&x, u, p);
         }
-        x
+        (x, motor)
     }
 }
 
@@ -132,6 +140,7 @@ impl CommandDelay {
 mod tests {
     use super::*;
     use crate::config::ModelConfig;
+    use crate::kernels::dynamics::rk4_step;
 
     const HOVER: ControlF32 = [11.87, 0.0, 0.0, 0.0];
 
@@ -172,7 +181,7 @@ mod tests {
         d.send(a);
         d.send(b);
         assert_eq!(
-            d.predict(&x0, &p, &[0.0; 3], 1.0),
+            d.predict(&x0, &p, &[0.0; 3], 1.0, 0.0).0,
             rk4_step(&rk4_step(&x0, &a, &p), &b, &p)
         );
         // 0.07 s: the older command for 0.02 s, then the newer for a whole step.
@@ -184,7 +193,7 @@ mod tests {
             ..p
         };
         let expected = rk4_step(&rk4_step(&x0, &a, &part), &b, &p);
-        let got = f.predict(&x0, &p, &[0.0; 3], 1.0);
+        let got = f.predict(&x0, &p, &[0.0; 3], 1.0, 0.0).0;
         for i in 0..crate::state::NX {
             assert!(
                 (got[i] - expected[i]).abs() <= 1e-6,
@@ -192,7 +201,9 @@ mod tests {
             );
         }
         assert_eq!(
-            CommandDelay::new(0.0, 0.05, HOVER).predict(&x0, &p, &[0.0; 3], 1.0),
+            CommandDelay::new(0.0, 0.05, HOVER)
+                .predict(&x0, &p, &[0.0; 3], 1.0, 0.0)
+                .0,
             x0
         );
     }

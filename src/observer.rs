@@ -15,7 +15,7 @@
 //! clamped to a largest norm, so a wild measurement cannot throw the rollouts far.
 
 use crate::config::ObserverConfig;
-use crate::kernels::dynamics::{rk4_step_disturbed, DynamicsParams};
+use crate::kernels::dynamics::{lagged_controls, rk4_staged, DynamicsParams};
 use crate::state::{ControlF32, StateF32, V};
 
 /// The disturbance observer of one vehicle (see the module documentation).
@@ -66,14 +66,36 @@ impl DisturbanceObserver {
 
     /// Learns from one control period: the state measured at its start, the control
     /// applied to the plant over it (clipped, as the plant applies it) and the state
-    /// measured at its end. A non-finite sample is skipped.
+    /// measured at its end. A non-finite sample is skipped. Without a thrust lag in the
+    /// model; with one, [`DisturbanceObserver::update_lagged`].
     pub fn update(&mut self, previous: &StateF32, applied: &ControlF32, current: &StateF32) {
+        let motor = applied[0] * self.thrust_efficiency() as f32;
+        self.update_lagged(previous, applied, motor, current);
+    }
+
+    /// [`DisturbanceObserver::update`] when the model's thrust lags its command
+    /// (`model.thrust_time_constant_s`): `motor_thrust` is the motors' thrust (N, the
+    /// model's) at the period's start, from which the prediction's thrust follows the
+    /// command. Without a lag in the model it is not read.
+    pub fn update_lagged(
+        &mut self,
+        previous: &StateF32,
+        applied: &ControlF32,
+        motor_thrust: f32,
+        current: &StateF32,
+    ) {
         let a = self.estimate();
         // The model at the thrust the plant gave as estimated, so the velocity's miss is
         // what the estimate still lacks.
         let efficiency = self.thrust_efficiency() as f32;
         let modelled = [applied[0] * efficiency, applied[1], applied[2], applied[3]];
-        let predicted = rk4_step_disturbed(previous, &modelled, &a, &self.dynamics);
+        let p = &self.dynamics;
+        let predicted = if p.thrust_decay_half > 0.0 {
+            let [u0, u_half, u_end] = lagged_controls(&modelled, motor_thrust, p.thrust_decay_half);
+            rk4_staged(previous, [&u0, &u_half, &u_end], Some(&a), p)
+        } else {
+            rk4_staged(previous, [&modelled, &modelled, &modelled], Some(&a), p)
+        };
         let dt = self.dynamics.dt as f64;
         let miss: [f64; 3] =
             core::array::from_fn(|i| (current[V + i] as f64 - predicted[V + i] as f64) / dt);

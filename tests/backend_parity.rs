@@ -307,7 +307,11 @@ fn check_disturbed_batch_with(
 /// update.
 fn check_fixture(backend: &mut dyn RolloutBackend, f: &Fixture, disturbance: [f32; 3]) {
     let weighting = f.scenario.mppi.weighting;
-    let batch = f.batch(9).with_disturbance(disturbance);
+    // A motor thrust below the hover thrust, which only a lagging thrust reads.
+    let batch = f
+        .batch(9)
+        .with_disturbance(disturbance)
+        .with_motor_thrust(9.0);
     let n = batch.rollout.horizon as usize;
     let k = batch.rollout.samples as usize;
     let mut update = vec![[0.0f32; 4]; n];
@@ -507,6 +511,72 @@ fn exactly_integrated_rates_match_on_every_backend() {
     check_fixture(&mut CpuBackend::new(), &f, [0.0; 3]);
     check_fixture(&mut CpuBackend::with_path(scalar, 1), &f, [0.0; 3]);
     if let Some(mut gpu) = gpu_backend() {
+        check_fixture(&mut gpu, &f, [0.3, 0.0, -0.5]);
+    }
+}
+
+#[test]
+fn a_lagging_thrust_and_body_drag_match_on_every_backend() {
+    // Motors of 30 ms and rotor drag per body axis at 50 Hz: each rollout carries its
+    // motors' thrust from the batch's (9 N, below hover) along the horizon.
+    let mut s = Preset::PreciseCircle.scenario();
+    s.mppi.samples = 3000;
+    s.set_vehicle(&quadmppi::config::VehicleConfig {
+        name: "lagging motors".into(),
+        thrust_time_constant_s: 0.03,
+        body_drag: [0.2, 0.25, 0.05],
+        ..quadmppi::config::VehicleConfig::paper()
+    })
+    .unwrap();
+    s.set_rate(50.0).unwrap();
+    let f = Fixture::from_scenario(s, 6);
+    let batch = f.batch(9).with_motor_thrust(9.0);
+    assert!(batch
+        .knots
+        .iter()
+        .all(|k| k.thrust_decay_half > 0.0 && k.thrust_decay_half < 1.0));
+    assert!(batch.dynamics.has_body_drag());
+    // The lag and the drag reach the costs: without them every sample's cost moves.
+    let cost = |knots: &[quadmppi::kernels::schedule::Knot], dynamics| {
+        rollout_disturbed(
+            0,
+            batch.state,
+            batch.nominal,
+            batch.reference,
+            batch.obstacles,
+            knots,
+            &[0.0; 3],
+            &batch.rollout,
+            &dynamics,
+            &batch.cost,
+            |_, _| {},
+        )
+    };
+    let at_once: Vec<_> = batch
+        .knots
+        .iter()
+        .map(|k| quadmppi::kernels::schedule::Knot {
+            thrust_decay_half: 0.0,
+            ..*k
+        })
+        .collect();
+    let plain = quadmppi::kernels::dynamics::DynamicsParams {
+        thrust_decay_half: 0.0,
+        body_drag_x: 0.0,
+        body_drag_y: 0.0,
+        body_drag_z: 0.0,
+        ..batch.dynamics
+    };
+    let (with, without) = (cost(&batch.knots, batch.dynamics), cost(&at_once, plain));
+    assert!(
+        (with - without).abs() > 1e-3 * without.abs(),
+        "{with} vs {without}"
+    );
+    let scalar = quadmppi::backend::cpu::CpuPath::Scalar;
+    check_fixture(&mut CpuBackend::new(), &f, [0.0; 3]);
+    check_fixture(&mut CpuBackend::with_path(scalar, 1), &f, [0.0; 3]);
+    if let Some(mut gpu) = gpu_backend() {
+        check_fixture(&mut gpu, &f, [0.0; 3]);
         check_fixture(&mut gpu, &f, [0.3, 0.0, -0.5]);
     }
 }

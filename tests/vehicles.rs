@@ -85,6 +85,86 @@ fn the_precise_circle_carries_over_to_other_vehicles() {
     assert!(dw < 0.9, "hummingbird |dw| {dw}");
 }
 
+/// The precise circle at 50 Hz, K = 1024, seed 0, flown on a plant of vehicle `truth` by a
+/// controller told `told`: RMS after 2 s (m), or None when it diverged.
+fn flown_on(truth: &VehicleConfig, told: &VehicleConfig) -> Option<f64> {
+    let mut s: Scenario = Preset::PreciseCircle.scenario();
+    s.set_vehicle(told).unwrap();
+    s.set_rate(50.0).unwrap();
+    s.mppi.samples = 1024;
+    s.mppi.seed = 0;
+    let mut plant_model = s.model.clone();
+    truth.write_model(&mut plant_model);
+    let dt = s.model.dt_s;
+    let reference = quadmppi::reference::Reference::for_flight(
+        &s.reference,
+        8.0,
+        dt,
+        s.mppi.look_ahead_periods(dt),
+    );
+    let mut c = Controller::from_config(
+        &s.controller_config(),
+        reference,
+        create_backend(BackendChoice::Cpu).unwrap(),
+    )
+    .unwrap();
+    let mut plant = quadmppi::harness::sim::Plant::new(plant_model, c.reference().state_at(0.0));
+    let (mut sum, mut count) = (0.0, 0);
+    for i in 0..(8.0 / dt) as usize {
+        let t = i as f64 * dt;
+        let out = c.step(&plant.state, t).unwrap();
+        plant.step(out.control);
+        let e = (plant.state.p - c.reference().state_at(t + dt).p).norm();
+        if e > 2.0 {
+            return None;
+        }
+        if t >= 2.0 {
+            sum += e * e;
+            count += 1;
+        }
+    }
+    Some((sum / count as f64).sqrt())
+}
+
+/// Motors lagging by 60 ms (a control step is 20 ms) and rotor drag along the body axes:
+/// told both, the controller tracks as on the paper's vehicle; untold, far worse. Measured
+/// 2026-12-24 as this test flies it (see the output): paper 6.3 mm; both told 5.2 mm,
+/// untold 0.22 m; the lag alone told 5.4 mm, untold 8.6 mm.
+#[test]
+fn a_thrust_lag_and_body_drag_told_to_the_controller_are_flown_through() {
+    let paper = VehicleConfig::paper();
+    let lag = VehicleConfig {
+        thrust_time_constant_s: 0.06,
+        ..paper.clone()
+    };
+    let both = VehicleConfig {
+        body_drag: [0.25, 0.25, 0.05],
+        ..lag.clone()
+    };
+    let baseline = flown_on(&paper, &paper).expect("the paper's vehicle diverged");
+    let told = flown_on(&both, &both).expect("told: diverged");
+    let lag_told = flown_on(&lag, &lag).expect("the lag told: diverged");
+    let lag_untold = flown_on(&lag, &paper);
+    let untold = flown_on(&both, &paper);
+    println!(
+        "RMS after 2 s: paper {baseline:.5} m; lag and drag told {told:.5} m, untold \
+         {untold:?}; lag alone told {lag_told:.5} m, untold {lag_untold:?}"
+    );
+    assert!(told < 1.5 * baseline, "told {told} against {baseline}");
+    assert!(
+        lag_told < 1.5 * baseline,
+        "lag told {lag_told} against {baseline}"
+    );
+    assert!(
+        untold.is_none_or(|u| u > 3.0 * told),
+        "untold {untold:?}, told {told}"
+    );
+    assert!(
+        lag_untold.is_none_or(|u| u > 1.3 * lag_told),
+        "lag untold {lag_untold:?}, told {lag_told}"
+    );
+}
+
 #[test]
 fn a_bad_vehicle_file_is_refused_naming_the_key_and_line() {
     let cases = [

@@ -126,9 +126,13 @@ fn check_shared_layouts(module: &naga::Module) {
             dt,
             gravity,
             rate_decay_half,
+            thrust_decay_half,
+            thrust_time_constant,
+            body_drag_x,
+            body_drag_y,
+            body_drag_z,
             pad0,
             pad1,
-            pad2,
         ]
     );
     assert_same_layout!(
@@ -183,9 +187,9 @@ fn check_shared_layouts(module: &naga::Module) {
             sigma,
             previous_control,
             first_step_noise,
+            motor_thrust,
             pad0,
-            pad1,
-            pad2
+            pad1
         ]
     );
     assert_same_layout!(
@@ -200,7 +204,11 @@ fn check_shared_layouts(module: &naga::Module) {
             noise_carry,
             noise_fresh,
             smoothness_scale,
-            rate_decay_half
+            rate_decay_half,
+            thrust_decay_half,
+            pad0,
+            pad1,
+            pad2
         ]
     );
     assert_same_layout!(
@@ -226,7 +234,7 @@ fn check_shared_layouts(module: &naga::Module) {
     );
 
     // The contract's numbers, independent of the Rust structs.
-    assert_eq!(struct_layout(module, "DynamicsParams").0, 64);
+    assert_eq!(struct_layout(module, "DynamicsParams").0, 80);
     assert_eq!(struct_layout(module, "CostParams").0, 256);
     assert_eq!(
         offset_of_member(module, "CostParams", "progress_thresholds"),
@@ -244,13 +252,13 @@ fn check_shared_layouts(module: &naga::Module) {
         48
     );
     assert_eq!(struct_layout(module, "ReduceParams").0, 32);
-    assert_eq!(struct_layout(module, "Knot").0, 32);
-    // 432 bytes of parameters, then the 256 knots.
-    assert_eq!(struct_layout(module, "BatchParams").0, 432 + 32 * 256);
-    assert_eq!(offset_of_member(module, "BatchParams", "knots"), 432);
+    assert_eq!(struct_layout(module, "Knot").0, 48);
+    // 448 bytes of parameters, then the 256 knots.
+    assert_eq!(struct_layout(module, "BatchParams").0, 448 + 48 * 256);
+    assert_eq!(offset_of_member(module, "BatchParams", "knots"), 448);
     assert_eq!(offset_of_member(module, "BatchParams", "dynamics"), 80);
-    assert_eq!(offset_of_member(module, "BatchParams", "cost"), 144);
-    assert_eq!(offset_of_member(module, "BatchParams", "reduce"), 400);
+    assert_eq!(offset_of_member(module, "BatchParams", "cost"), 160);
+    assert_eq!(offset_of_member(module, "BatchParams", "reduce"), 416);
 }
 
 /// Every binding of group 0 has the kind the one explicit bind group layout gives it:

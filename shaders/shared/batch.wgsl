@@ -7,10 +7,10 @@
 // each: workgroup_id.z is the vehicle v, and (x, y) span its G = batch.reduce.groups
 // workgroups of samples (2-D when G > 65535). Per-vehicle regions lie one after another:
 //
-//   binding 0  uniform             BatchParams (432 bytes and the knots): what the
+//   binding 0  uniform             BatchParams (448 bytes and the knots): what the
 //                                  vehicles share
 //   binding 1  storage, read       inputs, input_stride() floats per vehicle:
-//                                  [0, 13) start state, [13, 16) unused,
+//                                  [0, 13) start state, [13, 16) disturbance,
 //                                  [16, 16 + 4N) nominal controls (4 per step),
 //                                  [16 + 4N, 16 + 4N + 13(N + 1)) reference samples,
 //                                  then 12 floats per obstacle (shared/obstacles.wgsl)
@@ -54,10 +54,11 @@ struct RolloutParams {
     previous_control: vec4<f32>,
     // Scale of the noise at the first horizon step (1: σ as at every step).
     first_step_noise: f32,
+    // The motors' thrust at the batch's state (N), where a lagging thrust starts.
+    motor_thrust: f32,
     // Padding to a 16-byte multiple.
     pad0: f32,
     pad1: f32,
-    pad2: f32,
 }
 
 // Weighting parameters and the reduction's workgroup counts (32 bytes).
@@ -183,7 +184,7 @@ fn sample_noise(rp: RolloutParams, sample: u32, step: u32) -> Control {
     return normal4(rp.seed, rp.iteration, sample, step) * rp.sigma;
 }
 
-// One horizon step as the kernels read it (32 bytes; Rust: `Knot` in
+// One horizon step as the kernels read it (48 bytes; Rust: `Knot` in
 // `src/kernels/schedule.rs`): its length, when it ends, its cost weights and noise
 // correlation.
 struct Knot {
@@ -204,6 +205,13 @@ struct Knot {
     // The body rates' decay over half the step when they are integrated exactly
     // (DynamicsParams.rate_decay_half); 0 under RK4.
     rate_decay_half: f32,
+    // The thrust lag's decay over half the step (DynamicsParams.thrust_decay_half); 0
+    // when the thrust follows at once.
+    thrust_decay_half: f32,
+    // Padding to a 16-byte multiple.
+    pad0: f32,
+    pad1: f32,
+    pad2: f32,
 }
 
 // Most horizon steps, the size of BatchParams.knots (Rust: kernels::MAX_HORIZON).

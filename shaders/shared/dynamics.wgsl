@@ -27,7 +27,7 @@ alias State = array<f32, 13>;
 // A control: thrust (N) and desired body rates (rad/s) (Rust: `ControlF32`).
 alias Control = vec4<f32>;
 
-// The model's constants as the kernels read them (64 bytes).
+// The model's constants as the kernels read them (80 bytes).
 //
 // Keep in sync with `struct DynamicsParams` in `src/kernels/dynamics.rs`.
 struct DynamicsParams {
@@ -58,10 +58,62 @@ struct DynamicsParams {
     // How the body rates are integrated: 0 by RK4 with the rest of the state; otherwise
     // exactly, this being e^(−a·dt/2) for a = 1/τ_ω + c_ω (the knots carry each step's).
     rate_decay_half: f32,
+    // How the thrust follows its command: 0 at once; otherwise e^(−dt/(2·τ_T)), the
+    // motors' lag's decay over half a step (the knots carry each step's).
+    thrust_decay_half: f32,
+    // The thrust lag's time constant τ_T (s), for the host.
+    thrust_time_constant: f32,
+    // Linear drag per body axis (N·s/m), beside linear_drag: −(1/m)·R·diag(d)·Rᵀ·v.
+    body_drag_x: f32,
+    body_drag_y: f32,
+    body_drag_z: f32,
     // Padding to a 16-byte multiple.
     pad0: f32,
     pad1: f32,
-    pad2: f32,
+}
+
+// True when the model has drag along body axes (Rust: `DynamicsParams::has_body_drag`).
+fn has_body_drag(p: DynamicsParams) -> bool {
+    return p.body_drag_x != 0.0 || p.body_drag_y != 0.0 || p.body_drag_z != 0.0;
+}
+
+// The controls a step's RK4 stages take when the thrust lags its command u[0]: the motors'
+// thrust at the step's start (`motor`), middle and end, u₀ + (motor − u₀)·e^(−s/τ_T).
+struct LaggedControls {
+    start: Control,
+    half: Control,
+    end: Control,
+}
+
+fn lagged_controls(u: Control, motor: f32, decay_half: f32) -> LaggedControls {
+    let full = decay_half * decay_half;
+    return LaggedControls(
+        Control(motor, u[1], u[2], u[3]),
+        Control(u[0] + (motor - u[0]) * decay_half, u[1], u[2], u[3]),
+        Control(u[0] + (motor - u[0]) * full, u[1], u[2], u[3]),
+    );
+}
+
+// The body-axis drag's deceleration (1/m)·R·diag(d)·Rᵀ·v (m/s², world frame) of `x`.
+fn body_drag(x: State, p: DynamicsParams) -> vec3<f32> {
+    let qw = x[Q];
+    let qx = x[Q + 1u];
+    let qy = x[Q + 2u];
+    let qz = x[Q + 3u];
+    // R(q)'s columns are the body axes in the world frame.
+    let c0 = vec3<f32>(1.0 - 2.0 * (qy * qy + qz * qz), 2.0 * (qx * qy + qw * qz), 2.0 * (qx * qz - qw * qy));
+    let c1 = vec3<f32>(2.0 * (qx * qy - qw * qz), 1.0 - 2.0 * (qx * qx + qz * qz), 2.0 * (qy * qz + qw * qx));
+    let c2 = vec3<f32>(2.0 * (qx * qz + qw * qy), 2.0 * (qy * qz - qw * qx), 1.0 - 2.0 * (qx * qx + qy * qy));
+    let inv_m = 1.0 / p.mass;
+    let v = vec3<f32>(x[V], x[V + 1u], x[V + 2u]);
+    let f0 = (c0.x * v.x + c0.y * v.y + c0.z * v.z) * (p.body_drag_x * inv_m);
+    let f1 = (c1.x * v.x + c1.y * v.y + c1.z * v.z) * (p.body_drag_y * inv_m);
+    let f2 = (c2.x * v.x + c2.y * v.y + c2.z * v.z) * (p.body_drag_z * inv_m);
+    return vec3<f32>(
+        c0.x * f0 + c1.x * f1 + c2.x * f2,
+        c0.y * f0 + c1.y * f1 + c2.y * f2,
+        c0.z * f0 + c1.z * f1 + c2.z * f2,
+    );
 }
 
 // Rust's `f32::clamp`: written as comparisons so a NaN stays NaN (WGSL's `clamp` does not
@@ -124,6 +176,12 @@ fn dynamics(x: State, u: Control, p: DynamicsParams) -> State {
     dx[W] = (u[1] - wx) * inv_tau - p.rate_damping * wx;
     dx[W + 1u] = (u[2] - wy) * inv_tau - p.rate_damping * wy;
     dx[W + 2u] = (u[3] - wz) * inv_tau - p.rate_damping * wz;
+    if (has_body_drag(p)) {
+        let b = body_drag(x, p);
+        dx[V] -= b.x;
+        dx[V + 1u] -= b.y;
+        dx[V + 2u] -= b.z;
+    }
     return dx;
 }
 
@@ -200,8 +258,7 @@ fn rk4_sum(x: State, k1: State, k2: State, k3: State, k4: State, h: f32) -> Stat
     );
 }
 
-// The RK4 step from `x` with slopes `k1 … k4` over `h`, then `project_state`: what
-// `rk4_step` and `rk4_step_disturbed` share.
+// The RK4 step from `x` with slopes `k1 … k4` over `h`, then `project_state`.
 fn rk4_combine(x: State, k1: State, k2: State, k3: State, k4: State, h: f32, p: DynamicsParams) -> State {
     var y = rk4_sum(x, k1, k2, k3, k4, h);
     project_state(&y, p);
@@ -229,57 +286,66 @@ fn with_rates(s: State, w: vec3<f32>) -> State {
 }
 
 // The RK4 step with the body rates integrated exactly (Rust: `rk4_exact_rates`): the
-// stages take ω at 0, h/2 and h from the exact response, the step ends on the exact ω.
-// `disturbed` picks `disturbed_dynamics` under `a` (a uniform branch).
-fn rk4_exact_rates(x: State, u: Control, disturbed: bool, a: vec3<f32>, p: DynamicsParams) -> State {
+// stages take ω at 0, h/2 and h from the exact response under u0's rate command, the step
+// ends on the exact ω. `disturbed` picks `disturbed_dynamics` under `a` (a uniform branch).
+fn rk4_exact_rates(x: State, u0: Control, uh: Control, ue: Control, disturbed: bool, a: vec3<f32>, p: DynamicsParams) -> State {
     let h = p.dt;
-    let w_half = exact_rates(x, u, p.rate_decay_half, p);
-    let w_end = exact_rates(x, u, p.rate_decay_half * p.rate_decay_half, p);
+    let w_half = exact_rates(x, u0, p.rate_decay_half, p);
+    let w_end = exact_rates(x, u0, p.rate_decay_half * p.rate_decay_half, p);
     var k1: State;
     var k2: State;
     var k3: State;
     var k4: State;
     if (disturbed) {
-        k1 = disturbed_dynamics(x, u, a, p);
-        k2 = disturbed_dynamics(with_rates(add_scaled(x, k1, 0.5 * h), w_half), u, a, p);
-        k3 = disturbed_dynamics(with_rates(add_scaled(x, k2, 0.5 * h), w_half), u, a, p);
-        k4 = disturbed_dynamics(with_rates(add_scaled(x, k3, h), w_end), u, a, p);
+        k1 = disturbed_dynamics(x, u0, a, p);
+        k2 = disturbed_dynamics(with_rates(add_scaled(x, k1, 0.5 * h), w_half), uh, a, p);
+        k3 = disturbed_dynamics(with_rates(add_scaled(x, k2, 0.5 * h), w_half), uh, a, p);
+        k4 = disturbed_dynamics(with_rates(add_scaled(x, k3, h), w_end), ue, a, p);
     } else {
-        k1 = dynamics(x, u, p);
-        k2 = dynamics(with_rates(add_scaled(x, k1, 0.5 * h), w_half), u, p);
-        k3 = dynamics(with_rates(add_scaled(x, k2, 0.5 * h), w_half), u, p);
-        k4 = dynamics(with_rates(add_scaled(x, k3, h), w_end), u, p);
+        k1 = dynamics(x, u0, p);
+        k2 = dynamics(with_rates(add_scaled(x, k1, 0.5 * h), w_half), uh, p);
+        k3 = dynamics(with_rates(add_scaled(x, k2, 0.5 * h), w_half), uh, p);
+        k4 = dynamics(with_rates(add_scaled(x, k3, h), w_end), ue, p);
     }
     var y = with_rates(rk4_sum(x, k1, k2, k3, k4, h), w_end);
     project_state(&y, p);
     return y;
 }
 
-// One classic RK4 step of `dt` with the (clipped) control held, then `project_state`;
-// with `p.rate_decay_half` > 0 the body rates are integrated exactly (`rk4_exact_rates`).
-fn rk4_step(x: State, u: Control, p: DynamicsParams) -> State {
+// The RK4 step whose stages take u0 at the step's start, uh at its middle and ue at its
+// end (a lagging thrust, `lagged_controls`), under `a` when `disturbed`; with
+// p.rate_decay_half > 0 the body rates are integrated exactly (Rust: `rk4_staged`).
+fn rk4_staged(x: State, u0: Control, uh: Control, ue: Control, disturbed: bool, a: vec3<f32>, p: DynamicsParams) -> State {
     if (p.rate_decay_half > 0.0) {
-        return rk4_exact_rates(x, u, false, vec3<f32>(0.0), p);
+        return rk4_exact_rates(x, u0, uh, ue, disturbed, a, p);
     }
     let h = p.dt;
-    let k1 = dynamics(x, u, p);
-    let k2 = dynamics(add_scaled(x, k1, 0.5 * h), u, p);
-    let k3 = dynamics(add_scaled(x, k2, 0.5 * h), u, p);
-    let k4 = dynamics(add_scaled(x, k3, h), u, p);
+    var k1: State;
+    var k2: State;
+    var k3: State;
+    var k4: State;
+    if (disturbed) {
+        k1 = disturbed_dynamics(x, u0, a, p);
+        k2 = disturbed_dynamics(add_scaled(x, k1, 0.5 * h), uh, a, p);
+        k3 = disturbed_dynamics(add_scaled(x, k2, 0.5 * h), uh, a, p);
+        k4 = disturbed_dynamics(add_scaled(x, k3, h), ue, a, p);
+    } else {
+        k1 = dynamics(x, u0, p);
+        k2 = dynamics(add_scaled(x, k1, 0.5 * h), uh, p);
+        k3 = dynamics(add_scaled(x, k2, 0.5 * h), uh, p);
+        k4 = dynamics(add_scaled(x, k3, h), ue, p);
+    }
     return rk4_combine(x, k1, k2, k3, k4, h, p);
 }
 
+// One classic RK4 step of `dt` with the (clipped) control held, then `project_state`;
+// with `p.rate_decay_half` > 0 the body rates are integrated exactly (`rk4_exact_rates`).
+fn rk4_step(x: State, u: Control, p: DynamicsParams) -> State {
+    return rk4_staged(x, u, u, u, false, vec3<f32>(0.0), p);
+}
+
 // `rk4_step` of `disturbed_dynamics`: the disturbance acceleration `a` (m/s², world frame)
-// held over the step with the control. (WGSL cannot pass the derivative as a function, so
-// the four slopes are written out here and combined by `rk4_combine`.)
+// held over the step with the control.
 fn rk4_step_disturbed(x: State, u: Control, a: vec3<f32>, p: DynamicsParams) -> State {
-    if (p.rate_decay_half > 0.0) {
-        return rk4_exact_rates(x, u, true, a, p);
-    }
-    let h = p.dt;
-    let k1 = disturbed_dynamics(x, u, a, p);
-    let k2 = disturbed_dynamics(add_scaled(x, k1, 0.5 * h), u, a, p);
-    let k3 = disturbed_dynamics(add_scaled(x, k2, 0.5 * h), u, a, p);
-    let k4 = disturbed_dynamics(add_scaled(x, k3, h), u, a, p);
-    return rk4_combine(x, k1, k2, k3, k4, h, p);
+    return rk4_staged(x, u, u, u, true, a, p);
 }

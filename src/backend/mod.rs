@@ -64,6 +64,13 @@ impl RolloutBatch<'_> {
         }
     }
 
+    /// This batch with the motors' thrust `thrust` (N) at its state, where each rollout's
+    /// lagging thrust starts (`model.thrust_time_constant_s`).
+    pub fn with_motor_thrust(mut self, thrust: f32) -> Self {
+        self.rollout.motor_thrust = thrust;
+        self
+    }
+
     /// Checks that the slices hold what the horizon needs and `update` can take it, and
     /// that the disturbance is finite.
     pub fn check_lengths(&self, update_len: usize) -> Result<(), BackendError> {

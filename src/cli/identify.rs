@@ -41,7 +41,7 @@ fn vehicle_text(found: &Identified, log: &str) -> String {
          # the model lacks of ({bx:.3}, {by:.3}) m/s^2 (wind's drag).\n\
          # 1 s open-loop prediction from every logged state: {pe:.4} m mean position error\n\
          # ({be:.4} m with the base vehicle).\n\
-         # Kept from the base vehicle: thrust range and command limits.\n{toml}",
+         # Kept from the base vehicle: thrust range and command limits.\n{assumed}{toml}",
         step = found.step_s,
         rr = found.rate_residual_rad_s,
         d = found.delay_steps,
@@ -49,6 +49,11 @@ fn vehicle_text(found: &Identified, log: &str) -> String {
         ar = found.acceleration_residual_m_s2,
         pe = found.prediction_error_1s_m,
         be = found.base_prediction_error_1s_m,
+        assumed = found
+            .assumed
+            .iter()
+            .map(|a| format!("# Assumed, {a}.\n"))
+            .collect::<String>(),
         toml = vehicle_to_toml(v),
     )
 }

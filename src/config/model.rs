@@ -54,6 +54,15 @@ pub struct ModelConfig {
     /// How the body-rate response is integrated (plant and rollouts): `rk4` (default) or
     /// `exact`, which lets a step exceed `rate_time_constant_s`.
     pub rate_response: RateResponse,
+    /// Time constant τ_T of the thrust's first-order lag behind its command (s): the
+    /// motors spinning up and down. Integrated exactly over a step, so any step length
+    /// works; the controller tracks the motors' thrust from its own commands. Default 0:
+    /// the thrust is applied at once (the paper's).
+    pub thrust_time_constant_s: f64,
+    /// Linear drag per body axis (x, y, z; N·s/m), beside `linear_drag`: the acceleration
+    /// adds −(1/m)·R·diag(d)·Rᵀ·v. Rotor drag is of this kind, larger across the rotors
+    /// (x, y) than along the thrust (z). Default [0, 0, 0] (the paper's).
+    pub body_drag: [f64; 3],
 }
 
 /// Longest delay the controller can be told (s).
@@ -76,6 +85,8 @@ impl Default for ModelConfig {
             gravity_m_s2: crate::state::G,
             delay_s: 0.0,
             rate_response: RateResponse::Rk4,
+            thrust_time_constant_s: 0.0,
+            body_drag: [0.0; 3],
         }
     }
 }
@@ -118,6 +129,10 @@ impl ModelConfig {
             ));
         }
         non_negative("model.gravity_m_s2", self.gravity_m_s2)?;
+        non_negative("model.thrust_time_constant_s", self.thrust_time_constant_s)?;
+        for (i, d) in self.body_drag.iter().enumerate() {
+            non_negative(&format!("model.body_drag[{i}]"), *d)?;
+        }
         non_negative("model.delay_s", self.delay_s)?;
         if self.delay_s > MAX_MODEL_DELAY_S {
             return Err(bad(
@@ -152,9 +167,22 @@ impl ModelConfig {
             dt: self.dt_s as f32,
             gravity: self.gravity_m_s2 as f32,
             rate_decay_half: self.rate_decay_half(self.dt_s),
+            thrust_decay_half: self.thrust_decay_half(self.dt_s),
+            thrust_time_constant: self.thrust_time_constant_s as f32,
+            body_drag_x: self.body_drag[0] as f32,
+            body_drag_y: self.body_drag[1] as f32,
+            body_drag_z: self.body_drag[2] as f32,
             pad0: 0.0,
             pad1: 0.0,
-            pad2: 0.0,
+        }
+    }
+
+    /// The kernels' `thrust_decay_half` for a step of `h` s: 0 without a thrust lag.
+    pub fn thrust_decay_half(&self, h: f64) -> f32 {
+        if self.thrust_time_constant_s > 0.0 {
+            crate::kernels::dynamics::thrust_decay_half(self.thrust_time_constant_s, h)
+        } else {
+            0.0
         }
     }
 

@@ -338,9 +338,9 @@ impl RolloutParams {
             sigma: mppi.noise_sigma.map(|s| s as f32),
             previous_control: [0.0; 4],
             first_step_noise: mppi.first_step_noise as f32,
+            motor_thrust: 0.0,
             pad0: 0.0,
             pad1: 0.0,
-            pad2: 0.0,
         }
         .at_step(iteration, previous_control)
     }

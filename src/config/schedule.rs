@@ -147,6 +147,10 @@ impl MppiConfig {
                     noise_fresh: (1.0 - carry * carry).sqrt(),
                     smoothness_scale: (WEIGHT_PERIOD_S / spacing) as f32,
                     rate_decay_half: model.rate_decay_half(h),
+                    thrust_decay_half: model.thrust_decay_half(h),
+                    pad0: 0.0,
+                    pad1: 0.0,
+                    pad2: 0.0,
                 }
             } else {
                 let knot = Knot::per_step(j, dt32, time_weight(j as u32, cost), alpha as f32);
@@ -154,6 +158,7 @@ impl MppiConfig {
                     step_s: h as f32,
                     end_s,
                     rate_decay_half: model.rate_decay_half(h),
+                    thrust_decay_half: model.thrust_decay_half(h),
                     ..knot
                 }
             };

@@ -33,9 +33,18 @@ pub struct VehicleConfig {
     /// Body-rate damping (1/s) beyond the rate loop's. Default 0.
     #[serde(default)]
     pub rate_damping: f64,
-    /// Linear drag (N·s/m): the force against the velocity per m/s. Default 0.
+    /// Linear drag (N·s/m): the force against the velocity per m/s, alike on every
+    /// axis. Default 0.
     #[serde(default)]
     pub linear_drag: f64,
+    /// Linear drag per body axis (x, y, z; N·s/m), added to `linear_drag`: rotor drag,
+    /// larger across the rotors than along the thrust. Default [0, 0, 0].
+    #[serde(default)]
+    pub body_drag: [f64; 3],
+    /// Time constant of the collective thrust's first-order lag behind its command (s):
+    /// the motors spinning up and down. Default 0 (at once).
+    #[serde(default)]
+    pub thrust_time_constant_s: f64,
     /// Limit on each commanded body rate (rad/s). Default 5.
     #[serde(default = "default_rate_command_limit")]
     pub rate_command_limit_rad_s: f64,
@@ -71,6 +80,8 @@ impl VehicleConfig {
             rate_time_constant_s: m.rate_time_constant_s,
             rate_damping: m.rate_damping,
             linear_drag: m.linear_drag,
+            body_drag: m.body_drag,
+            thrust_time_constant_s: m.thrust_time_constant_s,
             rate_command_limit_rad_s: m.rate_command_limit_rad_s,
             max_rate_rad_s: m.max_rate_rad_s,
             delay_s: m.delay_s,
@@ -97,6 +108,8 @@ impl VehicleConfig {
         m.rate_time_constant_s = self.rate_time_constant_s;
         m.rate_damping = self.rate_damping;
         m.linear_drag = self.linear_drag;
+        m.body_drag = self.body_drag;
+        m.thrust_time_constant_s = self.thrust_time_constant_s;
         m.rate_command_limit_rad_s = self.rate_command_limit_rad_s;
         m.max_rate_rad_s = self.max_rate_rad_s;
         m.delay_s = self.delay_s;
@@ -179,6 +192,8 @@ mod tests {
             rate_time_constant_s: 1.0,
             rate_damping: 0.0,
             linear_drag: 0.2,
+            body_drag: [0.0; 3],
+            thrust_time_constant_s: 0.0,
             rate_command_limit_rad_s: 5.0,
             max_rate_rad_s: 8.0,
             delay_s: 0.0,

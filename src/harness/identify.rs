@@ -1,6 +1,7 @@
-//! A vehicle identified from a flight log: the mass (thrust scale), the linear drag, the
-//! body-rate response's time constant and damping, and the command delay, each by linear
-//! least squares on the model's own equations.
+//! A vehicle identified from a flight log: the mass (thrust scale), the linear drag per
+//! body axis, the body-rate response's time constant and damping, the thrust lag and the
+//! command delay, by linear least squares on the model's own equations and, where one step
+//! cannot tell, by what predicts the log best over 1 s.
 //!
 //! The log is a CSV with a header naming at least `t_s`, the state (`px py pz qw qx qy qz
 //! vx vy vz wx wy wz`) and the command (`thrust_n rate_cmd_x rate_cmd_y rate_cmd_z`), one
@@ -12,15 +13,19 @@
 //!   ω⁺ = α·ω + β·u with α = e^(−a·h), a = 1/τ + c and β = (1 − α)/(1 + c·τ), fitted over
 //!   the three axes with the command sent d steps before.
 //! - Translation: the mean acceleration over a step, (v⁺ − v)/h + g·e₃, is fitted as
-//!   F·z̄/m − (c_v/m)·v̄ + b, with F the (delayed) thrust command, z̄ and v̄ the body z axis
-//!   and the velocity averaged over the step, and b a steady horizontal acceleration the
-//!   model does not have (wind's drag), reported beside the vehicle. Vertically the hover
-//!   balance sets the thrust scale, so a thrust bias becomes part of the mass.
+//!   F·z̄/m − Σⱼ (dⱼ/m)·(b̄ⱼ·v̄)·b̄ⱼ + b, with F the (delayed) thrust command, b̄ⱼ the body
+//!   axes (z̄ the thrust's) and v̄ the velocity averaged over the step, dⱼ the drag along
+//!   body axis j, and b a steady horizontal acceleration the model does not have (wind's
+//!   drag), reported beside the vehicle. Vertically the hover balance sets the thrust
+//!   scale, so a thrust bias becomes part of the mass. The drag's least axis becomes
+//!   `linear_drag`, the rest `body_drag`; an axis the log hardly moves along takes the
+//!   others' mean, and the result says so ([`Identified::assumed`]).
 //! - The delay and the rate loop: both fits are made for each d in 0 … [`MAX_DELAY_STEPS`];
 //!   beside the fitted rate time constant and damping, a grid of undamped ones is tried,
 //!   and the vehicle whose 1 s open-loop predictions from the logged states land closest
 //!   wins (a rate loop that is not first order, as RotorPy's ringing crazyflie, fits one
-//!   step best with a lag that predicts worse).
+//!   step best with a lag that predicts worse). The thrust lag is chosen the same way,
+//!   from a grid, at the winning delay.
 //!
 //! A log that does not excite a parameter is refused naming it.
 
@@ -33,6 +38,17 @@ pub const MAX_DELAY_STEPS: usize = 10;
 
 /// Rate time constants tried beside the fitted one, from 2 ms to 3 s.
 const RATE_GRID: usize = 30;
+
+/// Thrust lags tried besides none, from 2 ms to 0.5 s.
+const THRUST_GRID: usize = 16;
+
+/// Least standard deviation (m/s) of the velocity along a body axis for its drag to be
+/// fitted.
+const DRAG_EXCITATION_M_S: f64 = 0.05;
+
+/// Least standard deviation of the thrust command, as a share of its mean, for the thrust
+/// lag to be chosen.
+const THRUST_EXCITATION: f64 = 0.01;
 
 /// Fewest rows a log must have.
 pub const MIN_ROWS: usize = 50;
@@ -91,6 +107,8 @@ pub struct Identified {
     pub prediction_error_1s_m: f64,
     /// [`Identified::prediction_error_1s_m`] with the base vehicle.
     pub base_prediction_error_1s_m: f64,
+    /// The parameters the log hardly excites, each with what was assumed for it instead.
+    pub assumed: Vec<String>,
 }
 
 /// A log that cannot be read or does not determine a parameter.
@@ -237,11 +255,52 @@ pub fn identify(rows: &[LogRow], base: &VehicleConfig) -> Result<Identified, Ide
     match (best, last_refusal) {
         (Some((_, found)), _) => Ok(Identified {
             base_prediction_error_1s_m: prediction_error(rows, base, h, 1.0),
-            ..found
+            ..choose_thrust_lag(rows, base, h, found)
         }),
         (None, Some(e)) => Err(e),
         (None, None) => fail("no delay could be fitted"),
     }
+}
+
+/// `found` with the thrust lag, none or one of a grid from 2 ms to 0.5 s, that predicts
+/// `rows` best over 1 s; the base vehicle's, noted, when the thrust command hardly changes.
+fn choose_thrust_lag(
+    rows: &[LogRow],
+    base: &VehicleConfig,
+    h: f64,
+    mut found: Identified,
+) -> Identified {
+    let thrust = rows.iter().map(|r| r.command[0]);
+    let mean = thrust.clone().sum::<f64>() / rows.len() as f64;
+    let spread = std_dev(thrust) / mean.abs().max(f64::MIN_POSITIVE);
+    if spread < THRUST_EXCITATION {
+        found.vehicle.thrust_time_constant_s = base.thrust_time_constant_s;
+        found.prediction_error_1s_m = prediction_error(rows, &found.vehicle, h, 1.0);
+        found.assumed.push(format!(
+            "thrust_time_constant_s: the thrust command hardly changes (standard deviation \
+             {:.2} % of its mean); kept from the base vehicle ({} s)",
+            100.0 * spread,
+            base.thrust_time_constant_s
+        ));
+        return found;
+    }
+    let candidates = std::iter::once(0.0).chain(
+        (0..THRUST_GRID).map(|j| 0.002 * (250.0f64).powf(j as f64 / (THRUST_GRID - 1) as f64)),
+    );
+    let mut best = (f64::INFINITY, 0.0);
+    for tau in candidates {
+        let candidate = VehicleConfig {
+            thrust_time_constant_s: tau,
+            ..found.vehicle.clone()
+        };
+        let e = prediction_error(rows, &candidate, h, 1.0);
+        if e < best.0 {
+            best = (e, tau);
+        }
+    }
+    found.vehicle.thrust_time_constant_s = best.1;
+    found.prediction_error_1s_m = best.0;
+    found
 }
 
 /// The vehicle fitted to `rows` with the commands delayed by `d` steps of `h`.
@@ -280,35 +339,67 @@ fn fit_with_delay(
     let gain = beta / (1.0 - alpha); // 1/(1 + c·τ) = 1/(τ·a)
     let tau = 1.0 / (gain * decay);
     let damping = (decay - 1.0 / tau).max(0.0);
-    // Translation: (v⁺ − v)/h + g e3 = F z̄ / m − (c/m) v̄ + b.
+    // Translation: (v⁺ − v)/h + g e3 = F z̄ / m − Σⱼ (dⱼ/m)(b̄ⱼ·v̄) b̄ⱼ + b.
     let g = crate::state::G;
-    let m = (d..n - 1).count() * 3;
-    let mut a = DMatrix::zeros(m, 4);
-    let mut b = DVector::zeros(m);
+    let axes = |q: &Quaternion<f64>| {
+        let r = UnitQuaternion::from_quaternion(*q);
+        [r * Vector3::x(), r * Vector3::y(), r * Vector3::z()]
+    };
+    // Per step: the body axes, the velocity and the acceleration with gravity taken off,
+    // each averaged over the step.
+    struct Step {
+        axes: [Vector3<f64>; 3],
+        v: Vector3<f64>,
+        acc: Vector3<f64>,
+    }
+    let steps: Vec<Step> = (d..n - 1)
+        .map(|i| {
+            let (s0, s1) = (&rows[i].state, &rows[i + 1].state);
+            let (a0, a1) = (axes(&s0.q), axes(&s1.q));
+            Step {
+                axes: core::array::from_fn(|j| (a0[j] + a1[j]) * 0.5),
+                v: (s0.v + s1.v) * 0.5,
+                acc: (s1.v - s0.v) / h + Vector3::new(0.0, 0.0, g),
+            }
+        })
+        .collect();
+    // An axis the log hardly moves along cannot be told apart: it takes the others' mean.
+    let excitation: [f64; 3] =
+        core::array::from_fn(|j| std_dev(steps.iter().map(move |s| s.axes[j].dot(&s.v))));
+    let excited: Vec<usize> = (0..3)
+        .filter(|&j| excitation[j] >= DRAG_EXCITATION_M_S)
+        .collect();
+    if excited.is_empty() {
+        return fail(format!(
+            "the velocity hardly changes along any body axis (largest standard deviation \
+             {:.2e} m/s): linear_drag cannot be identified; log a flight that moves",
+            excitation.iter().copied().fold(0.0, f64::max)
+        ));
+    }
+    let columns = 1 + excited.len() + 2;
+    let mut a = DMatrix::zeros(steps.len() * 3, columns);
+    let mut rhs = DVector::zeros(steps.len() * 3);
     let mut row = 0;
-    let body_z = |q: &Quaternion<f64>| UnitQuaternion::from_quaternion(*q) * Vector3::z();
-    for i in d..n - 1 {
-        let (s0, s1) = (&rows[i].state, &rows[i + 1].state);
-        let z = (body_z(&s0.q) + body_z(&s1.q)) * 0.5;
-        let v = (s0.v + s1.v) * 0.5;
-        let acc = (s1.v - s0.v) / h + Vector3::new(0.0, 0.0, g);
+    for (i, Step { axes: b, v, acc }) in (d..n - 1).zip(&steps) {
         let thrust = rows[i - d].command[0];
         for k in 0..3 {
-            a[(row, 0)] = thrust * z[k];
-            a[(row, 1)] = -v[k];
+            a[(row, 0)] = thrust * b[2][k];
+            for (c, &j) in excited.iter().enumerate() {
+                a[(row, 1 + c)] = -b[j].dot(v) * b[j][k];
+            }
             // A steady horizontal acceleration (wind's drag); a vertical one would take
             // the hover balance that fixes the thrust scale, which predictions need.
             if k < 2 {
-                a[(row, 2 + k)] = 1.0;
+                a[(row, columns - 2 + k)] = 1.0;
             }
-            b[row] = acc[k];
+            rhs[row] = acc[k];
             row += 1;
         }
     }
-    let Some((x, acceleration_residual)) = least_squares(&a, &b) else {
+    let Some((x, acceleration_residual)) = least_squares(&a, &rhs) else {
         return fail("the acceleration fit has no solution");
     };
-    let (inv_mass, drag_per_mass) = (x[0], x[1]);
+    let inv_mass = x[0];
     if !(inv_mass > 0.0 && inv_mass.is_finite()) {
         return fail(format!(
             "the thrust does not explain the acceleration (fitted 1/mass {inv_mass:.4} per kg): \
@@ -316,9 +407,28 @@ fn fit_with_delay(
         ));
     }
     let mass = 1.0 / inv_mass;
+    let fitted_drag: Vec<f64> = (0..excited.len())
+        .map(|c| (x[1 + c] * mass).max(0.0))
+        .collect();
+    let mean_drag = fitted_drag.iter().sum::<f64>() / fitted_drag.len() as f64;
+    let mut drag = [mean_drag; 3];
+    for (c, &j) in excited.iter().enumerate() {
+        drag[j] = fitted_drag[c];
+    }
+    let mut assumed = Vec::new();
+    for j in (0..3).filter(|j| !excited.contains(j)) {
+        assumed.push(format!(
+            "body_drag[{j}]: the log hardly moves along the body {} axis (standard deviation \
+             {:.3} m/s); the other axes' mean drag assumed",
+            ["x", "y", "z"][j],
+            excitation[j]
+        ));
+    }
+    let least = drag.iter().copied().fold(f64::INFINITY, f64::min);
     let fitted = VehicleConfig {
         mass_kg: mass,
-        linear_drag: (drag_per_mass * mass).max(0.0),
+        linear_drag: least,
+        body_drag: drag.map(|d| d - least),
         rate_time_constant_s: tau,
         rate_damping: damping,
         delay_s: d as f64 * h,
@@ -352,7 +462,8 @@ fn fit_with_delay(
         delay_steps: d,
         rate_residual_rad_s: rate_residual,
         acceleration_residual_m_s2: acceleration_residual,
-        steady_acceleration_m_s2: [x[2], x[3], 0.0],
+        steady_acceleration_m_s2: [x[columns - 2], x[columns - 1], 0.0],
+        assumed,
     })
 }
 

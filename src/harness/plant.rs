@@ -11,8 +11,11 @@ pub struct Plant {
     model: ModelConfig,
     /// The true state.
     pub state: State,
-    /// The thrust applied at the last step (N), for the optional thrust-rate limit.
+    /// The thrust commanded at the last step (N), for the optional thrust-rate limit.
     pub applied_thrust: f64,
+    /// The thrust the motors give now (N): the command itself without a thrust lag
+    /// (`model.thrust_time_constant_s`), else its first-order response.
+    pub motor_thrust: f64,
     /// Steps whose result was not finite, where the previous state was kept.
     pub nonfinite_steps: u64,
 }
@@ -28,9 +31,15 @@ pub fn plant_derivative(s: &State, u: &[f64; 4], m: &ModelConfig, wind: &Vector3
         2.0 * (q.j * q.k - q.w * q.i),
         1.0 - 2.0 * (q.i * q.i + q.j * q.j),
     );
-    let dv = z_body * (u[0] / m.mass_kg)
+    let air = s.v - wind;
+    let mut dv = z_body * (u[0] / m.mass_kg)
         - Vector3::new(0.0, 0.0, m.gravity_m_s2)
-        - (s.v - wind) * (m.linear_drag / m.mass_kg);
+        - air * (m.linear_drag / m.mass_kg);
+    if m.body_drag != [0.0; 3] {
+        let r = nalgebra::UnitQuaternion::new_normalize(q).to_rotation_matrix();
+        let d = nalgebra::Matrix3::from_diagonal(&Vector3::from(m.body_drag));
+        dv -= r.matrix() * d * r.matrix().transpose() * air / m.mass_kg;
+    }
     let wd = Vector3::new(u[1], u[2], u[3]);
     let dw = (wd - s.w) / m.rate_time_constant_s - s.w * m.rate_damping;
     State {
@@ -58,6 +67,7 @@ impl Plant {
             model,
             state,
             applied_thrust,
+            motor_thrust: applied_thrust,
             nonfinite_steps: 0,
         }
     }
@@ -102,10 +112,32 @@ impl Plant {
             x
         };
         let (w_half, w_end) = (exact.map(|e| e.0), exact.map(|e| e.1));
-        let k1 = plant_derivative(s, &u, m, wind);
-        let k2 = plant_derivative(&rates(add_scaled(s, &k1, 0.5 * h), w_half), &u, m, wind);
-        let k3 = plant_derivative(&rates(add_scaled(s, &k2, 0.5 * h), w_half), &u, m, wind);
-        let k4 = plant_derivative(&rates(add_scaled(s, &k3, h), w_end), &u, m, wind);
+        // With a thrust lag, the stages take the motors' thrust at RK4's nodes from the
+        // held command's exponential response (the rollouts' `lagged_controls`).
+        let (u0, u_half, u_end) = if m.thrust_time_constant_s > 0.0 {
+            let at = |t: f64| {
+                let thrust =
+                    u[0] + (self.motor_thrust - u[0]) * (-t / m.thrust_time_constant_s).exp();
+                [thrust, u[1], u[2], u[3]]
+            };
+            (at(0.0), at(0.5 * h), at(h))
+        } else {
+            (u, u, u)
+        };
+        let k1 = plant_derivative(s, &u0, m, wind);
+        let k2 = plant_derivative(
+            &rates(add_scaled(s, &k1, 0.5 * h), w_half),
+            &u_half,
+            m,
+            wind,
+        );
+        let k3 = plant_derivative(
+            &rates(add_scaled(s, &k2, 0.5 * h), w_half),
+            &u_half,
+            m,
+            wind,
+        );
+        let k4 = plant_derivative(&rates(add_scaled(s, &k3, h), w_end), &u_end, m, wind);
         let mut next = State {
             p: s.p + (k1.p + k2.p * 2.0 + k3.p * 2.0 + k4.p) * (h / 6.0),
             q: s.q + (k1.q + k2.q * 2.0 + k3.q * 2.0 + k4.q) * (h / 6.0),
@@ -123,6 +155,7 @@ impl Plant {
         }
         if next.is_finite() {
             self.state = next;
+            self.motor_thrust = u_end[0];
         } else {
             self.nonfinite_steps += 1;
         }

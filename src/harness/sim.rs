@@ -391,6 +391,60 @@ mod tests {
     }
 
     #[test]
+    fn a_lagging_thrust_and_body_drag_agree_between_rollout_and_plant() {
+        // Motors of 40 ms and rotor drag along the body axes, over ten steps from a thrust
+        // 4 N below the command: the f32 rollout step (thrust carried between steps) and the
+        // f64 plant fly the same flight, and without the lag both would differ by far more.
+        let model = ModelConfig {
+            thrust_time_constant_s: 0.04,
+            body_drag: [0.3, 0.2, 0.05],
+            ..ModelConfig::default()
+        };
+        let dp = model.to_kernel();
+        assert!(dp.thrust_decay_half > 0.5 && dp.thrust_decay_half < 1.0);
+        let mut s = State::hover_at(Vector3::new(1.0, -2.0, 4.0));
+        s.q = Quaternion::new(0.9, 0.1, -0.2, 0.3).normalize();
+        s.v = Vector3::new(3.0, -1.0, 0.5);
+        s.w = Vector3::new(0.4, -0.3, 1.1);
+        let u = [13.0, 1.5, -2.0, 0.7];
+        let mut plant = Plant::new(model.clone(), s);
+        plant.motor_thrust = 9.0;
+        let mut motor = 9.0f32;
+        let mut x32 = s.to_f32();
+        let mut at_once = s.to_f32();
+        let uc = clip_control(&u.map(|v| v as f32), 0.0, &dp);
+        for _ in 0..10 {
+            plant.step(u);
+            let [u0, uh, ue] =
+                crate::kernels::dynamics::lagged_controls(&uc, motor, dp.thrust_decay_half);
+            motor = ue[0];
+            x32 = crate::kernels::dynamics::rk4_staged(&x32, [&u0, &uh, &ue], None, &dp);
+            at_once = rk4_step(&at_once, &uc, &dp);
+        }
+        assert!((motor as f64 - plant.motor_thrust).abs() < 1e-5);
+        let expected = 13.0 - 4.0 * (-10.0f64 * 0.05 / 0.04).exp();
+        assert!(
+            (plant.motor_thrust - expected).abs() < 1e-9,
+            "{}",
+            plant.motor_thrust
+        );
+        let ours = plant.state.to_f32();
+        for i in 0..crate::state::NX {
+            let d = (x32[i] - ours[i]).abs();
+            assert!(
+                d < 1e-5 * (1.0 + ours[i].abs()),
+                "index {i}: f32 {} f64 {} diff {d}",
+                x32[i],
+                ours[i]
+            );
+        }
+        let missed = (0..3)
+            .map(|i| (at_once[7 + i] - ours[7 + i]).abs())
+            .fold(0.0, f32::max);
+        assert!(missed > 0.05, "the lag moves the velocity by only {missed}");
+    }
+
+    #[test]
     fn a_disturbance_acceleration_in_the_rollouts_is_the_plants_constant_wind() {
         // Drag acts on the air-relative velocity, so a steady wind w adds exactly the
         // constant acceleration (c_v/m)·w: the rollouts' disturbance input.

@@ -73,11 +73,11 @@ pub struct BatchParams {
     pub knots: [Knot; MAX_HORIZON],
 }
 
-const _: () = assert!(core::mem::size_of::<BatchParams>() == 432 + 32 * MAX_HORIZON);
-const _: () = assert!(core::mem::offset_of!(BatchParams, knots) == 432);
+const _: () = assert!(core::mem::size_of::<BatchParams>() == 448 + 48 * MAX_HORIZON);
+const _: () = assert!(core::mem::offset_of!(BatchParams, knots) == 448);
 const _: () = assert!(core::mem::offset_of!(BatchParams, dynamics) == 80);
-const _: () = assert!(core::mem::offset_of!(BatchParams, cost) == 144);
-const _: () = assert!(core::mem::offset_of!(BatchParams, reduce) == 400);
+const _: () = assert!(core::mem::offset_of!(BatchParams, cost) == 160);
+const _: () = assert!(core::mem::offset_of!(BatchParams, reduce) == 416);
 
 /// Offset (floats) of the start state in the inputs buffer.
 pub const INPUT_STATE_OFFSET: usize = 0;

@@ -44,15 +44,33 @@ pub struct DynamicsParams {
     /// exactly, this being e^(−a·dt/2) for a = 1/τ_ω + c_ω ([`rate_decay_half`]), so a step
     /// may exceed τ_ω. Recomputed with each step length ([`DynamicsParams::with_step`]).
     pub rate_decay_half: f32,
+    /// How the thrust follows its command: 0 at once (the paper's); otherwise through the
+    /// motors' first-order lag of time constant τ_T, this being e^(−dt/(2·τ_T)), its decay
+    /// over half a step ([`thrust_decay_half`], [`lagged_controls`]).
+    pub thrust_decay_half: f32,
+    /// The thrust lag's time constant τ_T (s), from which `thrust_decay_half` is
+    /// recomputed for each step length; 0 without a lag.
+    pub thrust_time_constant: f32,
+    /// Linear drag along the body x axis (N·s/m), beside `linear_drag`: the acceleration
+    /// adds −(1/m)·R·diag(d)·Rᵀ·v (rotor drag, which differs across and along the rotors).
+    pub body_drag_x: f32,
+    /// Linear drag along the body y axis (N·s/m).
+    pub body_drag_y: f32,
+    /// Linear drag along the body z axis, the thrust axis (N·s/m).
+    pub body_drag_z: f32,
     /// Padding to a 16-byte multiple.
     pub pad0: f32,
     /// Padding.
     pub pad1: f32,
-    /// Padding.
-    pub pad2: f32,
 }
 
-const _: () = assert!(core::mem::size_of::<DynamicsParams>() == 64);
+const _: () = assert!(core::mem::size_of::<DynamicsParams>() == 80);
+
+/// e^(−h/(2·τ_T)) for a step of `h` s under a thrust lag of time constant `tau` s: the
+/// factor by which the thrust's distance from its command shrinks over half the step.
+pub fn thrust_decay_half(tau: f64, h: f64) -> f32 {
+    (-0.5 * h / tau).exp() as f32
+}
 
 /// e^(−a·h/2) for a step of `h` s under a body-rate response of time constant `tau` s and
 /// damping `damping` (1/s), a = 1/τ + c: the factor by which the rates' distance from their
@@ -63,7 +81,7 @@ pub fn rate_decay_half(tau: f64, damping: f64, h: f64) -> f32 {
 
 impl DynamicsParams {
     /// These parameters for a step of `dt` s: the step's length, and with exactly
-    /// integrated rates the decay over it.
+    /// integrated rates or a thrust lag their decays over it.
     pub fn with_step(&self, dt: f32) -> Self {
         let rate_decay_half = if self.rate_decay_half > 0.0 {
             rate_decay_half(
@@ -74,12 +92,40 @@ impl DynamicsParams {
         } else {
             0.0
         };
+        let thrust_decay_half = if self.thrust_decay_half > 0.0 {
+            thrust_decay_half(self.thrust_time_constant as f64, dt as f64)
+        } else {
+            0.0
+        };
         Self {
             dt,
             rate_decay_half,
+            thrust_decay_half,
             ..*self
         }
     }
+
+    /// True when the model has drag along body axes (`body_drag_*`).
+    #[inline(always)]
+    pub fn has_body_drag(&self) -> bool {
+        self.body_drag_x != 0.0 || self.body_drag_y != 0.0 || self.body_drag_z != 0.0
+    }
+}
+
+/// The controls a step's RK4 stages take when the thrust lags its command `u[0]`: the
+/// motors' thrust at the step's start (`motor`), middle and end, from the held command's
+/// exponential response `u₀ + (motor − u₀)·e^(−s/τ_T)`; the body-rate commands as given.
+/// The last one's thrust is the motors' at the next step.
+#[inline(always)]
+pub fn lagged_controls<F: Lanes>(u: &[F; 4], motor: F, decay_half: f32) -> [[F; 4]; 3] {
+    let half = F::splat(decay_half);
+    let full = F::splat(decay_half * decay_half);
+    let at = |thrust: F| [thrust, u[1], u[2], u[3]];
+    [
+        at(motor),
+        at(u[0] + (motor - u[0]) * half),
+        at(u[0] + (motor - u[0]) * full),
+    ]
 }
 
 /// `if x < lo { lo } else { x }` per lane: NaN stays NaN, as the scalar comparison.
@@ -149,7 +195,7 @@ pub fn dynamics<F: Lanes>(x: &[F; NX], u: &[F; 4], p: &DynamicsParams) -> [F; NX
     // ω̇ = (ω_d − ω)/τ − c_ω ω
     let inv_tau = F::splat(1.0 / p.rate_time_constant);
     let damping = F::splat(p.rate_damping);
-    [
+    let mut dx = [
         // ṗ = v
         x[V],
         x[V + 1],
@@ -167,7 +213,51 @@ pub fn dynamics<F: Lanes>(x: &[F; NX], u: &[F; 4], p: &DynamicsParams) -> [F; NX
         (u[1] - wx) * inv_tau - damping * wx,
         (u[2] - wy) * inv_tau - damping * wy,
         (u[3] - wz) * inv_tau - damping * wz,
-    ]
+    ];
+    // A uniform branch: the paper's model has no body-axis drag, and its bits stay.
+    if p.has_body_drag() {
+        let b = body_drag(x, p);
+        for i in 0..3 {
+            dx[V + i] = dx[V + i] - b[i];
+        }
+    }
+    dx
+}
+
+/// The body-axis drag's deceleration (1/m)·R·diag(d)·Rᵀ·v (m/s², world frame) of `x`.
+#[inline(always)]
+pub fn body_drag<F: Lanes>(x: &[F; NX], p: &DynamicsParams) -> [F; 3] {
+    let (qw, qx, qy, qz) = (x[Q], x[Q + 1], x[Q + 2], x[Q + 3]);
+    let one = F::splat(1.0);
+    let two = F::splat(2.0);
+    // R(q), row by row.
+    let r = [
+        [
+            one - two * (qy * qy + qz * qz),
+            two * (qx * qy - qw * qz),
+            two * (qx * qz + qw * qy),
+        ],
+        [
+            two * (qx * qy + qw * qz),
+            one - two * (qx * qx + qz * qz),
+            two * (qy * qz - qw * qx),
+        ],
+        [
+            two * (qx * qz - qw * qy),
+            two * (qy * qz + qw * qx),
+            one - two * (qx * qx + qy * qy),
+        ],
+    ];
+    let inv_m = 1.0 / p.mass;
+    let d = [
+        F::splat(p.body_drag_x * inv_m),
+        F::splat(p.body_drag_y * inv_m),
+        F::splat(p.body_drag_z * inv_m),
+    ];
+    let (vx, vy, vz) = (x[V], x[V + 1], x[V + 2]);
+    // The body-frame velocity Rᵀ·v, scaled per axis.
+    let f: [F; 3] = core::array::from_fn(|j| (r[0][j] * vx + r[1][j] * vy + r[2][j] * vz) * d[j]);
+    core::array::from_fn(|i| r[i][0] * f[0] + r[i][1] * f[1] + r[i][2] * f[2])
 }
 
 #[inline(always)]
@@ -228,11 +318,7 @@ pub fn disturbed_dynamics<F: Lanes>(
 /// with `p.rate_decay_half` > 0 the body rates are integrated exactly (`rk4_exact_rates`).
 #[inline(always)]
 pub fn rk4_step<F: Lanes>(x: &[F; NX], u: &[F; 4], p: &DynamicsParams) -> [F; NX] {
-    if p.rate_decay_half > 0.0 {
-        rk4_exact_rates(x, u, None, p)
-    } else {
-        rk4_with(x, u, None, p)
-    }
+    rk4_staged(x, [u, u, u], None, p)
 }
 
 /// [`rk4_step`] of [`disturbed_dynamics`]: the disturbance acceleration `a` (m/s², world
@@ -244,10 +330,25 @@ pub fn rk4_step_disturbed<F: Lanes>(
     a: &[F; 3],
     p: &DynamicsParams,
 ) -> [F; NX] {
+    rk4_staged(x, [u, u, u], Some(a), p)
+}
+
+/// The RK4 step whose stages take `stages[0]` at the step's start, `stages[1]` at its
+/// middle and `stages[2]` at its end (a lagging thrust, [`lagged_controls`]; the same
+/// control three times is [`rk4_step`]), under the disturbance `a` when there is one;
+/// with `p.rate_decay_half` > 0 the body rates are integrated exactly under the
+/// first stage's rate command.
+#[inline(always)]
+pub fn rk4_staged<F: Lanes>(
+    x: &[F; NX],
+    stages: [&[F; 4]; 3],
+    a: Option<&[F; 3]>,
+    p: &DynamicsParams,
+) -> [F; NX] {
     if p.rate_decay_half > 0.0 {
-        rk4_exact_rates(x, u, Some(a), p)
+        rk4_exact_rates(x, stages, a, p)
     } else {
-        rk4_with(x, u, Some(a), p)
+        rk4_with(x, stages, a, p)
     }
 }
 
@@ -272,24 +373,29 @@ fn derivative<F: Lanes>(
 /// target and need not inline, so inside the CPU backend's `#[target_feature]` entry
 /// points (run-time AVX2/AVX-512 dispatch) its lane operations would be calls.
 #[inline(always)]
-fn rk4_with<F: Lanes>(x: &[F; NX], u: &[F; 4], a: Option<&[F; 3]>, p: &DynamicsParams) -> [F; NX] {
+fn rk4_with<F: Lanes>(
+    x: &[F; NX],
+    [u0, u_half, u_end]: [&[F; 4]; 3],
+    a: Option<&[F; 3]>,
+    p: &DynamicsParams,
+) -> [F; NX] {
     let h = F::splat(p.dt);
     let half_h = F::splat(0.5 * p.dt);
     let sixth = F::splat(p.dt / 6.0);
     let two = F::splat(2.0);
     // `k1 + 2·k2 + 2·k3 + k4` adds left to right, so it is summed as each slope comes: the
     // same operations in the same order, with one slope less held at a time.
-    let k1 = derivative(x, u, a, p);
-    let k2 = derivative(&add_scaled(x, &k1, half_h), u, a, p);
+    let k1 = derivative(x, u0, a, p);
+    let k2 = derivative(&add_scaled(x, &k1, half_h), u_half, a, p);
     let mut sum = [F::ZERO; NX];
     for i in 0..NX {
         sum[i] = k1[i] + two * k2[i];
     }
-    let k3 = derivative(&add_scaled(x, &k2, half_h), u, a, p);
+    let k3 = derivative(&add_scaled(x, &k2, half_h), u_half, a, p);
     for i in 0..NX {
         sum[i] += two * k3[i];
     }
-    let k4 = derivative(&add_scaled(x, &k3, h), u, a, p);
+    let k4 = derivative(&add_scaled(x, &k3, h), u_end, a, p);
     let mut y = [F::ZERO; NX];
     for i in 0..NX {
         y[i] = x[i] + sixth * (sum[i] + k4[i]);
@@ -305,7 +411,7 @@ fn rk4_with<F: Lanes>(x: &[F; NX], u: &[F; 4], a: Option<&[F; 3]>, p: &DynamicsP
 #[inline(always)]
 fn rk4_exact_rates<F: Lanes>(
     x: &[F; NX],
-    u: &[F; 4],
+    [u0, u_half, u_end]: [&[F; 4]; 3],
     a: Option<&[F; 3]>,
     p: &DynamicsParams,
 ) -> [F; NX] {
@@ -323,20 +429,30 @@ fn rk4_exact_rates<F: Lanes>(
     let half_decay = F::splat(p.rate_decay_half);
     let full_decay = F::splat(p.rate_decay_half * p.rate_decay_half);
     let gain = F::splat(1.0 / (1.0 + p.rate_damping * p.rate_time_constant));
-    let steady: [F; 3] = core::array::from_fn(|i| u[1 + i] * gain);
+    let steady: [F; 3] = core::array::from_fn(|i| u0[1 + i] * gain);
     let w_half: [F; 3] = core::array::from_fn(|i| steady[i] + (x[W + i] - steady[i]) * half_decay);
     let w_end: [F; 3] = core::array::from_fn(|i| steady[i] + (x[W + i] - steady[i]) * full_decay);
-    let k1 = derivative(x, u, a, p);
-    let k2 = derivative(&with_rates(add_scaled(x, &k1, half_h), &w_half), u, a, p);
+    let k1 = derivative(x, u0, a, p);
+    let k2 = derivative(
+        &with_rates(add_scaled(x, &k1, half_h), &w_half),
+        u_half,
+        a,
+        p,
+    );
     let mut sum = [F::ZERO; NX];
     for i in 0..NX {
         sum[i] = k1[i] + two * k2[i];
     }
-    let k3 = derivative(&with_rates(add_scaled(x, &k2, half_h), &w_half), u, a, p);
+    let k3 = derivative(
+        &with_rates(add_scaled(x, &k2, half_h), &w_half),
+        u_half,
+        a,
+        p,
+    );
     for i in 0..NX {
         sum[i] += two * k3[i];
     }
-    let k4 = derivative(&with_rates(add_scaled(x, &k3, h), &w_end), u, a, p);
+    let k4 = derivative(&with_rates(add_scaled(x, &k3, h), &w_end), u_end, a, p);
     let mut y = [F::ZERO; NX];
     for i in 0..NX {
         y[i] = x[i] + sixth * (sum[i] + k4[i]);
@@ -496,6 +612,80 @@ mod tests {
                 b[i]
             );
         }
+    }
+
+    #[test]
+    fn a_lagging_thrust_climbs_as_its_first_order_response() {
+        // From hover at half the hover thrust, commanded m·g: the climb rate after one
+        // step is ∫ (F(s)/m − g) ds with F(s) = mg + (F₀ − mg)·e^(−s/τ), exactly
+        // −(mg − F₀)/m · τ·(1 − e^(−h/τ)); RK4 on the staged thrusts is Simpson's rule on
+        // that exponential, 0.25 % off at h = 1.7 τ.
+        let mut p = params();
+        p.linear_drag = 0.0;
+        let tau = 0.03;
+        p.thrust_time_constant = tau as f32;
+        p.thrust_decay_half = thrust_decay_half(tau, p.dt as f64);
+        let hover = p.mass * p.gravity;
+        let u = [hover, 0.0, 0.0, 0.0];
+        let stages = lagged_controls(&u, 0.5 * hover, p.thrust_decay_half);
+        let decay = (-(p.dt as f64) / tau).exp() as f32;
+        assert_eq!(stages[0][0], 0.5 * hover);
+        assert!((stages[2][0] - (hover - 0.5 * hover * decay)).abs() < 1e-5);
+        let y = rk4_staged(
+            &hover_state(),
+            [&stages[0], &stages[1], &stages[2]],
+            None,
+            &p,
+        );
+        let expected = -(0.5 * p.gravity as f64) * tau * (1.0 - decay as f64);
+        assert!(
+            (y[V + 2] as f64 - expected).abs() < 4e-3 * expected.abs(),
+            "vz {} vs {expected}",
+            y[V + 2]
+        );
+        // Without the lag the thrust balances gravity at once and nothing moves.
+        assert_eq!(rk4_step(&hover_state(), &u, &p)[V + 2], 0.0);
+        // The same control three times is `rk4_step` bit for bit.
+        let mut x = hover_state();
+        x[V] = 1.0;
+        x[W + 1] = 0.4;
+        let v = [13.0, 0.3, -0.2, 0.1];
+        assert_eq!(
+            rk4_staged(&x, [&v, &v, &v], None, &params()),
+            rk4_step(&x, &v, &params())
+        );
+    }
+
+    #[test]
+    fn body_drag_acts_along_the_body_axes() {
+        let mut p = params();
+        p.linear_drag = 0.0;
+        p.body_drag_z = 0.4;
+        // Rolled 90° about x: the body z axis points along world −y, body x along world x.
+        let mut x = hover_state();
+        let c = core::f32::consts::FRAC_1_SQRT_2;
+        (x[Q], x[Q + 1]) = (c, c);
+        let u = [0.0, 0.0, 0.0, 0.0];
+        let free = |x: &[f32; NX]| {
+            dynamics(
+                x,
+                &u,
+                &DynamicsParams {
+                    body_drag_z: 0.0,
+                    ..p
+                },
+            )
+        };
+        x[V + 1] = -1.5;
+        let d = dynamics(&x, &u, &p);
+        let f = free(&x);
+        assert!((d[V + 1] - f[V + 1] - 0.4 / p.mass * 1.5).abs() < 1e-6);
+        assert!((d[V] - f[V]).abs() < 1e-6 && (d[V + 2] - f[V + 2]).abs() < 1e-6);
+        // Moving along body x, which has no drag of its own: no drag at all.
+        x[V + 1] = 0.0;
+        x[V] = 2.0;
+        let d = dynamics(&x, &u, &p);
+        assert!((0..NX).all(|i| (d[i] - free(&x)[i]).abs() < 1e-6), "{d:?}");
     }
 
     #[test]

@@ -5,7 +5,9 @@
 //! [`rollout`] is it at `f32`, one sample.
 
 use super::cost::{reference_index, smoothness_cost, weighted_stage_cost, CostParams};
-use super::dynamics::{clip_control, rk4_step, rk4_step_disturbed, DynamicsParams};
+use super::dynamics::{
+    clip_control, lagged_controls, rk4_staged, rk4_step, rk4_step_disturbed, DynamicsParams,
+};
 use super::lanes::Lanes;
 use super::limits::limit_cost;
 use super::obstacles::{obstacle_cost, Obstacle};
@@ -46,13 +48,15 @@ pub struct RolloutParams {
     /// Below 1 the applied control explores less, so a step's fresh noise average moves it
     /// less, while later steps (reached by the shift one control step on) explore fully.
     pub first_step_noise: f32,
-    /// Padding to a 16-byte multiple (three scalars, as WGSL uniforms cannot hold a
+    /// The motors' thrust at the batch's state (N) when the thrust lags its command
+    /// (`DynamicsParams::thrust_decay_half` > 0): where each rollout's thrust starts.
+    /// The controller tracks it from the commands it sent (unused without a lag).
+    pub motor_thrust: f32,
+    /// Padding to a 16-byte multiple (two scalars, as WGSL uniforms cannot hold a
     /// tightly packed array).
     pub pad0: f32,
     /// Padding.
     pub pad1: f32,
-    /// Padding.
-    pub pad2: f32,
 }
 
 const _: () = assert!(core::mem::size_of::<RolloutParams>() == 80);
@@ -213,6 +217,7 @@ pub fn rollout_samples<F: Lanes>(
     let mut collided = F::ZERO;
     let mut previous = [F::ZERO; 4];
     let mut applied_thrust = F::splat(rp.previous_control[0]);
+    let mut motor = F::splat(rp.motor_thrust);
     let mut du = [F::ZERO; 4];
     // The same for every sample of the batch, so one branch for all lanes.
     let disturbed = disturbance.iter().any(|&a| a != 0.0);
@@ -223,6 +228,7 @@ pub fn rollout_samples<F: Lanes>(
         let dp = &DynamicsParams {
             dt: knot.step_s,
             rate_decay_half: knot.rate_decay_half,
+            thrust_decay_half: knot.thrust_decay_half,
             ..*dp
         };
         let n = nominal[step as usize];
@@ -231,7 +237,12 @@ pub fn rollout_samples<F: Lanes>(
         let raw: [F; 4] = core::array::from_fn(|c| F::splat(n[c]) + du[c]);
         let u = clip_control(&raw, applied_thrust, dp);
         applied_thrust = u[0];
-        x = if disturbed {
+        // Uniform branches: the same model and disturbance for every lane.
+        x = if dp.thrust_decay_half > 0.0 {
+            let [u0, u_half, u_end] = lagged_controls(&u, motor, dp.thrust_decay_half);
+            motor = u_end[0];
+            rk4_staged(&x, [&u0, &u_half, &u_end], disturbed.then_some(&a), dp)
+        } else if disturbed {
             rk4_step_disturbed(&x, &u, &a, dp)
         } else {
             rk4_step(&x, &u, dp)

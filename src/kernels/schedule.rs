@@ -35,9 +35,18 @@ pub struct Knot {
     /// The body rates' decay over half the step, e^(−a·h/2), when they are integrated
     /// exactly (`DynamicsParams::rate_decay_half`); 0 under RK4.
     pub rate_decay_half: f32,
+    /// The thrust lag's decay over half the step, e^(−h/(2·τ_T))
+    /// (`DynamicsParams::thrust_decay_half`); 0 when the thrust follows at once.
+    pub thrust_decay_half: f32,
+    /// Padding to a 16-byte multiple.
+    pub pad0: f32,
+    /// Padding.
+    pub pad1: f32,
+    /// Padding.
+    pub pad2: f32,
 }
 
-const _: () = assert!(core::mem::size_of::<Knot>() == 32);
+const _: () = assert!(core::mem::size_of::<Knot>() == 48);
 
 impl Knot {
     /// Step `j` of a uniform horizon of steps `dt` (s) costed per step: weight
@@ -53,6 +62,10 @@ impl Knot {
             noise_fresh: (1.0 - alpha * alpha).sqrt(),
             smoothness_scale: 1.0,
             rate_decay_half: 0.0,
+            thrust_decay_half: 0.0,
+            pad0: 0.0,
+            pad1: 0.0,
+            pad2: 0.0,
         }
     }
 

@@ -136,9 +136,9 @@ fn a_single_weight_reproduces_that_samples_noise() {
         sigma: [1.0, 0.5, 0.5, 0.25],
         previous_control: [0.0; 4],
         first_step_noise: 1.0,
+        motor_thrust: 0.0,
         pad0: 0.0,
         pad1: 0.0,
-        pad2: 0.0,
     };
     let mut update = [[0.0f32; 4]; 5];
     weighted_noise_sum(
@@ -181,9 +181,9 @@ fn check_blocks(costs: &[f32], mode: Weighting, lambda: f32, own: bool) {
         sigma: [1.0, 0.5, 0.5, 0.25],
         previous_control: [0.0; 4],
         first_step_noise: 0.5,
+        motor_thrust: 0.0,
         pad0: 0.0,
         pad1: 0.0,
-        pad2: 0.0,
     };
     let mut w = vec![0.0f32; costs.len()];
     let two_pass = softmax_weights(costs, mode, lambda, &mut w);
@@ -247,9 +247,9 @@ fn blocks_with_no_finite_cost_give_no_update() {
         sigma: [1.0; 4],
         previous_control: [0.0; 4],
         first_step_noise: 1.0,
+        motor_thrust: 0.0,
         pad0: 0.0,
         pad1: 0.0,
-        pad2: 0.0,
     };
     let blocks: Vec<BlockRecord> = costs
         .chunks(256)
