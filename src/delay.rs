@@ -173,6 +173,35 @@ mod tests {
     }
 
     #[test]
+    fn the_prediction_carries_a_lagging_thrust_over_the_commands() {
+        let model = ModelConfig {
+            thrust_time_constant_s: 0.05,
+            ..ModelConfig::default()
+        };
+        let p = model.to_kernel();
+        let x0 = crate::state::State::hover_at(nalgebra::Vector3::new(0.0, 0.0, 4.0)).to_f32();
+        let (a, b) = ([14.0, 0.5, 0.0, 0.0], [9.0, 0.0, -0.3, 0.1]);
+        let mut d = CommandDelay::new(0.1, 0.05, HOVER);
+        d.send(a);
+        d.send(b);
+        let (x, motor) = d.predict(&x0, &p, &[0.0; 3], 1.0, 11.0);
+        // Over a whole step the motors close e^(−dt/τ) = e^(−1) of the gap to the command.
+        let decay = (-1.0f32).exp();
+        let after_a = 14.0 + (11.0 - 14.0) * decay;
+        let after_b = 9.0 + (after_a - 9.0) * decay;
+        assert!((motor - after_b).abs() < 1e-5, "{motor} vs {after_b}");
+        let step = |x: &StateF32, u: &ControlF32, motor: f32| {
+            let [u0, uh, ue] = lagged_controls(u, motor, p.thrust_decay_half);
+            rk4_staged(x, [&u0, &uh, &ue], None, &p)
+        };
+        let s = lagged_controls(&a, 11.0, p.thrust_decay_half);
+        assert_eq!(x, step(&step(&x0, &a, 11.0), &b, s[2][0]));
+        // Without a lag the thrust given is returned untouched.
+        let plain = ModelConfig::default().to_kernel();
+        assert_eq!(d.predict(&x0, &plain, &[0.0; 3], 1.0, 11.0).1, 11.0);
+    }
+
+    #[test]
     fn the_prediction_flies_the_commands_in_order() {
         let p = ModelConfig::default().to_kernel();
         let x0 = crate::state::State::hover_at(nalgebra::Vector3::new(0.0, 0.0, 4.0)).to_f32();

@@ -180,6 +180,14 @@ fn a_bad_vehicle_file_is_refused_naming_the_key_and_line() {
             "[vehicle]\nname = \"x\"\nmass_kg = 1\nthrust_max_n = 10\nrate_time_constant_s = 0.1\nmotor_lag = 2\n",
             "unknown field `motor_lag`",
         ),
+        (
+            "[vehicle]\nname = \"x\"\nmass_kg = 1\nthrust_max_n = 10\nrate_time_constant_s = 0.1\nbody_drag = [0.1, -1, 0]\n",
+            "vehicle.body_drag[1] must be a non-negative finite number (got -1)",
+        ),
+        (
+            "[vehicle]\nname = \"x\"\nmass_kg = 1\nthrust_max_n = 10\nrate_time_constant_s = 0.1\nthrust_time_constant_s = -0.01\n",
+            "f.toml:6: vehicle.thrust_time_constant_s must be a non-negative finite number (got -0.01)",
+        ),
         ("mass_kg = 1\n", "f.toml:1: unknown field `mass_kg`, expected `vehicle`"),
     ];
     for (text, expected) in cases {

@@ -49,6 +49,10 @@ def test_vehicle_reads_a_file_and_checks_a_dict():
     v = quadmppi.vehicle(VEHICLES / "hummingbird.toml")
     assert v["name"] == "hummingbird" and v["mass_kg"] == 0.5 and v["rate_time_constant_s"] == 1.0
     assert quadmppi.vehicle(v) == v
+    assert v["thrust_time_constant_s"] == 0.005 and v["body_drag"] == [0.0, 0.0, 0.212]
+    with pytest.raises(ValueError) as e:
+        quadmppi.vehicle({**v, "body_drag": [0.1, 0.1, -0.2]})
+    assert str(e.value) == "vehicle: vehicle.body_drag[2] must be a non-negative finite number (got -0.2)"
     assert quadmppi.vehicle(str(VEHICLES / "paper.toml"))["mass_kg"] == 1.21
     with pytest.raises(ValueError) as e:
         quadmppi.vehicle({**v, "mass_kg": -1.0})
