@@ -285,28 +285,26 @@ fn with_rates(s: State, w: vec3<f32>) -> State {
     return y;
 }
 
+// The state's time derivative under `u`, with the disturbance `a` when `disturbed` (a
+// uniform branch): what every RK4 stage takes (Rust: `derivative`).
+fn derivative(x: State, u: Control, disturbed: bool, a: vec3<f32>, p: DynamicsParams) -> State {
+    if (disturbed) {
+        return disturbed_dynamics(x, u, a, p);
+    }
+    return dynamics(x, u, p);
+}
+
 // The RK4 step with the body rates integrated exactly (Rust: `rk4_exact_rates`): the
 // stages take ω at 0, h/2 and h from the exact response under u0's rate command, the step
-// ends on the exact ω. `disturbed` picks `disturbed_dynamics` under `a` (a uniform branch).
+// ends on the exact ω.
 fn rk4_exact_rates(x: State, u0: Control, uh: Control, ue: Control, disturbed: bool, a: vec3<f32>, p: DynamicsParams) -> State {
     let h = p.dt;
     let w_half = exact_rates(x, u0, p.rate_decay_half, p);
     let w_end = exact_rates(x, u0, p.rate_decay_half * p.rate_decay_half, p);
-    var k1: State;
-    var k2: State;
-    var k3: State;
-    var k4: State;
-    if (disturbed) {
-        k1 = disturbed_dynamics(x, u0, a, p);
-        k2 = disturbed_dynamics(with_rates(add_scaled(x, k1, 0.5 * h), w_half), uh, a, p);
-        k3 = disturbed_dynamics(with_rates(add_scaled(x, k2, 0.5 * h), w_half), uh, a, p);
-        k4 = disturbed_dynamics(with_rates(add_scaled(x, k3, h), w_end), ue, a, p);
-    } else {
-        k1 = dynamics(x, u0, p);
-        k2 = dynamics(with_rates(add_scaled(x, k1, 0.5 * h), w_half), uh, p);
-        k3 = dynamics(with_rates(add_scaled(x, k2, 0.5 * h), w_half), uh, p);
-        k4 = dynamics(with_rates(add_scaled(x, k3, h), w_end), ue, p);
-    }
+    let k1 = derivative(x, u0, disturbed, a, p);
+    let k2 = derivative(with_rates(add_scaled(x, k1, 0.5 * h), w_half), uh, disturbed, a, p);
+    let k3 = derivative(with_rates(add_scaled(x, k2, 0.5 * h), w_half), uh, disturbed, a, p);
+    let k4 = derivative(with_rates(add_scaled(x, k3, h), w_end), ue, disturbed, a, p);
     var y = with_rates(rk4_sum(x, k1, k2, k3, k4, h), w_end);
     project_state(&y, p);
     return y;
@@ -320,21 +318,10 @@ fn rk4_staged(x: State, u0: Control, uh: Control, ue: Control, disturbed: bool, 
         return rk4_exact_rates(x, u0, uh, ue, disturbed, a, p);
     }
     let h = p.dt;
-    var k1: State;
-    var k2: State;
-    var k3: State;
-    var k4: State;
-    if (disturbed) {
-        k1 = disturbed_dynamics(x, u0, a, p);
-        k2 = disturbed_dynamics(add_scaled(x, k1, 0.5 * h), uh, a, p);
-        k3 = disturbed_dynamics(add_scaled(x, k2, 0.5 * h), uh, a, p);
-        k4 = disturbed_dynamics(add_scaled(x, k3, h), ue, a, p);
-    } else {
-        k1 = dynamics(x, u0, p);
-        k2 = dynamics(add_scaled(x, k1, 0.5 * h), uh, p);
-        k3 = dynamics(add_scaled(x, k2, 0.5 * h), uh, p);
-        k4 = dynamics(add_scaled(x, k3, h), ue, p);
-    }
+    let k1 = derivative(x, u0, disturbed, a, p);
+    let k2 = derivative(add_scaled(x, k1, 0.5 * h), uh, disturbed, a, p);
+    let k3 = derivative(add_scaled(x, k2, 0.5 * h), uh, disturbed, a, p);
+    let k4 = derivative(add_scaled(x, k3, h), ue, disturbed, a, p);
     return rk4_combine(x, k1, k2, k3, k4, h, p);
 }
 

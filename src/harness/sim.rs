@@ -362,14 +362,43 @@ mod tests {
     use crate::kernels::dynamics::{clip_control, rk4_step};
     use nalgebra::Quaternion;
 
-    #[test]
-    fn f32_rollout_step_agrees_with_the_f64_plant() {
-        let model = ModelConfig::default();
-        let dp = model.to_kernel();
+    /// Asserts that the rollouts' f32 state `x32` is the plant's `state` to `tolerance`
+    /// (relative, plus as much absolute) in every component.
+    fn assert_agrees_with_plant(x32: &crate::state::StateF32, state: &State, tolerance: f32) {
+        let ours = state.to_f32();
+        for i in 0..crate::state::NX {
+            let d = (x32[i] - ours[i]).abs();
+            assert!(
+                d < tolerance * (1.0 + ours[i].abs()),
+                "index {i}: f32 {} f64 {} diff {d}",
+                x32[i],
+                ours[i]
+            );
+        }
+    }
+
+    /// A state tilted, moving and turning on every axis.
+    fn moving_state() -> State {
         let mut s = State::hover_at(Vector3::new(1.0, -2.0, 4.0));
         s.q = Quaternion::new(0.9, 0.1, -0.2, 0.3).normalize();
         s.v = Vector3::new(3.0, -1.0, 0.5);
         s.w = Vector3::new(0.4, -0.3, 1.1);
+        s
+    }
+
+    /// The largest velocity component by which `x32` misses the plant's `state` (m/s).
+    fn velocity_miss(x32: &crate::state::StateF32, state: &State) -> f32 {
+        let ours = state.to_f32();
+        (0..3)
+            .map(|i| (x32[7 + i] - ours[7 + i]).abs())
+            .fold(0.0, f32::max)
+    }
+
+    #[test]
+    fn f32_rollout_step_agrees_with_the_f64_plant() {
+        let model = ModelConfig::default();
+        let dp = model.to_kernel();
+        let s = moving_state();
         let u = [13.0, 1.5, -2.0, 0.7];
         let mut plant = Plant::new(model, s);
         plant.step(u);
@@ -378,16 +407,7 @@ mod tests {
             &clip_control(&[13.0, 1.5, -2.0, 0.7], 0.0, &dp),
             &dp,
         );
-        let ours = plant.state.to_f32();
-        for i in 0..crate::state::NX {
-            let d = (x32[i] - ours[i]).abs();
-            assert!(
-                d < 2e-6 * (1.0 + ours[i].abs()),
-                "index {i}: f32 {} f64 {} diff {d}",
-                x32[i],
-                ours[i]
-            );
-        }
+        assert_agrees_with_plant(&x32, &plant.state, 2e-6);
     }
 
     #[test]
@@ -402,10 +422,7 @@ mod tests {
         };
         let dp = model.to_kernel();
         assert!(dp.thrust_decay_half > 0.5 && dp.thrust_decay_half < 1.0);
-        let mut s = State::hover_at(Vector3::new(1.0, -2.0, 4.0));
-        s.q = Quaternion::new(0.9, 0.1, -0.2, 0.3).normalize();
-        s.v = Vector3::new(3.0, -1.0, 0.5);
-        s.w = Vector3::new(0.4, -0.3, 1.1);
+        let s = moving_state();
         let u = [13.0, 1.5, -2.0, 0.7];
         let mut plant = Plant::new(model.clone(), s);
         plant.motor_thrust = 9.0;
@@ -428,19 +445,8 @@ mod tests {
             "{}",
             plant.motor_thrust
         );
-        let ours = plant.state.to_f32();
-        for i in 0..crate::state::NX {
-            let d = (x32[i] - ours[i]).abs();
-            assert!(
-                d < 1e-5 * (1.0 + ours[i].abs()),
-                "index {i}: f32 {} f64 {} diff {d}",
-                x32[i],
-                ours[i]
-            );
-        }
-        let missed = (0..3)
-            .map(|i| (at_once[7 + i] - ours[7 + i]).abs())
-            .fold(0.0, f32::max);
+        assert_agrees_with_plant(&x32, &plant.state, 1e-5);
+        let missed = velocity_miss(&at_once, &plant.state);
         assert!(missed > 0.05, "the lag moves the velocity by only {missed}");
     }
 
@@ -453,10 +459,7 @@ mod tests {
         let wind = Vector3::new(3.0, -2.0, 0.5);
         let a = wind * (model.linear_drag / model.mass_kg);
         let a32 = [a.x as f32, a.y as f32, a.z as f32];
-        let mut s = State::hover_at(Vector3::new(1.0, -2.0, 4.0));
-        s.q = Quaternion::new(0.9, 0.1, -0.2, 0.3).normalize();
-        s.v = Vector3::new(3.0, -1.0, 0.5);
-        s.w = Vector3::new(0.4, -0.3, 1.1);
+        let s = moving_state();
         let u = [13.0, 1.5, -2.0, 0.7];
         let mut plant = Plant::new(model.clone(), s);
         let mut x32 = s.to_f32();
@@ -467,20 +470,9 @@ mod tests {
             x32 = crate::kernels::dynamics::rk4_step_disturbed(&x32, &uc, &a32, &dp);
             calm = rk4_step(&calm, &uc, &dp);
         }
-        let ours = plant.state.to_f32();
-        for i in 0..crate::state::NX {
-            let d = (x32[i] - ours[i]).abs();
-            assert!(
-                d < 2e-5 * (1.0 + ours[i].abs()),
-                "index {i}: f32 {} f64 {} diff {d}",
-                x32[i],
-                ours[i]
-            );
-        }
+        assert_agrees_with_plant(&x32, &plant.state, 2e-5);
         // Without the disturbance input the prediction misses the wind by far more.
-        let missed = (0..3)
-            .map(|i| (calm[7 + i] - ours[7 + i]).abs())
-            .fold(0.0, f32::max);
+        let missed = velocity_miss(&calm, &plant.state);
         assert!(
             missed > 0.1,
             "the wind moved the velocity by only {missed} m/s"
