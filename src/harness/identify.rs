@@ -24,8 +24,10 @@
 //!   beside the fitted rate time constant and damping, a grid of undamped ones is tried,
 //!   and the vehicle whose 1 s open-loop predictions from the logged states land closest
 //!   wins (a rate loop that is not first order, as RotorPy's ringing crazyflie, fits one
-//!   step best with a lag that predicts worse). The thrust lag is chosen the same way,
-//!   from a grid, at the winning delay.
+//!   step best with a lag that predicts worse).
+//! - Thrust lag: the translation fit is made with the thrust the motors give under each
+//!   lag of a grid (none, 2 ms to 0.5 s, then finer about the best), and the lag leaving
+//!   the least residual is kept, at each delay.
 //!
 //! A log that does not excite a parameter is refused naming it.
 
@@ -42,9 +44,14 @@ const RATE_GRID: usize = 30;
 /// Thrust lags tried besides none, from 2 ms to 0.5 s.
 const THRUST_GRID: usize = 16;
 
-/// Least standard deviation (m/s) of the velocity along a body axis for its drag to be
+/// Least RMS velocity (m/s) across the rotors (body x or y) for that axis's drag to be
 /// fitted.
 const DRAG_EXCITATION_M_S: f64 = 0.05;
+
+/// Least standard deviation (m/s) of the velocity along the thrust (body z) for its drag
+/// to be fitted: a steady one is told from the thrust's scale (the mass) only by climbs
+/// and descents.
+const THRUST_AXIS_EXCITATION_M_S: f64 = 0.5;
 
 /// Least standard deviation of the thrust command, as a share of its mean, for the thrust
 /// lag to be chosen.
@@ -255,52 +262,11 @@ pub fn identify(rows: &[LogRow], base: &VehicleConfig) -> Result<Identified, Ide
     match (best, last_refusal) {
         (Some((_, found)), _) => Ok(Identified {
             base_prediction_error_1s_m: prediction_error(rows, base, h, 1.0),
-            ..choose_thrust_lag(rows, base, h, found)
+            ..found
         }),
         (None, Some(e)) => Err(e),
         (None, None) => fail("no delay could be fitted"),
     }
-}
-
-/// `found` with the thrust lag, none or one of a grid from 2 ms to 0.5 s, that predicts
-/// `rows` best over 1 s; the base vehicle's, noted, when the thrust command hardly changes.
-fn choose_thrust_lag(
-    rows: &[LogRow],
-    base: &VehicleConfig,
-    h: f64,
-    mut found: Identified,
-) -> Identified {
-    let thrust = rows.iter().map(|r| r.command[0]);
-    let mean = thrust.clone().sum::<f64>() / rows.len() as f64;
-    let spread = std_dev(thrust) / mean.abs().max(f64::MIN_POSITIVE);
-    if spread < THRUST_EXCITATION {
-        found.vehicle.thrust_time_constant_s = base.thrust_time_constant_s;
-        found.prediction_error_1s_m = prediction_error(rows, &found.vehicle, h, 1.0);
-        found.assumed.push(format!(
-            "thrust_time_constant_s: the thrust command hardly changes (standard deviation \
-             {:.2} % of its mean); kept from the base vehicle ({} s)",
-            100.0 * spread,
-            base.thrust_time_constant_s
-        ));
-        return found;
-    }
-    let candidates = std::iter::once(0.0).chain(
-        (0..THRUST_GRID).map(|j| 0.002 * (250.0f64).powf(j as f64 / (THRUST_GRID - 1) as f64)),
-    );
-    let mut best = (f64::INFINITY, 0.0);
-    for tau in candidates {
-        let candidate = VehicleConfig {
-            thrust_time_constant_s: tau,
-            ..found.vehicle.clone()
-        };
-        let e = prediction_error(rows, &candidate, h, 1.0);
-        if e < best.0 {
-            best = (e, tau);
-        }
-    }
-    found.vehicle.thrust_time_constant_s = best.1;
-    found.prediction_error_1s_m = best.0;
-    found
 }
 
 /// The vehicle fitted to `rows` with the commands delayed by `d` steps of `h`.
@@ -364,39 +330,100 @@ fn fit_with_delay(
         })
         .collect();
     // An axis the log hardly moves along cannot be told apart: it takes the others' mean.
-    let excitation: [f64; 3] =
-        core::array::from_fn(|j| std_dev(steps.iter().map(move |s| s.axes[j].dot(&s.v))));
-    let excited: Vec<usize> = (0..3)
-        .filter(|&j| excitation[j] >= DRAG_EXCITATION_M_S)
-        .collect();
+    // Across the rotors any motion tells (the axes turn in the world); along the thrust
+    // only a changing one, as a steady one looks like a thrust scale.
+    let along = |j: usize| steps.iter().map(move |s| s.axes[j].dot(&s.v));
+    let rms = |j: usize| (along(j).map(|x| x * x).sum::<f64>() / steps.len() as f64).sqrt();
+    let excitation = [rms(0), rms(1), std_dev(along(2))];
+    let needed = [
+        DRAG_EXCITATION_M_S,
+        DRAG_EXCITATION_M_S,
+        THRUST_AXIS_EXCITATION_M_S,
+    ];
+    let excited: Vec<usize> = (0..3).filter(|&j| excitation[j] >= needed[j]).collect();
     if excited.is_empty() {
         return fail(format!(
-            "the velocity hardly changes along any body axis (largest standard deviation \
+            "the velocity hardly changes along any body axis (RMS across the rotors \
              {:.2e} m/s): linear_drag cannot be identified; log a flight that moves",
-            excitation.iter().copied().fold(0.0, f64::max)
+            excitation[0].max(excitation[1])
         ));
     }
     let columns = 1 + excited.len() + 2;
-    let mut a = DMatrix::zeros(steps.len() * 3, columns);
-    let mut rhs = DVector::zeros(steps.len() * 3);
-    let mut row = 0;
-    for (i, Step { axes: b, v, acc }) in (d..n - 1).zip(&steps) {
-        let thrust = rows[i - d].command[0];
-        for k in 0..3 {
-            a[(row, 0)] = thrust * b[2][k];
-            for (c, &j) in excited.iter().enumerate() {
-                a[(row, 1 + c)] = -b[j].dot(v) * b[j][k];
+    // The translation fit with the thrust the motors give, under a lag of `lag` s (0: the
+    // command itself): over a step from F₀ under the command c it averages
+    // c + (F₀ − c)·τ/h·(1 − e^(−h/τ)).
+    let fit = |lag: f64| {
+        let decay = if lag > 0.0 { (-h / lag).exp() } else { 0.0 };
+        let mean_share = if lag > 0.0 {
+            lag / h * (1.0 - decay)
+        } else {
+            0.0
+        };
+        // The motors before the log: taken at the first command, the first one applied.
+        let mut motor = rows[0].command[0];
+        let mut a = DMatrix::zeros(steps.len() * 3, columns);
+        let mut rhs = DVector::zeros(steps.len() * 3);
+        let mut row = 0;
+        for (i, Step { axes: b, v, acc }) in (d..n - 1).zip(&steps) {
+            let command = rows[i - d].command[0];
+            let thrust = command + (motor - command) * mean_share;
+            motor = command + (motor - command) * decay;
+            for k in 0..3 {
+                a[(row, 0)] = thrust * b[2][k];
+                for (c, &j) in excited.iter().enumerate() {
+                    a[(row, 1 + c)] = -b[j].dot(v) * b[j][k];
+                }
+                // A steady horizontal acceleration (wind's drag); a vertical one would
+                // take the hover balance that fixes the thrust scale, which predictions
+                // need.
+                if k < 2 {
+                    a[(row, columns - 2 + k)] = 1.0;
+                }
+                rhs[row] = acc[k];
+                row += 1;
             }
-            // A steady horizontal acceleration (wind's drag); a vertical one would take
-            // the hover balance that fixes the thrust scale, which predictions need.
-            if k < 2 {
-                a[(row, columns - 2 + k)] = 1.0;
-            }
-            rhs[row] = acc[k];
-            row += 1;
         }
-    }
-    let Some((x, acceleration_residual)) = least_squares(&a, &rhs) else {
+        least_squares(&a, &rhs)
+    };
+    // The thrust lag whose fit leaves the least residual: none, a grid from 2 ms to 0.5 s,
+    // then finer between the best one's neighbours. Kept from the base vehicle when the
+    // thrust command hardly changes.
+    let thrust = rows.iter().map(|r| r.command[0]);
+    let mean_thrust = thrust.clone().sum::<f64>() / n as f64;
+    let thrust_spread = std_dev(thrust) / mean_thrust.abs().max(f64::MIN_POSITIVE);
+    let mut assumed = Vec::new();
+    let lag = if thrust_spread < THRUST_EXCITATION {
+        assumed.push(format!(
+            "thrust_time_constant_s: the thrust command hardly changes (standard deviation \
+             {:.2} % of its mean); kept from the base vehicle ({} s)",
+            100.0 * thrust_spread,
+            base.thrust_time_constant_s
+        ));
+        base.thrust_time_constant_s
+    } else {
+        let residual = |lag: f64| fit(lag).map_or(f64::INFINITY, |(_, r)| r);
+        let ratio = (250.0f64).powf(1.0 / (THRUST_GRID - 1) as f64);
+        let mut best = (residual(0.0), 0.0);
+        for j in 0..THRUST_GRID {
+            let lag = 0.002 * ratio.powi(j as i32);
+            let r = residual(lag);
+            if r < best.0 {
+                best = (r, lag);
+            }
+        }
+        if best.1 > 0.0 {
+            let centre = best.1;
+            for j in -4..=4 {
+                let lag = centre * ratio.powf(j as f64 / 5.0);
+                let r = residual(lag);
+                if r < best.0 {
+                    best = (r, lag);
+                }
+            }
+        }
+        best.1
+    };
+    let Some((x, acceleration_residual)) = fit(lag) else {
         return fail("the acceleration fit has no solution");
     };
     let inv_mass = x[0];
@@ -415,13 +442,14 @@ fn fit_with_delay(
     for (c, &j) in excited.iter().enumerate() {
         drag[j] = fitted_drag[c];
     }
-    let mut assumed = Vec::new();
     for j in (0..3).filter(|j| !excited.contains(j)) {
+        let moved = if j == 2 { "standard deviation" } else { "RMS" };
         assumed.push(format!(
-            "body_drag[{j}]: the log hardly moves along the body {} axis (standard deviation \
-             {:.3} m/s); the other axes' mean drag assumed",
+            "body_drag[{j}]: the log hardly moves along the body {} axis ({moved} {:.3} m/s, \
+             under {} m/s); the other axes' mean drag assumed",
             ["x", "y", "z"][j],
-            excitation[j]
+            excitation[j],
+            needed[j]
         ));
     }
     let least = drag.iter().copied().fold(f64::INFINITY, f64::min);
@@ -432,6 +460,7 @@ fn fit_with_delay(
         rate_time_constant_s: tau,
         rate_damping: damping,
         delay_s: d as f64 * h,
+        thrust_time_constant_s: lag,
         ..base.clone()
     };
     fitted
@@ -501,10 +530,25 @@ pub fn prediction_error(rows: &[LogRow], vehicle: &VehicleConfig, h: f64, horizo
         ..ModelConfig::default()
     };
     vehicle.write_model(&mut model);
+    // The motors' thrust at each row, nothing measuring it: the thrust commands applied
+    // before it through the lag (the command itself without one).
+    let decay = if model.thrust_time_constant_s > 0.0 {
+        (-h / model.thrust_time_constant_s).exp()
+    } else {
+        0.0
+    };
+    let mut motor = Vec::with_capacity(rows.len());
+    let mut thrust = rows[0].command[0];
+    for i in 0..rows.len() {
+        motor.push(thrust);
+        let applied = rows[i.saturating_sub(delay)].command[0];
+        thrust = applied + (thrust - applied) * decay;
+    }
     let (mut sum, mut count) = (0.0, 0usize);
     let mut start = delay;
     while start + steps < rows.len() {
         let mut plant = crate::harness::plant::Plant::new(model.clone(), rows[start].state);
+        plant.motor_thrust = motor[start];
         for i in start..start + steps {
             plant.step(rows[i - delay].command);
         }
@@ -626,6 +670,39 @@ mod tests {
         assert!((v.linear_drag / 0.3 - 1.0).abs() < 0.05, "{v:?}");
         assert!(found.prediction_error_1s_m < 0.01, "{found:?}");
         assert!(found.base_prediction_error_1s_m > 10.0 * found.prediction_error_1s_m);
+    }
+
+    #[test]
+    fn a_thrust_lag_and_drag_along_the_thrust_are_identified_when_the_log_shows_them() {
+        // Motors of 50 ms; the simulated log's 10 % thrust swings climb and descend enough
+        // to tell drag along the thrust from the mass: all three axes are fitted.
+        let truth = VehicleConfig {
+            name: "truth".into(),
+            mass_kg: 0.8,
+            thrust_max_n: 30.0,
+            rate_time_constant_s: 0.04,
+            rate_damping: 0.0,
+            linear_drag: 0.3,
+            thrust_time_constant_s: 0.05,
+            ..VehicleConfig::paper()
+        };
+        let rows = simulate_log(&truth, 0.02, 1500);
+        let found = identify(&rows, &VehicleConfig::paper()).unwrap();
+        let v = &found.vehicle;
+        assert!(
+            (v.thrust_time_constant_s / 0.05 - 1.0).abs() < 0.25,
+            "{v:?}"
+        );
+        assert!((v.mass_kg / 0.8 - 1.0).abs() < 0.02, "{v:?}");
+        assert!(found.assumed.is_empty(), "{:?}", found.assumed);
+        assert!((v.linear_drag / 0.3 - 1.0).abs() < 0.05, "{v:?}");
+        assert!(v.body_drag.iter().all(|d| *d < 0.015), "{v:?}");
+        // Told nothing of the lag, the same log predicts worse.
+        let at_once = VehicleConfig {
+            thrust_time_constant_s: 0.0,
+            ..v.clone()
+        };
+        assert!(prediction_error(&rows, &at_once, 0.02, 1.0) > 2.0 * found.prediction_error_1s_m);
     }
 
     #[test]
