@@ -225,6 +225,20 @@ fn std_dev(values: impl Iterator<Item = f64> + Clone) -> f64 {
 pub fn identify(rows: &[LogRow], base: &VehicleConfig) -> Result<Identified, IdentifyError> {
     let h = uniform_step(rows)?;
     let n = rows.len();
+    // The base's thrust range is kept: a log whose thrust lies outside it (another vehicle
+    // than the base) would be predicted clipped.
+    let outside = rows
+        .iter()
+        .filter(|r| r.command[0] < base.thrust_min_n || r.command[0] > base.thrust_max_n)
+        .count();
+    if outside * 100 > n {
+        return fail(format!(
+            "{outside} of {n} thrust commands lie outside the base vehicle's thrust range \
+             [{}, {}] N, which the identified vehicle keeps: give a base vehicle with this \
+             vehicle's range (--vehicle FILE)",
+            base.thrust_min_n, base.thrust_max_n
+        ));
+    }
     let rate_spread = (0..3)
         .map(|k| std_dev(rows.iter().map(move |r| r.command[1 + k])))
         .fold(0.0, f64::max);
@@ -723,6 +737,19 @@ mod tests {
         );
         let e = identify(&rows[..10], &hover).unwrap_err().to_string();
         assert_eq!(e, "10 rows; identification needs at least 50 control steps");
+        let light: Vec<LogRow> = rows
+            .iter()
+            .map(|r| LogRow {
+                command: [0.29, 0.0, 0.0, 0.0],
+                ..r.clone()
+            })
+            .collect();
+        assert_eq!(
+            identify(&light, &hover).unwrap_err().to_string(),
+            "100 of 100 thrust commands lie outside the base vehicle's thrust range [0.3, 19] \
+             N, which the identified vehicle keeps: give a base vehicle with this vehicle's \
+             range (--vehicle FILE)"
+        );
     }
 
     #[test]
