@@ -129,6 +129,8 @@ def test_identify_finds_rotorpy_s_hummingbird_from_a_logged_flight(tmp_path):
     # RotorPy's hummingbird weighs 0.5 kg; 60 s gave 0.4985 kg (docs/vehicles.md).
     assert abs(v["mass_kg"] / 0.5 - 1.0) < 0.05, found
     assert found["prediction_error_1s_m"] < found["base_prediction_error_1s_m"] / 3.0, found
+    # A level circle hardly moves along the thrust: its drag there is assumed, and said.
+    assert any(a.startswith("body_drag[2]: the log hardly moves along the body z axis") for a in found["assumed"]), found
     # The identified vehicle flies: it is a vehicle block a controller takes.
     c = quadmppi.Controller("precise-circle", backend="cpu", samples=64, vehicle=v, rate=50)
     assert c.dt == pytest.approx(0.02)

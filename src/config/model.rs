@@ -60,8 +60,8 @@ pub struct ModelConfig {
     /// the thrust is applied at once (the paper's).
     pub thrust_time_constant_s: f64,
     /// Linear drag per body axis (x, y, z; N·s/m), beside `linear_drag`: the acceleration
-    /// adds −(1/m)·R·diag(d)·Rᵀ·v. Rotor drag is of this kind, larger across the rotors
-    /// (x, y) than along the thrust (z). Default [0, 0, 0] (the paper's).
+    /// adds −(1/m)·R·diag(d)·Rᵀ·v. Rotor drag is of this kind: it differs across the
+    /// rotors (x, y) and along the thrust (z). Default [0, 0, 0] (the paper's).
     pub body_drag: [f64; 3],
 }
 

@@ -38,7 +38,7 @@ pub struct VehicleConfig {
     #[serde(default)]
     pub linear_drag: f64,
     /// Linear drag per body axis (x, y, z; N·s/m), added to `linear_drag`: rotor drag,
-    /// larger across the rotors than along the thrust. Default [0, 0, 0].
+    /// which differs across the rotors and along the thrust. Default [0, 0, 0].
     #[serde(default)]
     pub body_drag: [f64; 3],
     /// Time constant of the collective thrust's first-order lag behind its command (s):
