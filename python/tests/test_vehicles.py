@@ -134,6 +134,18 @@ def test_identify_finds_rotorpy_s_hummingbird_from_a_logged_flight(tmp_path):
     # The identified vehicle flies: it is a vehicle block a controller takes.
     c = quadmppi.Controller("precise-circle", backend="cpu", samples=64, vehicle=v, rate=50)
     assert c.dt == pytest.approx(0.02)
+    # The same log with a 0.1 N thrust: below the default base's (the paper's) 0.3 N.
+    header, *rows = log.read_text().splitlines()
+    thrust = header.split(",").index("thrust_n")
+    light_rows = []
+    for row in rows:
+        cells = row.split(",")
+        cells[thrust] = "0.1"
+        light_rows.append(",".join(cells))
+    light = tmp_path / "light.csv"
+    light.write_text("\n".join([header, *light_rows]) + "\n")
+    with pytest.raises(ValueError, match=r"thrust commands lie outside the base vehicle's thrust range \[0.3, 19\] N.*in Python `vehicle=`"):
+        quadmppi.identify(light)
     with pytest.raises(ValueError, match=r"no column `py`"):
         bad = tmp_path / "bad.csv"
         bad.write_text("t_s,px\n0,0\n")

@@ -235,7 +235,7 @@ pub fn identify(rows: &[LogRow], base: &VehicleConfig) -> Result<Identified, Ide
         return fail(format!(
             "{outside} of {n} thrust commands lie outside the base vehicle's thrust range \
              [{}, {}] N, which the identified vehicle keeps: give a base vehicle with this \
-             vehicle's range (--vehicle FILE)",
+             vehicle's range (`--vehicle FILE`, in Python `vehicle=`)",
             base.thrust_min_n, base.thrust_max_n
         ));
     }
@@ -748,7 +748,7 @@ mod tests {
             identify(&light, &hover).unwrap_err().to_string(),
             "100 of 100 thrust commands lie outside the base vehicle's thrust range [0.3, 19] \
              N, which the identified vehicle keeps: give a base vehicle with this vehicle's \
-             range (--vehicle FILE)"
+             range (`--vehicle FILE`, in Python `vehicle=`)"
         );
     }
 
