@@ -43,15 +43,8 @@ fn rollout(base: u32, rp: RolloutParams, sample: u32) -> f32 {
         let raw = Control(n[0] + du[0], n[1] + du[1], n[2] + du[2], n[3] + du[3]);
         let u = clip_control(raw, applied_thrust, dp);
         applied_thrust = u[0];
-        if (dp.thrust_decay_half > 0.0) {
-            let lagged = lagged_controls(u, motor, dp.thrust_decay_half);
-            motor = lagged.end[0];
-            x = rk4_staged(x, lagged.start, lagged.half, lagged.end, disturbed, a, dp);
-        } else if (disturbed) {
-            x = rk4_step_disturbed(x, u, a, dp);
-        } else {
-            x = rk4_step(x, u, dp);
-        }
+        // Uniform branches: the same model and disturbance for every sample.
+        x = rk4_step_lagged(x, u, &motor, disturbed, a, dp);
         let r = load_state(reference_offset + NX * reference_index(step, cp));
         total += weighted_stage_cost(x, u, r, step, rp.horizon, knot.time_weight, cp) * knot.stage_scale;
         if (step > 0u) {

@@ -7,7 +7,7 @@
 
 use crate::backend::{BackendInfo, BatchPlan, RolloutBackend, RolloutBatch};
 use crate::config::{ConfigError, ControllerConfig, ObstacleConfig, Scenario};
-use crate::kernels::dynamics::clip_control;
+use crate::kernels::dynamics::{clip_control, lagged_thrust};
 use crate::kernels::reduce::WeightStats;
 use crate::kernels::rollout::RolloutParams;
 use crate::pid::AltitudePid;
@@ -261,7 +261,7 @@ impl VehicleControl {
         }
         let lag = self.plan.dynamics.thrust_decay_half;
         if lag > 0.0 {
-            self.motor_thrust = commanded + (self.motor_thrust - commanded) * (lag * lag);
+            self.motor_thrust = lagged_thrust(self.motor_thrust, commanded, lag * lag);
         }
         self.measured_now = now;
         if self.delay.is_none() {

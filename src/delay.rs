@@ -8,7 +8,7 @@
 //! ([`CommandDelay::predict`]) and plans the next command from the state at t + D, which is
 //! when that command will act.
 
-use crate::kernels::dynamics::{lagged_controls, rk4_staged, DynamicsParams};
+use crate::kernels::dynamics::{rk4_step_lagged, DynamicsParams};
 use crate::state::{ControlF32, StateF32};
 use std::collections::VecDeque;
 
@@ -113,13 +113,7 @@ impl CommandDelay {
         let mut motor = motor_thrust;
         let mut step = |x: &StateF32, u: &ControlF32, p: &DynamicsParams| {
             let u = [u[0] * thrust_efficiency, u[1], u[2], u[3]];
-            if p.thrust_decay_half > 0.0 {
-                let [u0, u_half, u_end] = lagged_controls(&u, motor, p.thrust_decay_half);
-                motor = u_end[0];
-                rk4_staged(x, [&u0, &u_half, &u_end], a, p)
-            } else {
-                rk4_staged(x, [&u, &u, &u], a, p)
-            }
+            rk4_step_lagged(x, &u, &mut motor, a, p)
         };
         let mut x = *measured;
         let mut commands = self.in_flight.iter();
@@ -140,7 +134,7 @@ impl CommandDelay {
 mod tests {
     use super::*;
     use crate::config::ModelConfig;
-    use crate::kernels::dynamics::rk4_step;
+    use crate::kernels::dynamics::{lagged_controls, rk4_staged, rk4_step};
 
     const HOVER: ControlF32 = [11.87, 0.0, 0.0, 0.0];
 

@@ -15,7 +15,7 @@
 //! clamped to a largest norm, so a wild measurement cannot throw the rollouts far.
 
 use crate::config::ObserverConfig;
-use crate::kernels::dynamics::{lagged_controls, rk4_staged, DynamicsParams};
+use crate::kernels::dynamics::{rk4_step_lagged, DynamicsParams};
 use crate::state::{ControlF32, StateF32, V};
 
 /// The disturbance observer of one vehicle (see the module documentation).
@@ -89,13 +89,8 @@ impl DisturbanceObserver {
         // what the estimate still lacks.
         let efficiency = self.thrust_efficiency() as f32;
         let modelled = [applied[0] * efficiency, applied[1], applied[2], applied[3]];
-        let p = &self.dynamics;
-        let predicted = if p.thrust_decay_half > 0.0 {
-            let [u0, u_half, u_end] = lagged_controls(&modelled, motor_thrust, p.thrust_decay_half);
-            rk4_staged(previous, [&u0, &u_half, &u_end], Some(&a), p)
-        } else {
-            rk4_staged(previous, [&modelled, &modelled, &modelled], Some(&a), p)
-        };
+        let mut motor = motor_thrust;
+        let predicted = rk4_step_lagged(previous, &modelled, &mut motor, Some(&a), &self.dynamics);
         let dt = self.dynamics.dt as f64;
         let miss: [f64; 3] =
             core::array::from_fn(|i| (current[V + i] as f64 - predicted[V + i] as f64) / dt);

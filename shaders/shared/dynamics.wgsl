@@ -89,9 +89,15 @@ fn lagged_controls(u: Control, motor: f32, decay_half: f32) -> LaggedControls {
     let full = decay_half * decay_half;
     return LaggedControls(
         Control(motor, u[1], u[2], u[3]),
-        Control(u[0] + (motor - u[0]) * decay_half, u[1], u[2], u[3]),
-        Control(u[0] + (motor - u[0]) * full, u[1], u[2], u[3]),
+        Control(lagged_thrust(motor, u[0], decay_half), u[1], u[2], u[3]),
+        Control(lagged_thrust(motor, u[0], full), u[1], u[2], u[3]),
     );
+}
+
+// The motors' thrust after a time over which the lag's decay is `decay`, from `motor` under
+// the held command `commanded` (Rust: `lagged_thrust`).
+fn lagged_thrust(motor: f32, commanded: f32, decay: f32) -> f32 {
+    return commanded + (motor - commanded) * decay;
 }
 
 // The body-axis drag's deceleration (1/m)·R·diag(d)·Rᵀ·v (m/s², world frame) of `x`.
@@ -325,14 +331,20 @@ fn rk4_staged(x: State, u0: Control, uh: Control, ue: Control, disturbed: bool, 
     return rk4_combine(x, k1, k2, k3, k4, h, p);
 }
 
+// The RK4 step of the held command `u` from the motors' thrust `*motor`, which it carries
+// to the step's end under a thrust lag; without one the stages take `u` itself and
+// `*motor` is left as it is (Rust: `rk4_step_lagged`).
+fn rk4_step_lagged(x: State, u: Control, motor: ptr<function, f32>, disturbed: bool, a: vec3<f32>, p: DynamicsParams) -> State {
+    if (p.thrust_decay_half > 0.0) {
+        let lagged = lagged_controls(u, *motor, p.thrust_decay_half);
+        *motor = lagged.end[0];
+        return rk4_staged(x, lagged.start, lagged.half, lagged.end, disturbed, a, p);
+    }
+    return rk4_staged(x, u, u, u, disturbed, a, p);
+}
+
 // One classic RK4 step of `dt` with the (clipped) control held, then `project_state`;
 // with `p.rate_decay_half` > 0 the body rates are integrated exactly (`rk4_exact_rates`).
 fn rk4_step(x: State, u: Control, p: DynamicsParams) -> State {
     return rk4_staged(x, u, u, u, false, vec3<f32>(0.0), p);
-}
-
-// `rk4_step` of `disturbed_dynamics`: the disturbance acceleration `a` (m/s², world frame)
-// held over the step with the control.
-fn rk4_step_disturbed(x: State, u: Control, a: vec3<f32>, p: DynamicsParams) -> State {
-    return rk4_staged(x, u, u, u, true, a, p);
 }

@@ -432,10 +432,7 @@ mod tests {
         let uc = clip_control(&u.map(|v| v as f32), 0.0, &dp);
         for _ in 0..10 {
             plant.step(u);
-            let [u0, uh, ue] =
-                crate::kernels::dynamics::lagged_controls(&uc, motor, dp.thrust_decay_half);
-            motor = ue[0];
-            x32 = crate::kernels::dynamics::rk4_staged(&x32, [&u0, &uh, &ue], None, &dp);
+            x32 = crate::kernels::dynamics::rk4_step_lagged(&x32, &uc, &mut motor, None, &dp);
             at_once = rk4_step(&at_once, &uc, &dp);
         }
         assert!((motor as f64 - plant.motor_thrust).abs() < 1e-5);

@@ -123,9 +123,16 @@ pub fn lagged_controls<F: Lanes>(u: &[F; 4], motor: F, decay_half: f32) -> [[F; 
     let at = |thrust: F| [thrust, u[1], u[2], u[3]];
     [
         at(motor),
-        at(u[0] + (motor - u[0]) * half),
-        at(u[0] + (motor - u[0]) * full),
+        at(lagged_thrust(motor, u[0], half)),
+        at(lagged_thrust(motor, u[0], full)),
     ]
+}
+
+/// The motors' thrust after a time over which the lag's decay is `decay`, from `motor`
+/// under the held command `commanded`: `commanded + (motor − commanded)·decay`.
+#[inline(always)]
+pub fn lagged_thrust<F: Lanes>(motor: F, commanded: F, decay: F) -> F {
+    commanded + (motor - commanded) * decay
 }
 
 /// `if x < lo { lo } else { x }` per lane: NaN stays NaN, as the scalar comparison.
@@ -349,6 +356,27 @@ pub fn rk4_staged<F: Lanes>(
         rk4_exact_rates(x, stages, a, p)
     } else {
         rk4_with(x, stages, a, p)
+    }
+}
+
+/// The RK4 step of the held command `u` from the motors' thrust `motor`, which it carries
+/// to the step's end: under a thrust lag (`p.thrust_decay_half` > 0) the stages take the
+/// lagging thrust ([`lagged_controls`]); without one they take `u` itself ([`rk4_step`],
+/// or [`rk4_step_disturbed`] under `a`) and `motor` is left as it is.
+#[inline(always)]
+pub fn rk4_step_lagged<F: Lanes>(
+    x: &[F; NX],
+    u: &[F; 4],
+    motor: &mut F,
+    a: Option<&[F; 3]>,
+    p: &DynamicsParams,
+) -> [F; NX] {
+    if p.thrust_decay_half > 0.0 {
+        let [u0, u_half, u_end] = lagged_controls(u, *motor, p.thrust_decay_half);
+        *motor = u_end[0];
+        rk4_staged(x, [&u0, &u_half, &u_end], a, p)
+    } else {
+        rk4_staged(x, [u, u, u], a, p)
     }
 }
 

@@ -5,9 +5,7 @@
 //! [`rollout`] is it at `f32`, one sample.
 
 use super::cost::{reference_index, smoothness_cost, weighted_stage_cost, CostParams};
-use super::dynamics::{
-    clip_control, lagged_controls, rk4_staged, rk4_step, rk4_step_disturbed, DynamicsParams,
-};
+use super::dynamics::{clip_control, rk4_step_lagged, DynamicsParams};
 use super::lanes::Lanes;
 use super::limits::limit_cost;
 use super::obstacles::{obstacle_cost, Obstacle};
@@ -238,15 +236,7 @@ pub fn rollout_samples<F: Lanes>(
         let u = clip_control(&raw, applied_thrust, dp);
         applied_thrust = u[0];
         // Uniform branches: the same model and disturbance for every lane.
-        x = if dp.thrust_decay_half > 0.0 {
-            let [u0, u_half, u_end] = lagged_controls(&u, motor, dp.thrust_decay_half);
-            motor = u_end[0];
-            rk4_staged(&x, [&u0, &u_half, &u_end], disturbed.then_some(&a), dp)
-        } else if disturbed {
-            rk4_step_disturbed(&x, &u, &a, dp)
-        } else {
-            rk4_step(&x, &u, dp)
-        };
+        x = rk4_step_lagged(&x, &u, &mut motor, disturbed.then_some(&a), dp);
         visit(step, &x);
         let r = &reference[reference_index(step, cp)];
         let scale = F::splat(knot.stage_scale);
