@@ -58,22 +58,34 @@ fn weight_temperature(min_cost: f32, max_cost: f32, r: u32) -> f32 {
 @compute @workgroup_size(WORKGROUP_SIZE)
 fn range_main(inv: Invocation, @builtin(workgroup_id) wg: vec3<u32>) {
     let v = wg.z;
+    let range = vehicle_range(inv, v, batch.reduce.groups);
+    if (inv.lid == 0u) {
+        write_range(v * result_stride(), range.costs, range.collided);
+    }
+}
+
+// Vehicle v's cost range and collided count over its first `groups` block records, to
+// every invocation: what range_main writes and combine_main weighs from.
+struct VehicleRange {
+    costs: BlockRange,
+    collided: u32,
+}
+
+fn vehicle_range(inv: Invocation, v: u32, groups: u32) -> VehicleRange {
     var lo = f32_infinity();
     var hi = f32_neg_infinity();
     var count = 0u;
     var collided = 0u;
-    for (var g = inv.lid; g < batch.reduce.groups; g += WORKGROUP_SIZE) {
+    for (var g = inv.lid; g < groups; g += WORKGROUP_SIZE) {
         let o = block_record(v, g);
         lo = min(lo, partials[o]);
         hi = max(hi, partials[o + 1u]);
         count += u32(partials[o + 2u]);
         collided += bitcast<u32>(partials[o + 3u]);
     }
-    let range = workgroup_range(inv, lo, hi, count);
+    let costs = workgroup_range(inv, lo, hi, count);
     let hits = workgroup_range(inv, f32_infinity(), f32_neg_infinity(), collided).count;
-    if (inv.lid == 0u) {
-        write_range(v * result_stride(), range, hits);
-    }
+    return VehicleRange(costs, hits);
 }
 
 // result[r, r + 4): the range and the collided count as range_main describes them.
@@ -337,19 +349,9 @@ fn combine_main(inv: Invocation, @builtin(workgroup_id) wg: vec3<u32>) {
     let v = wg.z;
     let groups = batch.reduce.groups;
     let r = v * result_stride();
-    var lo = f32_infinity();
-    var hi = f32_neg_infinity();
-    var count = 0u;
-    var collided = 0u;
-    for (var g = inv.lid; g < groups; g += WORKGROUP_SIZE) {
-        let o = block_record(v, g);
-        lo = min(lo, partials[o]);
-        hi = max(hi, partials[o + 1u]);
-        count += u32(partials[o + 2u]);
-        collided += bitcast<u32>(partials[o + 3u]);
-    }
-    let range = workgroup_range(inv, lo, hi, count);
-    let hits = workgroup_range(inv, f32_infinity(), f32_neg_infinity(), collided).count;
+    let vehicle = vehicle_range(inv, v, groups);
+    let range = vehicle.costs;
+    let hits = vehicle.collided;
     let inv_t = 1.0 / weight_temperature(range.lo, range.hi, r);
     var sums = vec2<f32>(0.0);
     for (var g = inv.lid; g < batch.reduce.noise_groups; g += WORKGROUP_SIZE) {

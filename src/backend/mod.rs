@@ -64,6 +64,32 @@ impl RolloutBatch<'_> {
         }
     }
 
+    /// The costs of samples `first .. first + F::WIDTH`, one per lane, with each step's
+    /// `knots` ([`crate::kernels::rollout::rollout_samples`] over this batch); `record`
+    /// sees each step's noise δu.
+    #[inline(always)]
+    pub fn rollout_costs<F: crate::kernels::lanes::Lanes>(
+        &self,
+        first: u32,
+        knots: &[crate::kernels::schedule::Knot],
+        record: impl FnMut(usize, &[F; 4]),
+    ) -> F {
+        crate::kernels::rollout::rollout_samples::<F>(
+            first,
+            self.state,
+            self.nominal,
+            self.reference,
+            self.obstacles,
+            &self.disturbance_m_s2,
+            &self.rollout,
+            &self.dynamics,
+            &self.cost,
+            knots,
+            record,
+            |_, _| {},
+        )
+    }
+
     /// This batch with the motors' thrust `thrust` (N) at its state, where each rollout's
     /// lagging thrust starts (`model.thrust_time_constant_s`).
     pub fn with_motor_thrust(mut self, thrust: f32) -> Self {

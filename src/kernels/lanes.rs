@@ -115,6 +115,29 @@ pub trait LaneInts: Copy + Add<Output = Self> + Sub<Output = Self> + BitAnd<Outp
     fn cmp_eq_mask(self, rhs: Self) -> Self::F;
 }
 
+/// [`Lanes`]' mask logic as the vector type's own bit operators, for types whose masks
+/// are their bits: `and`, `or` and (when named) `and_not`.
+macro_rules! mask_logic_by_bit_ops {
+    (and, or) => {
+        #[inline(always)]
+        fn and(self, rhs: Self) -> Self {
+            self & rhs
+        }
+        #[inline(always)]
+        fn or(self, rhs: Self) -> Self {
+            self | rhs
+        }
+    };
+    (and, or, and_not) => {
+        $crate::kernels::lanes::mask_logic_by_bit_ops!(and, or);
+        #[inline(always)]
+        fn and_not(self, rhs: Self) -> Self {
+            self & !rhs
+        }
+    };
+}
+pub(crate) use mask_logic_by_bit_ops;
+
 impl Lanes for f32x8 {
     type U = u32x8;
     type I = i32x8;
@@ -165,18 +188,7 @@ impl Lanes for f32x8 {
     fn any(self) -> bool {
         f32x8::any(self)
     }
-    #[inline(always)]
-    fn and(self, rhs: Self) -> Self {
-        self & rhs
-    }
-    #[inline(always)]
-    fn or(self, rhs: Self) -> Self {
-        self | rhs
-    }
-    #[inline(always)]
-    fn and_not(self, rhs: Self) -> Self {
-        self & !rhs
-    }
+    mask_logic_by_bit_ops!(and, or, and_not);
     #[inline(always)]
     fn fast_max(self, rhs: Self) -> Self {
         f32x8::fast_max(self, rhs)

@@ -47,6 +47,20 @@ pub struct WeightStats {
 }
 
 impl WeightStats {
+    /// The statistics of a batch with no sample to weigh: no finite cost, so NaN costs and
+    /// temperature and an effective sample size and weight sum of 0.
+    pub fn nothing_to_weigh(nonfinite_samples: u32, collided_samples: u32) -> Self {
+        Self {
+            min_cost: f32::NAN,
+            max_cost: f32::NAN,
+            effective_sample_size: 0.0,
+            nonfinite_samples,
+            collided_samples,
+            temperature: f32::NAN,
+            weight_sum: 0.0,
+        }
+    }
+
     /// True when every sample was non-finite, so no update can be formed.
     pub fn all_nonfinite(&self, samples: usize) -> bool {
         self.nonfinite_samples as usize == samples
@@ -265,15 +279,7 @@ pub fn weights_at_temperature(
     };
     if nonfinite as usize == costs.len() {
         weights.fill(0.0);
-        return WeightStats {
-            min_cost: f32::NAN,
-            max_cost: f32::NAN,
-            effective_sample_size: 0.0,
-            nonfinite_samples: nonfinite,
-            collided_samples: collided,
-            temperature: f32::NAN,
-            weight_sum: 0.0,
-        };
+        return WeightStats::nothing_to_weigh(nonfinite, collided);
     }
     let inv_t = 1.0 / temperature;
     let mut sum = 0.0f64;
@@ -429,15 +435,7 @@ pub fn combine_blocks(
     }
     if sum[0] <= 0.0 {
         update.fill([0.0; 4]);
-        return WeightStats {
-            min_cost: f32::NAN,
-            max_cost: f32::NAN,
-            effective_sample_size: 0.0,
-            nonfinite_samples: nonfinite,
-            collided_samples: collided,
-            temperature: f32::NAN,
-            weight_sum: 0.0,
-        };
+        return WeightStats::nothing_to_weigh(nonfinite, collided);
     }
     for (u, a) in update.iter_mut().zip(&acc) {
         *u = a.map(|v| (v / sum[0]) as f32);

@@ -3,6 +3,7 @@
 //! weighted noise sums of a block.
 
 use super::*;
+use crate::kernels::lanes::Lanes;
 
 /// Calls `f` on each `(index, chunk)` of `data` in chunks of `size`, on rayon's pool when
 /// `parallel` (the results cannot differ: each chunk's work is its own).
@@ -39,7 +40,7 @@ pub(super) fn lane_costs(
         #[cfg(target_arch = "x86_64")]
         // SAFETY: `LaneIsa::Avx2Fma` is only held where `has_avx2_fma` found them.
         LaneIsa::Avx2Fma => unsafe { lane_costs_avx2(first, costs, noise, batch, constants) },
-        _ => lane_costs_body(first, costs, noise, batch, constants),
+        _ => lane_costs_in::<f32x8>(first, costs, noise, batch, constants),
     }
 }
 
@@ -143,7 +144,7 @@ pub fn has_avx512() -> bool {
     }
 }
 
-/// [`lane_costs_body`] on AVX2 registers ([`simd8::F32x8`]), compiled for AVX2 and FMA
+/// [`lane_costs`] on AVX2 registers ([`simd8::F32x8`]), compiled for AVX2 and FMA
 /// whatever the build's target.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
@@ -154,55 +155,12 @@ pub(super) fn lane_costs_avx2(
     batch: &RolloutBatch<'_>,
     constants: &StepConstants,
 ) {
-    use simd8::F32x8;
-    // Inlined into this function, so compiled with its features.
-    #[inline(always)]
-    fn run(
-        first: usize,
-        batch: &RolloutBatch<'_>,
-        constants: &StepConstants,
-        record: impl FnMut(usize, &[F32x8; 4]),
-    ) -> [f32; LANES] {
-        let c = rollout_samples::<F32x8>(
-            first as u32,
-            batch.state,
-            batch.nominal,
-            batch.reference,
-            batch.obstacles,
-            &batch.disturbance_m_s2,
-            &batch.rollout,
-            &batch.dynamics,
-            &batch.cost,
-            &constants.knots,
-            record,
-            |_, _| {},
-        );
-        super::simd::Lanes::to_array(c)
-    }
-    match noise {
-        Some(noise) => {
-            for (g, chunk) in costs.chunks_mut(LANES).enumerate() {
-                let c = run(first + g * LANES, batch, constants, |j, du| {
-                    noise[j * GROUPS + g] = [
-                        du[0].to_wide(),
-                        du[1].to_wide(),
-                        du[2].to_wide(),
-                        du[3].to_wide(),
-                    ];
-                });
-                chunk.copy_from_slice(&c[..chunk.len()]);
-            }
-        }
-        None => {
-            for (g, chunk) in costs.chunks_mut(LANES).enumerate() {
-                let c = run(first + g * LANES, batch, constants, |_, _| {});
-                chunk.copy_from_slice(&c[..chunk.len()]);
-            }
-        }
-    }
+    lane_costs_in::<simd8::F32x8>(first, costs, noise, batch, constants);
 }
 
-/// [`lane_costs_body`] sixteen samples per AVX-512 register ([`lane_costs_16`]).
+/// [`lane_costs`] sixteen samples per AVX-512 register ([`simd16::F32x16`], two lane
+/// groups): each lane computes what the eight-wide kernel computes for its sample, and the
+/// noise is kept per eight-lane group as there.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f,avx512vl,avx512dq,avx512bw")]
 pub(super) fn lane_costs_avx512(
@@ -212,115 +170,60 @@ pub(super) fn lane_costs_avx512(
     batch: &RolloutBatch<'_>,
     constants: &StepConstants,
 ) {
-    lane_costs_16(first, costs, noise, batch, constants);
+    lane_costs_in::<simd16::F32x16>(first, costs, noise, batch, constants);
 }
 
-/// [`lane_costs_body`] sixteen samples at a time (two lane groups per AVX-512 register):
-/// each lane computes what the eight-wide kernel computes for its sample, and the noise
-/// is kept per eight-lane group as there.
+/// How a lane type keeps its rollouts' noise for the weighted sum: lane group g's noise
+/// at step j in `noise[j·GROUPS + g]`, eight lanes (`wide`'s f32x8) a group.
+trait KeepNoise: Lanes {
+    /// Keeps `du`, the noise of this type's `p`-th vector of samples at step `j`.
+    fn keep(noise: &mut [ControlX8], p: usize, j: usize, du: &[Self; 4]);
+}
+
+impl KeepNoise for f32x8 {
+    #[inline(always)]
+    fn keep(noise: &mut [ControlX8], p: usize, j: usize, du: &[Self; 4]) {
+        noise[j * GROUPS + p] = *du;
+    }
+}
+
 #[cfg(target_arch = "x86_64")]
-#[inline(always)]
-pub(super) fn lane_costs_16(
-    first: usize,
-    costs: &mut [f32],
-    noise: Option<&mut [ControlX8]>,
-    batch: &RolloutBatch<'_>,
-    constants: &StepConstants,
-) {
-    use simd16::F32x16;
+impl KeepNoise for simd8::F32x8 {
     #[inline(always)]
-    fn run(
-        first: usize,
-        batch: &RolloutBatch<'_>,
-        constants: &StepConstants,
-        record: impl FnMut(usize, &[F32x16; 4]),
-    ) -> [f32; 16] {
-        let c = rollout_samples::<F32x16>(
-            first as u32,
-            batch.state,
-            batch.nominal,
-            batch.reference,
-            batch.obstacles,
-            &batch.disturbance_m_s2,
-            &batch.rollout,
-            &batch.dynamics,
-            &batch.cost,
-            &constants.knots,
-            record,
-            |_, _| {},
-        );
-        super::simd::Lanes::to_array(c)
-    }
-    match noise {
-        Some(noise) => {
-            for (p, chunk) in costs.chunks_mut(2 * LANES).enumerate() {
-                let g = 2 * p;
-                let c = run(first + g * LANES, batch, constants, |j, du| {
-                    let [a0, b0] = du[0].halves();
-                    let [a1, b1] = du[1].halves();
-                    let [a2, b2] = du[2].halves();
-                    let [a3, b3] = du[3].halves();
-                    noise[j * GROUPS + g] = [a0, a1, a2, a3];
-                    noise[j * GROUPS + g + 1] = [b0, b1, b2, b3];
-                });
-                chunk.copy_from_slice(&c[..chunk.len()]);
-            }
-        }
-        None => {
-            for (p, chunk) in costs.chunks_mut(2 * LANES).enumerate() {
-                let c = run(first + 2 * p * LANES, batch, constants, |_, _| {});
-                chunk.copy_from_slice(&c[..chunk.len()]);
-            }
-        }
+    fn keep(noise: &mut [ControlX8], p: usize, j: usize, du: &[Self; 4]) {
+        noise[j * GROUPS + p] = du.map(|c| c.to_wide());
     }
 }
 
-/// See [`lane_costs`].
+#[cfg(target_arch = "x86_64")]
+impl KeepNoise for simd16::F32x16 {
+    #[inline(always)]
+    fn keep(noise: &mut [ControlX8], p: usize, j: usize, du: &[Self; 4]) {
+        let [a0, b0] = du[0].halves();
+        let [a1, b1] = du[1].halves();
+        let [a2, b2] = du[2].halves();
+        let [a3, b3] = du[3].halves();
+        let g = 2 * p;
+        noise[j * GROUPS + g] = [a0, a1, a2, a3];
+        noise[j * GROUPS + g + 1] = [b0, b1, b2, b3];
+    }
+}
+
+/// [`lane_costs`] on the lane type `F`, inlined into the caller so that it compiles with
+/// the caller's `#[target_feature]`s.
 #[inline(always)]
-pub(super) fn lane_costs_body(
+fn lane_costs_in<F: KeepNoise>(
     first: usize,
     costs: &mut [f32],
     noise: Option<&mut [ControlX8]>,
     batch: &RolloutBatch<'_>,
     constants: &StepConstants,
 ) {
-    // Generic rather than `dyn`, so the recording (or none) inlines into the rollout.
-    #[inline(always)]
-    fn run(
-        first: usize,
-        batch: &RolloutBatch<'_>,
-        constants: &StepConstants,
-        record: impl FnMut(usize, &ControlX8),
-    ) -> [f32; LANES] {
-        rollout_x8(
-            first as u32,
-            batch.state,
-            batch.nominal,
-            batch.reference,
-            batch.obstacles,
-            &batch.disturbance_m_s2,
-            &batch.rollout,
-            &batch.dynamics,
-            &batch.cost,
-            constants,
-            record,
-        )
-    }
     match noise {
-        Some(noise) => {
-            for (g, chunk) in costs.chunks_mut(LANES).enumerate() {
-                let c = run(first + g * LANES, batch, constants, |j, du| {
-                    noise[j * GROUPS + g] = *du
-                });
-                chunk.copy_from_slice(&c[..chunk.len()]);
-            }
-        }
-        None => {
-            for (g, chunk) in costs.chunks_mut(LANES).enumerate() {
-                let c = run(first + g * LANES, batch, constants, |_, _| {});
-                chunk.copy_from_slice(&c[..chunk.len()]);
-            }
-        }
+        Some(noise) => costs_in_lanes::<F>(first, costs, batch, constants, |p, j, du| {
+            F::keep(noise, p, j, du)
+        }),
+        None => costs_in_lanes::<F>(first, costs, batch, constants, |_, _, _| {}),
     }
 }
 
@@ -333,21 +236,29 @@ pub(super) fn scalar_costs(
     batch: &RolloutBatch<'_>,
     constants: &StepConstants,
 ) {
-    for (i, cost) in costs.iter_mut().enumerate() {
-        *cost = rollout_samples::<f32>(
-            (first + i) as u32,
-            batch.state,
-            batch.nominal,
-            batch.reference,
-            batch.obstacles,
-            &batch.disturbance_m_s2,
-            &batch.rollout,
-            &batch.dynamics,
-            &batch.cost,
-            &constants.knots,
-            |_, _| {},
-            |_, _| {},
-        );
+    costs_in_lanes::<f32>(first, costs, batch, constants, |_, _, _| {});
+}
+
+/// Costs of samples `first .. first + costs.len()`, `F::WIDTH` at a time (a ragged tail
+/// runs full lanes and keeps only the samples that exist); `keep(p, j, δu)` sees lane
+/// group p's noise at step j.
+///
+/// Generic rather than `dyn`, and always inlined, so the keeping (or none) inlines into
+/// the rollout and everything compiles with the caller's `#[target_feature]`s.
+#[inline(always)]
+fn costs_in_lanes<F: Lanes>(
+    first: usize,
+    costs: &mut [f32],
+    batch: &RolloutBatch<'_>,
+    constants: &StepConstants,
+    mut keep: impl FnMut(usize, usize, &[F; 4]),
+) {
+    for (p, chunk) in costs.chunks_mut(F::WIDTH).enumerate() {
+        let c =
+            batch.rollout_costs::<F>((first + p * F::WIDTH) as u32, &constants.knots, |j, du| {
+                keep(p, j, du)
+            });
+        chunk.copy_from_slice(&c.to_array().as_ref()[..chunk.len()]);
     }
 }
 

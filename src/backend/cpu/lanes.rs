@@ -3,16 +3,13 @@
 //! sample per lane, structure of arrays), so a lane computes the same bits as the scalar
 //! twin (the kernels at `f32`) and as a lane of any other width.
 
-use crate::kernels::cost::CostParams;
-use crate::kernels::dynamics::DynamicsParams;
-use crate::kernels::obstacles::Obstacle;
 use crate::kernels::reduce::{
     candidate_inverse_temperature, TemperatureRange, TemperatureSums, TEMPERATURE_CANDIDATES,
 };
 use crate::kernels::rng::normal4;
-use crate::kernels::rollout::{correlated_noise, rollout_samples, RolloutParams};
+use crate::kernels::rollout::{correlated_noise, RolloutParams};
 use crate::kernels::schedule::Knot;
-use crate::state::{ControlF32, StateF32, NX};
+use crate::state::NX;
 use wide::f32x8;
 
 pub use super::simd::{LaneInts, LaneWords, Lanes};
@@ -55,43 +52,6 @@ impl StepConstants {
         self.knots.clear();
         self.knots.extend_from_slice(&knots[..horizon]);
     }
-}
-
-/// `kernels::rollout::rollout_disturbed` for samples `first .. first + 8`: their costs, +∞
-/// where they collide and NaN where otherwise not finite.
-///
-/// `record` sees each step's noise δu (before clipping), so a caller can keep it for the
-/// weighted sum instead of regenerating it; pass `|_, _| {}` to keep none.
-#[allow(clippy::too_many_arguments)]
-#[inline(always)]
-pub fn rollout_x8(
-    first: u32,
-    x0: &StateF32,
-    nominal: &[ControlF32],
-    reference: &[StateF32],
-    obstacles: &[Obstacle],
-    disturbance: &[f32; 3],
-    rp: &RolloutParams,
-    dp: &DynamicsParams,
-    cp: &CostParams,
-    constants: &StepConstants,
-    record: impl FnMut(usize, &ControlX8),
-) -> [f32; LANES] {
-    rollout_samples::<f32x8>(
-        first,
-        x0,
-        nominal,
-        reference,
-        obstacles,
-        disturbance,
-        rp,
-        dp,
-        cp,
-        &constants.knots,
-        record,
-        |_, _| {},
-    )
-    .to_array()
 }
 
 /// `kernels::reduce::temperature_sums` eight costs at a time: each candidate's

@@ -29,15 +29,13 @@ use crate::kernels::reduce::{
     cost_range, search_temperature, softmax_weights, temperature_sums, weighted_noise_sum,
     weights_at_temperature, TemperatureRange, TemperatureSums, WeightStats, TEMPERATURE_CANDIDATES,
 };
-use crate::kernels::rollout::{rollout_samples, RolloutParams};
+use crate::kernels::rollout::RolloutParams;
 use crate::kernels::schedule::Knot;
 use crate::kernels::MAX_HORIZON;
 use crate::state::ControlF32;
 use costs::*;
 pub use costs::{has_avx2_fma, has_avx512, LaneIsa};
-use lanes::{
-    correlated_noise_x8, rollout_x8, temperature_sums_x8, ControlX8, StepConstants, LANES,
-};
+use lanes::{correlated_noise_x8, temperature_sums_x8, ControlX8, StepConstants, LANES};
 use rayon::prelude::*;
 use wide::f32x8;
 

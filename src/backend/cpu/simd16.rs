@@ -245,18 +245,7 @@ impl Lanes for F32x16 {
     fn any(self) -> bool {
         self.sign_mask() != 0
     }
-    #[inline(always)]
-    fn and(self, rhs: Self) -> Self {
-        self & rhs
-    }
-    #[inline(always)]
-    fn or(self, rhs: Self) -> Self {
-        self | rhs
-    }
-    #[inline(always)]
-    fn and_not(self, rhs: Self) -> Self {
-        self & !rhs
-    }
+    crate::kernels::lanes::mask_logic_by_bit_ops!(and, or, and_not);
     #[inline(always)]
     fn fast_max(self, rhs: Self) -> Self {
         F32x16(avx512!(_mm512_max_ps(self.0, rhs.0)))

@@ -247,14 +247,7 @@ impl Lanes for F32x8 {
     fn any(self) -> bool {
         avx2!(_mm256_movemask_ps(self.0)) != 0
     }
-    #[inline(always)]
-    fn and(self, rhs: Self) -> Self {
-        self & rhs
-    }
-    #[inline(always)]
-    fn or(self, rhs: Self) -> Self {
-        self | rhs
-    }
+    crate::kernels::lanes::mask_logic_by_bit_ops!(and, or);
     #[inline(always)]
     fn and_not(self, rhs: Self) -> Self {
         // `vandnps` computes !a & b.

@@ -184,15 +184,7 @@ fn vehicle_stats(result: &[f32], samples: usize, batch: &RolloutBatch<'_>) -> We
     let nonfinite = result[3].to_bits();
     let collided = result[2].to_bits();
     if nonfinite as usize >= samples {
-        return WeightStats {
-            min_cost: f32::NAN,
-            max_cost: f32::NAN,
-            effective_sample_size: 0.0,
-            nonfinite_samples: nonfinite,
-            collided_samples: collided,
-            temperature: f32::NAN,
-            weight_sum: 0.0,
-        };
+        return WeightStats::nothing_to_weigh(nonfinite, collided);
     }
     WeightStats {
         min_cost: result[0],
