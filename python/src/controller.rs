@@ -2,7 +2,8 @@
 //! with the GIL released while it runs.
 
 use crate::convert::{
-    float_array, float_values, shape_text, state_from_py, state_to_array, type_error, value_error,
+    finite_time, float_array, float_values, shape_text, state_from_py, state_to_array, type_error,
+    value_error,
 };
 use crate::scenario::{overrides, scenario_source};
 use numpy::{PyArray1, PyUntypedArrayMethods};
@@ -16,36 +17,53 @@ use std::path::PathBuf;
 use std::sync::{Mutex, MutexGuard};
 use std::time::Instant;
 
-/// The backend `choice` asks for, built without the GIL; `auto`'s fallback warnings are
-/// collected for Python's `warnings`. `gpu` is checked against K and N here, so a K the
-/// adapter cannot hold is refused before the first step.
-pub fn make_backend(
-    choice: BackendChoice,
-    samples: usize,
-    horizon: usize,
-) -> (Result<Box<dyn RolloutBackend>, BackendError>, Vec<String>) {
-    let mut warnings = Vec::new();
-    let backend = match choice {
-        BackendChoice::Gpu => quadmppi::backend::gpu::GpuBackend::new_best(Default::default())
-            .and_then(|b| {
-                b.check_capacity(quadmppi::backend::gpu::FleetShape {
-                    vehicles: 1,
-                    samples,
-                    horizon,
-                    obstacles: 0,
-                })?;
-                Ok(Box::new(b) as Box<dyn RolloutBackend>)
-            }),
-        other => quadmppi::backend::select_backend(other, |w| warnings.push(w.to_string())),
-    };
-    (backend, warnings)
+/// The backend the scenario asks for (`backend`), built without the GIL; `auto`'s fallback
+/// warnings are issued as Python `RuntimeWarning`s. `gpu` is checked against K and N here,
+/// so a K the adapter cannot hold is refused before the first step.
+pub fn scenario_backend(
+    py: Python<'_>,
+    scenario: &quadmppi::config::Scenario,
+) -> PyResult<Box<dyn RolloutBackend>> {
+    let (samples, horizon) = (scenario.mppi.samples, scenario.horizon_steps());
+    let (backend, warnings) = py.detach(|| {
+        let mut warnings = Vec::new();
+        let backend = match scenario.backend {
+            BackendChoice::Gpu => quadmppi::backend::gpu::GpuBackend::new_best(Default::default())
+                .and_then(|b| {
+                    b.check_capacity(quadmppi::backend::gpu::FleetShape {
+                        vehicles: 1,
+                        samples,
+                        horizon,
+                        obstacles: 0,
+                    })?;
+                    Ok(Box::new(b) as Box<dyn RolloutBackend>)
+                }),
+            other => quadmppi::backend::select_backend(other, |w| warnings.push(w.to_string())),
+        };
+        (backend, warnings)
+    });
+    emit_warnings(py, &warnings)?;
+    backend.map_err(backend_error)
+}
+
+/// The backend a single vehicle flies `scenario` on (`Controller`, `fly`), after the checks
+/// the CLI makes before a flight: the scenario validated, then [`scenario_backend`] and
+/// [`check_step_budget`].
+pub fn flight_backend(
+    py: Python<'_>,
+    scenario: &quadmppi::config::Scenario,
+) -> PyResult<Box<dyn RolloutBackend>> {
+    scenario
+        .validate()
+        .map_err(|e| value_error(e.to_string()))?;
+    check_step_budget(py, scenario_backend(py, scenario)?, scenario)
 }
 
 /// Before flying on the CPU backend, as the CLI does: a step over the machine's free
 /// memory is a `ValueError` (`samples: …`), one likely slower than the control period a
 /// `RuntimeWarning` ([`quadmppi::harness::step_budget`]; the calibration runs without the
 /// GIL). Hands the backend back.
-pub fn check_step_budget(
+fn check_step_budget(
     py: Python<'_>,
     backend: Box<dyn RolloutBackend>,
     scenario: &quadmppi::config::Scenario,
@@ -70,7 +88,7 @@ pub fn check_step_budget(
 }
 
 /// Issues each of `warnings` as a Python `RuntimeWarning`.
-pub fn emit_warnings(py: Python<'_>, warnings: &[String]) -> PyResult<()> {
+fn emit_warnings(py: Python<'_>, warnings: &[String]) -> PyResult<()> {
     for w in warnings {
         let message = std::ffi::CString::new(w.replace('\0', " ")).expect("no NUL left");
         PyErr::warn(
@@ -206,6 +224,25 @@ pub fn reference_from_arrays(
     Reference::from_samples(&points, dt).map_err(|e| value_error(e.to_string()))
 }
 
+/// Runs `f` on what `lock` guards with the GIL released, so that waiting for another
+/// thread's call never blocks Python. A lock poisoned by a panic leaves `this {owner}`
+/// unusable, a `RuntimeError`.
+pub fn with_lock<I: Send, T: Send>(
+    py: Python<'_>,
+    lock: &Mutex<I>,
+    owner: &str,
+    f: impl FnOnce(&mut I) -> PyResult<T> + Send,
+) -> PyResult<T> {
+    py.detach(|| {
+        let mut guard: MutexGuard<'_, I> = lock.lock().map_err(|_| {
+            PyRuntimeError::new_err(format!(
+                "this {owner} is unusable: an earlier call panicked while holding it"
+            ))
+        })?;
+        f(&mut guard)
+    })
+}
+
 /// How the last control step went (`Controller.stats`).
 #[pyclass(module = "quadmppi", name = "StepStats", frozen, get_all)]
 #[derive(Clone, Debug)]
@@ -335,12 +372,27 @@ struct Inner {
 #[pyclass(module = "quadmppi", name = "Controller", frozen)]
 pub struct PyController {
     inner: Mutex<Inner>,
+    /// The scenario's name (a preset's, a config's `name`, or a file's stem).
+    #[pyo3(get)]
     scenario: String,
+    /// `cpu` or `gpu`.
+    #[pyo3(get)]
     backend: String,
+    /// The adapter (or CPU) the rollouts run on.
+    #[pyo3(get)]
     adapter: String,
+    /// The control period (s): call `step` this often.
+    #[pyo3(get)]
     dt: f64,
+    /// Rollouts per step K.
+    #[pyo3(get)]
     samples: usize,
+    /// Horizon N (steps of `dt`).
+    #[pyo3(get)]
     horizon: usize,
+    /// How long the scenario's own reference lasts (s); past it plus a horizon the
+    /// reference holds its last sample. `set_reference` replaces it.
+    #[pyo3(get)]
     duration: f64,
 }
 
@@ -352,14 +404,7 @@ impl PyController {
         py: Python<'_>,
         f: impl FnOnce(&mut Inner) -> PyResult<T> + Send,
     ) -> PyResult<T> {
-        py.detach(|| {
-            let mut guard: MutexGuard<'_, Inner> = self.inner.lock().map_err(|_| {
-                PyRuntimeError::new_err(
-                    "this controller is unusable: an earlier call panicked while holding it",
-                )
-            })?;
-            f(&mut guard)
-        })
+        with_lock(py, &self.inner, "controller", f)
     }
 }
 
@@ -384,18 +429,7 @@ impl PyController {
         overrides(backend, samples, horizon, seed, None, rate, vehicle)?
             .apply(&mut scenario)
             .map_err(|e| value_error(e.to_string()))?;
-        scenario
-            .validate()
-            .map_err(|e| value_error(e.to_string()))?;
-        let (backend, warnings) = py.detach(|| {
-            make_backend(
-                scenario.backend,
-                scenario.mppi.samples,
-                scenario.horizon_steps(),
-            )
-        });
-        emit_warnings(py, &warnings)?;
-        let backend = check_step_budget(py, backend.map_err(backend_error)?, &scenario)?;
+        let backend = flight_backend(py, &scenario)?;
         let controller = Controller::new(&scenario, backend).map_err(control_error)?;
         let info = controller.backend_info().clone();
         Ok(Self {
@@ -496,12 +530,7 @@ impl PyController {
     /// The reference state (13,) at time `t` (s): the plant's start at `t = 0`, and what
     /// the position error is measured against.
     fn reference_state<'py>(&self, py: Python<'py>, t: f64) -> PyResult<Bound<'py, PyArray1<f64>>> {
-        if !t.is_finite() {
-            return Err(value_error(format!(
-                "t must be finite (got {})",
-                crate::convert::float_text(t)
-            )));
-        }
+        let t = finite_time(t)?;
         let s = self.with_inner(py, |inner| Ok(inner.controller.reference().state_at(t)))?;
         Ok(PyArray1::from_slice(py, &state_to_array(&s)))
     }
@@ -524,49 +553,6 @@ impl PyController {
     #[getter]
     fn iteration(&self, py: Python<'_>) -> PyResult<u64> {
         self.with_inner(py, |inner| Ok(inner.controller.iteration()))
-    }
-
-    /// The control period (s): call `step` this often.
-    #[getter]
-    fn dt(&self) -> f64 {
-        self.dt
-    }
-
-    /// Rollouts per step K.
-    #[getter]
-    fn samples(&self) -> usize {
-        self.samples
-    }
-
-    /// Horizon N (steps of `dt`).
-    #[getter]
-    fn horizon(&self) -> usize {
-        self.horizon
-    }
-
-    /// `cpu` or `gpu`.
-    #[getter]
-    fn backend(&self) -> &str {
-        &self.backend
-    }
-
-    /// The adapter (or CPU) the rollouts run on.
-    #[getter]
-    fn adapter(&self) -> &str {
-        &self.adapter
-    }
-
-    /// The scenario's name (a preset's, a config's `name`, or a file's stem).
-    #[getter]
-    fn scenario(&self) -> &str {
-        &self.scenario
-    }
-
-    /// How long the scenario's own reference lasts (s); past it plus a horizon the
-    /// reference holds its last sample. `set_reference` replaces it.
-    #[getter]
-    fn duration(&self) -> f64 {
-        self.duration
     }
 
     fn __repr__(&self) -> String {

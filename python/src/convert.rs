@@ -19,6 +19,18 @@ pub fn type_error(message: impl Into<String>) -> PyErr {
     PyTypeError::new_err(message.into())
 }
 
+/// `t` (s) when it is finite, else the ValueError `t must be finite (got nan)`.
+pub fn finite_time(t: f64) -> PyResult<f64> {
+    if t.is_finite() {
+        Ok(t)
+    } else {
+        Err(value_error(format!(
+            "t must be finite (got {})",
+            float_text(t)
+        )))
+    }
+}
+
 /// The Python type name of `obj` (`dict`, `numpy.ndarray`, …) for messages.
 pub fn type_name(obj: &Bound<'_, PyAny>) -> String {
     obj.get_type()

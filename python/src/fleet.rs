@@ -2,10 +2,8 @@
 //! (`quadmppi::fleet::Fleet`), their rollouts one job per step; the GIL released while
 //! they run.
 
-use crate::controller::{
-    backend_error, emit_warnings, make_backend, reference_from_arrays, Failure, PyStepStats,
-};
-use crate::convert::{state_to_array, states_from_py, value_error};
+use crate::controller::{reference_from_arrays, scenario_backend, with_lock, Failure, PyStepStats};
+use crate::convert::{finite_time, state_to_array, states_from_py, value_error};
 use crate::scenario::{int_arg, invalid_choice, overrides, scenario_source};
 use numpy::PyArray2;
 use pyo3::exceptions::{PyIndexError, PyRuntimeError};
@@ -109,12 +107,26 @@ struct Inner {
 #[pyclass(module = "quadmppi", name = "Fleet", frozen)]
 pub struct PyFleet {
     inner: Mutex<Inner>,
+    /// Vehicles in the fleet B.
+    #[pyo3(get)]
     vehicles: usize,
-    names: Vec<String>,
+    /// Each vehicle's scenario name (`<base>#b`).
+    #[pyo3(get)]
+    scenarios: Vec<String>,
+    /// `cpu` or `gpu`.
+    #[pyo3(get)]
     backend: String,
+    /// The adapter (or CPU) the rollouts run on.
+    #[pyo3(get)]
     adapter: String,
+    /// The control period (s).
+    #[pyo3(get)]
     dt: f64,
+    /// Rollouts per vehicle and step K.
+    #[pyo3(get)]
     samples: usize,
+    /// Horizon N (steps of `dt`).
+    #[pyo3(get)]
     horizon: usize,
 }
 
@@ -124,14 +136,7 @@ impl PyFleet {
         py: Python<'_>,
         f: impl FnOnce(&mut Inner) -> PyResult<T> + Send,
     ) -> PyResult<T> {
-        py.detach(|| {
-            let mut guard = self.inner.lock().map_err(|_| {
-                PyRuntimeError::new_err(
-                    "this fleet is unusable: an earlier call panicked while holding it",
-                )
-            })?;
-            f(&mut guard)
-        })
+        with_lock(py, &self.inner, "fleet", f)
     }
 
     fn vehicle(&self, b: i64) -> PyResult<usize> {
@@ -177,11 +182,8 @@ impl PyFleet {
         let shapes = shapes.map(shapes_arg).transpose()?.unwrap_or_default();
         base.validate().map_err(|e| value_error(e.to_string()))?;
         let scenarios = quadmppi::harness::fleet::fleet_scenarios(&base, b, spread, &shapes);
-        let (backend, warnings) =
-            py.detach(|| make_backend(base.backend, base.mppi.samples, base.horizon_steps()));
-        emit_warnings(py, &warnings)?;
-        let fleet = Fleet::from_scenarios(&scenarios, backend.map_err(backend_error)?)
-            .map_err(fleet_error)?;
+        let backend = scenario_backend(py, &base)?;
+        let fleet = Fleet::from_scenarios(&scenarios, backend).map_err(fleet_error)?;
         let info = fleet.backend_info().clone();
         let idle = StepOutput {
             control: [0.0; 4],
@@ -190,7 +192,7 @@ impl PyFleet {
         };
         Ok(Self {
             vehicles: b,
-            names: scenarios.iter().map(|s| s.name.clone()).collect(),
+            scenarios: scenarios.iter().map(|s| s.name.clone()).collect(),
             backend: info.kind.name().to_string(),
             adapter: info.adapter,
             dt: fleet.dt_s(),
@@ -256,12 +258,7 @@ impl PyFleet {
         py: Python<'py>,
         t: f64,
     ) -> PyResult<Bound<'py, PyArray2<f64>>> {
-        if !t.is_finite() {
-            return Err(value_error(format!(
-                "t must be finite (got {})",
-                crate::convert::float_text(t)
-            )));
-        }
+        let t = finite_time(t)?;
         let rows = self.with_inner(py, |inner| {
             Ok((0..self.vehicles)
                 .map(|b| state_to_array(&inner.fleet.reference(b).state_at(t)).to_vec())
@@ -343,50 +340,8 @@ impl PyFleet {
         })
     }
 
-    /// Vehicles in the fleet B.
-    #[getter]
-    fn vehicles(&self) -> usize {
-        self.vehicles
-    }
-
     fn __len__(&self) -> usize {
         self.vehicles
-    }
-
-    /// Each vehicle's scenario name (`<base>#b`).
-    #[getter]
-    fn scenarios(&self) -> Vec<String> {
-        self.names.clone()
-    }
-
-    /// The control period (s).
-    #[getter]
-    fn dt(&self) -> f64 {
-        self.dt
-    }
-
-    /// Rollouts per vehicle and step K.
-    #[getter]
-    fn samples(&self) -> usize {
-        self.samples
-    }
-
-    /// Horizon N (steps of `dt`).
-    #[getter]
-    fn horizon(&self) -> usize {
-        self.horizon
-    }
-
-    /// `cpu` or `gpu`.
-    #[getter]
-    fn backend(&self) -> &str {
-        &self.backend
-    }
-
-    /// The adapter (or CPU) the rollouts run on.
-    #[getter]
-    fn adapter(&self) -> &str {
-        &self.adapter
     }
 
     fn __repr__(&self) -> String {

@@ -12,7 +12,7 @@ mod convert;
 mod fleet;
 mod scenario;
 
-use controller::{backend_error, control_error, emit_warnings, make_backend};
+use controller::{backend_error, control_error};
 use convert::{to_py, type_error, value_error};
 use pyo3::exceptions::PyRuntimeError;
 use pyo3::prelude::*;
@@ -57,18 +57,7 @@ fn fly<'py>(
             return Err(value_error(format!("duration {d} s {why}")));
         }
     }
-    scenario
-        .validate()
-        .map_err(|e| value_error(e.to_string()))?;
-    let (backend, warnings) = py.detach(|| {
-        make_backend(
-            scenario.backend,
-            scenario.mppi.samples,
-            scenario.horizon_steps(),
-        )
-    });
-    emit_warnings(py, &warnings)?;
-    let backend = controller::check_step_budget(py, backend.map_err(backend_error)?, &scenario)?;
+    let backend = controller::flight_backend(py, &scenario)?;
     let summary = py.detach(|| {
         let mut controller = quadmppi::controller::Controller::new(&scenario, backend)?;
         quadmppi::harness::sim::fly(&scenario, &mut controller, |_| {})

@@ -39,25 +39,8 @@ from typing import Literal as _Literal
 
 import numpy as _np
 
-from ._quadmppi import (
-    CONTROL_FIELDS,
-    MAX_SAMPLES,
-    MAX_VEHICLES,
-    NU,
-    NX,
-    STATE_FIELDS,
-    Controller,
-    Fleet,
-    StepStats,
-    __version__,
-    adapters,
-    bench,
-    fly,
-    identify,
-    preset_config,
-    presets,
-    vehicle,
-)
+from . import _quadmppi
+from ._quadmppi import *  # noqa: F403 (the names of _quadmppi.__all__)
 
 _QUATERNION_ORDERS = {"wxyz": (0, 1, 2, 3), "xyzw": (3, 0, 1, 2)}
 
@@ -95,23 +78,7 @@ def state(position, quaternion, velocity=(0.0, 0.0, 0.0), rates=(0.0, 0.0, 0.0),
     return _np.concatenate([parts["position"], q / norm, parts["velocity"], parts["rates"]])
 
 
-__all__ = [
-    "CONTROL_FIELDS",
-    "MAX_SAMPLES",
-    "MAX_VEHICLES",
-    "NU",
-    "NX",
-    "STATE_FIELDS",
-    "Controller",
-    "Fleet",
-    "StepStats",
-    "__version__",
-    "adapters",
-    "bench",
-    "fly",
-    "identify",
-    "preset_config",
-    "presets",
-    "state",
-    "vehicle",
-]
+# The native module's names (its __all__, which PyO3 fills as lib.rs adds them and
+# _quadmppi.pyi spells out for type checkers) and `state`.
+__all__ = ["state"]
+__all__ += _quadmppi.__all__

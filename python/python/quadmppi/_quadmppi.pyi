@@ -6,10 +6,11 @@ State layout, shape (13,): ``[0:3]`` position (m, world, z up), ``[3:7]`` quater
 """
 
 import os
-from typing import Any, Literal, Optional, Sequence, Union, final
+from typing import Any, Literal, Optional, Sequence, TypedDict, Union, final
 
 import numpy as np
 import numpy.typing as npt
+from typing_extensions import Unpack
 
 __all__ = [
     "CONTROL_FIELDS",
@@ -62,6 +63,42 @@ _ArrayLike = npt.ArrayLike
 _Config = dict[str, Any]
 """A scenario file's tables as a dict: ``{"mppi": {"samples": 1024}, "cost": {...}}``."""
 
+class _ScenarioKeywords(TypedDict, total=False):
+    """The keywords ``Controller``, ``Fleet`` and ``fly`` share: besides ``preset``, where the
+    scenario comes from (one of ``config`` or ``toml``) and the fields that override its own,
+    as ``quadmppi fly``'s flags do. Each may be left out or None."""
+
+    config: Optional[_Config]
+    toml: Optional[Union[str, os.PathLike[str]]]
+    """A scenario file's path."""
+    backend: Optional[_BackendName]
+    samples: Optional[int]
+    """Rollouts per step K."""
+    seed: Optional[int]
+    horizon: Optional[int]
+    """Horizon N, in steps of the control period."""
+    rate: Optional[float]
+    """Control steps a second (Hz), as ``--rate``."""
+    vehicle: Optional[Union[dict[str, Any], str, os.PathLike[str]]]
+    """A vehicle file's path or a ``vehicle()`` dict, as ``--vehicle``."""
+
+class _BackendProperties:
+    """The read-only properties ``Controller`` and ``Fleet`` both have, written once here; the
+    runtime classes have no common base."""
+
+    @property
+    def dt(self) -> float:
+        """The control period (s)."""
+    @property
+    def horizon(self) -> int:
+        """Horizon N (steps of ``dt``)."""
+    @property
+    def backend(self) -> Literal["cpu", "gpu"]:
+        """Where the rollouts run."""
+    @property
+    def adapter(self) -> str:
+        """The adapter (or CPU) the rollouts run on."""
+
 @final
 class StepStats:
     """How one control step went (``Controller.stats``)."""
@@ -96,7 +133,7 @@ class StepStats:
         """The statistics as a dict with the attributes' names."""
 
 @final
-class Controller:
+class Controller(_BackendProperties):
     """MPPI with the altitude PID, stepped by you.
 
     Built from one of ``preset`` (a name from ``presets()``), ``config`` (a dict with a
@@ -131,15 +168,7 @@ class Controller:
     def __new__(
         cls,
         preset: Optional[_PresetName] = None,
-        *,
-        config: Optional[_Config] = None,
-        toml: Optional[Union[str, os.PathLike[str]]] = None,
-        backend: Optional[_BackendName] = None,
-        samples: Optional[int] = None,
-        seed: Optional[int] = None,
-        horizon: Optional[int] = None,
-        rate: Optional[float] = None,
-        vehicle: Optional[Union[dict[str, Any], str, os.PathLike[str]]] = None,
+        **scenario: Unpack[_ScenarioKeywords],
     ) -> Controller: ...
     def step(self, state: _ArrayLike, t: float) -> npt.NDArray[np.float64]:
         """One control step from the measured ``state`` (13,) at time ``t`` (s).
@@ -199,20 +228,8 @@ class Controller:
     def iteration(self) -> int:
         """Control steps taken so far."""
     @property
-    def dt(self) -> float:
-        """The control period (s)."""
-    @property
     def samples(self) -> int:
         """Rollouts per step K."""
-    @property
-    def horizon(self) -> int:
-        """Horizon N (steps of ``dt``)."""
-    @property
-    def backend(self) -> Literal["cpu", "gpu"]:
-        """Where the rollouts run."""
-    @property
-    def adapter(self) -> str:
-        """The adapter (or CPU) the rollouts run on."""
     @property
     def scenario(self) -> str:
         """The scenario's name."""
@@ -221,7 +238,7 @@ class Controller:
         """How long the scenario's reference lasts (s)."""
 
 @final
-class Fleet:
+class Fleet(_BackendProperties):
     """B controllers over one backend, stepped in lockstep (one rollout job per step).
 
     Built as ``quadmppi fleet`` builds its vehicles: from one scenario (``preset``,
@@ -245,17 +262,10 @@ class Fleet:
         cls,
         preset: Optional[_PresetName] = None,
         *,
-        config: Optional[_Config] = None,
-        toml: Optional[Union[str, os.PathLike[str]]] = None,
         vehicles: Optional[int] = None,
         spread: Optional[float] = None,
         shapes: Optional[Sequence[str]] = None,
-        backend: Optional[_BackendName] = None,
-        samples: Optional[int] = None,
-        seed: Optional[int] = None,
-        horizon: Optional[int] = None,
-        rate: Optional[float] = None,
-        vehicle: Optional[Union[dict[str, Any], str, os.PathLike[str]]] = None,
+        **scenario: Unpack[_ScenarioKeywords],
     ) -> Fleet: ...
     def step(self, states: _ArrayLike, t: float) -> npt.NDArray[np.float64]:
         """One step of every active vehicle from ``states`` (B, 13) at time ``t`` (s); the controls (B, 4).
@@ -299,34 +309,15 @@ class Fleet:
     def scenarios(self) -> list[str]:
         """Each vehicle's scenario name (``<base>#b``)."""
     @property
-    def dt(self) -> float:
-        """The control period (s)."""
-    @property
     def samples(self) -> int:
         """Rollouts per vehicle and step K."""
-    @property
-    def horizon(self) -> int:
-        """Horizon N (steps of ``dt``)."""
-    @property
-    def backend(self) -> Literal["cpu", "gpu"]:
-        """Where the rollouts run."""
-    @property
-    def adapter(self) -> str:
-        """The adapter (or CPU) the rollouts run on."""
 
 def fly(
     preset: Optional[_PresetName] = None,
     *,
-    config: Optional[_Config] = None,
-    toml: Optional[Union[str, os.PathLike[str]]] = None,
     duration: Optional[float] = None,
-    backend: Optional[_BackendName] = None,
-    seed: Optional[int] = None,
-    samples: Optional[int] = None,
-    horizon: Optional[int] = None,
     observer: Optional[bool] = None,
-    rate: Optional[float] = None,
-    vehicle: Optional[Union[dict[str, Any], str, os.PathLike[str]]] = None,
+    **scenario: Unpack[_ScenarioKeywords],
 ) -> dict[str, Any]:
     """Flies a scenario with the library's f64 plant; the summary of ``quadmppi fly --json``.
 
