@@ -6,7 +6,7 @@
 mod common;
 
 use quadmppi::backend::{create_backend, BackendChoice, RolloutBackend};
-use quadmppi::config::{ControllerConfig, ObstacleConfig, ObstacleKind};
+use quadmppi::config::ControllerConfig;
 use quadmppi::controller::Controller;
 use quadmppi::kernels::obstacles::obstacle_distance;
 use quadmppi::presets::Preset;
@@ -192,13 +192,7 @@ impl ReferenceSource for Hover {
 #[test]
 fn set_obstacles_validates_like_a_scenario_file_and_keeps_the_old_set_on_error() {
     let mut c = Controller::new(&Preset::Circle.scenario(), cpu()).unwrap();
-    let ball = ObstacleConfig {
-        kind: ObstacleKind::Sphere,
-        position_m: [0.0, 0.0, 9.0],
-        velocity_m_s: [0.0; 3],
-        radius_m: 0.5,
-        height_m: 0.0,
-    };
+    let ball = common::sphere([0.0, 0.0, 9.0], [0.0; 3], 0.5);
     c.set_obstacles(std::slice::from_ref(&ball), 0.0).unwrap();
     assert_eq!(c.obstacles().len(), 1);
     let e = c.set_obstacles(&vec![ball.clone(); 65], 0.0).unwrap_err();
@@ -228,13 +222,7 @@ fn fly_past_a_sphere_that_appears(
     let mut c = Controller::new(&s, backend).unwrap();
     let mut plant = Plant::new(s.model.clone(), c.reference().state_at(0.0));
     let (ahead, _) = Shape::Circle.position_velocity(&s.reference, 3.5);
-    let sphere = ObstacleConfig {
-        kind: ObstacleKind::Sphere,
-        position_m: [ahead.x, ahead.y, ahead.z],
-        velocity_m_s: [0.0; 3],
-        radius_m: 0.4,
-        height_m: 0.0,
-    };
+    let sphere = common::sphere([ahead.x, ahead.y, ahead.z], [0.0; 3], 0.4);
     let mut least = f64::INFINITY;
     for i in 0..s.steps() {
         let t = i as f64 * dt;

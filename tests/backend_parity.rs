@@ -3,7 +3,10 @@
 
 mod common;
 
-use common::{assert_all_close, gpu_backend, gpu_block_reduction};
+use common::{
+    assert_all_close, cylinder, gpu_backend, gpu_block_reduction, perturb, position_of,
+    random_nominal, sphere, twin_cost, twin_costs,
+};
 use quadmppi::backend::cpu::CpuBackend;
 use quadmppi::backend::gpu::batch_params;
 use quadmppi::backend::{BackendKind, BatchPlan, RolloutBackend, RolloutBatch};
@@ -44,10 +47,7 @@ impl Fixture {
         let r = Reference::generate(&scenario.reference, 10.0, 0.05);
         let mut rng = rand::rngs::StdRng::seed_from_u64(seed);
         let mut state = r.sample(37).to_f32();
-        for i in 0..3 {
-            state[i] += rng.random_range(-0.3..0.3);
-            state[7 + i] += rng.random_range(-0.5..0.5);
-        }
+        perturb(&mut state, &mut rng, 0.3, 0.5);
         let mut reference = vec![[0.0; NX]; n + 1];
         let steps = scenario.mppi.step_lengths(scenario.model.dt_s);
         if steps.iter().all(|h| *h == 0.05) {
@@ -60,16 +60,7 @@ impl Fixture {
             }
         }
         let hover = scenario.model.hover_thrust_n() as f32;
-        let nominal = (0..n)
-            .map(|_| {
-                [
-                    hover + rng.random_range(-1.0..1.0),
-                    rng.random_range(-0.5..0.5),
-                    rng.random_range(-0.5..0.5),
-                    0.8,
-                ]
-            })
-            .collect();
+        let nominal = random_nominal(&mut rng, n, hover, |_| 0.8);
         Self {
             state,
             nominal,
@@ -82,31 +73,12 @@ impl Fixture {
     /// Puts a sphere on the reference 0.5 s ahead, a cylinder beside it 0.8 s ahead and a
     /// sphere crossing the path, so some rollouts collide and some pass inside the margin.
     fn with_obstacles(mut self) -> Self {
-        use quadmppi::config::{ObstacleConfig, ObstacleKind};
-        let at = |j: usize| self.reference[j];
+        let at = |j: usize| position_of(&self.reference[j]);
         let (a, b, c) = (at(10), at(16), at(6));
         self.scenario.obstacles = vec![
-            ObstacleConfig {
-                kind: ObstacleKind::Sphere,
-                position_m: [a[0] as f64, a[1] as f64, a[2] as f64],
-                velocity_m_s: [0.0; 3],
-                radius_m: 0.3,
-                height_m: 0.0,
-            },
-            ObstacleConfig {
-                kind: ObstacleKind::Cylinder,
-                position_m: [b[0] as f64 + 0.6, b[1] as f64, 0.0],
-                velocity_m_s: [0.0; 3],
-                radius_m: 0.25,
-                height_m: 5.0,
-            },
-            ObstacleConfig {
-                kind: ObstacleKind::Sphere,
-                position_m: [c[0] as f64 - 1.0, c[1] as f64, c[2] as f64],
-                velocity_m_s: [2.0, 0.0, 0.0],
-                radius_m: 0.2,
-                height_m: 0.0,
-            },
+            sphere(a, [0.0; 3], 0.3),
+            cylinder([b[0] + 0.6, b[1], 0.0], 0.25, 5.0),
+            sphere([c[0] - 1.0, c[1], c[2]], [2.0, 0.0, 0.0], 0.2),
         ];
         self.obstacles = self.scenario.obstacles.iter().map(|o| o.at(0.0)).collect();
         self
@@ -318,23 +290,7 @@ fn check_fixture(backend: &mut dyn RolloutBackend, f: &Fixture, disturbance: [f3
     let stats = backend.run_batch(&batch, &mut update).unwrap();
     let mut costs = vec![0.0f32; k];
     backend.last_costs(&mut costs).unwrap();
-    let expected: Vec<f32> = (0..k)
-        .map(|s| {
-            rollout_disturbed(
-                s as u32,
-                batch.state,
-                batch.nominal,
-                batch.reference,
-                batch.obstacles,
-                &batch.knots,
-                &batch.disturbance_m_s2,
-                &batch.rollout,
-                &batch.dynamics,
-                &batch.cost,
-                |_, _| {},
-            )
-        })
-        .collect();
+    let expected = twin_costs(&batch);
     let name = backend.info().kind.name();
     let worst = assert_all_close(&format!("{name} costs"), &costs, &expected, 1e-5, 1.0);
     println!("{name} {weighting:?}: costs worst relative difference {worst:e}");
@@ -604,21 +560,7 @@ fn disturbed_costs_and_update_match_on_every_backend() {
     let f = Fixture::new(Preset::Figure8, 3000, 6);
     let batch = f.batch(9);
     for s in 0..64 {
-        let cost = |a: &[f32; 3]| {
-            rollout_disturbed(
-                s,
-                batch.state,
-                batch.nominal,
-                batch.reference,
-                batch.obstacles,
-                &batch.knots,
-                a,
-                &batch.rollout,
-                &batch.dynamics,
-                &batch.cost,
-                |_, _| {},
-            )
-        };
+        let cost = |a: &[f32; 3]| twin_cost(&batch, s, a);
         let (calm, disturbed) = (cost(&[0.0; 3]), cost(&disturbance));
         assert!(
             (disturbed - calm).abs() > 1e-3 * calm.abs(),

@@ -3,15 +3,9 @@
 
 mod common;
 
+use common::{argv, argv_with, quadmppi, run, run_ok};
 use std::path::PathBuf;
-use std::process::{Command, Output};
-
-fn quadmppi(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_quadmppi"))
-        .args(args)
-        .output()
-        .expect("binary runs")
-}
+use std::process::Command;
 
 fn temp_dir(name: &str) -> PathBuf {
     let d = std::env::temp_dir().join(format!("quadmppi-cli-{}-{name}", std::process::id()));
@@ -37,13 +31,6 @@ fn write_file(dir: &std::path::Path, name: &str, contents: impl AsRef<[u8]>) -> 
 fn read_json(path: &std::path::Path) -> serde_json::Value {
     let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
     serde_json::from_str(&text).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
-}
-
-/// Runs `args`, asserting exit code 0 (and no panic); returns (stdout, stderr).
-fn run_ok(args: &[&str]) -> (String, String) {
-    let (code, stdout, stderr) = run(args);
-    assert_eq!(code, Some(0), "{args:?}: {stderr}");
-    (stdout, stderr)
 }
 
 /// Runs `args` (which ask for JSON on stdout), asserting exit code 0; returns the parsed
@@ -131,18 +118,10 @@ fn unwritable_out_is_a_usage_error_and_flies_nothing() {
 #[test]
 fn fly_json_has_the_documented_keys_and_out_writes_log_and_summary() {
     let dir = temp_dir("fly");
-    let out = quadmppi(&[
-        "fly",
-        "--duration",
-        "6",
-        "--samples",
-        "128",
-        "--seed",
-        "3",
-        "--json",
-        "--out",
-        dir.to_str().unwrap(),
-    ]);
+    let out = quadmppi(&argv_with(
+        "fly --duration 6 --samples 128 --seed 3 --json --out {}",
+        &[&dir],
+    ));
     assert!(
         out.status.success(),
         "{}",
@@ -267,16 +246,7 @@ fn adapters_lists_every_adapter_and_explains_auto() {
 
 #[test]
 fn fly_on_the_gpu_backend_reports_the_adapter_or_fails_clearly() {
-    let out = quadmppi(&[
-        "fly",
-        "--backend",
-        "gpu",
-        "--duration",
-        "1",
-        "--samples",
-        "256",
-        "--json",
-    ]);
+    let out = quadmppi(&argv("fly --backend gpu --duration 1 --samples 256 --json"));
     let stderr = String::from_utf8_lossy(&out.stderr);
     if out.status.success() {
         let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
@@ -299,16 +269,9 @@ fn fly_on_the_gpu_backend_reports_the_adapter_or_fails_clearly() {
 
 #[test]
 fn bench_json_has_one_object_per_backend_and_k() {
-    let (v, _) = run_json(&[
-        "bench",
-        "--backend",
-        "cpu",
-        "--samples",
-        "64,128",
-        "--iters",
-        "3",
-        "--json",
-    ]);
+    let (v, _) = run_json(&argv(
+        "bench --backend cpu --samples 64,128 --iters 3 --json",
+    ));
     let rows = v.as_array().unwrap();
     assert_eq!(rows.len(), 2);
     for (row, k) in rows.iter().zip([64, 128]) {
@@ -347,18 +310,9 @@ fn bench_json_has_one_object_per_backend_and_k() {
         assert_eq!(row["passes_per_step"], 1);
     }
     // A precise preset's controller: two passes a step, counted in the throughput.
-    let (v, _) = run_json(&[
-        "bench",
-        "--backend",
-        "cpu",
-        "--samples",
-        "64",
-        "--iters",
-        "3",
-        "--trajectory",
-        "precise-circle",
-        "--json",
-    ]);
+    let (v, _) = run_json(&argv(
+        "bench --backend cpu --samples 64 --iters 3 --trajectory precise-circle --json",
+    ));
     let row = &v.as_array().unwrap()[0];
     assert_eq!(row["trajectory"], "precise-circle");
     assert_eq!(row["passes_per_step"], 2);
@@ -389,21 +343,10 @@ fn bench_writes_csv_and_a_throughput_plot() {
     let dir = made_dir("bench-files");
     let csv = dir.join("bench.csv");
     let png = dir.join("bench.png");
-    let out = quadmppi(&[
-        "bench",
-        "--backend",
-        "cpu",
-        "--with-scalar",
-        "--samples",
-        "64,256",
-        "--iters",
-        "2",
-        "--quiet",
-        "--csv",
-        csv.to_str().unwrap(),
-        "--plot",
-        png.to_str().unwrap(),
-    ]);
+    let out = quadmppi(&argv_with(
+        "bench --backend cpu --with-scalar --samples 64,256 --iters 2 --quiet --csv {} --plot {}",
+        &[&csv, &png],
+    ));
     assert!(
         out.status.success(),
         "{}",
@@ -444,19 +387,10 @@ fn bench_writes_csv_and_a_throughput_plot() {
 #[test]
 fn sweep_flies_each_k_and_writes_table_json_and_plot() {
     let dir = temp_dir("sweep");
-    let (v, _) = run_json(&[
-        "sweep",
-        "--samples",
-        "64,256",
-        "--duration",
-        "6",
-        "--backend",
-        "cpu",
-        "--json",
-        "--quiet",
-        "--out",
-        dir.to_str().unwrap(),
-    ]);
+    let (v, _) = run_json(&argv_with(
+        "sweep --samples 64,256 --duration 6 --backend cpu --json --quiet --out {}",
+        &[&dir],
+    ));
     let rows = v.as_array().unwrap();
     assert_eq!(rows.len(), 2);
     assert_eq!(rows[0]["samples"], 64);
@@ -482,17 +416,10 @@ fn ctrl_c_writes_what_was_flown_and_exits_130() {
     let dir = temp_dir("interrupted");
     // An hour's flight (72000 steps: its pictures keep every 4th step) that Ctrl-C cuts short.
     let child = Command::new(env!("CARGO_BIN_EXE_quadmppi"))
-        .args([
-            "fly",
-            "--duration",
-            "3600",
-            "--backend",
-            "cpu",
-            "-q",
-            "--json",
-            "--out",
-            dir.to_str().unwrap(),
-        ])
+        .args(argv_with(
+            "fly --duration 3600 --backend cpu -q --json --out {}",
+            &[&dir],
+        ))
         .stdout(std::process::Stdio::piped())
         .stderr(std::process::Stdio::piped())
         .spawn()
@@ -567,16 +494,10 @@ fn flights_too_long_to_hold_are_refused_naming_the_limit() {
         "unix.csv",
         "t,x,y,z\n1700000000,0,0,4\n1700000000.5,1,0,4\n1700000001,2,0,4\n",
     );
-    let (stdout, stderr) = run_ok(&[
-        "fly",
-        "--reference",
-        csv.to_str().unwrap(),
-        "--samples",
-        "64",
-        "--backend",
-        "cpu",
-        "--json",
-    ]);
+    let (stdout, stderr) = run_ok(&argv_with(
+        "fly --reference {} --samples 64 --backend cpu --json",
+        &[&csv],
+    ));
     assert!(
         stderr.contains(
             "its times start at 1700000000 s; flown from t = 0 (shifted by -1700000000 s)"
@@ -599,22 +520,7 @@ fn a_diverged_flight_writes_its_output_and_exits_3() {
     let dir = temp_dir("diverged");
     // Four steps of delay the controller is not told of throw the paper's circle (which
     // stays as it is) off its path within 3 s.
-    let (code, stdout, stderr) = run(&[
-        "fly",
-        "--trajectory",
-        "circle",
-        "--delay",
-        "4",
-        "--samples",
-        "256",
-        "--backend",
-        "cpu",
-        "--duration",
-        "5",
-        "--json",
-        "--out",
-        dir.to_str().unwrap(),
-    ]);
+    let (code, stdout, stderr) = run(&argv_with("fly --trajectory circle --delay 4 --samples 256 --backend cpu --duration 5 --json --out {}", &[&dir]));
     assert_eq!(code, Some(3), "{stderr}");
     assert_eq!(
         stderr.trim_end().lines().last().unwrap(),
@@ -640,16 +546,10 @@ fn a_diverged_flight_writes_its_output_and_exits_3() {
         "delayed.toml",
         "duration_s = 5.0\n[mppi]\nsamples = 256\n[disturbance]\ndelay_steps = 3\n",
     );
-    let (code, stdout, stderr) = run(&[
-        "fleet",
-        "--vehicles",
-        "2",
-        "--config",
-        config.to_str().unwrap(),
-        "--backend",
-        "cpu",
-        "-q",
-    ]);
+    let (code, stdout, stderr) = run(&argv_with(
+        "fleet --vehicles 2 --config {} --backend cpu -q",
+        &[&config],
+    ));
     assert_eq!(code, Some(3), "{stderr}");
     assert!(stdout.contains("| 0 | circle | 0 |"), "{stdout}");
     assert_eq!(
@@ -665,16 +565,9 @@ fn a_cpu_step_far_over_the_control_period_is_warned_of_before_flying() {
     // periods: the warning comes first, from a calibration at K = 16384; then the run is
     // stopped rather than flown.
     let mut child = Command::new(env!("CARGO_BIN_EXE_quadmppi"))
-        .args([
-            "fly",
-            "--backend",
-            "cpu",
-            "--samples",
-            "16777216",
-            "--duration",
-            "0.05",
-            "-q",
-        ])
+        .args(argv(
+            "fly --backend cpu --samples 16777216 --duration 0.05 -q",
+        ))
         .stderr(std::process::Stdio::piped())
         .spawn()
         .unwrap();
@@ -695,32 +588,13 @@ fn a_cpu_step_far_over_the_control_period_is_warned_of_before_flying() {
     );
 }
 
-/// Runs `args` and returns (exit code, stdout, stderr), asserting no panic.
-fn run(args: &[&str]) -> (Option<i32>, String, String) {
-    let out = quadmppi(args);
-    let stderr = String::from_utf8_lossy(&out.stderr).into_owned();
-    assert!(!stderr.contains("panicked"), "{args:?} panicked: {stderr}");
-    (
-        out.status.code(),
-        String::from_utf8_lossy(&out.stdout).into_owned(),
-        stderr,
-    )
-}
-
 #[test]
 fn the_summary_names_the_scenario_and_the_shape_actually_flown() {
     let circle = concat!(env!("CARGO_MANIFEST_DIR"), "/scenarios/circle.toml");
-    let args = [
-        "fly",
-        "--config",
-        circle,
-        "--trajectory",
-        "figure8",
-        "--duration",
-        "1",
-        "--samples",
-        "32",
-    ];
+    let args = argv_with(
+        "fly --config {} --trajectory figure8 --duration 1 --samples 32",
+        &[&circle],
+    );
     let (code, stdout, _) = run(&args);
     assert_eq!(code, Some(0));
     assert!(
@@ -750,15 +624,10 @@ fn the_summary_names_the_scenario_and_the_shape_actually_flown() {
 fn the_summary_shows_obstacles_and_names_infinite_cost_rollouts() {
     let dir = made_dir("summary-obstacles");
     let file = write_file(&dir, "post.toml", "[[obstacles]]\nkind = \"cylinder\"\nposition_m = [0.0, 0.0, 0.0]\nradius_m = 1.0\nheight_m = 8.0\n");
-    let (stdout, _) = run_ok(&[
-        "fly",
-        "--obstacles",
-        file.to_str().unwrap(),
-        "--duration",
-        "1",
-        "--samples",
-        "64",
-    ]);
+    let (stdout, _) = run_ok(&argv_with(
+        "fly --obstacles {} --duration 1 --samples 64",
+        &[&file],
+    ));
     assert!(
         stdout.contains("\nobstacles         1: 0 collisions, min clearance "),
         "{stdout}"
@@ -807,16 +676,9 @@ fn flights_under_one_loop_say_so_instead_of_nan() {
     let (_, json, _) = run(&["reproduce", "--duration", "1", "--backend", "cpu", "--json"]);
     let v: serde_json::Value = serde_json::from_str(&json).unwrap();
     assert!(v[0]["meets_paper_claim"].is_null(), "{v}");
-    let (_, stdout, _) = run(&[
-        "robustness",
-        "--axes",
-        "--seeds",
-        "1",
-        "--duration",
-        "1",
-        "--backend",
-        "cpu",
-    ]);
+    let (_, stdout, _) = run(&argv(
+        "robustness --axes --seeds 1 --duration 1 --backend cpu",
+    ));
     assert!(
         stdout.starts_with("1 s of circle, 1 seed per setting\n"),
         "{stdout}"
@@ -843,16 +705,10 @@ fn an_earlier_runs_files_do_not_survive_a_new_run() {
     let dir = temp_dir("rerun");
     let d = dir.to_str().unwrap();
     // A 1 s flight writes the animation too.
-    let (code, _, stderr) = run(&[
-        "fly",
-        "--duration",
-        "1",
-        "--samples",
-        "32",
-        "-q",
-        "--out",
-        d,
-    ]);
+    let (code, _, stderr) = run(&argv_with(
+        "fly --duration 1 --samples 32 -q --out {}",
+        &[&d],
+    ));
     assert_eq!(code, Some(0), "{stderr}");
     assert!(dir.join("flight.gif").exists());
     let names = [
@@ -873,16 +729,10 @@ fn an_earlier_runs_files_do_not_survive_a_new_run() {
     assert_eq!(stderr.lines().collect::<Vec<_>>(), wrote(&names));
     std::fs::write(dir.join("notes.txt"), "mine").unwrap();
     // A 21 s flight writes no animation: the old one must go, and say so.
-    let (code, _, stderr) = run(&[
-        "fly",
-        "--duration",
-        "21",
-        "--samples",
-        "32",
-        "-q",
-        "--out",
-        d,
-    ]);
+    let (code, _, stderr) = run(&argv_with(
+        "fly --duration 21 --samples 32 -q --out {}",
+        &[&d],
+    ));
     assert_eq!(code, Some(0), "{stderr}");
     assert!(
         !dir.join("flight.gif").exists(),
@@ -899,16 +749,10 @@ fn an_earlier_runs_files_do_not_survive_a_new_run() {
         "mine"
     );
     // A reproduce run there removes the fly run's files too, and its own next time.
-    let (code, _, stderr) = run(&[
-        "reproduce",
-        "--duration",
-        "1",
-        "--backend",
-        "cpu",
-        "-q",
-        "--out",
-        d,
-    ]);
+    let (code, _, stderr) = run(&argv_with(
+        "reproduce --duration 1 --backend cpu -q --out {}",
+        &[&d],
+    ));
     assert_eq!(code, Some(0), "{stderr}");
     assert!(!dir.join("flight.csv").exists());
     assert!(
@@ -921,18 +765,10 @@ fn an_earlier_runs_files_do_not_survive_a_new_run() {
     );
     // Seven files for each of the six presets (faithful and precise), then the JSON.
     assert_eq!(stderr.lines().count(), 1 + 6 * 7 + 1, "{stderr}");
-    let (_, _, stderr) = run(&[
-        "sweep",
-        "--samples",
-        "32",
-        "--duration",
-        "1",
-        "--backend",
-        "cpu",
-        "-q",
-        "--out",
-        d,
-    ]);
+    let (_, _, stderr) = run(&argv_with(
+        "sweep --samples 32 --duration 1 --backend cpu -q --out {}",
+        &[&d],
+    ));
     assert!(
         stderr.starts_with(&format!(
             "removed 43 files of an earlier run from {d}: reproduce.json, circle/flight.csv, "
@@ -975,18 +811,9 @@ fn bench_reports_each_rows_own_peak_memory() {
     // The scalar row runs after the lanes row at the same K. As the process's maximum so
     // far it could only be as large or larger; per row it is smaller (one thread, fewer
     // buffers).
-    let (v, _) = run_json(&[
-        "bench",
-        "--backend",
-        "cpu",
-        "--with-scalar",
-        "--samples",
-        "262144",
-        "--iters",
-        "1",
-        "--json",
-        "-q",
-    ]);
+    let (v, _) = run_json(&argv(
+        "bench --backend cpu --with-scalar --samples 262144 --iters 1 --json -q",
+    ));
     let peak = |i: usize| {
         v[i]["peak_rss_mib"]
             .as_f64()
@@ -1065,17 +892,10 @@ fn fly_reference_flies_a_csv_path_and_refuses_a_bad_one_naming_row_and_column() 
         text += &format!("{t},{},0,4\n", 0.5 * t);
     }
     std::fs::write(&good, text).unwrap();
-    let (v, _) = run_json(&[
-        "fly",
-        "--reference",
-        good.to_str().unwrap(),
-        "--backend",
-        "cpu",
-        "--samples",
-        "64",
-        "--json",
-        "-q",
-    ]);
+    let (v, _) = run_json(&argv_with(
+        "fly --reference {} --backend cpu --samples 64 --json -q",
+        &[&good],
+    ));
     assert_eq!(v["trajectory"], "line.csv");
     // Without --duration the flight lasts until the file's last time.
     assert_eq!(v["steps"], 80);
@@ -1084,13 +904,7 @@ fn fly_reference_flies_a_csv_path_and_refuses_a_bad_one_naming_row_and_column() 
     let bad = write_file(&dir, "bad.csv", "t,x,y,z\n0,0,0,4\n0.1,0,zero,4\n");
     let out_dir = dir.join("out");
     assert_bad_input(
-        &[
-            "fly",
-            "--reference",
-            bad.to_str().unwrap(),
-            "--out",
-            out_dir.to_str().unwrap(),
-        ],
+        &argv_with("fly --reference {} --out {}", &[&bad, &out_dir]),
         &format!(
             "error: --reference: {}: row 3, column y: \"zero\" is not a number",
             bad.display()
@@ -1103,20 +917,7 @@ fn fly_reference_flies_a_csv_path_and_refuses_a_bad_one_naming_row_and_column() 
 #[test]
 fn fleet_flies_every_vehicle_and_writes_its_summary_table_and_picture() {
     let dir = temp_dir("fleet");
-    let (v, stderr) = run_json(&[
-        "fleet",
-        "--vehicles",
-        "5",
-        "--duration",
-        "6",
-        "--shapes",
-        "circle,tilted-circle",
-        "--backend",
-        "cpu",
-        "--out",
-        dir.to_str().unwrap(),
-        "--json",
-    ]);
+    let (v, stderr) = run_json(&argv_with("fleet --vehicles 5 --duration 6 --shapes circle,tilted-circle --backend cpu --out {} --json", &[&dir]));
     assert_eq!(v["vehicles"], 5);
     assert_eq!(v["batched"], true);
     assert_eq!(v["steps"], 120);
@@ -1166,16 +967,9 @@ fn fleet_flies_every_vehicle_and_writes_its_summary_table_and_picture() {
         );
     }
     // The readable table, and the one-by-one baseline flying the same flights.
-    let text = quadmppi(&[
-        "fleet",
-        "--vehicles",
-        "2",
-        "--duration",
-        "2",
-        "--backend",
-        "cpu",
-        "--separate",
-    ]);
+    let text = quadmppi(&argv(
+        "fleet --vehicles 2 --duration 2 --backend cpu --separate",
+    ));
     let text = String::from_utf8_lossy(&text.stdout);
     assert!(text.starts_with("fleet of 2 vehicles on cpu ("), "{text}");
     assert!(
@@ -1189,20 +983,7 @@ fn fleet_flies_every_vehicle_and_writes_its_summary_table_and_picture() {
 #[test]
 fn a_fleet_flies_each_vehicle_through_its_own_course_and_reports_its_clearance() {
     let dir = temp_dir("fleet-forest");
-    let (v, stderr) = run_json(&[
-        "fleet",
-        "--config",
-        "scenarios/obstacles-forest.toml",
-        "--vehicles",
-        "4",
-        "--samples",
-        "256",
-        "--backend",
-        "cpu",
-        "--out",
-        dir.to_str().unwrap(),
-        "--json",
-    ]);
+    let (v, stderr) = run_json(&argv_with("fleet --config scenarios/obstacles-forest.toml --vehicles 4 --samples 256 --backend cpu --out {} --json", &[&dir]));
     assert!(!stderr.contains("warning"), "{stderr}");
     let flights = v["flights"].as_array().unwrap();
     assert_eq!(flights.len(), 4);
@@ -1241,19 +1022,7 @@ fn a_fleet_flies_each_vehicle_through_its_own_course_and_reports_its_clearance()
         assert!(count > 1000, "vehicle {b}'s obstacles: {count} pixels");
     }
     // The table gets collisions and clearance columns.
-    let text = quadmppi(&[
-        "fleet",
-        "--config",
-        "scenarios/obstacles-forest.toml",
-        "--vehicles",
-        "2",
-        "--duration",
-        "0.5",
-        "--samples",
-        "64",
-        "--backend",
-        "cpu",
-    ]);
+    let text = quadmppi(&argv("fleet --config scenarios/obstacles-forest.toml --vehicles 2 --duration 0.5 --samples 64 --backend cpu"));
     let text = String::from_utf8_lossy(&text.stdout);
     assert!(
         text.contains("\n  obstacles: 0 collisions on 0/2 vehicles; min clearance "),
@@ -1268,22 +1037,7 @@ fn a_fleet_flies_each_vehicle_through_its_own_course_and_reports_its_clearance()
 
 #[test]
 fn a_mixed_precise_fleet_flies_each_shape_with_its_own_presets_settings() {
-    let (v, stderr) = run_json(&[
-        "fleet",
-        "--trajectory",
-        "precise-circle",
-        "--shapes",
-        "circle,figure8",
-        "--vehicles",
-        "4",
-        "--duration",
-        "20",
-        "--samples",
-        "512",
-        "--backend",
-        "cpu",
-        "--json",
-    ]);
+    let (v, stderr) = run_json(&argv("fleet --trajectory precise-circle --shapes circle,figure8 --vehicles 4 --duration 20 --samples 512 --backend cpu --json"));
     assert!(
         !stderr.contains("warning"),
         "every shape has its preset: {stderr}"
@@ -1307,15 +1061,7 @@ fn a_mixed_precise_fleet_flies_each_shape_with_its_own_presets_settings() {
 /// Runs a short, cheap flight and returns its stderr's warning lines.
 fn warnings_of(args: &[&str]) -> Vec<String> {
     let mut all = args.to_vec();
-    all.extend([
-        "--duration",
-        "0.2",
-        "--samples",
-        "32",
-        "--backend",
-        "cpu",
-        "--quiet",
-    ]);
+    all.extend(argv("--duration 0.2 --samples 32 --backend cpu --quiet"));
     let out = quadmppi(&all);
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(out.status.success(), "{args:?}: {stderr}");
@@ -1337,13 +1083,9 @@ fn a_scenario_file_keeps_its_settings_over_a_preset_and_warns_once_naming_them()
         ["warning: --trajectory figure8 with --config scenarios/circle.toml sets only the reference shape (figure8) and keeps the file's [cost] and [mppi], not figure8's; drop --config to fly figure8's own settings"]
     );
     // The file is the preset: nothing is kept over it.
-    assert!(warnings_of(&[
-        "fly",
-        "--config",
-        "scenarios/circle.toml",
-        "--trajectory",
-        "circle"
-    ])
+    assert!(warnings_of(&argv(
+        "fly --config scenarios/circle.toml --trajectory circle"
+    ))
     .is_empty());
     assert_eq!(
         warnings_of(&["fleet", "--vehicles", "2", "--config", "scenarios/obstacles-forest.toml", "--shapes", "line,figure8,circle"]),
@@ -1377,18 +1119,9 @@ fn bad_fleet_input_names_what_is_wrong() {
 
 #[test]
 fn bench_times_a_fleet_beside_its_separate_batches() {
-    let (v, _) = run_json(&[
-        "bench",
-        "--backend",
-        "cpu",
-        "--samples",
-        "64",
-        "--iters",
-        "2",
-        "--vehicles",
-        "3",
-        "--json",
-    ]);
+    let (v, _) = run_json(&argv(
+        "bench --backend cpu --samples 64 --iters 2 --vehicles 3 --json",
+    ));
     let rows = v.as_array().unwrap();
     assert_eq!(rows.len(), 2);
     for (row, batched) in rows.iter().zip([true, false]) {
@@ -1403,17 +1136,9 @@ fn bench_times_a_fleet_beside_its_separate_batches() {
             "{row}"
         );
     }
-    let text = quadmppi(&[
-        "bench",
-        "--backend",
-        "cpu",
-        "--samples",
-        "64",
-        "--iters",
-        "2",
-        "--vehicles",
-        "2",
-    ]);
+    let text = quadmppi(&argv(
+        "bench --backend cpu --samples 64 --iters 2 --vehicles 2",
+    ));
     let text = String::from_utf8_lossy(&text.stdout);
     assert!(
         text.contains("| 2 (fleet) |") && text.contains("| 2 (separate) |"),
@@ -1434,17 +1159,10 @@ fn a_csv_path_is_flown_over_its_own_times_and_its_loops_come_from_the_file() {
         text += &format!("{},{},{},4\n", 10.0 + t, 2.0 * a.cos(), 2.0 * a.sin());
     }
     std::fs::write(&circle, text).unwrap();
-    let (stdout, stderr) = run_ok(&[
-        "fly",
-        "--reference",
-        circle.to_str().unwrap(),
-        "--backend",
-        "cpu",
-        "--samples",
-        "256",
-        "--json",
-        "-q",
-    ]);
+    let (stdout, stderr) = run_ok(&argv_with(
+        "fly --reference {} --backend cpu --samples 256 --json -q",
+        &[&circle],
+    ));
     assert_eq!(
         stderr.trim_end(),
         format!(
@@ -1468,16 +1186,10 @@ fn a_csv_path_is_flown_over_its_own_times_and_its_loops_come_from_the_file() {
         text += &format!("{},{},0,4000\n", i * 100, i * 50);
     }
     std::fs::write(&line, text).unwrap();
-    let (stdout, stderr) = run_ok(&[
-        "fly",
-        "--reference",
-        line.to_str().unwrap(),
-        "--backend",
-        "cpu",
-        "--samples",
-        "64",
-        "-q",
-    ]);
+    let (stdout, stderr) = run_ok(&argv_with(
+        "fly --reference {} --backend cpu --samples 64 -q",
+        &[&line],
+    ));
     assert!(
         stderr.is_empty(),
         "a file starting at 0 is not shifted: {stderr}"
@@ -1519,17 +1231,9 @@ fn help_shows_no_rustdoc_links_and_bench_takes_backend_auto() {
             assert!(!help.contains(link), "{cmd} --help shows {link:?}: {help}");
         }
     }
-    let (rows, _) = run_json(&[
-        "bench",
-        "--backend",
-        "auto",
-        "--samples",
-        "64",
-        "--iters",
-        "1",
-        "--json",
-        "-q",
-    ]);
+    let (rows, _) = run_json(&argv(
+        "bench --backend auto --samples 64 --iters 1 --json -q",
+    ));
     assert_eq!(
         rows.as_array().unwrap().len(),
         1,
@@ -1642,21 +1346,9 @@ fn a_reference_that_breaks_a_declared_limit_is_refused_naming_it_and_writes_noth
 
 #[test]
 fn declared_limits_are_counted_in_fly_and_fleet_summaries() {
-    let (v, _) = run_json(&[
-        "fly",
-        "--duration",
-        "2",
-        "--samples",
-        "256",
-        "--backend",
-        "cpu",
-        "--floor",
-        "3.5",
-        "--max-tilt",
-        "45",
-        "--json",
-        "-q",
-    ]);
+    let (v, _) = run_json(&argv(
+        "fly --duration 2 --samples 256 --backend cpu --floor 3.5 --max-tilt 45 --json -q",
+    ));
     let l = &v["limit_violations"];
     assert_eq!(
         (
@@ -1682,17 +1374,7 @@ fn declared_limits_are_counted_in_fly_and_fleet_summaries() {
         "name = \"watched\"\n[limits]\nmax_tilt_deg = 20.0\nweight = 0.0\n",
     );
     let flight = |extra: &[&str]| {
-        let mut args = vec![
-            "fly",
-            "--duration",
-            "3",
-            "--samples",
-            "256",
-            "--backend",
-            "cpu",
-            "--json",
-            "-q",
-        ];
+        let mut args = argv("fly --duration 3 --samples 256 --backend cpu --json -q");
         args.extend_from_slice(extra);
         run_json(&args).0
     };
@@ -1703,36 +1385,13 @@ fn declared_limits_are_counted_in_fly_and_fleet_summaries() {
     assert_eq!(l["floor"], 0, "{l}");
     assert!(l["max_tilt_deg"].as_f64().unwrap() > 30.0, "{l}");
     assert_eq!(v["rms_position_error_m"], free["rms_position_error_m"]);
-    let (v, _) = run_json(&[
-        "fleet",
-        "--vehicles",
-        "2",
-        "--duration",
-        "1",
-        "--samples",
-        "64",
-        "--backend",
-        "cpu",
-        "--max-tilt",
-        "60",
-        "--json",
-        "-q",
-    ]);
+    let (v, _) = run_json(&argv(
+        "fleet --vehicles 2 --duration 1 --samples 64 --backend cpu --max-tilt 60 --json -q",
+    ));
     assert_eq!(v["limit_violations"], 0, "{}", v["limit_violations"]);
-    let (v, _) = run_json(&[
-        "robustness",
-        "--axes",
-        "--seeds",
-        "1",
-        "--duration",
-        "1",
-        "--backend",
-        "cpu",
-        "--max-speed",
-        "20",
-        "--json",
-        "-q",
-    ]);
+    let (v, _) = run_json(&argv(
+        "robustness --axes --seeds 1 --duration 1 --backend cpu --max-speed 20 --json -q",
+    ));
     let rows = v.as_array().unwrap();
     assert_eq!(rows.len(), 9);
     assert!(rows.iter().all(|r| r["limit_violations"] == 0), "{v}");
@@ -1741,23 +1400,7 @@ fn declared_limits_are_counted_in_fly_and_fleet_summaries() {
 #[test]
 fn the_observer_flag_reports_its_estimate_and_conflicts_with_its_opposite() {
     let fly = |extra: &[&str]| {
-        let mut args = vec![
-            "fly",
-            "--trajectory",
-            "precise-circle",
-            "--duration",
-            "4",
-            "--samples",
-            "256",
-            "--backend",
-            "cpu",
-            "--mass-error",
-            "0.2",
-            "--wind",
-            "3",
-            "--json",
-            "-q",
-        ];
+        let mut args = argv("fly --trajectory precise-circle --duration 4 --samples 256 --backend cpu --mass-error 0.2 --wind 3 --json -q");
         args.extend_from_slice(extra);
         quadmppi(&args)
     };
@@ -1797,20 +1440,7 @@ fn the_observer_flag_reports_its_estimate_and_conflicts_with_its_opposite() {
 /// the flag; the schedule's flags are checked like any other.
 #[test]
 fn a_rate_keeps_the_look_ahead_and_refuses_what_it_cannot_keep() {
-    let (v, _) = run_json(&[
-        "fly",
-        "--trajectory",
-        "precise-circle",
-        "--rate",
-        "100",
-        "--duration",
-        "0.5",
-        "--samples",
-        "64",
-        "--backend",
-        "cpu",
-        "--json",
-    ]);
+    let (v, _) = run_json(&argv("fly --trajectory precise-circle --rate 100 --duration 0.5 --samples 64 --backend cpu --json"));
     assert_eq!(v["control_period_s"], 0.01);
     assert_eq!(v["horizon"], 26);
     assert!(
@@ -1819,20 +1449,9 @@ fn a_rate_keeps_the_look_ahead_and_refuses_what_it_cannot_keep() {
     );
     assert_eq!(v["steps"], 50);
     // --horizon after --rate counts steps of the new period.
-    let (v, _) = run_json(&[
-        "fly",
-        "--rate",
-        "50",
-        "--horizon",
-        "30",
-        "--duration",
-        "0.2",
-        "--samples",
-        "32",
-        "--backend",
-        "cpu",
-        "--json",
-    ]);
+    let (v, _) = run_json(&argv(
+        "fly --rate 50 --horizon 30 --duration 0.2 --samples 32 --backend cpu --json",
+    ));
     assert_eq!(
         (v["horizon"].as_u64(), v["control_period_s"].as_f64()),
         (Some(30), Some(0.02))
@@ -1847,17 +1466,7 @@ fn a_rate_keeps_the_look_ahead_and_refuses_what_it_cannot_keep() {
             "--rate 2000: must be in (0, 1000] Hz (got 2000)",
         ),
         (
-            &[
-                "fly",
-                "--look-ahead",
-                "2",
-                "--step-growth",
-                "1.5",
-                "--rate",
-                "100",
-                "--duration",
-                "1",
-            ],
+            &argv("fly --look-ahead 2 --step-growth 1.5 --rate 100 --duration 1"),
             "mppi.max_step_s lets horizon step 6 last 0.1139 s",
         ),
         (
@@ -1870,28 +1479,7 @@ fn a_rate_keeps_the_look_ahead_and_refuses_what_it_cannot_keep() {
 #[test]
 fn a_vehicle_file_replaces_the_model_and_a_bad_one_is_refused() {
     let crazyflie = concat!(env!("CARGO_MANIFEST_DIR"), "/vehicles/crazyflie.toml");
-    let (v, _) = run_json(&[
-        "fly",
-        "--trajectory",
-        "precise-circle",
-        "--vehicle",
-        crazyflie,
-        "--rate",
-        "100",
-        "--scale",
-        "0.5",
-        "--period",
-        "3.14159",
-        "--altitude",
-        "1",
-        "--duration",
-        "1",
-        "--samples",
-        "256",
-        "--backend",
-        "cpu",
-        "--json",
-    ]);
+    let (v, _) = run_json(&argv_with("fly --trajectory precise-circle --vehicle {} --rate 100 --scale 0.5 --period 3.14159 --altitude 1 --duration 1 --samples 256 --backend cpu --json", &[&crazyflie]));
     assert_eq!(v["steps"], 100);
     assert_eq!(v["diverged"], false);
     // A 30 g vehicle on a 0.5 m circle: its thrust changes are in centinewtons.
@@ -1913,13 +1501,7 @@ fn a_vehicle_file_replaces_the_model_and_a_bad_one_is_refused() {
             "bad.toml:4: vehicle.thrust_max_n must exceed vehicle.thrust_min_n (0.2 <= 0.3)",
         ),
         (
-            &[
-                "fleet",
-                "--vehicle",
-                missing.to_str().unwrap(),
-                "--duration",
-                "1",
-            ],
+            &argv_with("fleet --vehicle {} --duration 1", &[&missing]),
             "missing.toml: cannot read",
         ),
     ]);
@@ -1947,12 +1529,7 @@ fn identify_fits_a_vehicle_to_a_log_and_refuses_a_log_that_excites_nothing() {
         log_to_csv(&simulate_log(&truth, 0.02, 1500)),
     );
     let out = dir.join("identified.toml");
-    let (stdout, _) = run_ok(&[
-        "identify",
-        log.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-    ]);
+    let (stdout, _) = run_ok(&argv_with("identify {} --out {}", &[&log, &out]));
     assert!(stdout.is_empty());
     let found = quadmppi::harness::scenario_file::load_vehicle(&out).unwrap();
     assert_eq!(found.name, "flight-log");

@@ -2,6 +2,7 @@
 //! `run_batch` of its batch alone gives, on the lanes and the scalar path, for every
 //! weighting, ragged K and B not a power of two.
 
+mod common;
 mod cpu_fixture;
 
 use cpu_fixture::{scenarios, stats_bits, update_bits, Vehicle};

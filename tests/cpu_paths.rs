@@ -4,6 +4,7 @@
 //! budget, where the kept-noise path falls back to regenerating; and the scalar path's
 //! costs are the lanes' bits.
 
+mod common;
 mod cpu_fixture;
 
 use cpu_fixture::{scenarios, stats_bits, update_bits, Vehicle};

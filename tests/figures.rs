@@ -3,31 +3,16 @@
 
 mod common;
 
+use common::{argv_with, run_ok};
 use image::AnimationDecoder;
 use std::path::{Path, PathBuf};
-use std::process::Command;
 
 fn fly_out(name: &str, extra: &[&str]) -> PathBuf {
     let dir = std::env::temp_dir().join(format!("quadmppi-figures-{}-{name}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
-    let mut args = vec![
-        "fly",
-        "--backend",
-        "cpu",
-        "-q",
-        "--out",
-        dir.to_str().unwrap(),
-    ];
+    let mut args = argv_with("fly --backend cpu -q --out {}", &[&dir]);
     args.extend_from_slice(extra);
-    let out = Command::new(env!("CARGO_BIN_EXE_quadmppi"))
-        .args(&args)
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    run_ok(&args);
     dir
 }
 
@@ -151,14 +136,7 @@ fn top_views_have_equal_metres_per_pixel_on_both_axes() {
     .unwrap();
     let dir = fly_out(
         "aspect",
-        &[
-            "--duration",
-            "3",
-            "--samples",
-            "64",
-            "--obstacles",
-            post.to_str().unwrap(),
-        ],
+        &argv_with("--duration 3 --samples 64 --obstacles {}", &[&post]),
     );
     let red = [255, 0, 0];
     let path = image::open(dir.join("path.png")).unwrap().to_rgb8();
@@ -408,16 +386,10 @@ fn a_tall_side_view_has_equal_metres_per_pixel() {
     .unwrap();
     let dir = fly_out(
         "side-aspect",
-        &[
-            "--trajectory",
-            "tilted-circle",
-            "--duration",
-            "5",
-            "--samples",
-            "64",
-            "--obstacles",
-            ball.to_str().unwrap(),
-        ],
+        &argv_with(
+            "--trajectory tilted-circle --duration 5 --samples 64 --obstacles {}",
+            &[&ball],
+        ),
     );
     let path = image::open(dir.join("path.png")).unwrap().to_rgb8();
     let (w, h) = largest_blob(&path, [255, 0, 0], 600..1200);

@@ -5,11 +5,14 @@
 
 mod common;
 
-use common::{assert_all_close, gpu_backend, gpu_block_reduction};
+use common::{
+    assert_all_close, assert_cost_buffer_refused, cylinder, gpu_backend, gpu_block_reduction,
+    perturb, position_of, random_nominal, sphere, twin_costs,
+};
 use quadmppi::backend::cpu::CpuBackend;
 use quadmppi::backend::gpu::{GpuBackend, GpuOptions};
 use quadmppi::backend::{BackendError, BatchPlan, RolloutBackend, RolloutBatch};
-use quadmppi::config::{Lambda, ObstacleConfig, ObstacleKind, Scenario};
+use quadmppi::config::{Lambda, Scenario};
 use quadmppi::kernels::obstacles::Obstacle;
 use quadmppi::kernels::reduce::{WeightStats, Weighting};
 use quadmppi::kernels::rng::seed_key;
@@ -81,44 +84,22 @@ impl Fleet {
             let mut reference = vec![[0.0; NX]; n + 1];
             r.slice_into(at, &mut reference);
             let mut state = r.sample(at).to_f32();
-            for i in 0..3 {
-                state[i] += rng.random_range(-0.3..0.3);
-                state[7 + i] += rng.random_range(-0.5..0.5);
-            }
-            let nominal = (0..n)
-                .map(|_| {
-                    [
-                        hover + rng.random_range(-1.0..1.0),
-                        rng.random_range(-0.5..0.5),
-                        rng.random_range(-0.5..0.5),
-                        rng.random_range(-0.8..0.8),
-                    ]
-                })
-                .collect();
-            let ahead = |j: usize| reference[j];
+            perturb(&mut state, &mut rng, 0.3, 0.5);
+            let nominal = random_nominal(&mut rng, n, hover, |rng| rng.random_range(-0.8..0.8));
+            let ahead = |j: usize| position_of(&reference[j]);
             let (a, b) = (ahead(8 + v % 5), ahead(14));
             let vehicle_obstacles = vec![
-                ObstacleConfig {
-                    kind: ObstacleKind::Sphere,
-                    position_m: [a[0] as f64, a[1] as f64 + 0.25, a[2] as f64],
-                    velocity_m_s: [0.0; 3],
-                    radius_m: 0.2 + 0.05 * (v % 3) as f64,
-                    height_m: 0.0,
-                },
-                ObstacleConfig {
-                    kind: ObstacleKind::Cylinder,
-                    position_m: [b[0] as f64 + 0.6, b[1] as f64, 0.0],
-                    velocity_m_s: [0.0; 3],
-                    radius_m: 0.25,
-                    height_m: 5.0,
-                },
-                ObstacleConfig {
-                    kind: ObstacleKind::Sphere,
-                    position_m: [a[0] as f64 - 1.0, a[1] as f64 + 0.3, a[2] as f64],
-                    velocity_m_s: [1.5, -0.5 * v as f64, 0.0],
-                    radius_m: 0.2,
-                    height_m: 0.0,
-                },
+                sphere(
+                    [a[0], a[1] + 0.25, a[2]],
+                    [0.0; 3],
+                    0.2 + 0.05 * (v % 3) as f64,
+                ),
+                cylinder([b[0] + 0.6, b[1], 0.0], 0.25, 5.0),
+                sphere(
+                    [a[0] - 1.0, a[1] + 0.3, a[2]],
+                    [1.5, -0.5 * v as f64, 0.0],
+                    0.2,
+                ),
             ];
             let obstacles = if obstacles {
                 vehicle_obstacles.iter().map(|o| o.at(0.0)).collect()
@@ -526,19 +507,8 @@ fn a_fleet_beyond_the_device_is_refused_naming_the_limit() {
     let err = gpu
         .run_fleet(&batches, &mut updates, &mut stats)
         .unwrap_err();
-    let expected = format!(
-        "3 vehicles × K = {k} samples need {} bytes for the cost buffer, more than this adapter's max_storage_buffer_binding_size of {limit} bytes ({})",
-        3 * k * 4,
-        gpu.info().adapter
-    );
-    assert_eq!(
-        err,
-        BackendError::TooLarge {
-            what: "mppi.samples",
-            limit,
-            reason: expected
-        }
-    );
+    let samples = format!("3 vehicles × K = {k} samples");
+    assert_cost_buffer_refused(err, &samples, 3 * k * 4, limit, &gpu.info().adapter);
     // More vehicles than one dispatch dimension holds.
     let max_dim = gpu.adapter_report().max_compute_workgroups_per_dimension as usize;
     let one = &fleet.batches()[0];
@@ -631,27 +601,10 @@ fn check_vehicles_keep_their_disturbances(backend: &mut dyn RolloutBackend, name
             1e-5,
             1e-30,
         );
-        let expected: Vec<f32> = (0..k as u32)
-            .map(|s| {
-                quadmppi::kernels::rollout::rollout_disturbed(
-                    s,
-                    batch.state,
-                    batch.nominal,
-                    batch.reference,
-                    batch.obstacles,
-                    &batch.knots,
-                    &batch.disturbance_m_s2,
-                    &batch.rollout,
-                    &batch.dynamics,
-                    &batch.cost,
-                    |_, _| {},
-                )
-            })
-            .collect();
         assert_all_close(
             &format!("{name} vehicle {v} costs"),
             &costs[v * k..(v + 1) * k],
-            &expected,
+            &twin_costs(batch),
             1e-5,
             1.0,
         );

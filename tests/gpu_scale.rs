@@ -3,9 +3,9 @@
 
 mod common;
 
-use common::gpu_backend;
+use common::{assert_cost_buffer_refused, gpu_backend};
 use quadmppi::backend::gpu::{adapters, shaders, GpuBackend, GpuOptions};
-use quadmppi::backend::{BackendError, BatchPlan, RolloutBackend, RolloutBatch};
+use quadmppi::backend::{BatchPlan, RolloutBackend, RolloutBatch};
 use quadmppi::kernels::rng::seed_key;
 use quadmppi::presets::Preset;
 use quadmppi::reference::Reference;
@@ -70,19 +70,8 @@ fn a_sample_count_beyond_the_binding_limit_is_refused_before_any_work() {
     let batch = batch_for(&scenario, &state, &nominal, &reference, k);
     let mut update = vec![[0.0f32; 4]; 20];
     let err = gpu.run_batch(&batch, &mut update).unwrap_err();
-    let expected = format!(
-        "K = {k} samples need {} bytes for the cost buffer, more than this adapter's max_storage_buffer_binding_size of {limit} bytes ({})",
-        k * 4,
-        gpu.info().adapter
-    );
-    assert_eq!(
-        err,
-        BackendError::TooLarge {
-            what: "mppi.samples",
-            limit,
-            reason: expected
-        }
-    );
+    let samples = format!("K = {k} samples");
+    assert_cost_buffer_refused(err, &samples, k * 4, limit, &gpu.info().adapter);
     // The backend is still usable afterwards.
     let small = batch_for(&scenario, &state, &nominal, &reference, 64);
     gpu.run_batch(&small, &mut update).unwrap();

@@ -1,10 +1,12 @@
 //! Scenario files: the shipped presets equal the built-in ones, flags override files, and
 //! every malformed file gives its own one-line error, exit code 2, and writes nothing.
 
+mod common;
+
+use common::{argv_with, quadmppi, run_ok};
 use quadmppi::presets::Preset;
 use quadmppi::scenario_file::{load, parse, to_toml};
 use std::path::{Path, PathBuf};
-use std::process::Command;
 
 fn scenarios_dir() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios")
@@ -25,30 +27,11 @@ fn shipped_preset_files_equal_the_built_in_presets() {
 #[test]
 fn flags_override_the_file() {
     let file = scenarios_dir().join("figure8.toml");
-    let out = Command::new(env!("CARGO_BIN_EXE_quadmppi"))
-        .args([
-            "fly",
-            "--config",
-            file.to_str().unwrap(),
-            "--samples",
-            "64",
-            "--duration",
-            "2",
-            "--seed",
-            "9",
-            "--backend",
-            "cpu",
-            "--json",
-            "-q",
-        ])
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let (stdout, _) = run_ok(&argv_with(
+        "fly --config {} --samples 64 --duration 2 --seed 9 --backend cpu --json -q",
+        &[&file],
+    ));
+    let v: serde_json::Value = serde_json::from_str(&stdout).unwrap();
     assert_eq!(v["trajectory"], "figure8");
     assert_eq!(v["samples"], 64);
     assert_eq!(v["steps"], 40);
@@ -95,17 +78,10 @@ fn malformed_files_each_give_their_error_and_write_nothing() {
         let file = dir.join(format!("bad{i}.toml"));
         std::fs::write(&file, text).unwrap();
         let out_dir = dir.join(format!("out{i}"));
-        let out = Command::new(env!("CARGO_BIN_EXE_quadmppi"))
-            .args([
-                "fly",
-                "--config",
-                file.to_str().unwrap(),
-                "--out",
-                out_dir.to_str().unwrap(),
-                "-q",
-            ])
-            .output()
-            .unwrap();
+        let out = quadmppi(&argv_with(
+            "fly --config {} --out {} -q",
+            &[&file, &out_dir],
+        ));
         let stderr = String::from_utf8_lossy(&out.stderr);
         assert_eq!(out.status.code(), Some(2), "case {i}: {stderr}");
         assert_eq!(
@@ -121,10 +97,7 @@ fn malformed_files_each_give_their_error_and_write_nothing() {
         );
     }
     let missing = dir.join("missing.toml");
-    let out = Command::new(env!("CARGO_BIN_EXE_quadmppi"))
-        .args(["fly", "--config", missing.to_str().unwrap()])
-        .output()
-        .unwrap();
+    let out = quadmppi(&["fly", "--config", missing.to_str().unwrap()]);
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr)
         .starts_with(&format!("error: {}: cannot read: ", missing.display())));

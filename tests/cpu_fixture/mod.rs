@@ -1,11 +1,13 @@
 //! Shared by the CPU backend's tests: vehicles of a fleet, each with its own state,
 //! nominal, reference slice, obstacles, seed, iteration and previous control, and the
-//! weightings to check.
+//! weightings to check. The crates that use it declare `mod common;` too, for the
+//! obstacle helpers.
 
 #![allow(dead_code)] // Each test binary uses its own subset.
 
+use crate::common::{cylinder, perturb, position_of, random_nominal, sphere};
 use quadmppi::backend::{BatchPlan, RolloutBatch};
-use quadmppi::config::{Lambda, ObstacleConfig, ObstacleKind, Scenario};
+use quadmppi::config::{Lambda, Scenario};
 use quadmppi::kernels::obstacles::Obstacle;
 use quadmppi::kernels::reduce::{WeightStats, Weighting};
 use quadmppi::kernels::rng::seed_key;
@@ -34,49 +36,20 @@ impl Vehicle {
         let r = Reference::generate(&scenario.reference, 20.0, scenario.model.dt_s);
         let at = 13 + 29 * v;
         let mut state = r.sample(at).to_f32();
-        for i in 0..3 {
-            state[i] += rng.random_range(-0.4..0.4);
-            state[7 + i] += rng.random_range(-0.6..0.6);
-        }
+        perturb(&mut state, &mut rng, 0.4, 0.6);
         let mut reference = vec![[0.0; NX]; n + 1];
         r.slice_into(at, &mut reference);
         let hover = scenario.model.hover_thrust_n() as f32;
-        let nominal = (0..n)
-            .map(|_| {
-                [
-                    hover + rng.random_range(-1.0..1.0),
-                    rng.random_range(-0.5..0.5),
-                    rng.random_range(-0.5..0.5),
-                    rng.random_range(-0.8..0.8),
-                ]
-            })
-            .collect();
+        let nominal = random_nominal(&mut rng, n, hover, |rng| rng.random_range(-0.8..0.8));
         let obstacles = if obstacles {
             // A sphere on the path ahead, a cylinder beside it and a moving sphere, at this
             // vehicle's own places.
-            let (a, b, c) = (reference[8 + v % 5], reference[15], reference[5]);
+            let at = |j: usize| position_of(&reference[j]);
+            let (a, b, c) = (at(8 + v % 5), at(15), at(5));
             [
-                ObstacleConfig {
-                    kind: ObstacleKind::Sphere,
-                    position_m: [a[0] as f64, a[1] as f64, a[2] as f64],
-                    velocity_m_s: [0.0; 3],
-                    radius_m: 0.25 + 0.02 * v as f64,
-                    height_m: 0.0,
-                },
-                ObstacleConfig {
-                    kind: ObstacleKind::Cylinder,
-                    position_m: [b[0] as f64 + 0.6, b[1] as f64, 0.0],
-                    velocity_m_s: [0.0; 3],
-                    radius_m: 0.25,
-                    height_m: 5.0,
-                },
-                ObstacleConfig {
-                    kind: ObstacleKind::Sphere,
-                    position_m: [c[0] as f64 - 1.0, c[1] as f64, c[2] as f64],
-                    velocity_m_s: [2.0, 0.0, 0.0],
-                    radius_m: 0.2,
-                    height_m: 0.0,
-                },
+                sphere(a, [0.0; 3], 0.25 + 0.02 * v as f64),
+                cylinder([b[0] + 0.6, b[1], 0.0], 0.25, 5.0),
+                sphere([c[0] - 1.0, c[1], c[2]], [2.0, 0.0, 0.0], 0.2),
             ]
             .iter()
             .map(|o| o.at(0.0))

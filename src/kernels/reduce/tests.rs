@@ -3,6 +3,20 @@
 
 use super::*;
 
+/// Rollout parameters drawing the noise of `samples` samples over `horizon` steps from
+/// `seed` at `iteration`, every other field zero (white noise of σ = 0, no first-step
+/// smoothness, previous control or motor thrust): each test sets the σ, first-step noise
+/// and correlation whose noise it sums.
+fn noise_params(samples: u32, horizon: u32, seed: [u32; 2], iteration: [u32; 2]) -> RolloutParams {
+    RolloutParams {
+        samples,
+        horizon,
+        seed,
+        iteration,
+        ..bytemuck::Zeroable::zeroed()
+    }
+}
+
 #[test]
 fn equal_costs_give_uniform_weights() {
     for mode in [Weighting::Normalized, Weighting::Plain] {
@@ -127,18 +141,9 @@ fn auto_temperature_ignores_nonfinite_costs() {
 #[test]
 fn a_single_weight_reproduces_that_samples_noise() {
     let rp = RolloutParams {
-        samples: 3,
-        horizon: 5,
-        seed: [7, 0],
-        iteration: [2, 0],
-        first_step_smoothness: 0.0,
-        noise_correlation: 0.0,
         sigma: [1.0, 0.5, 0.5, 0.25],
-        previous_control: [0.0; 4],
         first_step_noise: 1.0,
-        motor_thrust: 0.0,
-        pad0: 0.0,
-        pad1: 0.0,
+        ..noise_params(3, 5, [7, 0], [2, 0])
     };
     let mut update = [[0.0f32; 4]; 5];
     weighted_noise_sum(
@@ -172,18 +177,10 @@ fn a_single_weight_reproduces_that_samples_noise() {
 /// to the batch's, against the two-pass softmax and noise sum.
 fn check_blocks(costs: &[f32], mode: Weighting, lambda: f32, own: bool) {
     let rp = RolloutParams {
-        samples: costs.len() as u32,
-        horizon: 7,
-        seed: [3, 1],
-        iteration: [9, 0],
-        first_step_smoothness: 0.0,
         noise_correlation: 0.5,
         sigma: [1.0, 0.5, 0.5, 0.25],
-        previous_control: [0.0; 4],
         first_step_noise: 0.5,
-        motor_thrust: 0.0,
-        pad0: 0.0,
-        pad1: 0.0,
+        ..noise_params(costs.len() as u32, 7, [3, 1], [9, 0])
     };
     let mut w = vec![0.0f32; costs.len()];
     let two_pass = softmax_weights(costs, mode, lambda, &mut w);
@@ -238,18 +235,9 @@ fn blocks_rescaled_to_the_minimum_match_two_passes() {
 fn blocks_with_no_finite_cost_give_no_update() {
     let costs = vec![f32::INFINITY; 600];
     let rp = RolloutParams {
-        samples: 600,
-        horizon: 3,
-        seed: [1, 0],
-        iteration: [0, 0],
-        first_step_smoothness: 0.0,
-        noise_correlation: 0.0,
         sigma: [1.0; 4],
-        previous_control: [0.0; 4],
         first_step_noise: 1.0,
-        motor_thrust: 0.0,
-        pad0: 0.0,
-        pad1: 0.0,
+        ..noise_params(600, 3, [1, 0], [0, 0])
     };
     let blocks: Vec<BlockRecord> = costs
         .chunks(256)
