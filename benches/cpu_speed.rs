@@ -5,6 +5,9 @@
 //!
 //! `cargo bench --bench cpu_speed [-- SAMPLES ROUNDS]` (defaults 4096, 60).
 
+mod measure;
+
+use measure::{median, numeric_args};
 use quadmppi::backend::cpu::{CpuBackend, CpuPath};
 use quadmppi::backend::{BatchPlan, RolloutBackend};
 use quadmppi::presets::Preset;
@@ -12,16 +15,8 @@ use quadmppi::reference::Reference;
 use quadmppi::state::NX;
 use std::time::Instant;
 
-fn median(v: &mut [f64]) -> f64 {
-    v.sort_by(f64::total_cmp);
-    v[v.len() / 2]
-}
-
 fn main() {
-    let args: Vec<usize> = std::env::args()
-        .skip(1)
-        .filter_map(|a| a.parse().ok())
-        .collect();
+    let args = numeric_args();
     let samples = args.first().copied().unwrap_or(4096);
     let rounds = args.get(1).copied().unwrap_or(60);
     let threads = std::thread::available_parallelism().map_or(1, |n| n.get());

@@ -4,6 +4,9 @@
 //!
 //! `cargo bench --bench fleet [-- VEHICLES SAMPLES ROUNDS]` (defaults 64, 500, 40).
 
+mod measure;
+
+use measure::{median, numeric_args};
 use quadmppi::backend::cpu::CpuBackend;
 use quadmppi::backend::{BatchPlan, RolloutBackend, RolloutBatch};
 use quadmppi::config::Scenario;
@@ -73,16 +76,8 @@ fn cpu_s() -> f64 {
         .unwrap_or(f64::NAN)
 }
 
-fn median(v: &mut [f64]) -> f64 {
-    v.sort_by(f64::total_cmp);
-    v[v.len() / 2]
-}
-
 fn main() {
-    let args: Vec<usize> = std::env::args()
-        .skip(1)
-        .filter_map(|a| a.parse().ok())
-        .collect();
+    let args = numeric_args();
     let count = args.first().copied().unwrap_or(64);
     let samples = args.get(1).copied().unwrap_or(500);
     let rounds = args.get(2).copied().unwrap_or(40);

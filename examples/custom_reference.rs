@@ -62,10 +62,7 @@ impl ReferenceSource for HoldAt {
 }
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
-    let seconds: f64 = match std::env::args().nth(1) {
-        Some(s) => s.parse()?,
-        None => 10.0,
-    };
+    let seconds: f64 = std::env::args().nth(1).map_or(Ok(10.0), |s| s.parse())?;
     let mut config = ControllerConfig::default();
     config.mppi.samples = 256;
     let dt = config.model.dt_s;

@@ -32,10 +32,7 @@ fn my_plant(mut s: State, u: [f64; 4], dt: f64) -> State {
 }
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
-    let seconds: f64 = match std::env::args().nth(1) {
-        Some(s) => s.parse()?,
-        None => 10.0,
-    };
+    let seconds: f64 = std::env::args().nth(1).map_or(Ok(10.0), |s| s.parse())?;
     // The paper's model, cost, sampling and PID (its circle preset); nothing about flights.
     let mut config = ControllerConfig::default();
     config.mppi.samples = 256;

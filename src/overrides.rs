@@ -156,6 +156,10 @@ impl ScenarioOverrides {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::config::{
+        CostConfig, DisturbanceConfig, LimitsConfig, ModelConfig, MppiConfig, ObserverConfig,
+        PidConfig, ReferenceConfig,
+    };
     use crate::presets::Preset;
 
     #[test]
@@ -202,43 +206,71 @@ mod tests {
             observer: Some(true),
         };
         o.apply(&mut s).unwrap();
-        let mut expected = base;
-        // Options are in the units of the rate flown: --horizon 30 is 30 steps of 0.02 s.
-        expected.mppi.horizon_s = 0.0;
-        expected.mppi.step_growth = 1.2;
-        expected.mppi.max_step_s = 0.08;
-        expected.mppi.rate_independent = true;
-        expected.model.dt_s = 0.02;
-        expected.duration_s = 12.0;
-        expected.backend = BackendChoice::Cpu;
-        expected.mppi.samples = 64;
-        expected.mppi.horizon = 30;
-        expected.mppi.seed = 7;
-        expected.reference.scale_m = 2.0;
-        expected.reference.altitude_m = 3.0;
-        expected.reference.period_s = 6.0;
-        expected.mppi.lambda = Lambda::Fixed(0.1);
-        expected.mppi.ess_target = 0.05;
-        expected.mppi.noise_correlation = 0.3;
-        expected.mppi.weighting = Weighting::Normalized;
-        expected.cost.time_alignment = TimeAlignment::Lagged;
-        expected.pid.sign = PidSign::Code;
-        expected.disturbance.mass_error = 0.2;
-        expected.disturbance.wind_m_s = 3.0;
-        expected.disturbance.gust_m_s = 1.0;
-        expected.disturbance.sensor_noise_m = 0.02;
-        expected.disturbance.delay_steps = 2;
-        expected.model.delay_s = 0.1;
-        expected.mppi.iterations = 3;
-        expected.mppi.warm_start_iterations = 40;
-        expected.mppi.nominal_sample = true;
-        expected.mppi.recovery_sample = true;
-        expected.limits.floor_m = Some(0.5);
-        expected.limits.ceiling_m = Some(9.0);
-        expected.limits.max_tilt_deg = Some(45.0);
-        expected.limits.max_speed_m_s = Some(6.0);
-        expected.cost.obstacle_margin_m = 0.7;
-        expected.observer.enabled = true;
+        // The base with each overridden field replaced, section by section.
+        let expected = Scenario {
+            duration_s: 12.0,
+            backend: BackendChoice::Cpu,
+            mppi: MppiConfig {
+                // Options are in the units of the rate flown: --horizon 30 is 30 steps of
+                // 0.02 s.
+                horizon_s: 0.0,
+                step_growth: 1.2,
+                max_step_s: 0.08,
+                rate_independent: true,
+                samples: 64,
+                horizon: 30,
+                seed: 7,
+                lambda: Lambda::Fixed(0.1),
+                ess_target: 0.05,
+                noise_correlation: 0.3,
+                weighting: Weighting::Normalized,
+                iterations: 3,
+                warm_start_iterations: 40,
+                nominal_sample: true,
+                recovery_sample: true,
+                ..base.mppi
+            },
+            model: ModelConfig {
+                dt_s: 0.02,
+                delay_s: 0.1,
+                ..base.model
+            },
+            reference: ReferenceConfig {
+                scale_m: 2.0,
+                altitude_m: 3.0,
+                period_s: 6.0,
+                ..base.reference
+            },
+            cost: CostConfig {
+                time_alignment: TimeAlignment::Lagged,
+                obstacle_margin_m: 0.7,
+                ..base.cost
+            },
+            pid: PidConfig {
+                sign: PidSign::Code,
+                ..base.pid
+            },
+            disturbance: DisturbanceConfig {
+                mass_error: 0.2,
+                wind_m_s: 3.0,
+                gust_m_s: 1.0,
+                sensor_noise_m: 0.02,
+                delay_steps: 2,
+                ..base.disturbance
+            },
+            limits: LimitsConfig {
+                floor_m: Some(0.5),
+                ceiling_m: Some(9.0),
+                max_tilt_deg: Some(45.0),
+                max_speed_m_s: Some(6.0),
+                ..base.limits
+            },
+            observer: ObserverConfig {
+                enabled: true,
+                ..base.observer
+            },
+            ..base
+        };
         assert_eq!(s, expected);
     }
 

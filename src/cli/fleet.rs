@@ -7,7 +7,15 @@ use quadmppi::harness::fleet::{fleet_scenarios_from, fly_fleet, FleetSummary};
 use quadmppi::harness::report::figures::{fleet_paths, FleetTrack};
 use quadmppi::reference::Shape;
 
+/// What `fleet --out DIR` writes.
+const OUT_HELP: &str = "Write fleet.json (the summary, each vehicle's included), fleet.csv \
+(one row per vehicle) and fleet.png (every path from above) into this directory [default: none]";
+
 #[derive(Args)]
+#[command(
+    mut_arg("out", |a| a.help(OUT_HELP)),
+    mut_arg("json", |a| a.help("Print the summary as one JSON document instead of the table"))
+)]
 pub(crate) struct FleetArgs {
     /// Vehicles in the fleet B
     #[arg(long, value_name = "B", default_value = "8", allow_negative_numbers = true,
@@ -49,16 +57,8 @@ pub(crate) struct FleetArgs {
     /// fleet's single batched job is measured against; same flights)
     #[arg(long)]
     separate: bool,
-    /// Write fleet.json (the summary, each vehicle's included), fleet.csv (one row per
-    /// vehicle) and fleet.png (every path from above) into this directory [default: none]
-    #[arg(long, value_name = "DIR")]
-    out: Option<PathBuf>,
-    /// Print the summary as one JSON document instead of the table.
-    #[arg(long)]
-    json: bool,
-    /// Hide the progress bar.
-    #[arg(long, short)]
-    quiet: bool,
+    #[command(flatten)]
+    output: ReportArgs,
     #[command(flatten)]
     rate: super::RateArgs,
     #[command(flatten)]
@@ -114,7 +114,7 @@ pub(crate) fn run_fleet(args: FleetArgs) -> Result<(), CliError> {
                 .map_err(|e| usage(format!("vehicle {v}: {e}")))?;
         }
     }
-    if let Some(dir) = &args.out {
+    if let Some(dir) = &args.output.out {
         prepare_out_dir(dir)?;
     }
     let b = args.vehicles as usize;
@@ -138,12 +138,12 @@ pub(crate) fn run_fleet(args: FleetArgs) -> Result<(), CliError> {
     if let Some(w) = warning {
         eprintln!("warning: {w}");
     }
-    if let Some(dir) = &args.out {
+    if let Some(dir) = &args.output.out {
         clear_earlier_run(dir)?;
     }
     let steps = base.steps();
-    let bar = progress_bar(steps, args.quiet, "fleet");
-    let mut tracks: Vec<FleetTrack> = match args.out {
+    let bar = progress_bar(steps, args.output.quiet, "fleet");
+    let mut tracks: Vec<FleetTrack> = match args.output.out {
         Some(_) => scenarios
             .iter()
             .map(|s| FleetTrack {
@@ -168,7 +168,7 @@ pub(crate) fn run_fleet(args: FleetArgs) -> Result<(), CliError> {
     .map_err(fleet_failure)?;
     bar.finish_and_clear();
     let mut written = Vec::new();
-    if let Some(dir) = &args.out {
+    if let Some(dir) = &args.output.out {
         let file_error = |name: &str, e: &dyn std::fmt::Display| {
             runtime(format!("{}: {e}", dir.join(name).display()))
         };
@@ -187,7 +187,7 @@ pub(crate) fn run_fleet(args: FleetArgs) -> Result<(), CliError> {
         fleet_paths(&dir.join("fleet.png"), &title, &tracks).map_err(runtime)?;
         written.extend(["fleet.json", "fleet.csv", "fleet.png"].map(|n| dir.join(n)));
     }
-    if args.json {
+    if args.output.json {
         println!(
             "{}",
             serde_json::to_string(&summary).expect("summary serialises")

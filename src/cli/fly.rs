@@ -449,20 +449,20 @@ pub(crate) fn run_fly(args: FlyArgs) -> Result<(), CliError> {
     if let BaseSource::File { warning: Some(w) } = &source {
         eprintln!("warning: {w}");
     }
-    if let Some(dir) = &args.output.out {
+    if let Some(dir) = &args.output.report.out {
         prepare_out_dir(dir)?;
     }
     let mut written = Vec::new();
     let summary = fly_scenario(
         &scenario,
         reference.as_ref(),
-        args.output.out.as_deref(),
-        args.output.out.as_deref(),
-        args.output.quiet,
+        args.output.report.out.as_deref(),
+        args.output.report.out.as_deref(),
+        args.output.report.quiet,
         args.output.animate,
         &mut written,
     )?;
-    if args.output.json {
+    if args.output.report.json {
         println!(
             "{}",
             serde_json::to_string(&summary).expect("summary serialises")

@@ -61,6 +61,7 @@ enum Command {
     // sweep refuses --animate with a message, so its help does not offer it.
     #[command(
         after_help = AFTER_LOOP_1,
+        mut_arg("seed", |a| a.help("Noise seed of the first flight at each K")),
         mut_arg("out", |a| a.help(SWEEP_OUT_HELP)),
         mut_arg("animate", |a| a.hide(true))
     )]
@@ -130,8 +131,10 @@ fn finite_number(s: &str) -> Result<f64, String> {
     number_where(s, |_| true, "a finite number")
 }
 
+/// Where a command's results go: `--out DIR`, `--json`, `--quiet`, worded for fly and
+/// reproduce (a command that writes other things rewords them with `mut_arg`).
 #[derive(Args)]
-struct OutputArgs {
+struct ReportArgs {
     /// Write the per-step CSV log, the JSON summary and the pictures into this directory
     /// (reproduce: one folder per preset, and reproduce.json) [default: none, nothing is written]
     #[arg(long, value_name = "DIR")]
@@ -142,10 +145,31 @@ struct OutputArgs {
     /// Hide the progress bar.
     #[arg(long, short)]
     quiet: bool,
+}
+
+/// The results of commands that fly whole flights: [`ReportArgs`] and `--animate`.
+#[derive(Args)]
+struct OutputArgs {
+    #[command(flatten)]
+    report: ReportArgs,
     /// With --out, also write flight.gif for flights over 20 s (shorter ones always get
     /// one). Needs --out.
     #[arg(long)]
     animate: bool,
+}
+
+/// `--seed N`, the noise seed of a command's first flight (0 unless given).
+#[derive(Args)]
+struct SeedArgs {
+    /// Noise seed.
+    #[arg(
+        long,
+        value_name = "N",
+        default_value = "0",
+        allow_negative_numbers = true,
+        value_parser = seed_number
+    )]
+    seed: u64,
 }
 
 /// A fraction in (−0.9, 10].
@@ -635,7 +659,7 @@ fn progress_bar(steps: usize, quiet: bool, label: &str) -> ProgressBar {
 /// `--animate` writes into `--out`; without it there is nowhere to write, so it is refused
 /// rather than silently ignored.
 fn check_animate(output: &OutputArgs) -> Result<(), CliError> {
-    if output.animate && output.out.is_none() {
+    if output.animate && output.report.out.is_none() {
         return Err(usage(
             "--animate needs --out DIR: the animation is written there as flight.gif",
         ));

@@ -10,15 +10,8 @@ pub(crate) struct ReproduceArgs {
     /// Where the rollouts run.
     #[arg(long, value_enum, default_value = "auto")]
     backend: BackendChoice,
-    /// Noise seed.
-    #[arg(
-        long,
-        value_name = "N",
-        default_value = "0",
-        allow_negative_numbers = true,
-        value_parser = seed_number
-    )]
-    seed: u64,
+    #[command(flatten)]
+    noise: SeedArgs,
     #[command(flatten)]
     output: OutputArgs,
 }
@@ -34,7 +27,7 @@ pub(crate) fn run_reproduce(args: ReproduceArgs) -> Result<(), CliError> {
         length.duration_s = args.duration;
         check_flight_length(&length, &format!("--duration {} s", args.duration))?;
     }
-    if let Some(dir) = &args.output.out {
+    if let Some(dir) = &args.output.report.out {
         prepare_out_dir(dir)?;
     }
     // Faithful then precise for each shape, so the two modes sit side by side.
@@ -47,17 +40,22 @@ pub(crate) fn run_reproduce(args: ReproduceArgs) -> Result<(), CliError> {
     {
         let mut scenario = preset.scenario();
         scenario.duration_s = args.duration;
-        scenario.mppi.seed = args.seed;
+        scenario.mppi.seed = args.noise.seed;
         scenario.backend = args.backend;
-        let sub = args.output.out.as_ref().map(|d| d.join(preset.name()));
+        let sub = args
+            .output
+            .report
+            .out
+            .as_ref()
+            .map(|d| d.join(preset.name()));
         // The earlier run goes once the first flight is ready to start.
-        let clear = args.output.out.as_deref().filter(|_| i == 0);
+        let clear = args.output.report.out.as_deref().filter(|_| i == 0);
         let summary = fly_scenario(
             &scenario,
             None,
             sub.as_deref(),
             clear,
-            args.output.quiet,
+            args.output.report.quiet,
             args.output.animate,
             &mut written,
         )?;
@@ -75,7 +73,7 @@ pub(crate) fn run_reproduce(args: ReproduceArgs) -> Result<(), CliError> {
                 && (CLAIM_SPEED_KMH.0..=CLAIM_SPEED_KMH.1).contains(&s.mean_speed_kmh)
         })
     };
-    if args.output.json {
+    if args.output.report.json {
         let v: Vec<serde_json::Value> = rows
             .iter()
             .map(|s| {
@@ -88,7 +86,7 @@ pub(crate) fn run_reproduce(args: ReproduceArgs) -> Result<(), CliError> {
     } else {
         print!("{}", reproduce_table(&rows, meets));
     }
-    if let Some(dir) = &args.output.out {
+    if let Some(dir) = &args.output.report.out {
         let json = serde_json::to_string_pretty(&rows).expect("rows serialise");
         write_atomic(&dir.join("reproduce.json"), json.as_bytes())
             .map_err(|e| runtime(format!("{}: {e}", dir.join("reproduce.json").display())))?;

@@ -3,6 +3,10 @@
 use super::*;
 
 #[derive(Args)]
+#[command(
+    mut_arg("out", |a| a.help("Writes robustness.csv and robustness.json into this directory")),
+    mut_arg("json", |a| a.help("Print one JSON array instead of the table"))
+)]
 pub(crate) struct RobustnessArgs {
     /// The paper preset to fly.
     #[arg(long, value_enum, default_value = "circle")]
@@ -20,15 +24,8 @@ pub(crate) struct RobustnessArgs {
     /// Where the rollouts run.
     #[arg(long, value_enum, default_value = "auto")]
     backend: BackendChoice,
-    /// Writes robustness.csv and robustness.json into this directory.
-    #[arg(long, value_name = "DIR")]
-    out: Option<PathBuf>,
-    /// Print one JSON array instead of the table.
-    #[arg(long)]
-    json: bool,
-    /// Hide the progress bar.
-    #[arg(long, short)]
-    quiet: bool,
+    #[command(flatten)]
+    output: ReportArgs,
     /// Fly the flights one after another, each with its own controller, instead of the
     /// whole grid as one fleet (same results, bit for bit on the CPU; slower)
     #[arg(long)]
@@ -41,7 +38,7 @@ pub(crate) struct RobustnessArgs {
 
 pub(crate) fn run_robustness(args: RobustnessArgs) -> Result<(), CliError> {
     use quadmppi::harness::robustness::{grid, run, run_one_by_one};
-    if let Some(dir) = &args.out {
+    if let Some(dir) = &args.output.out {
         prepare_out_dir(dir)?;
     }
     let mut scenario = args.trajectory.scenario();
@@ -54,7 +51,7 @@ pub(crate) fn run_robustness(args: RobustnessArgs) -> Result<(), CliError> {
     scenario.validate().map_err(|e| usage(e.to_string()))?;
     quadmppi::harness::limits::check_scenario_reference(&scenario)
         .map_err(|e| usage(e.to_string()))?;
-    if let Some(dir) = &args.out {
+    if let Some(dir) = &args.output.out {
         clear_earlier_run(dir)?;
     }
     let cases = grid(args.axes);
@@ -65,7 +62,7 @@ pub(crate) fn run_robustness(args: RobustnessArgs) -> Result<(), CliError> {
     } else {
         (scenario.steps(), "fleet steps")
     };
-    let bar = progress_bar(total, args.quiet, "robustness");
+    let bar = progress_bar(total, args.output.quiet, "robustness");
     bar.set_style(
         ProgressStyle::with_template(&format!(
             "{{prefix:>14}} [{{bar:40}}] {{pos}}/{{len}} {unit} ({{eta}})"
@@ -95,7 +92,7 @@ pub(crate) fn run_robustness(args: RobustnessArgs) -> Result<(), CliError> {
         .map_err(fleet_failure)?
     };
     bar.finish_and_clear();
-    if !args.quiet {
+    if !args.output.quiet {
         eprintln!(
             "flew {flights} flights of {} s in {:.1} s ({})",
             args.duration,
@@ -143,7 +140,7 @@ pub(crate) fn run_robustness(args: RobustnessArgs) -> Result<(), CliError> {
             r.mean_speed_kmh
         ));
     }
-    if let Some(dir) = &args.out {
+    if let Some(dir) = &args.output.out {
         write_atomic(&dir.join("robustness.csv"), csv.as_bytes())
             .map_err(|e| runtime(format!("{}: {e}", dir.display())))?;
         let json = serde_json::to_string_pretty(&rows).expect("rows serialise");
@@ -159,12 +156,12 @@ pub(crate) fn run_robustness(args: RobustnessArgs) -> Result<(), CliError> {
             rows.len()
         ));
     }
-    if args.json {
+    if args.output.json {
         println!("{}", serde_json::to_string(&rows).expect("rows serialise"));
     } else {
         print!("{table}");
     }
-    if let Some(dir) = &args.out {
+    if let Some(dir) = &args.output.out {
         report_written(&["robustness.csv", "robustness.json"].map(|n| dir.join(n)));
     }
     Ok(())

@@ -14,15 +14,8 @@ pub(crate) struct SweepArgs {
     /// Flight length in seconds per K.
     #[arg(long, value_name = "S", allow_negative_numbers = true, value_parser = positive_number, default_value = "60")]
     duration: f64,
-    /// Noise seed of the first flight at each K.
-    #[arg(
-        long,
-        value_name = "N",
-        default_value = "0",
-        allow_negative_numbers = true,
-        value_parser = seed_number
-    )]
-    seed: u64,
+    #[command(flatten)]
+    noise: SeedArgs,
     /// Seeds flown at each K (seed, seed + 1, …); the table gives their median and range.
     #[arg(long, value_name = "N", default_value = "1", value_parser = clap::value_parser!(u32).range(1..=1000))]
     seeds: u32,
@@ -41,24 +34,24 @@ pub(crate) fn run_sweep(args: SweepArgs) -> Result<(), CliError> {
             "--animate: sweep writes no animation; for one K use `quadmppi fly --samples K --out DIR --animate`",
         ));
     }
-    if let Some(dir) = &args.output.out {
+    if let Some(dir) = &args.output.report.out {
         prepare_out_dir(dir)?;
     }
     let mut scenario = args.trajectory.scenario();
     scenario.duration_s = args.duration;
     check_flight_length(&scenario, &format!("--duration {} s", args.duration))?;
-    scenario.mppi.seed = args.seed;
+    scenario.mppi.seed = args.noise.seed;
     scenario.validate().map_err(|e| usage(e.to_string()))?;
-    if let Some(dir) = &args.output.out {
+    if let Some(dir) = &args.output.report.out {
         clear_earlier_run(dir)?;
     }
     let samples: Vec<usize> = args.samples.iter().map(|&k| k as usize).collect();
     let seeds: Vec<u64> = (0..args.seeds as u64)
-        .map(|i| args.seed.wrapping_add(i))
+        .map(|i| args.noise.seed.wrapping_add(i))
         .collect();
     let steps = scenario.steps();
     let flights = samples.len() * seeds.len();
-    let bar = progress_bar(steps * flights, args.output.quiet, "sweep");
+    let bar = progress_bar(steps * flights, args.output.report.quiet, "sweep");
     let mut backend_error = None;
     let rows = quadmppi::harness::bench::sweep(
         &scenario,
@@ -115,7 +108,7 @@ pub(crate) fn run_sweep(args: SweepArgs) -> Result<(), CliError> {
             r.len()
         ));
     }
-    if let Some(dir) = &args.output.out {
+    if let Some(dir) = &args.output.report.out {
         let json = serde_json::to_string_pretty(&rows).expect("rows serialise");
         write_atomic(&dir.join("sweep.json"), json.as_bytes())
             .map_err(|e| runtime(format!("{}: {e}", dir.display())))?;
@@ -156,12 +149,12 @@ pub(crate) fn run_sweep(args: SweepArgs) -> Result<(), CliError> {
         )
         .map_err(runtime)?;
     }
-    if args.output.json {
+    if args.output.report.json {
         println!("{}", serde_json::to_string(&rows).expect("rows serialise"));
     } else {
         print!("{table}");
     }
-    if let Some(dir) = &args.output.out {
+    if let Some(dir) = &args.output.report.out {
         report_written(&["sweep.json", "sweep.md", "sweep.png"].map(|n| dir.join(n)));
     }
     Ok(())

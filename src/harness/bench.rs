@@ -149,16 +149,19 @@ struct RowShape<'a> {
     batched: bool,
 }
 
-/// The row of `iters` timed steps (wall `times` and device `kernel` times, ms).
+/// The row of a bench's timed steps.
 fn bench_row(
     info: &crate::backend::BackendInfo,
     shape: RowShape<'_>,
-    mut times: Vec<f64>,
-    mut kernel: Vec<f64>,
-    pass_ms_median: Option<std::collections::BTreeMap<String, f64>>,
-    warmup_steps: u32,
-    passes: u32,
+    timed: TimedSteps,
 ) -> BenchRow {
+    let TimedSteps {
+        warmup_steps,
+        wall_ms: mut times,
+        kernel_ms: mut kernel,
+        pass_ms,
+        passes,
+    } = timed;
     let median = quantile(&mut times, 0.5);
     BenchRow {
         backend: info.kind.name().to_string(),
@@ -180,7 +183,7 @@ fn bench_row(
             / (median * 1e-3),
         passes_per_step: passes,
         kernel_ms_median: (!kernel.is_empty()).then(|| quantile(&mut kernel, 0.5)),
-        pass_ms_median,
+        pass_ms_median: median_pass_ms(&pass_ms),
         // Only the caller knows what else the process holds; see `RssLedger`.
         peak_rss_mib: None,
     }
@@ -223,6 +226,64 @@ impl Warmup {
     }
 }
 
+/// What one bench step measured: its wall time, the most MPPI passes a vehicle ran, and
+/// the device's kernel and per-pass times where the backend measures them.
+struct StepTiming {
+    wall_ms: f64,
+    passes: u32,
+    kernel_ms: Option<f64>,
+    pass_ms: Option<Vec<(&'static str, f64)>>,
+}
+
+/// The steps a bench timed, after its [`Warmup`].
+struct TimedSteps {
+    warmup_steps: u32,
+    /// Each step's wall time (ms).
+    wall_ms: Vec<f64>,
+    /// Each step's device time (ms), where measured.
+    kernel_ms: Vec<f64>,
+    /// Each step's per-pass device times (stage name, ms), where measured.
+    pass_ms: Vec<Vec<(&'static str, f64)>>,
+    /// The most MPPI passes a timed step ran (at least 1).
+    passes: u32,
+}
+
+/// Runs `step(t)` at t = 0, `dt`, 2·`dt`, … until `iters` steps after the [`Warmup`] are
+/// timed; Ctrl-C stops it with `interrupted()`'s error.
+fn time_steps<E>(
+    iters: u32,
+    dt: f64,
+    interrupted: impl Fn() -> E,
+    mut step: impl FnMut(f64) -> Result<StepTiming, E>,
+) -> Result<TimedSteps, E> {
+    let mut timed = TimedSteps {
+        warmup_steps: 0,
+        wall_ms: Vec::with_capacity(iters as usize),
+        kernel_ms: Vec::with_capacity(iters as usize),
+        pass_ms: Vec::with_capacity(iters as usize),
+        passes: 1,
+    };
+    let mut warmup = Warmup::start();
+    let mut i = 0usize;
+    while timed.wall_ms.len() < iters as usize {
+        if crate::harness::sim::interrupted() {
+            return Err(interrupted());
+        }
+        let warming = warmup.warming();
+        let t = i as f64 * dt;
+        i += 1;
+        let measured = step(t)?;
+        if !warming {
+            timed.wall_ms.push(measured.wall_ms);
+            timed.passes = timed.passes.max(measured.passes);
+            timed.kernel_ms.extend(measured.kernel_ms);
+            timed.pass_ms.extend(measured.pass_ms);
+        }
+    }
+    timed.warmup_steps = warmup.steps;
+    Ok(timed)
+}
+
 /// Times `iters` controller steps (after the [`Warmup`]) of the circle scenario with
 /// K = `samples`, N = `horizon` on `backend`, each from the reference state; hands the
 /// backend back so the next K reuses its device.
@@ -259,31 +320,23 @@ pub fn time_preset_steps(
     scenario.mppi.horizon = horizon;
     scenario.duration_s = (iters + Warmup::MAX_STEPS) as f64 * scenario.model.dt_s;
     let mut controller = Controller::new(&scenario, backend)?;
-    let dt = scenario.model.dt_s;
-    let mut times = Vec::with_capacity(iters as usize);
-    let mut kernel = Vec::with_capacity(iters as usize);
-    let mut passes = Vec::with_capacity(iters as usize);
-    let mut warmup = Warmup::start();
-    let mut i = 0usize;
     // Timed steps run `mppi.iterations` passes (the warm start is in the warm-up).
-    let mut step_passes = 1;
-    while times.len() < iters as usize {
-        if crate::harness::sim::interrupted() {
-            return Err(ControlError::Interrupted);
-        }
-        let warming = warmup.warming();
-        let t = i as f64 * dt;
-        i += 1;
-        let state = controller.reference().state_at(t);
-        let t0 = std::time::Instant::now();
-        let out = controller.step(&state, t)?;
-        if !warming {
-            times.push(t0.elapsed().as_secs_f64() * 1e3);
-            step_passes = step_passes.max(out.stats.passes);
-            kernel.extend(controller.last_kernel_ms());
-            passes.extend(controller.last_pass_ms());
-        }
-    }
+    let timed = time_steps(
+        iters,
+        scenario.model.dt_s,
+        || ControlError::Interrupted,
+        |t| {
+            let state = controller.reference().state_at(t);
+            let t0 = std::time::Instant::now();
+            let out = controller.step(&state, t)?;
+            Ok(StepTiming {
+                wall_ms: t0.elapsed().as_secs_f64() * 1e3,
+                passes: out.stats.passes,
+                kernel_ms: controller.last_kernel_ms(),
+                pass_ms: controller.last_pass_ms(),
+            })
+        },
+    )?;
     let info = controller.backend_info().clone();
     let backend = controller.into_backend();
     let shape = RowShape {
@@ -294,17 +347,7 @@ pub fn time_preset_steps(
         vehicles: 1,
         batched: true,
     };
-    let pass_ms = median_pass_ms(&passes);
-    let row = bench_row(
-        &info,
-        shape,
-        times,
-        kernel,
-        pass_ms,
-        warmup.steps,
-        step_passes,
-    );
-    Ok((row, backend))
+    Ok((bench_row(&info, shape, timed), backend))
 }
 
 /// Times `iters` fleet steps (after the [`Warmup`]) of `vehicles` circle vehicles side
@@ -327,7 +370,6 @@ pub fn time_fleet_steps(
     let scenarios = crate::harness::fleet::fleet_scenarios(&base, vehicles, 10.0, &[]);
     let mut fleet = Fleet::from_scenarios(&scenarios, backend)?;
     fleet.set_batched(batched);
-    let dt = base.model.dt_s;
     let idle = crate::controller::StepOutput {
         control: [0.0; 4],
         pid_thrust: 0.0,
@@ -335,36 +377,26 @@ pub fn time_fleet_steps(
     };
     let mut out = vec![idle; vehicles];
     let mut states = Vec::with_capacity(vehicles);
-    let mut times = Vec::with_capacity(iters as usize);
-    let mut kernel = Vec::with_capacity(iters as usize);
-    let mut passes = Vec::with_capacity(iters as usize);
-    let mut warmup = Warmup::start();
-    let mut i = 0usize;
-    let mut step_passes = 1;
-    while times.len() < iters as usize {
-        if crate::harness::sim::interrupted() {
-            return Err(FleetError {
-                vehicle: None,
-                error: Box::new(ControlError::Interrupted),
-            });
-        }
-        let warming = warmup.warming();
-        let t = i as f64 * dt;
-        i += 1;
-        states.clear();
-        states.extend((0..vehicles).map(|b| fleet.reference(b).state_at(t)));
-        let t0 = std::time::Instant::now();
-        fleet.step(&states, t, &mut out)?;
-        if !warming {
-            times.push(t0.elapsed().as_secs_f64() * 1e3);
-            step_passes = out
-                .iter()
-                .map(|o| o.stats.passes)
-                .fold(step_passes, u32::max);
-            kernel.extend(fleet.last_kernel_ms());
-            passes.extend(fleet.last_pass_ms());
-        }
-    }
+    let mut timed = time_steps(
+        iters,
+        base.model.dt_s,
+        || FleetError {
+            vehicle: None,
+            error: Box::new(ControlError::Interrupted),
+        },
+        |t| {
+            states.clear();
+            states.extend((0..vehicles).map(|b| fleet.reference(b).state_at(t)));
+            let t0 = std::time::Instant::now();
+            fleet.step(&states, t, &mut out)?;
+            Ok(StepTiming {
+                wall_ms: t0.elapsed().as_secs_f64() * 1e3,
+                passes: out.iter().map(|o| o.stats.passes).fold(0, u32::max),
+                kernel_ms: fleet.last_kernel_ms(),
+                pass_ms: fleet.last_pass_ms(),
+            })
+        },
+    )?;
     let info = fleet.backend_info().clone();
     let shape = RowShape {
         trajectory: crate::presets::Preset::Circle,
@@ -376,20 +408,10 @@ pub fn time_fleet_steps(
     };
     // With one batch per vehicle the device times cover only the last vehicle's passes.
     if !batched {
-        kernel.clear();
-        passes.clear();
+        timed.kernel_ms.clear();
+        timed.pass_ms.clear();
     }
-    let pass_ms = median_pass_ms(&passes);
-    let row = bench_row(
-        &info,
-        shape,
-        times,
-        kernel,
-        pass_ms,
-        warmup.steps,
-        step_passes,
-    );
-    Ok((row, fleet.into_backend()))
+    Ok((bench_row(&info, shape, timed), fleet.into_backend()))
 }
 
 /// Each stage's median time (ms) over the steps' per-pass times (stage name, ms); `None`

@@ -367,21 +367,19 @@ fn fit_with_delay(
     // command itself): over a step from F₀ under the command c it averages
     // c + (F₀ − c)·τ/h·(1 − e^(−h/τ)).
     let fit = |lag: f64| {
-        let decay = if lag > 0.0 { (-h / lag).exp() } else { 0.0 };
+        let decay = thrust_decay(lag, h);
         let mean_share = if lag > 0.0 {
             lag / h * (1.0 - decay)
         } else {
             0.0
         };
-        // The motors before the log: taken at the first command, the first one applied.
-        let mut motor = rows[0].command[0];
+        let motor = motor_thrust(rows, d, lag, h);
         let mut a = DMatrix::zeros(steps.len() * 3, columns);
         let mut rhs = DVector::zeros(steps.len() * 3);
         let mut row = 0;
         for (i, Step { axes: b, v, acc }) in (d..n - 1).zip(&steps) {
             let command = rows[i - d].command[0];
-            let thrust = command + (motor - command) * mean_share;
-            motor = command + (motor - command) * decay;
+            let thrust = command + (motor[i] - command) * mean_share;
             for k in 0..3 {
                 a[(row, 0)] = thrust * b[2][k];
                 for (c, &j) in excited.iter().enumerate() {
@@ -532,6 +530,32 @@ pub fn identify_file(
     identify(&rows, &base).map_err(|e| IdentifyError(format!("{file}: {e}")))
 }
 
+/// How much of a first-order lag of `lag` s is left after a step of `h` s, e^(−h/lag)
+/// (0 without a lag: the motors give the command at once).
+fn thrust_decay(lag: f64, h: f64) -> f64 {
+    if lag > 0.0 {
+        (-h / lag).exp()
+    } else {
+        0.0
+    }
+}
+
+/// The motors' thrust at the start of each row, nothing measuring it: the thrust commands
+/// sent `delay` rows before, through a first-order lag of `lag` s over steps of `h` s (the
+/// command itself without one). Before the log the motors are taken at its first command,
+/// the first one applied.
+fn motor_thrust(rows: &[LogRow], delay: usize, lag: f64, h: f64) -> Vec<f64> {
+    let decay = thrust_decay(lag, h);
+    let mut motor = Vec::with_capacity(rows.len());
+    let mut thrust = rows[0].command[0];
+    for i in 0..rows.len() {
+        motor.push(thrust);
+        let applied = rows[i.saturating_sub(delay)].command[0];
+        thrust = applied + (thrust - applied) * decay;
+    }
+    motor
+}
+
 /// Mean position error (m) of open-loop predictions over `horizon_s` from every logged
 /// state, under the logged commands delayed by the vehicle's delay, with `vehicle`'s model
 /// (rates integrated exactly).
@@ -544,20 +568,7 @@ pub fn prediction_error(rows: &[LogRow], vehicle: &VehicleConfig, h: f64, horizo
         ..ModelConfig::default()
     };
     vehicle.write_model(&mut model);
-    // The motors' thrust at each row, nothing measuring it: the thrust commands applied
-    // before it through the lag (the command itself without one).
-    let decay = if model.thrust_time_constant_s > 0.0 {
-        (-h / model.thrust_time_constant_s).exp()
-    } else {
-        0.0
-    };
-    let mut motor = Vec::with_capacity(rows.len());
-    let mut thrust = rows[0].command[0];
-    for i in 0..rows.len() {
-        motor.push(thrust);
-        let applied = rows[i.saturating_sub(delay)].command[0];
-        thrust = applied + (thrust - applied) * decay;
-    }
+    let motor = motor_thrust(rows, delay, model.thrust_time_constant_s, h);
     let (mut sum, mut count) = (0.0, 0usize);
     let mut start = delay;
     while start + steps < rows.len() {
@@ -651,123 +662,4 @@ pub fn log_to_csv(rows: &[LogRow]) -> String {
 }
 
 #[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn the_model_s_own_flight_is_identified() {
-        let truth = VehicleConfig {
-            name: "truth".into(),
-            mass_kg: 0.8,
-            thrust_min_n: 0.0,
-            thrust_max_n: 30.0,
-            rate_time_constant_s: 0.04,
-            rate_damping: 0.0,
-            linear_drag: 0.3,
-            delay_s: 0.04,
-            ..VehicleConfig::paper()
-        };
-        let rows = simulate_log(&truth, 0.02, 1500);
-        let parsed = parse_log(&log_to_csv(&rows)).unwrap();
-        assert_eq!(parsed.len(), rows.len());
-        for (a, b) in parsed.iter().zip(&rows) {
-            assert_eq!(
-                (a.t, a.command, a.state.p, a.state.v),
-                (b.t, b.command, b.state.p, b.state.v)
-            );
-        }
-        let found = identify(&rows, &VehicleConfig::paper()).unwrap();
-        let v = &found.vehicle;
-        assert_eq!(found.delay_steps, 2);
-        assert!((v.mass_kg / 0.8 - 1.0).abs() < 0.01, "{v:?}");
-        assert!((v.rate_time_constant_s / 0.04 - 1.0).abs() < 0.01, "{v:?}");
-        assert!((v.linear_drag / 0.3 - 1.0).abs() < 0.05, "{v:?}");
-        assert!(found.prediction_error_1s_m < 0.01, "{found:?}");
-        assert!(found.base_prediction_error_1s_m > 10.0 * found.prediction_error_1s_m);
-    }
-
-    #[test]
-    fn a_thrust_lag_and_drag_along_the_thrust_are_identified_when_the_log_shows_them() {
-        // Motors of 50 ms; the simulated log's 10 % thrust swings climb and descend enough
-        // to tell drag along the thrust from the mass: all three axes are fitted.
-        let truth = VehicleConfig {
-            name: "truth".into(),
-            mass_kg: 0.8,
-            thrust_max_n: 30.0,
-            rate_time_constant_s: 0.04,
-            rate_damping: 0.0,
-            linear_drag: 0.3,
-            thrust_time_constant_s: 0.05,
-            ..VehicleConfig::paper()
-        };
-        let rows = simulate_log(&truth, 0.02, 1500);
-        let found = identify(&rows, &VehicleConfig::paper()).unwrap();
-        let v = &found.vehicle;
-        assert!(
-            (v.thrust_time_constant_s / 0.05 - 1.0).abs() < 0.25,
-            "{v:?}"
-        );
-        assert!((v.mass_kg / 0.8 - 1.0).abs() < 0.02, "{v:?}");
-        assert!(found.assumed.is_empty(), "{:?}", found.assumed);
-        assert!((v.linear_drag / 0.3 - 1.0).abs() < 0.05, "{v:?}");
-        assert!(v.body_drag.iter().all(|d| *d < 0.015), "{v:?}");
-        // Told nothing of the lag, the same log predicts worse.
-        let at_once = VehicleConfig {
-            thrust_time_constant_s: 0.0,
-            ..v.clone()
-        };
-        assert!(prediction_error(&rows, &at_once, 0.02, 1.0) > 2.0 * found.prediction_error_1s_m);
-    }
-
-    #[test]
-    fn a_log_that_excites_nothing_is_refused_naming_the_parameter() {
-        let hover = VehicleConfig::paper();
-        let rows: Vec<LogRow> = (0..100)
-            .map(|i| LogRow {
-                t: i as f64 * 0.05,
-                state: State::hover_at(Vector3::new(0.0, 0.0, 1.0)),
-                command: [hover.mass_kg * crate::state::G, 0.0, 0.0, 0.0],
-            })
-            .collect();
-        let e = identify(&rows, &hover).unwrap_err().to_string();
-        assert!(e.starts_with("the rate commands hardly change"), "{e}");
-        assert!(
-            e.contains("rate_time_constant_s cannot be identified"),
-            "{e}"
-        );
-        let e = identify(&rows[..10], &hover).unwrap_err().to_string();
-        assert_eq!(e, "10 rows; identification needs at least 50 control steps");
-        let light: Vec<LogRow> = rows
-            .iter()
-            .map(|r| LogRow {
-                command: [0.29, 0.0, 0.0, 0.0],
-                ..r.clone()
-            })
-            .collect();
-        assert_eq!(
-            identify(&light, &hover).unwrap_err().to_string(),
-            "100 of 100 thrust commands lie outside the base vehicle's thrust range [0.3, 19] \
-             N, which the identified vehicle keeps: give a base vehicle with this vehicle's \
-             range (`--vehicle FILE`, in Python `vehicle=`)"
-        );
-    }
-
-    #[test]
-    fn a_bad_log_names_the_row_and_column() {
-        let header = LOG_COLUMNS.join(",");
-        let row = "0,0,0,1,1,0,0,0,0,0,0,0,0,0,11.87,0,0,0";
-        assert_eq!(
-            parse_log("t_s,px\n0,0\n").unwrap_err().to_string(),
-            format!("no column `py` (a log needs {})", LOG_COLUMNS.join(", "))
-        );
-        let bad = row.replace("11.87", "nan");
-        assert_eq!(
-            parse_log(&format!("{header}\n{row}\n{bad}\n"))
-                .unwrap_err()
-                .to_string(),
-            "row 2, column thrust_n: not a finite number (\"nan\")"
-        );
-        let rows = parse_log(&format!("{header}\n{row}\n")).unwrap();
-        assert_eq!(rows[0].command[0], 11.87);
-    }
-}
+mod tests;

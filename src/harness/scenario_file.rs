@@ -203,14 +203,32 @@ fn reword(message: &str, at: Option<(String, bool)>) -> String {
     }
 }
 
-/// Parses and validates scenario `text`; `file` names it in errors.
-pub fn parse(text: &str, file: &str) -> Result<Scenario, ScenarioError> {
-    let scenario: Scenario = toml::from_str(text).map_err(|e| toml_error(text, file, &e))?;
-    scenario.validate().map_err(|e| ScenarioError {
+/// The text of the file at `path` and its name for errors (the path as displayed).
+fn read(path: &Path) -> Result<(String, String), ScenarioError> {
+    let file = path.display().to_string();
+    match std::fs::read_to_string(path) {
+        Ok(text) => Ok((file, text)),
+        Err(e) => Err(ScenarioError {
+            file,
+            line: None,
+            message: format!("cannot read: {e}"),
+        }),
+    }
+}
+
+/// A value of file `text` that its check refused, at the line of the key `e` names.
+fn refused(text: &str, file: &str, e: &crate::config::ConfigError) -> ScenarioError {
+    ScenarioError {
         file: file.to_string(),
         line: locate_key(text, &e.field),
         message: e.to_string(),
-    })?;
+    }
+}
+
+/// Parses and validates scenario `text`; `file` names it in errors.
+pub fn parse(text: &str, file: &str) -> Result<Scenario, ScenarioError> {
+    let scenario: Scenario = toml::from_str(text).map_err(|e| toml_error(text, file, &e))?;
+    scenario.validate().map_err(|e| refused(text, file, &e))?;
     Ok(scenario)
 }
 
@@ -218,12 +236,7 @@ pub fn parse(text: &str, file: &str) -> Result<Scenario, ScenarioError> {
 /// `name` is named after itself (`my-course.toml` is `my-course`) rather than after the
 /// default scenario, so that summaries never call a line course "circle".
 pub fn load(path: &Path) -> Result<Scenario, ScenarioError> {
-    let file = path.display().to_string();
-    let text = std::fs::read_to_string(path).map_err(|e| ScenarioError {
-        file: file.clone(),
-        line: None,
-        message: format!("cannot read: {e}"),
-    })?;
+    let (file, text) = read(path)?;
     let mut scenario = parse(&text, &file)?;
     let named = text
         .parse::<toml::Table>()
@@ -243,18 +256,9 @@ struct ObstacleFile {
 
 /// Reads the `[[obstacles]]` tables of the file at `path` (for `fly --obstacles FILE`).
 pub fn load_obstacles(path: &Path) -> Result<Vec<crate::config::ObstacleConfig>, ScenarioError> {
-    let file = path.display().to_string();
-    let text = std::fs::read_to_string(path).map_err(|e| ScenarioError {
-        file: file.clone(),
-        line: None,
-        message: format!("cannot read: {e}"),
-    })?;
+    let (file, text) = read(path)?;
     let parsed: ObstacleFile = toml::from_str(&text).map_err(|e| toml_error(&text, &file, &e))?;
-    crate::config::validate_obstacles(&parsed.obstacles).map_err(|e| ScenarioError {
-        file: file.clone(),
-        line: locate_key(&text, &e.field),
-        message: e.to_string(),
-    })?;
+    crate::config::validate_obstacles(&parsed.obstacles).map_err(|e| refused(&text, &file, &e))?;
     Ok(parsed.obstacles)
 }
 
@@ -271,22 +275,16 @@ pub fn parse_vehicle(
     file: &str,
 ) -> Result<crate::config::VehicleConfig, ScenarioError> {
     let parsed: VehicleFile = toml::from_str(text).map_err(|e| toml_error(text, file, &e))?;
-    parsed.vehicle.validate().map_err(|e| ScenarioError {
-        file: file.to_string(),
-        line: locate_key(text, &e.field),
-        message: e.to_string(),
-    })?;
+    parsed
+        .vehicle
+        .validate()
+        .map_err(|e| refused(text, file, &e))?;
     Ok(parsed.vehicle)
 }
 
 /// Reads the vehicle file at `path` (for `fly --vehicle FILE`).
 pub fn load_vehicle(path: &Path) -> Result<crate::config::VehicleConfig, ScenarioError> {
-    let file = path.display().to_string();
-    let text = std::fs::read_to_string(path).map_err(|e| ScenarioError {
-        file: file.clone(),
-        line: None,
-        message: format!("cannot read: {e}"),
-    })?;
+    let (file, text) = read(path)?;
     parse_vehicle(&text, &file)
 }
 

@@ -312,107 +312,95 @@ pub fn line_chart(
     series: &[Series],
 ) -> Result<(), String> {
     register_font();
-    super::atomic::write_via_temporary(target, |tmp| {
-        draw(tmp, title, x_label, y_label, x_axis, y_axis, series)
-    })
-}
-
-fn draw(
-    path: &Path,
-    title: &str,
-    x_label: &str,
-    y_label: &str,
-    x_axis: Axis,
-    y_axis: Axis,
-    series: &[Series],
-) -> Result<(), String> {
-    let size = (1000, 640);
-    let root = BitMapBackend::new(path, size).into_drawing_area();
-    root.fill(&WHITE).map_err(|e| e.to_string())?;
-    let keys: Vec<KeyEntry> = series
-        .iter()
-        .enumerate()
-        .map(|(i, s)| KeyEntry::new(KeyMark::LineDot(COLORS[i % COLORS.len()]), &s.label))
-        .collect();
-    let key_h = key_height(&keys, 16, size.0 - 40);
-    let (chart_area, key_area) = root.split_vertically(size.1 - key_h);
-    draw_key(&key_area.margin(0, 0, 20, 20), &keys, 16, false)?;
-    let (x0, x1) = bounds(series, |p| p.0, x_axis);
-    let (y0, y1) = bounds(series, |p| p.1, y_axis);
-    // The data's x values, once each: a sweep's or a bench's K.
-    let mut xs: Vec<f64> = series
-        .iter()
-        .flat_map(|s| s.points.iter().map(|p| p.0))
-        .filter(|x| x.is_finite() && *x > 0.0)
-        .collect();
-    xs.sort_by(f64::total_cmp);
-    xs.dedup();
-    let mut builder = ChartBuilder::on(&chart_area);
-    builder
-        .caption(title, sans(26))
-        .margin(20)
-        .margin_right(50)
-        .x_label_area_size(50)
-        .y_label_area_size(80);
-    let x_fmt = |v: &f64| {
-        if x_axis == Axis::Log && v.fract() == 0.0 && *v < 1e7 {
-            format!("{v:.0}")
-        } else if x_axis == Axis::Log {
-            tick(*v)
-        } else {
-            linear_tick(*v, x1 - x0)
-        }
-    };
-    let y_fmt = |v: &f64| {
-        if y_axis == Axis::Log {
-            tick(*v)
-        } else {
-            linear_tick(*v, y1 - y0)
-        }
-    };
-    // plotters types log and linear ranges differently; one macro body serves all four.
-    macro_rules! render {
-        ($xr:expr, $yr:expr) => {{
-            let mut chart = builder
-                .build_cartesian_2d($xr, $yr)
-                .map_err(|e| e.to_string())?;
-            chart
-                .configure_mesh()
-                .x_desc(x_label)
-                .y_desc(y_label)
-                .x_label_formatter(&x_fmt)
-                .y_label_formatter(&y_fmt)
-                .label_style(sans(16))
-                .axis_desc_style(sans(18))
-                .draw()
-                .map_err(|e| e.to_string())?;
-            for (i, s) in series.iter().enumerate() {
-                let color = COLORS[i % COLORS.len()];
-                let pts: Vec<(f64, f64)> = s
-                    .points
-                    .iter()
-                    .copied()
-                    .filter(|(x, y)| x.is_finite() && y.is_finite())
-                    .collect();
-                chart
-                    .draw_series(LineSeries::new(pts.clone(), color.stroke_width(3)))
-                    .map_err(|e| e.to_string())?;
-                chart
-                    .draw_series(pts.into_iter().map(|p| Circle::new(p, 5, color.filled())))
-                    .map_err(|e| e.to_string())?;
+    super::atomic::write_via_temporary(target, |path| {
+        let size = (1000, 640);
+        let root = BitMapBackend::new(path, size).into_drawing_area();
+        root.fill(&WHITE).map_err(|e| e.to_string())?;
+        let keys: Vec<KeyEntry> = series
+            .iter()
+            .enumerate()
+            .map(|(i, s)| KeyEntry::new(KeyMark::LineDot(COLORS[i % COLORS.len()]), &s.label))
+            .collect();
+        let key_h = key_height(&keys, 16, size.0 - 40);
+        let (chart_area, key_area) = root.split_vertically(size.1 - key_h);
+        draw_key(&key_area.margin(0, 0, 20, 20), &keys, 16, false)?;
+        let (x0, x1) = bounds(series, |p| p.0, x_axis);
+        let (y0, y1) = bounds(series, |p| p.1, y_axis);
+        // The data's x values, once each: a sweep's or a bench's K.
+        let mut xs: Vec<f64> = series
+            .iter()
+            .flat_map(|s| s.points.iter().map(|p| p.0))
+            .filter(|x| x.is_finite() && *x > 0.0)
+            .collect();
+        xs.sort_by(f64::total_cmp);
+        xs.dedup();
+        let mut builder = ChartBuilder::on(&chart_area);
+        builder
+            .caption(title, sans(26))
+            .margin(20)
+            .margin_right(50)
+            .x_label_area_size(50)
+            .y_label_area_size(80);
+        let x_fmt = |v: &f64| {
+            if x_axis == Axis::Log && v.fract() == 0.0 && *v < 1e7 {
+                format!("{v:.0}")
+            } else if x_axis == Axis::Log {
+                tick(*v)
+            } else {
+                linear_tick(*v, x1 - x0)
             }
-        }};
-    }
-    let log_x = || (x0..x1).log_scale().with_key_points(xs.clone());
-    let log_y = || (y0..y1).log_scale().with_key_points(log_ticks(y0, y1));
-    match (x_axis, y_axis) {
-        (Axis::Log, Axis::Log) => render!(log_x(), log_y()),
-        (Axis::Log, Axis::Linear) => render!(log_x(), y0..y1),
-        (Axis::Linear, Axis::Log) => render!(x0..x1, log_y()),
-        (Axis::Linear, Axis::Linear) => render!(x0..x1, y0..y1),
-    }
-    root.present().map_err(|e| e.to_string())?;
-    Ok(())
+        };
+        let y_fmt = |v: &f64| {
+            if y_axis == Axis::Log {
+                tick(*v)
+            } else {
+                linear_tick(*v, y1 - y0)
+            }
+        };
+        // plotters types log and linear ranges differently; one macro body serves all four.
+        macro_rules! render {
+            ($xr:expr, $yr:expr) => {{
+                let mut chart = builder
+                    .build_cartesian_2d($xr, $yr)
+                    .map_err(|e| e.to_string())?;
+                chart
+                    .configure_mesh()
+                    .x_desc(x_label)
+                    .y_desc(y_label)
+                    .x_label_formatter(&x_fmt)
+                    .y_label_formatter(&y_fmt)
+                    .label_style(sans(16))
+                    .axis_desc_style(sans(18))
+                    .draw()
+                    .map_err(|e| e.to_string())?;
+                for (i, s) in series.iter().enumerate() {
+                    let color = COLORS[i % COLORS.len()];
+                    let pts: Vec<(f64, f64)> = s
+                        .points
+                        .iter()
+                        .copied()
+                        .filter(|(x, y)| x.is_finite() && y.is_finite())
+                        .collect();
+                    chart
+                        .draw_series(LineSeries::new(pts.clone(), color.stroke_width(3)))
+                        .map_err(|e| e.to_string())?;
+                    chart
+                        .draw_series(pts.into_iter().map(|p| Circle::new(p, 5, color.filled())))
+                        .map_err(|e| e.to_string())?;
+                }
+            }};
+        }
+        let log_x = || (x0..x1).log_scale().with_key_points(xs.clone());
+        let log_y = || (y0..y1).log_scale().with_key_points(log_ticks(y0, y1));
+        match (x_axis, y_axis) {
+            (Axis::Log, Axis::Log) => render!(log_x(), log_y()),
+            (Axis::Log, Axis::Linear) => render!(log_x(), y0..y1),
+            (Axis::Linear, Axis::Log) => render!(x0..x1, log_y()),
+            (Axis::Linear, Axis::Linear) => render!(x0..x1, y0..y1),
+        }
+        root.present().map_err(|e| e.to_string())?;
+        Ok(())
+    })
 }
 
 #[cfg(test)]
