@@ -650,6 +650,32 @@ impl Controller {
         Ok(self.vehicle.finish(&weights, &self.update, passes))
     }
 
+    /// [`Self::step`] awaiting the backend instead of blocking on it: what a browser needs,
+    /// whose GPU returns results only while the page's event loop runs. The same command,
+    /// bit for bit; on the CPU backend it never waits.
+    pub async fn step_async(
+        &mut self,
+        measured: &State,
+        t_s: f64,
+    ) -> Result<StepOutput, ControlError> {
+        self.vehicle.prepare(measured, t_s)?;
+        let passes = self.vehicle.passes_this_step();
+        for _ in 1..passes {
+            let batch = self.vehicle.batch();
+            let weights = self
+                .backend
+                .run_batch_async(&batch, &mut self.update)
+                .await?;
+            self.vehicle.absorb(&weights, &self.update);
+        }
+        let batch = self.vehicle.batch();
+        let weights = self
+            .backend
+            .run_batch_async(&batch, &mut self.update)
+            .await?;
+        Ok(self.vehicle.finish(&weights, &self.update, passes))
+    }
+
     /// The state the last step planned from and the time it is at: the measured state
     /// predicted over the commands in flight, `model.delay_s` after the measurement (the
     /// measured state and its time without a delay).

@@ -318,6 +318,11 @@ pub enum BackendError {
     Device(String),
 }
 
+/// What [`RolloutBackend::run_batch_async`] returns: the batch's statistics, once its
+/// update is written.
+pub type BatchFuture<'a> =
+    std::pin::Pin<Box<dyn std::future::Future<Output = Result<WeightStats, BackendError>> + 'a>>;
+
 /// One batch of rollouts, reduced to the control update.
 pub trait RolloutBackend: Send {
     /// What this backend runs on.
@@ -331,6 +336,18 @@ pub trait RolloutBackend: Send {
         batch: &RolloutBatch<'_>,
         update: &mut [ControlF32],
     ) -> Result<WeightStats, BackendError>;
+
+    /// [`Self::run_batch`] as a future, for a platform whose GPU cannot be waited on (a
+    /// browser: its buffers map only while the page's event loop runs); the same results.
+    /// The default runs `run_batch`, which suits a backend that never waits (the CPU's);
+    /// the GPU backend awaits its readback.
+    fn run_batch_async<'a>(
+        &'a mut self,
+        batch: &'a RolloutBatch<'a>,
+        update: &'a mut [ControlF32],
+    ) -> BatchFuture<'a> {
+        Box::pin(std::future::ready(self.run_batch(batch, update)))
+    }
 
     /// Runs one batch per vehicle of a fleet (see [`check_fleet`] for what they share),
     /// writing vehicle b's `Σ_k w_k δu_k` into `updates[b·N .. (b+1)·N]` and its statistics

@@ -49,6 +49,39 @@ impl GpuBackend {
         updates: &mut [ControlF32],
         stats: &mut [WeightStats],
     ) -> Result<(), BackendError> {
+        let step = self.encode_vehicles(batches)?;
+        let mut result = std::mem::take(&mut self.result_scratch);
+        let read = self.submit_and_read(step.encoder, &step.staging, step.read_len, &mut result);
+        self.result_scratch = result;
+        read?;
+        self.absorb_result(&step.layout, batches, updates, stats)
+    }
+
+    /// [`Self::run_vehicles`] awaiting the readback instead of blocking on it, as a browser
+    /// needs (its GPU maps buffers only while its event loop runs); the same passes and
+    /// the same results.
+    pub(super) async fn run_vehicles_async(
+        &mut self,
+        batches: &[RolloutBatch<'_>],
+        updates: &mut [ControlF32],
+        stats: &mut [WeightStats],
+    ) -> Result<(), BackendError> {
+        let step = self.encode_vehicles(batches)?;
+        let mut result = std::mem::take(&mut self.result_scratch);
+        let read = self
+            .submit_and_read_async(step.encoder, &step.staging, step.read_len, &mut result)
+            .await;
+        self.result_scratch = result;
+        read?;
+        self.absorb_result(&step.layout, batches, updates, stats)
+    }
+
+    /// Writes the fleet's inputs and encodes its passes and the copy of its results into
+    /// the staging buffer.
+    fn encode_vehicles(
+        &mut self,
+        batches: &[RolloutBatch<'_>],
+    ) -> Result<EncodedStep, BackendError> {
         let first = &batches[0];
         let k = first.rollout.samples as usize;
         let n = first.rollout.horizon as usize;
@@ -141,10 +174,32 @@ impl GpuBackend {
             }
             None => result_floats,
         };
-        let mut result = std::mem::take(&mut self.result_scratch);
-        let read = self.submit_and_read(encoder, &b.result_staging, read_len, &mut result);
-        self.result_scratch = result;
-        read?;
+        Ok(EncodedStep {
+            encoder,
+            staging: b.result_staging.clone(),
+            read_len,
+            layout: StepLayout {
+                samples: k,
+                horizon: n,
+                stages: plan.iter().map(|(name, _, _)| *name).collect(),
+            },
+        })
+    }
+
+    /// Takes the fleet's results from `self.result_scratch`: each vehicle's update and
+    /// statistics, and the passes' timings when the device has timestamps.
+    fn absorb_result(
+        &mut self,
+        layout: &StepLayout,
+        batches: &[RolloutBatch<'_>],
+        updates: &mut [ControlF32],
+        stats: &mut [WeightStats],
+    ) -> Result<(), BackendError> {
+        let (k, n) = (layout.samples, layout.horizon);
+        let vehicles = batches.len();
+        let stride = result_len(n);
+        let result_floats = vehicles * stride;
+        let passes = layout.stages.len();
         self.last_samples = k;
         self.last_vehicles = vehicles;
         self.last_pass_ms.clear();
@@ -157,7 +212,7 @@ impl GpuBackend {
             };
             let ms =
                 |a: usize, b: usize| tick(b).saturating_sub(tick(a)) as f64 * t.period_ns * 1e-6;
-            for (i, (name, _, _)) in plan.iter().enumerate() {
+            for (i, name) in layout.stages.iter().enumerate() {
                 self.last_pass_ms.push((name, ms(2 * i, 2 * i + 1)));
             }
             self.last_kernel_ms = Some(ms(0, 2 * passes - 1));
@@ -177,6 +232,23 @@ impl GpuBackend {
         }
         Ok(())
     }
+}
+
+/// A fleet step encoded and not yet submitted: the commands, the buffer its results are
+/// copied into and how many floats to read back.
+struct EncodedStep {
+    encoder: wgpu::CommandEncoder,
+    staging: wgpu::Buffer,
+    read_len: usize,
+    layout: StepLayout,
+}
+
+/// What reading a step's results needs to know of it.
+struct StepLayout {
+    samples: usize,
+    horizon: usize,
+    /// The passes' names, in order (their timestamps follow the results).
+    stages: Vec<&'static str>,
 }
 
 /// The statistics of one vehicle from its `result` region (see `shaders/shared/batch.wgsl`).
@@ -213,6 +285,22 @@ impl RolloutBackend for GpuBackend {
         update: &mut [ControlF32],
     ) -> Result<WeightStats, BackendError> {
         crate::backend::run_as_fleet_of_one(batch, update, |b, u, st| self.run_vehicles(b, u, st))
+    }
+
+    /// The fleet of one, awaiting the readback.
+    fn run_batch_async<'a>(
+        &'a mut self,
+        batch: &'a RolloutBatch<'a>,
+        update: &'a mut [ControlF32],
+    ) -> crate::backend::BatchFuture<'a> {
+        Box::pin(async move {
+            batch.check_lengths(update.len())?;
+            let n = batch.rollout.horizon as usize;
+            let mut stats = [WeightStats::default()];
+            self.run_vehicles_async(std::slice::from_ref(batch), &mut update[..n], &mut stats)
+                .await?;
+            Ok(stats[0])
+        })
     }
 
     /// Every vehicle in the same passes: one submission and one readback per call.

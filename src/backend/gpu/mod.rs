@@ -18,6 +18,7 @@
 pub mod adapters;
 mod batch;
 mod probes;
+mod readback;
 pub mod shaders;
 
 use super::{BackendError, BackendInfo, BackendKind, RolloutBackend, RolloutBatch};
@@ -562,47 +563,6 @@ impl GpuBackend {
             layout: &self.layout,
             entries: &entries,
         })
-    }
-
-    /// Submits `encoder`, waits, and reads `floats` floats back from `staging`.
-    fn submit_and_read(
-        &self,
-        encoder: wgpu::CommandEncoder,
-        staging: &wgpu::Buffer,
-        floats: usize,
-        out: &mut [f32],
-    ) -> Result<(), BackendError> {
-        let index = self.queue.submit([encoder.finish()]);
-        let bytes = (floats * 4) as u64;
-        let slice = staging.slice(..bytes);
-        let (tx, rx) = std::sync::mpsc::channel();
-        slice.map_async(wgpu::MapMode::Read, move |r| {
-            let _ = tx.send(r);
-        });
-        self.device
-            .poll(wgpu::PollType::Wait {
-                submission_index: Some(index),
-                timeout: None,
-            })
-            .map_err(|e| device_error("waiting for the GPU", e))?;
-        self.take_device_error()?;
-        match rx.recv() {
-            Ok(Ok(())) => {}
-            Ok(Err(e)) => return Err(device_error("mapping the result buffer", e)),
-            Err(_) => {
-                return Err(BackendError::Device(
-                    "the map callback never ran".to_string(),
-                ))
-            }
-        }
-        {
-            let view = slice
-                .get_mapped_range()
-                .map_err(|e| device_error("reading the result buffer", e))?;
-            out[..floats].copy_from_slice(&bytemuck::cast_slice::<u8, f32>(&view)[..floats]);
-        }
-        staging.unmap();
-        Ok(())
     }
 
     fn dispatch(
