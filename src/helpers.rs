@@ -13,7 +13,7 @@ use crate::backend::RolloutBatch;
 use crate::config::ModelConfig;
 use crate::kernels::dynamics::{clip_control, rk4_step_disturbed, DynamicsParams};
 use crate::kernels::reduce::WeightStats;
-use crate::kernels::rollout::{rollout_disturbed, RolloutParams};
+use crate::kernels::rollout::{rollout, RolloutParams};
 use crate::kernels::schedule::Knot;
 use crate::state::{ControlF32, State, StateF32};
 
@@ -68,7 +68,7 @@ pub fn sequence_cost(batch: &RolloutBatch<'_>, sequence: &[ControlF32]) -> f32 {
         sigma: [0.0; 4],
         ..batch.rollout
     };
-    rollout_disturbed(
+    rollout(
         0,
         batch.state,
         sequence,

@@ -18,7 +18,7 @@ use quadmppi::kernels::reduce::{
     auto_softmax_weights, softmax_weights, weighted_noise_sum, Weighting,
 };
 use quadmppi::kernels::rng::{normal4, seed_key};
-use quadmppi::kernels::rollout::{rollout, rollout_disturbed};
+use quadmppi::kernels::rollout::rollout;
 use quadmppi::presets::Preset;
 use quadmppi::reference::Reference;
 use quadmppi::sim::fly;
@@ -494,7 +494,7 @@ fn a_lagging_thrust_and_body_drag_match_on_every_backend() {
     assert!(batch.dynamics.has_body_drag());
     // The lag and the drag reach the costs: without them every sample's cost moves.
     let cost = |knots: &[quadmppi::kernels::schedule::Knot], dynamics| {
-        rollout_disturbed(
+        rollout(
             0,
             batch.state,
             batch.nominal,
@@ -566,20 +566,6 @@ fn disturbed_costs_and_update_match_on_every_backend() {
             (disturbed - calm).abs() > 1e-3 * calm.abs(),
             "sample {s}: cost {calm} undisturbed, {disturbed} disturbed"
         );
-        // And a zero one is the undisturbed rollout, bit for bit.
-        let plain = rollout(
-            s,
-            batch.state,
-            batch.nominal,
-            batch.reference,
-            batch.obstacles,
-            &batch.knots,
-            &batch.rollout,
-            &batch.dynamics,
-            &batch.cost,
-            |_, _| {},
-        );
-        assert_eq!(plain.to_bits(), calm.to_bits());
     }
 }
 

@@ -254,13 +254,11 @@ fn a_flights_thrust_is_drawn_within_its_logged_range() {
 fn long_records() -> Vec<quadmppi::harness::sim::StepRecord> {
     use quadmppi::harness::sim::StepRecord;
     use quadmppi::state::State;
-    let mut seed = 7u64;
+    use rand::{Rng, SeedableRng};
+    let mut rng = rand::rngs::StdRng::seed_from_u64(7);
     (0..8000)
         .map(|i| {
-            seed = seed
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            let u = (seed >> 11) as f64 / (1u64 << 53) as f64;
+            let u: f64 = rng.random();
             let t = 0.05 * (i + 1) as f64;
             let a = std::f64::consts::TAU * t / 5.0;
             let p = nalgebra::Vector3::new(4.0 * a.cos(), 4.0 * a.sin(), 4.0);

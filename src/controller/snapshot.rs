@@ -97,7 +97,7 @@ impl Controller {
         };
         let replay = |sample: u32, rp: &RolloutParams| {
             let mut positions = Vec::with_capacity(v.horizon);
-            let cost = crate::kernels::rollout::rollout_disturbed(
+            let cost = crate::kernels::rollout::rollout(
                 sample,
                 &b.state,
                 &b.nominal,

@@ -130,33 +130,14 @@ pub fn is_collided_cost(cost: f32) -> bool {
 ///
 /// `nominal` holds N controls, `reference` N + 1 samples (the current one first, then one
 /// at each knot's end) and `knots` the N steps; `obstacles` are at the batch's time, the
-/// first `cp.obstacle_count` of them in use.
+/// first `cp.obstacle_count` of them in use. `disturbance` (m/s², world frame) is added to
+/// the model's v̇ at every step (see `kernels::dynamics::disturbed_dynamics`), as the
+/// WGSL's `rollout` adds the batch's; all zeros runs the undisturbed step.
 /// `visit` sees every state reached, with its step, so callers can record trajectories
 /// without a second integration; pass `|_, _| {}` when they need none.
-#[inline(always)]
-pub fn rollout(
-    sample: u32,
-    x0: &StateF32,
-    nominal: &[ControlF32],
-    reference: &[StateF32],
-    obstacles: &[Obstacle],
-    knots: &[Knot],
-    rp: &RolloutParams,
-    dp: &DynamicsParams,
-    cp: &CostParams,
-    visit: impl FnMut(u32, &StateF32),
-) -> f32 {
-    rollout_disturbed(
-        sample, x0, nominal, reference, obstacles, knots, &[0.0; 3], rp, dp, cp, visit,
-    )
-}
-
-/// [`rollout`] under a disturbance acceleration `disturbance` (m/s², world frame) added to
-/// the model's v̇ at every step (see `kernels::dynamics::disturbed_dynamics`); all zeros is
-/// [`rollout`] bit for bit.
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
-pub fn rollout_disturbed(
+pub fn rollout(
     sample: u32,
     x0: &StateF32,
     nominal: &[ControlF32],
@@ -191,7 +172,7 @@ pub fn rollout_disturbed(
 /// once per batch). `record` sees
 /// each step's noise δu (before clipping), so a caller can keep it for the weighted sum
 /// instead of regenerating it, and `visit` each state reached; pass `|_, _| {}` for none.
-/// `disturbance` (m/s², world frame) is added to v̇ ([`rollout_disturbed`]); when all
+/// `disturbance` (m/s², world frame) is added to v̇ (as in [`rollout`]); when all
 /// three are zero the undisturbed step runs, so the costs are those of no disturbance bit
 /// for bit.
 #[allow(clippy::too_many_arguments)]

@@ -275,7 +275,7 @@ pub fn cylinder(base_m: [f64; 3], radius_m: f64, height_m: f64) -> ObstacleConfi
 }
 
 /// The scalar twin's cost of sample `sample` of `batch` under the disturbance acceleration
-/// `disturbance` (m/s², world frame): `rollout_disturbed`, the reference the backends'
+/// `disturbance` (m/s², world frame): `rollout`, the reference the backends'
 /// costs are checked against.
 pub fn twin_cost(batch: &RolloutBatch<'_>, sample: u32, disturbance: &[f32; 3]) -> f32 {
     let RolloutBatch {
@@ -289,7 +289,7 @@ pub fn twin_cost(batch: &RolloutBatch<'_>, sample: u32, disturbance: &[f32; 3]) 
         cost,
         ..
     } = batch;
-    quadmppi::kernels::rollout::rollout_disturbed(
+    quadmppi::kernels::rollout::rollout(
         sample,
         state,
         nominal,

@@ -42,25 +42,10 @@ impl GpuBackend {
     }
 
     /// Runs the fleet `batches` (already checked) as one submission with one readback and
-    /// writes each vehicle's update and statistics.
-    fn run_vehicles(
-        &mut self,
-        batches: &[RolloutBatch<'_>],
-        updates: &mut [ControlF32],
-        stats: &mut [WeightStats],
-    ) -> Result<(), BackendError> {
-        let step = self.encode_vehicles(batches)?;
-        let mut result = std::mem::take(&mut self.result_scratch);
-        let read = self.submit_and_read(step.encoder, &step.staging, step.read_len, &mut result);
-        self.result_scratch = result;
-        read?;
-        self.absorb_result(&step.layout, batches, updates, stats)
-    }
-
-    /// [`Self::run_vehicles`] awaiting the readback instead of blocking on it, as a browser
-    /// needs (its GPU maps buffers only while its event loop runs); the same passes and
-    /// the same results.
-    pub(super) async fn run_vehicles_async(
+    /// writes each vehicle's update and statistics. Awaited, as a browser needs (its GPU maps
+    /// buffers only while its event loop runs); natively the device is waited on inside, so
+    /// `pollster::block_on` of it returns at once when the readback is done.
+    async fn run_vehicles(
         &mut self,
         batches: &[RolloutBatch<'_>],
         updates: &mut [ControlF32],
@@ -69,7 +54,7 @@ impl GpuBackend {
         let step = self.encode_vehicles(batches)?;
         let mut result = std::mem::take(&mut self.result_scratch);
         let read = self
-            .submit_and_read_async(step.encoder, &step.staging, step.read_len, &mut result)
+            .submit_and_read(step.encoder, &step.staging, step.read_len, &mut result)
             .await;
         self.result_scratch = result;
         read?;
@@ -278,16 +263,16 @@ impl RolloutBackend for GpuBackend {
         &self.info
     }
 
-    /// The fleet of one.
+    /// The fleet of one, its readback waited on.
     fn run_batch(
         &mut self,
         batch: &RolloutBatch<'_>,
         update: &mut [ControlF32],
     ) -> Result<WeightStats, BackendError> {
-        crate::backend::run_as_fleet_of_one(batch, update, |b, u, st| self.run_vehicles(b, u, st))
+        pollster::block_on(self.run_batch_async(batch, update))
     }
 
-    /// The fleet of one, awaiting the readback.
+    /// The fleet of one, its readback awaited.
     fn run_batch_async<'a>(
         &'a mut self,
         batch: &'a RolloutBatch<'a>,
@@ -297,7 +282,7 @@ impl RolloutBackend for GpuBackend {
             batch.check_lengths(update.len())?;
             let n = batch.rollout.horizon as usize;
             let mut stats = [WeightStats::default()];
-            self.run_vehicles_async(std::slice::from_ref(batch), &mut update[..n], &mut stats)
+            self.run_vehicles(std::slice::from_ref(batch), &mut update[..n], &mut stats)
                 .await?;
             Ok(stats[0])
         })
@@ -311,7 +296,7 @@ impl RolloutBackend for GpuBackend {
         stats: &mut [WeightStats],
     ) -> Result<(), BackendError> {
         crate::backend::check_fleet(batches, updates.len(), stats.len())?;
-        self.run_vehicles(batches, updates, stats)
+        pollster::block_on(self.run_vehicles(batches, updates, stats))
     }
 
     fn last_kernel_ms(&self) -> Option<f64> {
@@ -345,6 +330,6 @@ impl RolloutBackend for GpuBackend {
             });
         encoder.copy_buffer_to_buffer(&b.costs, 0, &staging, 0, (out.len() * 4) as u64);
         let n = out.len();
-        self.submit_and_read(encoder, &staging, n, out)
+        pollster::block_on(self.submit_and_read(encoder, &staging, n, out))
     }
 }

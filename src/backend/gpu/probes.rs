@@ -138,7 +138,7 @@ impl GpuBackend {
         let src = if out_binding == 2 { &costs } else { &weights };
         encoder.copy_buffer_to_buffer(src, 0, &staging, 0, (out_len * 4) as u64);
         let mut out = vec![0.0f32; out_len];
-        self.submit_and_read(encoder, &staging, out_len, &mut out)?;
+        pollster::block_on(self.submit_and_read(encoder, &staging, out_len, &mut out))?;
         Ok(out)
     }
 

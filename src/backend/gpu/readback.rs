@@ -1,5 +1,5 @@
-//! Reading a step's results back from the device: blocking (native), or awaited, which a
-//! browser needs, since its GPU maps a buffer only while the page's event loop runs.
+//! Reading a step's results back from the device as a future: awaited in a browser, whose
+//! GPU maps a buffer only while the page's event loop runs, and blocked on natively.
 
 use super::{device_error, GpuBackend};
 use crate::backend::BackendError;
@@ -12,8 +12,11 @@ use std::task::{Context, Poll, Waker};
 type MapResult = Result<(), wgpu::BufferAsyncError>;
 
 impl GpuBackend {
-    /// Submits `encoder`, waits, and reads `floats` floats back from `staging`.
-    pub(super) fn submit_and_read(
+    /// Submits `encoder` and reads `floats` floats back from `staging` into `out` once the
+    /// map completes. Natively the device is waited on inside, so the future is ready when
+    /// first polled (`pollster::block_on` of it is the blocking read); in a browser nothing
+    /// may block, and the page's event loop completes the map while the caller awaits.
+    pub(super) async fn submit_and_read(
         &self,
         encoder: wgpu::CommandEncoder,
         staging: &wgpu::Buffer,
@@ -21,36 +24,21 @@ impl GpuBackend {
         out: &mut [f32],
     ) -> Result<(), BackendError> {
         let index = self.queue.submit([encoder.finish()]);
-        let slice = staging.slice(..(floats * 4) as u64);
-        let (tx, rx) = std::sync::mpsc::channel();
-        slice.map_async(wgpu::MapMode::Read, move |r| {
-            let _ = tx.send(r);
-        });
-        self.wait_for(index)?;
-        self.copy_mapped(rx.recv().ok(), staging, floats, out)
-    }
-
-    /// [`Self::submit_and_read`] awaiting the map instead of blocking on it: off the web
-    /// the device is still polled to completion here (the same wait as the blocking read);
-    /// in a browser the page's event loop completes the map while the caller awaits.
-    pub(super) async fn submit_and_read_async(
-        &self,
-        encoder: wgpu::CommandEncoder,
-        staging: &wgpu::Buffer,
-        floats: usize,
-        out: &mut [f32],
-    ) -> Result<(), BackendError> {
-        let index = self.queue.submit([encoder.finish()]);
-        let slice = staging.slice(..(floats * 4) as u64);
         let mapped = Mapped::default();
         let report = mapped.clone();
-        slice.map_async(wgpu::MapMode::Read, move |r| report.complete(r));
-        // A browser cannot block: its event loop maps the buffer while we await.
-        if !cfg!(target_arch = "wasm32") {
+        staging
+            .slice(..(floats * 4) as u64)
+            .map_async(wgpu::MapMode::Read, move |r| report.complete(r));
+        let r = if cfg!(target_arch = "wasm32") {
+            mapped.await
+        } else {
+            // The wait runs the map's callback, or it never will: no await that could hang.
             self.wait_for(index)?;
-        }
-        let r = mapped.await;
-        self.copy_mapped(Some(r), staging, floats, out)
+            mapped
+                .take()
+                .ok_or_else(|| BackendError::Device("the map callback never ran".to_string()))?
+        };
+        self.copy_mapped(r, staging, floats, out)
     }
 
     /// Blocks until the submission `index` has run.
@@ -64,26 +52,18 @@ impl GpuBackend {
         Ok(())
     }
 
-    /// After the map's callback reported `mapped` (None: it never ran), copies the first
-    /// `floats` floats of `staging` into `out` and unmaps it; a device error raised while
-    /// the work ran comes first.
+    /// After the map's callback reported `mapped`, copies the first `floats` floats of
+    /// `staging` into `out` and unmaps it; a device error raised while the work ran comes
+    /// first.
     fn copy_mapped(
         &self,
-        mapped: Option<MapResult>,
+        mapped: MapResult,
         staging: &wgpu::Buffer,
         floats: usize,
         out: &mut [f32],
     ) -> Result<(), BackendError> {
         self.take_device_error()?;
-        match mapped {
-            Some(Ok(())) => {}
-            Some(Err(e)) => return Err(device_error("mapping the result buffer", e)),
-            None => {
-                return Err(BackendError::Device(
-                    "the map callback never ran".to_string(),
-                ))
-            }
-        }
+        mapped.map_err(|e| device_error("mapping the result buffer", e))?;
         {
             let view = staging
                 .slice(..(floats * 4) as u64)
@@ -108,6 +88,15 @@ struct MapState {
 }
 
 impl Mapped {
+    /// The outcome, when the callback has reported it.
+    fn take(&self) -> Option<MapResult> {
+        self.0
+            .lock()
+            .unwrap_or_else(|p| p.into_inner())
+            .result
+            .take()
+    }
+
     fn complete(&self, r: MapResult) {
         let mut state = self.0.lock().unwrap_or_else(|p| p.into_inner());
         state.result = Some(r);
