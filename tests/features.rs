@@ -1,35 +1,50 @@
 //! Cargo features: without the defaults the library is a CPU-only controller, and none of
-//! the harness, CLI, plotting or GPU crates is in its dependency tree.
+//! the harness, CLI, plotting or GPU crates is in its dependency tree; for a browser the
+//! harness draws no OS entropy (getrandom does not build for wasm32 without a JS shim).
 
 use std::process::Command;
 
-#[test]
-fn no_default_features_leaves_out_the_harness_cli_plot_and_gpu_crates() {
+/// The crate names in `cargo tree` with `args` (normal and build edges). Not offline: on a
+/// new machine the browser target's crates (js-sys, web-sys) are not downloaded yet.
+fn tree_names(args: &[&str]) -> Vec<String> {
     let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".to_string());
     let out = Command::new(cargo)
         .current_dir(env!("CARGO_MANIFEST_DIR"))
-        .args([
-            "tree",
-            "--offline",
-            "--no-default-features",
-            "--edges",
-            "normal,build",
-            "--prefix",
-            "none",
-            "--format",
-            "{p}",
-        ])
+        .args(["tree", "--edges", "normal,build", "--prefix", "none"])
+        .args(["--format", "{p}"])
+        .args(args)
         .output()
         .expect("cargo tree runs");
     let stderr = String::from_utf8_lossy(&out.stderr);
-    assert!(out.status.success(), "cargo tree failed: {stderr}");
-    let tree = String::from_utf8_lossy(&out.stdout);
-    let names: Vec<&str> = tree
+    assert!(out.status.success(), "cargo tree {args:?} failed: {stderr}");
+    String::from_utf8_lossy(&out.stdout)
         .lines()
-        .filter_map(|l| l.split_whitespace().next())
-        .collect();
-    assert!(names.contains(&"quadmppi"), "tree: {tree}");
-    assert!(names.contains(&"nalgebra"), "tree: {tree}");
+        .filter_map(|l| l.split_whitespace().next().map(str::to_string))
+        .collect()
+}
+
+#[test]
+fn the_browser_build_with_the_harness_draws_no_os_entropy() {
+    let names = tree_names(&[
+        "--target",
+        "wasm32-unknown-unknown",
+        "--no-default-features",
+        "--features",
+        "gpu,harness",
+    ]);
+    assert!(names.iter().any(|n| n == "rand"), "{names:?}");
+    assert!(names.iter().any(|n| n == "wgpu"), "{names:?}");
+    assert!(
+        !names.iter().any(|n| n == "getrandom"),
+        "getrandom is in the wasm32 tree: {names:?}"
+    );
+}
+
+#[test]
+fn no_default_features_leaves_out_the_harness_cli_plot_and_gpu_crates() {
+    let names = tree_names(&["--no-default-features"]);
+    assert!(names.iter().any(|n| n == "quadmppi"), "{names:?}");
+    assert!(names.iter().any(|n| n == "nalgebra"), "{names:?}");
     for banned in [
         "clap",
         "indicatif",
@@ -44,8 +59,8 @@ fn no_default_features_leaves_out_the_harness_cli_plot_and_gpu_crates() {
         "toml",
     ] {
         assert!(
-            !names.contains(&banned),
-            "{banned} is in the --no-default-features tree:\n{tree}"
+            !names.iter().any(|n| n == banned),
+            "{banned} is in the --no-default-features tree: {names:?}"
         );
     }
 }

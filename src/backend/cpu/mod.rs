@@ -150,8 +150,14 @@ impl CpuBackend {
     }
 
     /// A backend running `path` on up to `threads` threads (1 runs on the caller's thread;
-    /// more use rayon's global pool).
+    /// more use rayon's global pool). In a browser (wasm32) it is always the caller's
+    /// thread: a page's wasm has no threads to spawn, so rayon is never called there.
     pub fn with_path(path: CpuPath, threads: usize) -> Self {
+        let threads = if cfg!(target_arch = "wasm32") {
+            1
+        } else {
+            threads.max(1)
+        };
         // rayon spawns its pool on first use; started here, the threads' creation and
         // first wake-up are not paid inside the first control step. On one of the pool's
         // own threads the pool already runs.
@@ -165,7 +171,7 @@ impl CpuBackend {
                 device_type: "Cpu".to_string(),
             },
             path,
-            threads: threads.max(1),
+            threads,
             vehicles: Vec::new(),
             constants: StepConstants {
                 knots: Vec::with_capacity(MAX_HORIZON),

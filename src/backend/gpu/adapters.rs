@@ -121,8 +121,13 @@ fn quiet_headless_display_probe() {
 
 /// Every adapter wgpu finds, filtered by `WGPU_ADAPTER_NAME` when it is set.
 pub fn enumerate(instance: &wgpu::Instance) -> Vec<wgpu::Adapter> {
+    pollster::block_on(enumerate_async(instance))
+}
+
+/// [`enumerate`] as a future: in a browser the adapter is a promise the page settles.
+pub async fn enumerate_async(instance: &wgpu::Instance) -> Vec<wgpu::Adapter> {
     let backends = wgpu::Backends::from_env().unwrap_or(wgpu::Backends::all());
-    let mut adapters = pollster::block_on(instance.enumerate_adapters(backends));
+    let mut adapters = instance.enumerate_adapters(backends).await;
     if let Ok(wanted) = std::env::var("WGPU_ADAPTER_NAME") {
         let wanted = wanted.to_lowercase();
         adapters.retain(|a| a.get_info().name.to_lowercase().contains(&wanted));

@@ -51,7 +51,7 @@ impl GpuBackend {
         updates: &mut [ControlF32],
         stats: &mut [WeightStats],
     ) -> Result<(), BackendError> {
-        let step = self.encode_vehicles(batches)?;
+        let step = self.encode_vehicles(batches).await?;
         let mut result = std::mem::take(&mut self.result_scratch);
         let read = self
             .submit_and_read(step.encoder, &step.staging, step.read_len, &mut result)
@@ -63,7 +63,7 @@ impl GpuBackend {
 
     /// Writes the fleet's inputs and encodes its passes and the copy of its results into
     /// the staging buffer.
-    fn encode_vehicles(
+    async fn encode_vehicles(
         &mut self,
         batches: &[RolloutBatch<'_>],
     ) -> Result<EncodedStep, BackendError> {
@@ -72,7 +72,7 @@ impl GpuBackend {
         let n = first.rollout.horizon as usize;
         let vehicles = batches.len();
         self.take_device_error()?;
-        self.ensure_buffers(FleetShape::of(batches))?;
+        self.ensure_buffers(FleetShape::of(batches)).await?;
         let params = fleet_params(first, self.workgroup_size);
         let max_dim = self.limits.max_compute_workgroups_per_dimension;
         let (gx, gy) = dispatch_grid(params.reduce.groups, max_dim);

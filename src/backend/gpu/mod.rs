@@ -194,21 +194,35 @@ pub fn dispatch_grid(groups: u32, max_dim: u32) -> (u32, u32) {
 impl GpuBackend {
     /// A backend on the best adapter of any type (the `gpu` choice).
     pub fn new_best(options: GpuOptions) -> Result<Self, BackendError> {
+        pollster::block_on(Self::new_best_async(options))
+    }
+
+    /// [`Self::new_best`] as a future, for a browser, where finding the adapter and
+    /// requesting its device are promises that only the page's event loop settles.
+    pub async fn new_best_async(options: GpuOptions) -> Result<Self, BackendError> {
         let instance = adapters::instance();
-        let found = adapters::enumerate(&instance);
+        let found = adapters::enumerate_async(&instance).await;
         let (index, why) = adapters::explain_choice(&found, false);
         match index {
-            Some(i) => Self::new(
-                found.into_iter().nth(i).expect("index from the list"),
-                options,
-            ),
+            Some(i) => {
+                let adapter = found.into_iter().nth(i).expect("index from the list");
+                Self::new_async(adapter, options).await
+            }
             None => Err(BackendError::Unavailable(format!("no GPU backend: {why}"))),
         }
     }
 
     /// A backend on `adapter`.
     pub fn new(adapter: wgpu::Adapter, options: GpuOptions) -> Result<Self, BackendError> {
-        Self::with_shader_sources(adapter, options, shaders::ROLLOUT, shaders::REDUCE)
+        pollster::block_on(Self::new_async(adapter, options))
+    }
+
+    /// [`Self::new`] as a future (see [`Self::new_best_async`]).
+    pub async fn new_async(
+        adapter: wgpu::Adapter,
+        options: GpuOptions,
+    ) -> Result<Self, BackendError> {
+        Self::build(adapter, options, shaders::ROLLOUT, shaders::REDUCE).await
     }
 
     /// A backend whose rollout and reduce modules are `rollout` and `reduce` (each still
@@ -216,6 +230,17 @@ impl GpuBackend {
     /// back as an `Err` carrying wgpu's message.
     #[doc(hidden)]
     pub fn with_shader_sources(
+        adapter: wgpu::Adapter,
+        options: GpuOptions,
+        rollout: &str,
+        reduce: &str,
+    ) -> Result<Self, BackendError> {
+        pollster::block_on(Self::build(adapter, options, rollout, reduce))
+    }
+
+    /// The device, its pipelines and its first buffers on `adapter`, awaiting the device
+    /// and the pipelines' error scope (natively both are ready at once).
+    async fn build(
         adapter: wgpu::Adapter,
         options: GpuOptions,
         rollout: &str,
@@ -242,15 +267,17 @@ impl GpuBackend {
         if subgroups {
             required_features |= wgpu::Features::SUBGROUP;
         }
-        let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
-            label: Some("quadmppi"),
-            required_features,
-            required_limits: limits.clone(),
-            experimental_features: wgpu::ExperimentalFeatures::disabled(),
-            memory_hints: wgpu::MemoryHints::Performance,
-            trace: wgpu::Trace::Off,
-        }))
-        .map_err(|e| device_error("request_device", e))?;
+        let (device, queue) = adapter
+            .request_device(&wgpu::DeviceDescriptor {
+                label: Some("quadmppi"),
+                required_features,
+                required_limits: limits.clone(),
+                experimental_features: wgpu::ExperimentalFeatures::disabled(),
+                memory_hints: wgpu::MemoryHints::Performance,
+                trace: wgpu::Trace::Off,
+            })
+            .await
+            .map_err(|e| device_error("request_device", e))?;
         let errors = Arc::new(Mutex::new(ErrorSink::default()));
         {
             let sink = errors.clone();
@@ -315,7 +342,7 @@ impl GpuBackend {
             noise: pipeline_with(&reduce_module, "noise_main", &noise_constants),
             combine: pipeline(&reduce_module, "combine_main"),
         };
-        if let Some(e) = pollster::block_on(scope.pop()) {
+        if let Some(e) = scope.pop().await {
             return Err(device_error("building the WGSL pipelines", e));
         }
         let timestamps = has_timestamps.then(|| Timestamps {
@@ -455,7 +482,9 @@ impl GpuBackend {
         Ok(())
     }
 
-    fn ensure_buffers(&mut self, shape: FleetShape) -> Result<(), BackendError> {
+    /// Grows the buffers to hold `shape`, awaiting the allocation's error scope (natively
+    /// ready at once).
+    async fn ensure_buffers(&mut self, shape: FleetShape) -> Result<(), BackendError> {
         if let Some(b) = &self.buffers {
             if b.shape.holds(&shape) {
                 return Ok(());
@@ -518,7 +547,7 @@ impl GpuBackend {
         let bind_group = self.bind_group(
             &params, &inputs, &costs, &weights, &partials, &result, &rollouts,
         );
-        if let Some(e) = pollster::block_on(scope.pop()) {
+        if let Some(e) = scope.pop().await {
             return Err(device_error(
                 &format!("allocating buffers for {vehicles} × K = {samples}"),
                 e,
