@@ -1,5 +1,5 @@
 //! `Controller::step_async`, the step a browser awaits, commands what `Controller::step`
-//! commands, bit for bit, on every backend of the test matrix: the GPU's awaited readback
+//! commands, and `snapshot_async` replays what `snapshot` does, bit for bit, on every backend of the test matrix: the GPU's awaited readback
 //! and the CPU's ready future change when the result arrives, never what it is.
 
 #[macro_use]
@@ -26,9 +26,23 @@ backend_tests! {
         for i in 0..steps {
             let t = i as f64 * s.model.dt_s;
             let measured = plant.state;
+            // Every tenth step also replays its best rollouts, awaited against blocking.
+            let replay = i % 10 == 9;
+            blocking.record_batches(replay);
+            awaited.record_batches(replay);
             let a = blocking.step(&measured, t).unwrap();
             let b = pollster::block_on(awaited.step_async(&measured, t)).unwrap();
             assert_eq!(a, b, "step {i} at {t} s");
+            if replay {
+                let x = blocking.snapshot(5).unwrap().expect("recorded");
+                let y = pollster::block_on(awaited.snapshot_async(5)).unwrap().expect("recorded");
+                assert_eq!(x.best.len(), 5);
+                for (p, q) in x.best.iter().zip(&y.best) {
+                    assert_eq!((p.sample, p.cost.to_bits()), (q.sample, q.cost.to_bits()), "step {i}");
+                    assert_eq!(p.positions, q.positions, "step {i}");
+                }
+                assert_eq!(x.nominal, y.nominal, "step {i}");
+            }
             plant.step(a.control);
         }
         let error = (plant.state.p - blocking.reference().state_at(steps as f64 * s.model.dt_s).p).norm();

@@ -147,18 +147,25 @@ const RESULT_TEMPERATURE_OFFSET: u32 = 6u;
 // Where the update starts in `result`.
 const RESULT_UPDATE_OFFSET: u32 = 8u;
 
-// IEEE-754 single-precision infinities, built from their bits (WGSL has no literal).
+// The bits of +∞, −∞ and a quiet NaN, read at run time: WGSL has no literal for them, and
+// a constant expression whose value is not finite is a shader-creation error (a browser's
+// WGSL compiler refuses `bitcast<f32>(0x7f800000u)`), so they are private variables.
+var<private> F32_INFINITY_BITS: u32 = 0x7f800000u;
+var<private> F32_NEG_INFINITY_BITS: u32 = 0xff800000u;
+var<private> F32_QUIET_NAN_BITS: u32 = 0x7fc00000u;
+
+// IEEE-754 single-precision infinities, built from their bits.
 fn f32_infinity() -> f32 {
-    return bitcast<f32>(0x7f800000u);
+    return bitcast<f32>(F32_INFINITY_BITS);
 }
 fn f32_neg_infinity() -> f32 {
-    return bitcast<f32>(0xff800000u);
+    return bitcast<f32>(F32_NEG_INFINITY_BITS);
 }
 
 // The cost of a rollout that went non-finite without colliding: a quiet NaN, the bits of
 // Rust's f32::NAN (kernels::rollout::NONFINITE_COST). A collision's cost is +∞.
 fn f32_nonfinite_cost() -> f32 {
-    return bitcast<f32>(0x7fc00000u);
+    return bitcast<f32>(F32_QUIET_NAN_BITS);
 }
 
 // True when `x` is the mark of a collision, +∞ (kernels::rollout::is_collided_cost).

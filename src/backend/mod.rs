@@ -323,6 +323,10 @@ pub enum BackendError {
 pub type BatchFuture<'a> =
     std::pin::Pin<Box<dyn std::future::Future<Output = Result<WeightStats, BackendError>> + 'a>>;
 
+/// What [`RolloutBackend::last_costs_async`] returns, once the costs are copied.
+pub type CostsFuture<'a> =
+    std::pin::Pin<Box<dyn std::future::Future<Output = Result<(), BackendError>> + 'a>>;
+
 /// One batch of rollouts, reduced to the control update.
 pub trait RolloutBackend: Send {
     /// What this backend runs on.
@@ -366,6 +370,11 @@ pub trait RolloutBackend: Send {
 
     /// Copies the costs of the last batch into `out` (length K); for tests and diagnostics.
     fn last_costs(&mut self, out: &mut [f32]) -> Result<(), BackendError>;
+
+    /// [`Self::last_costs`] as a future, for a browser (see [`Self::run_batch_async`]).
+    fn last_costs_async<'a>(&'a mut self, out: &'a mut [f32]) -> CostsFuture<'a> {
+        Box::pin(std::future::ready(self.last_costs(out)))
+    }
 
     /// Device time of the last batch's (or fleet's) compute passes (ms), from timestamp
     /// queries, where the backend and adapter have them.

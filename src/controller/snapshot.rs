@@ -83,12 +83,31 @@ impl Controller {
     /// same counters give the same noise), plus the nominal's prediction. `None` unless
     /// [`Controller::record_batches`] was on for that step.
     pub fn snapshot(&mut self, n: usize) -> Result<Option<BatchSnapshot>, ControlError> {
-        let v = &self.vehicle;
-        let Some(b) = &v.last_batch else {
+        if self.vehicle.last_batch.is_none() {
             return Ok(None);
-        };
-        let mut costs = vec![0.0f32; v.samples];
+        }
+        let mut costs = vec![0.0f32; self.vehicle.samples];
         self.backend.last_costs(&mut costs)?;
+        Ok(self.replay_best(n, &costs))
+    }
+
+    /// [`Self::snapshot`] awaiting the costs' readback, as a browser needs.
+    pub async fn snapshot_async(
+        &mut self,
+        n: usize,
+    ) -> Result<Option<BatchSnapshot>, ControlError> {
+        if self.vehicle.last_batch.is_none() {
+            return Ok(None);
+        }
+        let mut costs = vec![0.0f32; self.vehicle.samples];
+        self.backend.last_costs_async(&mut costs).await?;
+        Ok(self.replay_best(n, &costs))
+    }
+
+    /// The `n` lowest of the last batch's `costs`, replayed (see [`Self::snapshot`]).
+    fn replay_best(&self, n: usize, costs: &[f32]) -> Option<BatchSnapshot> {
+        let v = &self.vehicle;
+        let b = v.last_batch.as_ref()?;
         let mut order: Vec<u32> = (0..v.samples as u32).collect();
         order.sort_by(|&a, &c| costs[a as usize].total_cmp(&costs[c as usize]));
         let cost = CostParams {
@@ -127,11 +146,11 @@ impl Controller {
         };
         let nominal = replay(0, &noiseless).positions;
         let reference = b.reference.iter().map(|r| [r[0], r[1], r[2]]).collect();
-        Ok(Some(BatchSnapshot {
+        Some(BatchSnapshot {
             best,
             nominal,
             reference,
             knot_times_s: v.plan.knots.iter().map(|k| k.end_s).collect(),
-        }))
+        })
     }
 }

@@ -261,8 +261,11 @@ pub fn fly_with_snapshots(
 }
 
 /// One vehicle's flight in progress: its disturbed world, its plant and its running
-/// totals; [`fly`] runs one, [`crate::harness::fleet::fly_fleet`] many in lockstep.
-pub(crate) struct Flight {
+/// totals; [`fly`] runs one, [`crate::harness::fleet::fly_fleet`] many in lockstep, and a
+/// host with a loop of its own (a browser's animation frames) steps one itself:
+/// [`Flight::measure`], the controller's step, [`Flight::advance`], then
+/// [`Flight::finish`]: the same summary as [`fly`]'s for the same steps.
+pub struct Flight {
     world: crate::harness::disturbance::World,
     plant: Plant,
     metrics: FlightMetrics,
@@ -270,16 +273,16 @@ pub(crate) struct Flight {
     v_before: Vector3<f64>,
     threshold_m: f64,
     /// The control period (s).
-    pub(crate) dt: f64,
+    pub dt: f64,
     /// Plant steps the scenario asks for.
-    pub(crate) steps: usize,
+    pub steps: usize,
     /// True once the error passed the divergence threshold; the flight then stops.
-    pub(crate) diverged: bool,
+    pub diverged: bool,
 }
 
 impl Flight {
     /// A flight of `scenario` whose plant starts at `start` (the reference at t = 0).
-    pub(crate) fn new(scenario: &Scenario, start: State) -> Self {
+    pub fn new(scenario: &Scenario, start: State) -> Self {
         let dt = scenario.model.dt_s;
         let hover = [scenario.model.hover_thrust_n(), 0.0, 0.0, 0.0];
         Self {
@@ -303,14 +306,14 @@ impl Flight {
     }
 
     /// The state the controller measures before the next step (with sensor noise).
-    pub(crate) fn measure(&mut self) -> State {
+    pub fn measure(&mut self) -> State {
         self.v_before = self.plant.state.v;
         self.world.measure(&self.plant.state)
     }
 
     /// Applies step `i`'s control (after any delay, in the wind) and records the step;
     /// `control_ms` is the wall time of the control step.
-    pub(crate) fn advance(
+    pub fn advance(
         &mut self,
         i: usize,
         out: &StepOutput,
@@ -338,8 +341,8 @@ impl Flight {
         record
     }
 
-    /// The flight's summary.
-    pub(crate) fn finish(
+    /// The flight's summary; `wall_time_s` is the host's own measure of its length.
+    pub fn finish(
         self,
         trajectory: String,
         info: &crate::backend::BackendInfo,

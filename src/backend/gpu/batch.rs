@@ -312,24 +312,31 @@ impl RolloutBackend for GpuBackend {
 
     /// The last call's costs, vehicle after vehicle (B·K for a fleet of B).
     fn last_costs(&mut self, out: &mut [f32]) -> Result<(), BackendError> {
-        crate::backend::check_costs_len(self.last_samples * self.last_vehicles, out.len())?;
-        let b = self
-            .buffers
-            .as_ref()
-            .ok_or_else(|| BackendError::Device("no batch has run yet".to_string()))?;
-        let staging = self.device.create_buffer(&wgpu::BufferDescriptor {
-            label: Some("costs staging"),
-            size: (out.len().max(1) * 4) as u64,
-            usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
-            mapped_at_creation: false,
-        });
-        let mut encoder = self
-            .device
-            .create_command_encoder(&wgpu::CommandEncoderDescriptor {
-                label: Some("costs readback"),
+        pollster::block_on(self.last_costs_async(out))
+    }
+
+    /// The costs' readback awaited.
+    fn last_costs_async<'a>(&'a mut self, out: &'a mut [f32]) -> crate::backend::CostsFuture<'a> {
+        Box::pin(async move {
+            crate::backend::check_costs_len(self.last_samples * self.last_vehicles, out.len())?;
+            let b = self
+                .buffers
+                .as_ref()
+                .ok_or_else(|| BackendError::Device("no batch has run yet".to_string()))?;
+            let staging = self.device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some("costs staging"),
+                size: (out.len().max(1) * 4) as u64,
+                usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+                mapped_at_creation: false,
             });
-        encoder.copy_buffer_to_buffer(&b.costs, 0, &staging, 0, (out.len() * 4) as u64);
-        let n = out.len();
-        pollster::block_on(self.submit_and_read(encoder, &staging, n, out))
+            let mut encoder = self
+                .device
+                .create_command_encoder(&wgpu::CommandEncoderDescriptor {
+                    label: Some("costs readback"),
+                });
+            encoder.copy_buffer_to_buffer(&b.costs, 0, &staging, 0, (out.len() * 4) as u64);
+            let n = out.len();
+            self.submit_and_read(encoder, &staging, n, out).await
+        })
     }
 }
