@@ -1,6 +1,7 @@
 //! `Controller::step_async`, the step a browser awaits, commands what `Controller::step`
-//! commands, and `snapshot_async` replays what `snapshot` does, bit for bit, on every backend of the test matrix: the GPU's awaited readback
-//! and the CPU's ready future change when the result arrives, never what it is.
+//! commands, and `snapshot_async` replays what `snapshot` does, bit for bit, on every
+//! backend of the test matrix: the GPU's awaited readback and the CPU's ready future change
+//! when the result arrives, never what it is.
 
 #[macro_use]
 mod common;
