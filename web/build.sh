@@ -13,9 +13,12 @@ if [ "$have" != "$want" ]; then
   exit 1
 fi
 cargo build --release --target wasm32-unknown-unknown
+# Wherever cargo builds (CARGO_TARGET_DIR may move it).
+target=$(cargo metadata --format-version 1 --no-deps |
+  python3 -c 'import json, sys; print(json.load(sys.stdin)["target_directory"])')
 rm -rf pkg.partial
 wasm-bindgen --target web --no-typescript --out-dir pkg.partial \
-  target/wasm32-unknown-unknown/release/quadmppi_web.wasm
+  "$target/wasm32-unknown-unknown/release/quadmppi_web.wasm"
 rm -rf pkg
 mv pkg.partial pkg
 ls -l pkg

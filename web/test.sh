@@ -7,11 +7,13 @@
 #     and a screenshot with the path, the track and the rollouts drawn (check_screenshot.py);
 #   - the benchmark (K × N / step time for both backends) beside the native bench, printed.
 # Needs chromium, node with npm, the wasm32 target and wasm-bindgen-cli (see build.sh);
-# QUADMPPI_BIN names the native binary (default: ../target/release/quadmppi). Writes the
+# QUADMPPI_BIN names the native binary (default: the root's target/release/quadmppi). Writes the
 # screenshots and results into web/test-out/.
 set -euo pipefail
 cd "$(dirname "$0")"
-bin="${QUADMPPI_BIN:-../target/release/quadmppi}"
+root_target=$(cargo metadata --manifest-path ../Cargo.toml --format-version 1 --no-deps |
+  python3 -c 'import json, sys; print(json.load(sys.stdin)["target_directory"])')
+bin="${QUADMPPI_BIN:-$root_target/release/quadmppi}"
 for tool in chromium node npm python3 "$bin"; do
   command -v "$tool" >/dev/null 2>&1 || [ -x "$tool" ] || {
     echo "web/test.sh: $tool is missing" >&2
