@@ -98,7 +98,7 @@ for row in page["result"]["bench"]:
     backend, path = twin[row["backend"]]
     n = next((r for r in native if r["backend"] == backend and r["path"] == path
               and r["samples"] == row["samples"]), None)
-    line = (f"  page {row['backend']:6} on {row['adapter']:<20} K = {row['samples']:6}: "
+    line = (f"  page {row['backend']:6} on {row['adapter']:<33} K = {row['samples']:6}: "
             f"{row['ms_per_step_median']:8.2f} ms, {row['sample_steps_per_s'] / 1e6:7.2f} M/s")
     if n:
         line += (f" | native {backend} on {n['adapter']}: {n['ms_per_iter_median']:8.2f} ms "

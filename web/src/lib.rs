@@ -150,7 +150,12 @@ impl Session {
             .collect();
         let session = Session {
             backend: backend.clone(),
-            adapter: info.adapter.clone(),
+            adapter: if backend == "cpu" {
+                // The CPU backend names the CPU; a page can only say what it runs as.
+                "WebAssembly (one thread, SIMD128)".to_string()
+            } else {
+                info.adapter.clone()
+            },
             samples,
             horizon: s.mppi.horizon as u32,
             dt_s: s.model.dt_s,
