@@ -46,6 +46,11 @@ impl Preset {
         Preset::PreciseTiltedCircle,
     ];
 
+    /// The preset called `name` (one of [`Preset::name`]'s), if there is one.
+    pub fn named(name: &str) -> Option<Preset> {
+        Preset::EVERY.into_iter().find(|p| p.name() == name)
+    }
+
     /// The preset's name: its shape's for the paper's, `precise-` and the shape for ours.
     pub fn name(self) -> &'static str {
         match self {

@@ -50,13 +50,10 @@ fn str_arg(obj: &Bound<'_, PyAny>, name: &str) -> PyResult<String> {
 
 /// The preset called `name` (`circle`, `precise-circle`, …).
 pub fn preset_named(name: &str) -> PyResult<Preset> {
-    Preset::EVERY
-        .into_iter()
-        .find(|p| p.name() == name)
-        .ok_or_else(|| {
-            let names: Vec<&str> = Preset::EVERY.iter().map(|p| p.name()).collect();
-            invalid_choice("preset", name, &names)
-        })
+    Preset::named(name).ok_or_else(|| {
+        let names: Vec<&str> = Preset::EVERY.iter().map(|p| p.name()).collect();
+        invalid_choice("preset", name, &names)
+    })
 }
 
 /// The `preset` argument: a preset's name.

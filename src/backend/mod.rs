@@ -236,11 +236,21 @@ pub fn run_as_fleet_of_one(
         &mut [WeightStats],
     ) -> Result<(), BackendError>,
 ) -> Result<WeightStats, BackendError> {
-    batch.check_lengths(update.len())?;
-    let n = batch.rollout.horizon as usize;
+    let update = fleet_of_one_update(batch, update)?;
     let mut stats = [WeightStats::default()];
-    run_fleet_body(std::slice::from_ref(batch), &mut update[..n], &mut stats)?;
+    run_fleet_body(std::slice::from_ref(batch), update, &mut stats)?;
     Ok(stats[0])
+}
+
+/// The part of `update` that `batch`, run as a fleet of one, writes (its N controls), once
+/// the lengths are checked; for a backend whose fleet of one cannot go through
+/// [`run_as_fleet_of_one`]'s closure (an awaited one).
+pub fn fleet_of_one_update<'u>(
+    batch: &RolloutBatch<'_>,
+    update: &'u mut [ControlF32],
+) -> Result<&'u mut [ControlF32], BackendError> {
+    batch.check_lengths(update.len())?;
+    Ok(&mut update[..batch.rollout.horizon as usize])
 }
 
 /// Checks that a costs buffer of `got` matches the last batch's `samples`.

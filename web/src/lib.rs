@@ -17,9 +17,6 @@ use wasm_bindgen::prelude::*;
 
 /// The longest flight a page may ask for (s): an hour of steps is plenty to watch.
 const MAX_DURATION_S: f64 = 3600.0;
-/// The most samples a page may ask for; the GPU backend still refuses what its adapter
-/// cannot hold, with the limit named.
-const MAX_SAMPLES: u32 = 1 << 20;
 
 /// One flight in progress, owned by the promise of the step that is running (its borrow is
 /// the step's lock: a second step while one runs is refused).
@@ -79,21 +76,13 @@ fn scenario(
     seed: u32,
     duration_s: f64,
 ) -> Result<Scenario, JsValue> {
-    let preset = Preset::EVERY
-        .into_iter()
-        .find(|p| p.name() == name)
-        .ok_or_else(|| {
-            let names: Vec<&str> = Preset::EVERY.iter().map(|p| p.name()).collect();
-            js_error(format!(
-                "preset: no preset named {name:?}; one of {}",
-                names.join(", ")
-            ))
-        })?;
-    if samples == 0 || samples > MAX_SAMPLES {
-        return Err(js_error(format!(
-            "samples: {samples} is not in 1..={MAX_SAMPLES}"
-        )));
-    }
+    let preset = Preset::named(name).ok_or_else(|| {
+        let names: Vec<&str> = Preset::EVERY.iter().map(|p| p.name()).collect();
+        js_error(format!(
+            "preset: no preset named {name:?}; one of {}",
+            names.join(", ")
+        ))
+    })?;
     if !(wind_m_s.is_finite() && (0.0..=30.0).contains(&wind_m_s)) {
         return Err(js_error(format!("wind: {wind_m_s} m/s is not in [0, 30]")));
     }

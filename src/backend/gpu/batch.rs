@@ -166,7 +166,11 @@ impl GpuBackend {
             layout: StepLayout {
                 samples: k,
                 horizon: n,
-                stages: plan.iter().map(|(name, _, _)| *name).collect(),
+                // Only timed passes are named; without timestamps nothing is allocated.
+                stages: match self.timestamps {
+                    Some(_) => plan.iter().map(|(name, _, _)| *name).collect(),
+                    None => Vec::new(),
+                },
             },
         })
     }
@@ -232,7 +236,8 @@ struct EncodedStep {
 struct StepLayout {
     samples: usize,
     horizon: usize,
-    /// The passes' names, in order (their timestamps follow the results).
+    /// The passes' names, in order, when the device has timestamps (they follow the
+    /// results); empty without.
     stages: Vec<&'static str>,
 }
 
@@ -279,10 +284,9 @@ impl RolloutBackend for GpuBackend {
         update: &'a mut [ControlF32],
     ) -> crate::backend::BatchFuture<'a> {
         Box::pin(async move {
-            batch.check_lengths(update.len())?;
-            let n = batch.rollout.horizon as usize;
+            let update = crate::backend::fleet_of_one_update(batch, update)?;
             let mut stats = [WeightStats::default()];
-            self.run_vehicles(std::slice::from_ref(batch), &mut update[..n], &mut stats)
+            self.run_vehicles(std::slice::from_ref(batch), update, &mut stats)
                 .await?;
             Ok(stats[0])
         })
