@@ -1,7 +1,8 @@
 """Checks a screenshot of the page: not blank, and the reference path, the vehicle's
 track and the best rollouts each drawn (pixels of their colours in the canvas).
 
-    python3 check_screenshot.py SHOT.png
+    python3 check_screenshot.py SHOT.png [--before-flight]
+With --before-flight, a page that has not flown yet: only the reference path is wanted.
 Prints what it counted; exits non-zero, naming what is missing, when the picture fails.
 """
 import struct
@@ -55,6 +56,7 @@ def read_png(path):
 
 def main():
     path = sys.argv[1]
+    before_flight = "--before-flight" in sys.argv[2:]
     width, height, channels, rows = read_png(path)
     # The colours main.js draws with (the rollouts at full and partial opacity over white).
     wanted = {
@@ -76,9 +78,25 @@ def main():
                     counts[name] += 1
     variance = total_sq / n - (total / n) ** 2
     print(f"{path}: {width}×{height}, luminance variance {variance:.0f}, pixels {counts}")
-    missing = [name for name, c in counts.items() if c < 200]
     if variance < 100:
         sys.exit(f"{path} looks blank: luminance variance {variance:.0f}")
+    if before_flight:
+        # Before a flight only the path is drawn, and the page's text edges and borders have
+        # its grey too (some 2,000 pixels of an empty canvas): count only the pixels inside
+        # a stroke, grey with their four neighbours, which the 6 px path has and they lack.
+        grey = wanted["reference path"]
+        at = lambda x, y: grey(*rows[y][x * channels : x * channels + 3])
+        inside = sum(
+            1
+            for y in range(1, height - 1)
+            for x in range(1, width - 1)
+            if at(x, y) and at(x - 1, y) and at(x + 1, y) and at(x, y - 1) and at(x, y + 1)
+        )
+        print(f"{path}: {inside} pixels inside the path's strokes")
+        if inside < 1000:
+            sys.exit(f"{path}: no path drawn before the flight ({inside} pixels inside its strokes, under 1000)")
+        return
+    missing = [name for name, c in counts.items() if c < 200]
     if missing:
         sys.exit(f"{path}: too few pixels of the {', '.join(missing)} (under 200 each)")
 

@@ -5,6 +5,12 @@
 #     on the wasm CPU backend: each RMS within 5 % of the native CPU backend's flight of
 #     the same scenario (`quadmppi fly`), no console error, the page loaded in under 2 s,
 #     and a screenshot with the path, the track and the rollouts drawn (check_screenshot.py);
+#     its status line never empty, ending "finished", and no Infinity or NaN in its panel;
+#   - a short flight with the WebGPU adapter held back, as a slow GPU holds it, and a clock
+#     that does not advance: while it waits the status names the adapter and the canvas
+#     shows the path it will fly; its step time and rate read "—", not 0 ms and Infinity;
+#   - one shot of headless Chromium with a virtual time budget (`--virtual-time-budget`),
+#     on the CPU and on WebGPU: a status, and no 0.00 ms step, Infinity or NaN in the panel;
 #   - the benchmark (K × N / step time for both backends) beside the native bench, printed.
 # Needs chromium, node with npm, the wasm32 target and wasm-bindgen-cli (see build.sh);
 # QUADMPPI_BIN names the native binary (default: the root's target/release/quadmppi). Writes the
@@ -57,8 +63,12 @@ rel = abs(ours - theirs) / theirs
 print(f"{backend} ({page['result']['adapter'] or 'unnamed adapter'}): RMS {ours:.6f} m, native CPU {theirs:.6f} m "
       f"({100 * rel:.4f} %); step {page['result']['step_ms_median']:.2f} ms (median, with the best "
       f"rollouts read back); page loaded in {page['load_ms']} ms, ready in {page['result']['ready_ms']:.0f} ms; "
-      f"{len(page['console_errors'])} console errors")
+      f"{len(page['console_errors'])} console errors; status lines {page['statuses']}")
 problems = []
+if not all(page["statuses"]) or not page["statuses"][-1].startswith("finished"):
+    problems.append(f"the status lines read {page['statuses']} (an empty one, or no 'finished' at the end)")
+if page["nonfinite"]:
+    problems.append(f"the panel showed Infinity or NaN: {page['nonfinite'][0]!r}")
 if page["console_errors"]:
     problems.append(f"console errors: {page['console_errors']}")
 if rel > 0.05:
@@ -75,6 +85,67 @@ PY
   python3 check_screenshot.py "$out/circle-$backend.png"
 done
 
+# Before the flight: the adapter held back, the page waits, and says so, over the path;
+# then it flies by a clock that stands still.
+url="http://127.0.0.1:$port/index.html?auto=1&preset=figure8&samples=500&seed=0&duration=2&pace=fast&backend=cpu"
+node drive.mjs "$url" 600 "$out/figure8-cpu.png" --before-flight="$out/before-flight.png" \
+  --frozen-clock >"$out/before-flight.json"
+python3 - "$out/before-flight.json" <<'PY'
+import json, sys
+page = json.load(open(sys.argv[1]))
+if "error" in page or "error" in page.get("result", {}):
+    sys.exit(f"before the flight: the page failed: {page.get('error') or page['result']['error']}")
+print(f"before the flight: status {page['preflight_status']!r}; then {page['statuses']}; "
+      f"by a clock that stands still, step {page['panel']['step']!r} and rate {page['panel']['rate']!r}")
+problems = []
+if "adapter" not in (page["preflight_status"] or ""):
+    problems.append(f"waiting for the adapter, the status read {page['preflight_status']!r}")
+if not all(page["statuses"]) or not page["statuses"][-1].startswith("finished"):
+    problems.append(f"the status lines read {page['statuses']}")
+if page["nonfinite"] or page["console_errors"]:
+    problems.append(f"Infinity or NaN shown: {page['nonfinite'][:1]}; console errors: {page['console_errors']}")
+if page["panel"] != {"step": "—", "rate": "—"}:
+    problems.append(f"with no time measured, the panel read {page['panel']}")
+if problems:
+    sys.exit("before the flight: " + "; ".join(problems))
+PY
+python3 check_screenshot.py "$out/before-flight.png" --before-flight
+
+# One shot, as `chromium --headless --virtual-time-budget` takes a page: virtual time does
+# not pass while a step runs, so every step measures 0 ms. How far the page gets in the
+# budget varies (the wasm compiles in real time), so each stage must read right: a status
+# always, and no 0.00 ms, Infinity or NaN once it flies. On WebGPU, with the GPU disabled,
+# the page must say why it does not fly; its screenshot is kept to look at.
+oneshot() {
+  timeout 300 chromium --headless --no-sandbox --disable-gpu --disable-background-networking \
+    --disable-component-update --disable-sync --no-first-run --virtual-time-budget=5000 \
+    --window-size=1200,900 "$@" 2>/dev/null
+}
+page="http://127.0.0.1:$port/index.html?auto=1&samples=500&seed=0&duration=10&pace=fast"
+oneshot --dump-dom "$page&preset=circle&backend=cpu" >"$out/oneshot-cpu.html"
+oneshot --dump-dom "$page&preset=figure8&backend=webgpu" >"$out/oneshot-webgpu.html"
+oneshot --screenshot="$out/oneshot-webgpu.png" "$page&preset=figure8&backend=webgpu" >/dev/null
+python3 - "$out/oneshot-cpu.html" "$out/oneshot-webgpu.html" <<'PY'
+import html, re, sys
+def text(dom, id):
+    m = re.search(rf'id="{id}"[^>]*>(.*?)</(?:div|td)>', dom, re.S)
+    return html.unescape(re.sub(r"<[^>]+>", "", m.group(1))).strip() if m else None
+problems = []
+for path, backend in zip(sys.argv[1:], ["cpu", "webgpu"]):
+    dom = open(path).read()
+    aside = re.search(r"<aside>(.*?)</aside>", dom, re.S)
+    panel = {id: text(dom, id) for id in ["status", "s-time", "s-step", "s-rate"]}
+    print(f"one shot, {backend}: {panel}")
+    if not panel["status"]:
+        problems.append(f"{backend}: no status")
+    if not aside or re.search(r"Infinity|NaN", aside.group(1)):
+        problems.append(f"{backend}: Infinity or NaN in the panel (or no panel)")
+    if panel["s-step"] in ("0.00 ms", None):
+        problems.append(f"{backend}: the step time reads {panel['s-step']!r}")
+if problems:
+    sys.exit("one shot: " + "; ".join(problems))
+PY
+
 # The page's benchmark and the native `quadmppi bench` of the same steps, one after the
 # other, so the two are compared in one run (as ratios; timings drift between runs).
 ks="${QUADMPPI_WEB_BENCH_KS:-500,4096}"
@@ -90,6 +161,8 @@ if "error" in page:
     sys.exit(f"bench: the page failed: {page['error']}")
 if page["console_errors"]:
     sys.exit(f"bench: console errors: {page['console_errors']}")
+if page["nonfinite"] or page["statuses"][-1] != "benchmark done":
+    sys.exit(f"bench: status lines {page['statuses']}; Infinity or NaN shown: {page['nonfinite'][:1]}")
 twin = {"webgpu": ("gpu", "wgsl"), "cpu": ("cpu", "lanes")}
 print("benchmark, the precise circle's full controller step (median ms; M sample-steps/s):")
 for row in page["result"]["bench"]:
@@ -105,4 +178,6 @@ for row in page["result"]["bench"]:
                  f"(page/native {row['ms_per_step_median'] / n['ms_per_iter_median']:.1f}×)")
     print(line)
 PY
+# A benchmark flies nothing: the canvas keeps the path drawn before a flight.
+python3 check_screenshot.py "$out/bench.png" --before-flight
 echo "web/test.sh passed"

@@ -7,11 +7,12 @@ use std::cell::RefCell;
 use std::rc::Rc;
 
 use quadmppi::backend::cpu::CpuBackend;
-use quadmppi::backend::gpu::{GpuBackend, GpuOptions};
-use quadmppi::backend::RolloutBackend;
+use quadmppi::backend::gpu::{adapters, GpuBackend, GpuOptions};
+use quadmppi::backend::{BackendError, RolloutBackend};
 use quadmppi::config::Scenario;
 use quadmppi::controller::Controller;
 use quadmppi::presets::Preset;
+use quadmppi::reference::{Reference, ReferenceSource};
 use quadmppi::sim::Flight;
 use wasm_bindgen::prelude::*;
 
@@ -68,6 +69,28 @@ fn js_error(message: impl std::fmt::Display) -> JsValue {
     JsError::new(&message.to_string()).into()
 }
 
+/// Preset `name`; the error lists the presets.
+fn preset(name: &str) -> Result<Preset, JsValue> {
+    Preset::named(name).ok_or_else(|| {
+        let names: Vec<&str> = Preset::EVERY.iter().map(|p| p.name()).collect();
+        js_error(format!(
+            "preset: no preset named {name:?}; one of {}",
+            names.join(", ")
+        ))
+    })
+}
+
+/// `duration_s`, or the error saying why a page may not fly it.
+fn duration(duration_s: f64) -> Result<f64, JsValue> {
+    if duration_s.is_finite() && duration_s > 0.0 && duration_s <= MAX_DURATION_S {
+        Ok(duration_s)
+    } else {
+        Err(js_error(format!(
+            "duration: {duration_s} s is not in (0, {MAX_DURATION_S}]"
+        )))
+    }
+}
+
 /// The scenario of preset `name` with the page's choices; the errors name what is wrong.
 fn scenario(
     name: &str,
@@ -76,28 +99,92 @@ fn scenario(
     seed: u32,
     duration_s: f64,
 ) -> Result<Scenario, JsValue> {
-    let preset = Preset::named(name).ok_or_else(|| {
-        let names: Vec<&str> = Preset::EVERY.iter().map(|p| p.name()).collect();
-        js_error(format!(
-            "preset: no preset named {name:?}; one of {}",
-            names.join(", ")
-        ))
-    })?;
+    let preset = preset(name)?;
     if !(wind_m_s.is_finite() && (0.0..=30.0).contains(&wind_m_s)) {
         return Err(js_error(format!("wind: {wind_m_s} m/s is not in [0, 30]")));
-    }
-    if !(duration_s.is_finite() && duration_s > 0.0 && duration_s <= MAX_DURATION_S) {
-        return Err(js_error(format!(
-            "duration: {duration_s} s is not in (0, {MAX_DURATION_S}]"
-        )));
     }
     let mut s = preset.scenario();
     s.mppi.samples = samples as usize;
     s.mppi.seed = u64::from(seed);
     s.disturbance.wind_m_s = wind_m_s;
-    s.duration_s = duration_s;
+    s.duration_s = duration(duration_s)?;
     s.validate().map_err(js_error)?;
     Ok(s)
+}
+
+/// `reference`'s positions from 0 to `end_s`, every [`PATH_SPACING_S`] (x, y, z, m).
+fn path_of(reference: &dyn ReferenceSource, end_s: f64) -> Vec<f64> {
+    (0..=(end_s / PATH_SPACING_S).ceil() as usize)
+        .flat_map(|i| {
+            let p = reference.state_at((i as f64 * PATH_SPACING_S).min(end_s)).p;
+            [p.x, p.y, p.z]
+        })
+        .collect()
+}
+
+/// Tells the page which part of a start it now awaits (see [`Session::start`]). A throwing
+/// callback is the page's bug, not the flight's: the start goes on.
+fn report_phase(on_phase: &Option<js_sys::Function>, phase: &str) {
+    if let Some(f) = on_phase {
+        let _ = f.call1(&JsValue::NULL, &JsValue::from_str(phase));
+    }
+}
+
+/// The best WebGPU backend, reporting `adapter` while the browser finds the adapter and
+/// `pipelines` while it opens the device and compiles the kernels: the two waits a slow
+/// or absent GPU makes long. (`GpuBackend::new_best_async` in two halves.)
+async fn webgpu_backend(on_phase: &Option<js_sys::Function>) -> Result<GpuBackend, BackendError> {
+    report_phase(on_phase, "adapter");
+    let instance = adapters::instance();
+    let found = adapters::enumerate_async(&instance).await;
+    let (index, why) = adapters::explain_choice(&found, false);
+    let adapter = index
+        .and_then(|i| found.into_iter().nth(i))
+        .ok_or_else(|| BackendError::Unavailable(format!("no GPU backend: {why}")))?;
+    report_phase(on_phase, "pipelines");
+    GpuBackend::new_async(adapter, GpuOptions::default()).await
+}
+
+/// The reference path of a preset, for the page to draw before it flies.
+#[wasm_bindgen]
+pub struct PresetPath {
+    path: Vec<f64>,
+    trajectory: String,
+}
+
+#[wasm_bindgen]
+impl PresetPath {
+    /// The path that a flight of preset `preset` for `duration_s` seconds tracks: the
+    /// points [`Session::path`] gives, without a backend. Throws on a bad preset or
+    /// duration, with the message [`Session::start`] would give.
+    #[wasm_bindgen(constructor)]
+    pub fn new(preset: String, duration_s: f64) -> Result<PresetPath, JsValue> {
+        let mut s = self::preset(&preset)?.scenario();
+        s.duration_s = duration(duration_s)?;
+        let dt = s.model.dt_s;
+        // The reference `Controller::new` builds for the flight.
+        let reference = Reference::for_flight(
+            &s.reference,
+            s.duration_s,
+            dt,
+            s.mppi.look_ahead_periods(dt),
+        );
+        Ok(PresetPath {
+            path: path_of(&reference, s.steps() as f64 * dt),
+            trajectory: reference.name(),
+        })
+    }
+
+    /// The reference's positions over the flight, every 0.05 s (x, y, z, m).
+    pub fn path(&self) -> Vec<f64> {
+        self.path.clone()
+    }
+
+    /// The trajectory's name, as [`Session::trajectory`] gives it.
+    #[wasm_bindgen(getter)]
+    pub fn trajectory(&self) -> String {
+        self.trajectory.clone()
+    }
 }
 
 #[wasm_bindgen]
@@ -105,7 +192,9 @@ impl Session {
     /// Starts a flight of preset `preset` (`circle`, `precise-circle`, …) with `samples`
     /// rollouts, on `backend` (`webgpu` or `cpu`), in a steady wind of `wind_m_s`, noise
     /// seed `seed`, for `duration_s` seconds. Rejects with a message naming the bad input,
-    /// or saying why WebGPU is unavailable.
+    /// or saying why WebGPU is unavailable. `on_phase`, if given, is called with what the
+    /// start awaits next on WebGPU: `"adapter"`, then `"pipelines"` (the device and the
+    /// kernels' compilation).
     pub async fn start(
         preset: String,
         samples: u32,
@@ -113,11 +202,12 @@ impl Session {
         wind_m_s: f64,
         seed: u32,
         duration_s: f64,
+        on_phase: Option<js_sys::Function>,
     ) -> Result<Session, JsValue> {
         let s = scenario(&preset, samples, wind_m_s, seed, duration_s)?;
         let rollouts: Box<dyn RolloutBackend> = match backend.as_str() {
             "webgpu" => Box::new(
-                GpuBackend::new_best_async(GpuOptions::default())
+                webgpu_backend(&on_phase)
                     .await
                     .map_err(|e| js_error(format!("webgpu: {e}")))?,
             ),
@@ -131,12 +221,7 @@ impl Session {
         let steps = flight.steps;
         let end_s = steps as f64 * s.model.dt_s;
         let reference = controller.reference();
-        let path = (0..=(end_s / PATH_SPACING_S).ceil() as usize)
-            .flat_map(|i| {
-                let p = reference.state_at((i as f64 * PATH_SPACING_S).min(end_s)).p;
-                [p.x, p.y, p.z]
-            })
-            .collect();
+        let path = path_of(reference, end_s);
         let session = Session {
             backend: backend.clone(),
             adapter: if backend == "cpu" {
