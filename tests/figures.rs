@@ -462,3 +462,73 @@ fn fleet_numbers_sit_on_top_of_every_line() {
         assert!(inside.iter().filter(|p| **p == [255, 255, 255]).count() > inside.len() / 3);
     }
 }
+
+/// Distance from `p` to the polyline `line`.
+fn distance_to_polyline(p: (f64, f64), line: &[(f64, f64)]) -> f64 {
+    line.windows(2)
+        .map(|w| {
+            let (a, b) = (w[0], w[1]);
+            let (dx, dy) = (b.0 - a.0, b.1 - a.1);
+            let len2 = dx * dx + dy * dy;
+            let t = if len2 > 0.0 {
+                (((p.0 - a.0) * dx + (p.1 - a.1) * dy) / len2).clamp(0.0, 1.0)
+            } else {
+                0.0
+            };
+            (p.0 - a.0 - t * dx).hypot(p.1 - a.1 - t * dy)
+        })
+        .fold(f64::INFINITY, f64::min)
+}
+
+#[test]
+fn every_shipped_shapes_drawn_reference_covers_its_whole_path() {
+    // path.png draws one loop of the reference. The figure-8 passes its start at its
+    // crossing halfway round; the loop taken there drew the right lobe only.
+    use quadmppi::harness::report::figures::one_loop;
+    use quadmppi::presets::Preset;
+    use quadmppi::reference::Reference;
+    for preset in Preset::EVERY {
+        let scenario = preset.scenario();
+        let reference = Reference::generate(&scenario.reference, 30.0, scenario.model.dt_s);
+        for side in [false, true] {
+            let points: Vec<(f64, f64)> = reference
+                .samples()
+                .iter()
+                .map(|s| (s.p.x, if side { s.p.z } else { s.p.y }))
+                .collect();
+            let drawn = one_loop(&points);
+            let worst = points
+                .iter()
+                .map(|&p| distance_to_polyline(p, &drawn))
+                .fold(0.0, f64::max);
+            assert!(
+                worst < 0.02,
+                "{} ({} view): a reference point lies {worst:.3} m from the drawn loop",
+                preset.name(),
+                if side { "side" } else { "top" }
+            );
+            assert!(
+                drawn.len() < points.len() / 2,
+                "{}: one loop of 6 is drawn, not all {} points ({})",
+                preset.name(),
+                points.len(),
+                drawn.len()
+            );
+        }
+    }
+}
+
+#[test]
+fn a_time_panel_of_values_never_below_zero_starts_at_zero() {
+    // tracking.png's position error ran its axis down to −0.04 m.
+    use quadmppi::harness::report::figures::value_range;
+    let error = value_range([0.0, 0.003, 0.02, 0.011].into_iter());
+    assert_eq!(error.start, 0.0);
+    assert!(error.end > 0.02);
+    // A value that crosses zero keeps its padding below.
+    let rate = value_range([-0.5, 0.2, 1.0].into_iter());
+    assert!(rate.start < -0.5);
+    // Far from zero nothing changes.
+    let altitude = value_range([3.9, 4.1].into_iter());
+    assert!(altitude.start > 3.8 && altitude.start < 3.9);
+}

@@ -5,6 +5,7 @@ use super::*;
 use quadmppi::fleet::Fleet;
 use quadmppi::harness::fleet::{fleet_scenarios_from, fly_fleet, FleetSummary};
 use quadmppi::harness::report::figures::{fleet_paths, FleetTrack};
+use quadmppi::harness::report::{without_negative_zeros, UNDER_ONE_LOOP};
 use quadmppi::reference::Shape;
 
 /// What `fleet --out DIR` writes.
@@ -136,6 +137,9 @@ pub(crate) fn run_fleet(args: FleetArgs) -> Result<(), CliError> {
     fleet.set_batched(!args.separate);
     // Once the fleet stands, so that bad input gets its one line of error alone.
     if let Some(w) = warning {
+        eprintln!("warning: {w}");
+    }
+    if let Some(w) = base.model.thrust_margin_warning() {
         eprintln!("warning: {w}");
     }
     if let Some(dir) = &args.output.out {
@@ -331,6 +335,32 @@ fn fleet_csv(s: &FleetSummary) -> String {
     csv
 }
 
+/// What the fleet's "after" errors are after: loop 1, or the settle window of a path that
+/// does not loop ("after 2 s"), as `fly`'s summary says it.
+fn after_label(s: &FleetSummary) -> String {
+    match s.flights.first().and_then(|f| f.settle_s) {
+        Some(t) => format!("after {t} s"),
+        None => "after loop 1".to_string(),
+    }
+}
+
+/// What stands for an "after" error no flight has: under one loop, or under the window.
+fn after_missing(s: &FleetSummary) -> String {
+    match s.flights.first().and_then(|f| f.settle_s) {
+        Some(t) => format!("n/a (under {t} s)"),
+        None => UNDER_ONE_LOOP.to_string(),
+    }
+}
+
+/// `v` metres, or [`after_missing`]'s words when `v` is NaN.
+fn metres_after(v: f64, s: &FleetSummary) -> String {
+    if v.is_nan() {
+        after_missing(s)
+    } else {
+        format!("{:.3} m", v)
+    }
+}
+
 /// The readable summary: the fleet's throughput, its aggregate errors, and a table of
 /// vehicles (the first and last few of a large fleet).
 fn fleet_text(s: &FleetSummary) -> String {
@@ -355,13 +385,21 @@ fn fleet_text(s: &FleetSummary) -> String {
         s.sample_steps_per_s,
         s.wall_time_s
     ));
+    let after_label = after_label(s);
+    let after = if s.worst_rms_position_error_after_first_loop_m.is_nan() {
+        after_missing(s)
+    } else {
+        format!(
+            "{} mean, {} worst",
+            metres_after(s.mean_rms_position_error_after_first_loop_m, s),
+            metres_after(s.worst_rms_position_error_after_first_loop_m, s)
+        )
+    };
     t.push_str(&format!(
-        "  RMS error: {:.3} m mean, {:.3} m worst; max error {:.3} m worst; after loop 1: {} mean, {} worst\n  diverged: {}/{}\n",
+        "  RMS error: {:.3} m mean, {:.3} m worst; max error {:.3} m worst; {after_label}: {after}\n  diverged: {}/{}\n",
         s.mean_rms_position_error_m,
         s.worst_rms_position_error_m,
         s.worst_max_position_error_m,
-        metres_after_loop_1(s.mean_rms_position_error_after_first_loop_m),
-        metres_after_loop_1(s.worst_rms_position_error_after_first_loop_m),
         s.diverged,
         s.vehicles
     ));
@@ -395,7 +433,7 @@ fn fleet_text(s: &FleetSummary) -> String {
         ("", "", "")
     };
     t.push_str(&format!(
-        "| vehicle | trajectory | seed | RMS | max | RMS after loop 1 | diverged |{head}\n|---|---|---|---|---|---|---|{rule}\n"
+        "| vehicle | trajectory | seed | RMS | max | RMS {after_label} | diverged |{head}\n|---|---|---|---|---|---|---|{rule}\n"
     ));
     let shown: Vec<usize> = if s.vehicles <= 16 {
         (0..s.vehicles).collect()
@@ -426,7 +464,7 @@ fn fleet_text(s: &FleetSummary) -> String {
             f.seed,
             f.rms_position_error_m,
             f.max_position_error_m,
-            metres_after_loop_1(f.rms_position_error_after_first_loop_m),
+            metres_after(f.rms_position_error_after_first_loop_m, s),
             if f.diverged {
                 format!("at {:.1} s", f.flown_s)
             } else {
@@ -434,5 +472,5 @@ fn fleet_text(s: &FleetSummary) -> String {
             }
         ));
     }
-    t
+    without_negative_zeros(&t)
 }

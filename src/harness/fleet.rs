@@ -52,7 +52,8 @@ pub struct FleetSummary {
     /// Mean over vehicles of the RMS error after loop 1 (m; NaN when a flight is under
     /// one loop).
     pub mean_rms_position_error_after_first_loop_m: f64,
-    /// Largest RMS error after loop 1 of any vehicle (m).
+    /// Largest RMS error after loop 1 of any vehicle (m; NaN when every flight is under
+    /// one loop).
     pub worst_rms_position_error_after_first_loop_m: f64,
     /// Plant steps inside an obstacle (grown by the vehicle radius), over every vehicle.
     pub collisions: u64,
@@ -160,8 +161,15 @@ pub fn fly_fleet(
         .map(|(v, f)| f.finish(fleet.reference(v).name(), &info, wall_time_s))
         .collect();
     let mean = |f: fn(&FlightSummary) -> f64| summaries.iter().map(f).sum::<f64>() / b as f64;
-    let worst =
-        |f: fn(&FlightSummary) -> f64| summaries.iter().map(f).fold(f64::NEG_INFINITY, f64::max);
+    // The worst of the values there are: NaN (no flight has one) rather than −∞.
+    let worst = |f: fn(&FlightSummary) -> f64| {
+        summaries
+            .iter()
+            .map(f)
+            .filter(|v| !v.is_nan())
+            .reduce(f64::max)
+            .unwrap_or(f64::NAN)
+    };
     Ok(FleetSummary {
         vehicles: b,
         backend: info.kind.name().to_string(),

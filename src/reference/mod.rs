@@ -21,6 +21,16 @@ pub const TILT_RATIO: f64 = 0.3;
 /// Below this horizontal speed (m/s) the reference yaw holds its previous value.
 pub const YAW_MIN_SPEED: f64 = 0.1;
 
+impl ReferenceConfig {
+    /// For a path that does not loop, the seconds from which a flight's "after" errors
+    /// count: `settle_s` as given, or [`OPEN_PATH_SETTLE_S`] for the line, which never
+    /// comes back to its start. `None` for a path that loops every `period_s`.
+    pub fn open_path_settle_s(&self) -> Option<f64> {
+        self.settle_s
+            .or((self.shape == Shape::Line).then_some(OPEN_PATH_SETTLE_S))
+    }
+}
+
 /// Where a shape puts the vehicle: the sampling half of [`Shape`], which the configuration
 /// names and this module draws.
 impl Shape {

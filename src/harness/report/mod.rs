@@ -26,6 +26,33 @@ pub fn metres_after_loop_1(v: f64) -> String {
     }
 }
 
+/// `text` with the minus sign taken off every number that rounded to zero: `-0.000`,
+/// `-0.0` and `-0` (a value of −0.0004 printed to three decimals) read as `0.000`, `0.0`,
+/// `0`. A number is a run of digits and points after a character that is not part of a
+/// word; a minus inside a word or between numbers (`x-0`, `1-0`) stays.
+pub fn without_negative_zeros(text: &str) -> String {
+    let chars: Vec<char> = text.chars().collect();
+    let mut out = String::with_capacity(text.len());
+    for (i, &c) in chars.iter().enumerate() {
+        if c == '-' && (i == 0 || !chars[i - 1].is_alphanumeric()) {
+            let number: String = chars[i + 1..]
+                .iter()
+                .take_while(|d| d.is_ascii_digit() || **d == '.')
+                .collect();
+            let zero = number.starts_with(|d: char| d.is_ascii_digit())
+                && number.chars().all(|d| d == '0' || d == '.');
+            let in_word = chars
+                .get(i + 1 + number.chars().count())
+                .is_some_and(|d| d.is_alphabetic());
+            if zero && !in_word {
+                continue;
+            }
+        }
+        out.push(c);
+    }
+    out
+}
+
 /// `n word`, with an `s` unless `n` is 1: `1 loop`, `2 loops`, `0 seeds`.
 pub fn plural(n: impl Into<u64>, word: &str) -> String {
     let n = n.into();
@@ -159,5 +186,25 @@ pub fn summary_text(s: &FlightSummary, obstacles: usize) -> String {
         s.mean_thrust_change_n,
         s.wall_time_s,
     ));
-    t
+    without_negative_zeros(&t)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::without_negative_zeros;
+
+    #[test]
+    fn numbers_that_round_to_zero_lose_their_minus() {
+        assert_eq!(
+            without_negative_zeros("last (-0.000, 0.012, -0.001) m/s², -0.0 s, -0"),
+            "last (0.000, 0.012, -0.001) m/s², 0.0 s, 0"
+        );
+        // Not a number's sign: inside words, between numbers, before a letter.
+        assert_eq!(
+            without_negative_zeros("x-0 1-0 0.3-19 N -0x -12"),
+            "x-0 1-0 0.3-19 N -0x -12"
+        );
+        assert_eq!(without_negative_zeros("-0.000"), "0.000");
+        assert_eq!(without_negative_zeros("a -"), "a -");
+    }
 }

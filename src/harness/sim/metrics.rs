@@ -100,7 +100,12 @@ impl FlightMetrics {
         self.n += 1;
         // The first loop ends at t = T (or the settle window of a path that does not
         // loop); a small tolerance keeps t = T itself in it.
-        if t > s.reference.settle_s.unwrap_or(s.reference.period_s) + 1e-9 {
+        if t > s
+            .reference
+            .open_path_settle_s()
+            .unwrap_or(s.reference.period_s)
+            + 1e-9
+        {
             self.sum_sq_late += err * err;
             self.max_late = self.max_late.max(err);
             self.n_late += 1;
@@ -209,11 +214,11 @@ impl FlightMetrics {
             } else {
                 0.0
             },
-            loops_completed: match s.reference.settle_s {
+            loops_completed: match s.reference.open_path_settle_s() {
                 Some(_) => 0,
                 None => ((flown + 1e-9) / s.reference.period_s).floor() as u64,
             },
-            settle_s: s.reference.settle_s,
+            settle_s: s.reference.open_path_settle_s(),
             diverged,
             interrupted_at_s: None,
             ms_per_step_median: self.control_ms.quantile(0.5),

@@ -79,6 +79,22 @@ fn range(values: impl Iterator<Item = f64>) -> Range {
     (lo - pad)..(hi + pad)
 }
 
+/// A time panel's value axis: [`range`]'s, but one that never goes below zero for values
+/// that never do (an error, a distance, a thrust), so its axis shows no negative metres.
+pub fn value_range(values: impl Iterator<Item = f64>) -> Range {
+    let mut lowest = f64::INFINITY;
+    let r = range(values.inspect(|&v| {
+        if v.is_finite() {
+            lowest = lowest.min(v);
+        }
+    }));
+    if lowest >= 0.0 && r.start < 0.0 {
+        0.0..r.end
+    } else {
+        r
+    }
+}
+
 /// Widens the narrower of `x` and `y` about its centre so that a plot `pixels` wide and
 /// high shows both at the same metres per pixel: circles stay round in a top view.
 pub fn equal_aspect(x: Range, y: Range, pixels: (u32, u32)) -> (Range, Range) {
@@ -235,7 +251,7 @@ fn series_plot(
     shade: Option<Range>,
 ) -> Result<(), String> {
     let t = range(lines.iter().flat_map(|l| l.3.iter().map(|p| p.0)));
-    let y = range(lines.iter().flat_map(|l| l.3.iter().map(|p| p.1)));
+    let y = value_range(lines.iter().flat_map(|l| l.3.iter().map(|p| p.1)));
     let mut chart = chart_on(area, t, y.clone(), (35, 60), false)?;
     mesh(&mut chart, axes, 14)?;
     if let Some(s) = shade {

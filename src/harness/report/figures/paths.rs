@@ -190,17 +190,21 @@ pub fn path(
 
 /// One loop of a repeating reference path, points closer than 1 cm to the one before
 /// dropped. Later loops lie on the first; drawn again, their dashes would fall between the
-/// first loop's and the dashed line would read as solid.
+/// first loop's and the dashed line would read as solid. The loop closes where the path
+/// comes back to its first point heading to its second: a figure-8 passes its first point
+/// halfway round too, at its crossing, in another direction.
 pub fn one_loop(points: &[(f64, f64)]) -> Vec<(f64, f64)> {
     let Some(&start) = points.first() else {
         return Vec::new();
     };
     let d = |a: (f64, f64), b: (f64, f64)| (a.0 - b.0).hypot(a.1 - b.1);
+    let second = points.get(1).copied().unwrap_or(start);
     let mut kept = vec![start];
     let mut left = false;
-    for &p in &points[1..] {
+    for (i, &p) in points.iter().enumerate().skip(1) {
         left |= d(p, start) > 0.1;
-        if left && d(p, start) < 1e-6 {
+        let next = points.get(i + 1).copied();
+        if left && d(p, start) < 1e-6 && next.is_some_and(|n| d(n, second) < 1e-6) {
             kept.push(p);
             break;
         }
