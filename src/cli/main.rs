@@ -1,6 +1,7 @@
 //! The `quadmppi` command line: parses flags, maps them onto the config structs, prints.
 mod adapters;
 mod bench;
+mod closed_pipe;
 mod fleet;
 mod fly;
 mod identify;
@@ -86,9 +87,9 @@ unwritable file); 2 bad input, nothing flown; 3 flown and written, but a flight 
 const AFTER_LOOP_1: &str =
     "\"After loop 1\": errors measured only over the plant steps after the first \
 reference period (one loop: 5 s for the paper presets; for a --reference CSV path, until it \
-first comes back to its start), once the vehicle has settled onto the path. A CSV path that \
-never comes back has no loops and shows \"after 2 s\" instead. A flight shorter than one \
-loop has none and shows n/a (under one loop).";
+first comes back to its start), once the vehicle has settled onto the path. The line, and a \
+CSV path that never comes back, have no loops and show \"after 2 s\" instead. A flight \
+shorter than one loop has none and shows n/a (under one loop).";
 
 /// What `sweep --out DIR` writes.
 const SWEEP_OUT_HELP: &str =
@@ -432,6 +433,7 @@ fn runtime(message: impl Into<String>) -> CliError {
 }
 
 fn main() -> ExitCode {
+    closed_pipe::end_quietly_on_closed_pipe();
     let cli = match Cli::try_parse() {
         Ok(cli) => cli,
         Err(e) => {
