@@ -18,7 +18,9 @@ fn control_step(c: &mut Criterion) {
             b.iter(|| {
                 let state = *reference.sample(i % 7000);
                 let out = controller
-                    .step(&state, (i % 7000) as f64 * scenario.model.dt_s)
+                    // The clock moves on (a controller refuses one that does not), the
+                    // state comes round the 350 s reference again.
+                    .step(&state, i as f64 * scenario.model.dt_s)
                     .unwrap();
                 i += 1;
                 out

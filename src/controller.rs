@@ -66,6 +66,9 @@ pub(crate) struct VehicleControl {
     /// commands in flight), and its time.
     planning: State,
     planning_t: f64,
+    /// The time of the step in progress, and of the last finished one.
+    step_t: f64,
+    last_step_t: Option<f64>,
     nominal: Vec<ControlF32>,
     /// The nominal being shifted along an unequal schedule.
     shifted: Vec<ControlF32>,
@@ -137,6 +140,8 @@ impl VehicleControl {
             ),
             planning: State::hover_at(nalgebra::Vector3::zeros()),
             planning_t: 0.0,
+            step_t: 0.0,
+            last_step_t: None,
             nominal: vec![[hover, 0.0, 0.0, 0.0]; n],
             shifted: Vec::with_capacity(n),
             recovery_sequence: vec![[hover, 0.0, 0.0, 0.0]; n],
@@ -251,6 +256,10 @@ impl VehicleControl {
         if !t_s.is_finite() {
             return Err(ControlError::NonFiniteTime(t_s));
         }
+        if let Some(last_s) = self.last_step_t.filter(|&last| t_s <= last) {
+            return Err(ControlError::TimeNotAdvancing { last_s, t_s });
+        }
+        self.step_t = t_s;
         let now = measured.to_f32();
         let applied = self.applied_control_for_observer();
         // The model's thrust over the last period, the plant's command times the thrust
@@ -442,6 +451,7 @@ impl VehicleControl {
         passes: usize,
     ) -> StepOutput {
         self.save_batch();
+        self.last_step_t = Some(self.step_t);
         let (t_s, measured) = (self.planning_t, self.planning);
         let target = self.reference.state_at(t_s);
         let (unusable, weights) = self.apply_update(weights, update);

@@ -489,3 +489,29 @@ fn a_snapshot_replays_the_rollouts_under_the_observed_disturbance() {
         stats.min_cost
     );
 }
+
+#[test]
+fn a_step_time_that_does_not_advance_is_refused_naming_both_times() {
+    let scenario = Preset::PreciseCircle.scenario();
+    let mut c = Controller::new(&scenario, cpu()).unwrap();
+    let state = c.reference().state_at(0.0);
+    c.step(&state, 0.05).unwrap();
+    let iteration = c.iteration();
+    for (t, message) in [
+        (
+            0.0,
+            "the step time must advance: t = 0 s after the last step's t = 0.05 s",
+        ),
+        (
+            0.05,
+            "the step time must advance: t = 0.05 s after the last step's t = 0.05 s",
+        ),
+    ] {
+        let e = c.step(&state, t).unwrap_err();
+        assert_eq!(e.to_string(), message);
+        assert_eq!(c.iteration(), iteration, "a refused step changes nothing");
+    }
+    // A refused time is not remembered: the next period steps on.
+    c.step(&state, 0.1).unwrap();
+    assert_eq!(c.iteration(), iteration + 1);
+}

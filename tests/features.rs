@@ -64,3 +64,23 @@ fn no_default_features_leaves_out_the_harness_cli_plot_and_gpu_crates() {
         );
     }
 }
+
+#[test]
+fn the_readmes_commands_need_no_sudo() {
+    // A root container has no sudo: a set-up line that starts with it fails there. The
+    // README writes commands as root runs them and says to add sudo as a user.
+    let readme =
+        std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/README.md")).unwrap();
+    let mut in_code = false;
+    for (i, line) in readme.lines().enumerate() {
+        if line.trim_start().starts_with("```") {
+            in_code = !in_code;
+        } else if in_code {
+            assert!(
+                !line.trim_start().starts_with("sudo "),
+                "README.md:{}: {line}",
+                i + 1
+            );
+        }
+    }
+}

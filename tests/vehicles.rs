@@ -178,7 +178,7 @@ fn a_bad_vehicle_file_is_refused_naming_the_key_and_line() {
         ),
         (
             "[vehicle]\nname = \"x\"\nmass_kg = 1\nthrust_max_n = 10\nrate_time_constant_s = 0.1\nmotor_lag = 2\n",
-            "unknown field `motor_lag`",
+            "f.toml:6: [vehicle]: unknown key `motor_lag`; expected one of `name`, `mass_kg`",
         ),
         (
             "[vehicle]\nname = \"x\"\nmass_kg = 1\nthrust_max_n = 10\nrate_time_constant_s = 0.1\nbody_drag = [0.1, -1, 0]\n",
@@ -188,7 +188,11 @@ fn a_bad_vehicle_file_is_refused_naming_the_key_and_line() {
             "[vehicle]\nname = \"x\"\nmass_kg = 1\nthrust_max_n = 10\nrate_time_constant_s = 0.1\nthrust_time_constant_s = -0.01\n",
             "f.toml:6: vehicle.thrust_time_constant_s must be a non-negative finite number (got -0.01)",
         ),
-        ("mass_kg = 1\n", "f.toml:1: unknown field `mass_kg`, expected `vehicle`"),
+        ("mass_kg = 1\n", "f.toml:1: unknown top-level key `mass_kg`; expected `vehicle`"),
+        (
+            "[vehicle]\nname = \"x\"\nmass_kg = 1.0\nthrust_max_n = 5.0\nrate_time_constant_s = 0.1\n",
+            "f.toml:4: vehicle.thrust_max_n must exceed the hover thrust m·g = 9.810 N (vehicle.mass_kg 1 × 9.81 m/s²), or the vehicle cannot hover (got 5)",
+        ),
     ];
     for (text, expected) in cases {
         let e = parse_vehicle(text, "f.toml").unwrap_err().to_string();

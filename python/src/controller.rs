@@ -56,6 +56,9 @@ pub fn flight_backend(
     scenario
         .validate()
         .map_err(|e| value_error(e.to_string()))?;
+    if let Some(w) = scenario.model.thrust_margin_warning() {
+        emit_warnings(py, &[w])?;
+    }
     check_step_budget(py, scenario_backend(py, scenario)?, scenario)
 }
 
@@ -88,7 +91,7 @@ fn check_step_budget(
 }
 
 /// Issues each of `warnings` as a Python `RuntimeWarning`.
-fn emit_warnings(py: Python<'_>, warnings: &[String]) -> PyResult<()> {
+pub fn emit_warnings(py: Python<'_>, warnings: &[String]) -> PyResult<()> {
     for w in warnings {
         let message = std::ffi::CString::new(w.replace('\0', " ")).expect("no NUL left");
         PyErr::warn(

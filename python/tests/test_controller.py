@@ -73,8 +73,9 @@ def test_a_precise_controller_warm_starts_then_runs_two_passes_a_step():
 
 def test_lists_and_float32_are_states_too(ctrl):
     s = ctrl.reference_state(0.05)
-    for form in (list(s), tuple(s), s.astype(np.float32), s[::1].copy(order="F"), np.stack([s, s])[:, :][0]):
-        assert ctrl.step(form, 0.05).shape == (4,)
+    forms = (list(s), tuple(s), s.astype(np.float32), s[::1].copy(order="F"), np.stack([s, s])[:, :][0])
+    for i, form in enumerate(forms):
+        assert ctrl.step(form, 0.05 * (i + 1)).shape == (4,)
 
 
 def test_same_seed_same_controls():

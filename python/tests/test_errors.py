@@ -16,9 +16,9 @@ PRESETS = "circle, figure8, tilted-circle, precise-circle, precise-figure8, prec
 # tests/scenario_files.rs checks them for `quadmppi fly --config FILE`.
 CONFIG_CASES = [
     ({"samplez": 3}, "samplez = 3\n",
-     "unknown field `samplez`, expected one of `name`, `duration_s`, `divergence_threshold_m`, `backend`, `model`, `cost`, `mppi`, `pid`, `observer`, `reference`, `disturbance`, `obstacles`, `limits`"),
+     "unknown top-level key `samplez`; expected one of `name`, `duration_s`, `divergence_threshold_m`, `backend`, `model`, `cost`, `mppi`, `pid`, `observer`, `reference`, `disturbance`, `obstacles`, `limits`"),
     ({"mppi": {"sample": 3}}, "[mppi]\nsample = 3\n",
-     "unknown field `sample`, expected one of `samples`, `horizon`, `horizon_s`, `step_growth`, `max_step_s`, `rate_independent`, `lambda`, `ess_target`, `ess_min_samples`, `weighting`, `noise_sigma`, `noise_correlation`, `first_step_noise`, `recovery`, `seed`, `iterations`, `warm_start_iterations`, `nominal_sample`, `recovery_sample`"),
+     "[mppi]: unknown key `sample`; did you mean `samples`?"),
     ({"mppi": {"samples": "500"}}, "[mppi]\nsamples = \"500\"\n",
      "mppi.samples must be a whole number (got the string \"500\")"),
     ({"mppi": {"samples": -3}}, "[mppi]\nsamples = -3\n",
@@ -32,9 +32,9 @@ CONFIG_CASES = [
     ({"mppi": {"noise_sigma": [1.0, 2.0, 3.0]}}, "[mppi]\nnoise_sigma = [1.0, 2.0, 3.0]\n",
      "mppi.noise_sigma must hold 4 values (got 3)"),
     ({"reference": {"after_end": "stop"}}, "[reference]\nafter_end = \"stop\"\n",
-     "unknown variant `stop`, expected `continue` or `hold`"),
+     "reference.after_end must be `continue` or `hold` (got `stop`)"),
     ({"reference": {"shape": "square"}}, "[reference]\nshape = \"square\"\n",
-     "unknown variant `square`, expected one of `circle`, `figure8`, `tilted-circle`, `line`"),
+     "reference.shape must be one of `circle`, `figure8`, `tilted-circle`, `line` (got `square`)"),
     ({"cost": {"vehicle_radius_m": True}}, "[cost]\nvehicle_radius_m = true\n",
      "cost.vehicle_radius_m must be a number (got true)"),
     ({"obstacles": [{"kind": "sphere", "position_m": [0.0, 0.0, "up"], "radius_m": 1.0}]},
@@ -44,7 +44,7 @@ CONFIG_CASES = [
     ({"duration_s": math.nan}, "duration_s = nan\n", "duration_s must be a positive finite number (got NaN)"),
     ({"model": {"thrust_min_n": 5.0, "thrust_max_n": 4.0}}, "[model]\nthrust_min_n = 5.0\nthrust_max_n = 4.0\n",
      "model.thrust_max_n must exceed model.thrust_min_n (4 <= 5)"),
-    ({"backend": "tpu"}, "backend = \"tpu\"\n", "unknown variant `tpu`, expected one of `auto`, `cpu`, `gpu`"),
+    ({"backend": "tpu"}, "backend = \"tpu\"\n", "backend must be one of `auto`, `cpu`, `gpu` (got `tpu`; did you mean `cpu`?)"),
     ({"pid": {"integral_limit": -5.0}}, "[pid]\nintegral_limit = -5.0\n",
      "pid.integral_limit must be a non-negative finite number (got -5)"),
     ({"disturbance": {"delay_steps": 500}}, "[disturbance]\ndelay_steps = 500\n",
@@ -195,6 +195,19 @@ def test_non_finite_state_and_time(controller):
     assert controller.iteration == 0, "no bad call took a step"
 
 
+def test_a_step_time_that_does_not_advance_is_refused():
+    controller = quadmppi.Controller("circle", backend="cpu", samples=64, seed=0)
+    s = controller.reference_state(0.0)
+    controller.step(s, 0.05)
+    raises(ValueError, "the step time must advance: t = 0 s after the last step's t = 0.05 s",
+           controller.step, s, 0.0)
+    raises(ValueError, "the step time must advance: t = 0.05 s after the last step's t = 0.05 s",
+           controller.step, s, 0.05)
+    assert controller.iteration == 1, "a refused step took no step"
+    controller.step(s, 0.1)
+    assert controller.iteration == 2
+
+
 def test_a_quaternion_far_from_unit_norm_is_refused_and_a_near_one_normalised(controller):
     s = controller.reference_state(0.0)
     zero = s.copy()
@@ -246,14 +259,14 @@ def test_bad_obstacles(controller):
     )
     raises(
         ValueError,
-        "obstacles: unknown field `radius`, expected one of `kind`, `position_m`, `velocity_m_s`, `radius_m`, `height_m`",
+        "obstacles: obstacles[0]: unknown key `radius`; did you mean `radius_m`?",
         controller.set_obstacles,
         [{"kind": "sphere", "position_m": [0.0, 0.0, 4.0], "radius": 0.5}],
     )
     raises(ValueError, "obstacles: missing field `radius_m`", controller.set_obstacles, [{"kind": "sphere", "position_m": [0, 0, 4]}])
     raises(
         ValueError,
-        "obstacles: unknown variant `cube`, expected `sphere` or `cylinder`",
+        "obstacles: obstacles[0].kind must be `sphere` or `cylinder` (got `cube`)",
         controller.set_obstacles,
         [{**sphere, "kind": "cube"}],
     )

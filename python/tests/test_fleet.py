@@ -148,10 +148,18 @@ def test_fleet_releases_the_gil_and_takes_turns():
     s = fleet.reference_states(0.0)
     errors = []
 
+    clock, times = threading.Lock(), iter(range(8))
+
     def worker():
         try:
-            for i in range(4):
-                assert fleet.step(s, i * fleet.dt).shape == (2, 4)
+            for _ in range(4):
+                with clock:
+                    t = next(times) * fleet.dt
+                try:
+                    assert fleet.step(s, t).shape == (2, 4)
+                except ValueError as e:
+                    # The other thread stepped a later time first: refused, as it must be.
+                    assert "the step time must advance: " in str(e), e
         except Exception as e:  # noqa: BLE001
             errors.append(e)
 

@@ -37,7 +37,7 @@ def test_a_cpu_step_far_over_the_control_period_is_warned_of():
         re.fullmatch(
             r"samples: 16777216 samples of horizon 20: a control step is estimated at \d+ ms on "
             r"the CPU backend \([\d.]+ ms measured at K = 16384, scaled to K\), over the 50 ms "
-            r"control period; the flight will run about \d+x slower than real time",
+            r"control period; the flight will run about \d+(\.\d)? times slower than real time",
             m,
         )
         for m in messages

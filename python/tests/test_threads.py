@@ -39,14 +39,25 @@ def test_the_gil_is_released_during_a_step():
 
 
 def test_one_controller_two_threads_steps_one_after_the_other():
+    # The threads take the step times in turn and step without a lock of their own, so one
+    # may reach the controller with a time older than the other's last: that step is
+    # refused (a controller's clock only moves forward) and changes nothing.
     shared = quadmppi.Controller("circle", backend="cpu", samples=2048, seed=0)
     s = shared.reference_state(0.0)
-    errors, outputs = [], []
+    errors, outputs, refused = [], [], []
+    clock, ticks = threading.Lock(), iter(range(50))
 
     def worker():
         try:
-            for i in range(25):
-                u = shared.step(s, i * shared.dt)
+            for _ in range(25):
+                with clock:
+                    t = next(ticks) * shared.dt
+                try:
+                    u = shared.step(s, t)
+                except ValueError as e:
+                    assert str(e).startswith("the step time must advance: "), e
+                    refused.append(t)
+                    continue
                 assert u.shape == (4,) and np.all(np.isfinite(u))
                 assert shared.stats is not None
                 outputs.append(u)
@@ -59,7 +70,8 @@ def test_one_controller_two_threads_steps_one_after_the_other():
     for t in threads:
         t.join()
     assert not errors, errors
-    assert shared.iteration == 50 and len(outputs) == 50
+    assert len(outputs) + len(refused) == 50 and len(outputs) >= 25
+    assert shared.iteration == len(outputs)
 
 
 def test_two_controllers_in_two_threads_fly_as_alone():

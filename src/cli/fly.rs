@@ -449,6 +449,9 @@ pub(crate) fn run_fly(args: FlyArgs) -> Result<(), CliError> {
     if let BaseSource::File { warning: Some(w) } = &source {
         eprintln!("warning: {w}");
     }
+    if let Some(w) = scenario.model.thrust_margin_warning() {
+        eprintln!("warning: {w}");
+    }
     if let Some(dir) = &args.output.report.out {
         prepare_out_dir(dir)?;
     }

@@ -65,6 +65,11 @@ pub struct ModelConfig {
     pub body_drag: [f64; 3],
 }
 
+/// Thrust to spare that a manoeuvre needs, as a multiple of the hover thrust m·g: 1.5 lets
+/// a level turn bank 48° (1.1 g sideways); below it [`ModelConfig::thrust_margin_warning`]
+/// warns. The paper's vehicle has 1.6.
+pub const MANOEUVRE_THRUST_RATIO: f64 = 1.5;
+
 /// Longest delay the controller can be told (s).
 pub const MAX_MODEL_DELAY_S: f64 = 10.0;
 
@@ -109,6 +114,17 @@ impl ModelConfig {
                 ),
             ));
         }
+        let hover = self.hover_thrust_n();
+        if self.thrust_max_n <= hover {
+            return Err(bad(
+                "model.thrust_max_n",
+                format!(
+                    "must exceed the hover thrust m·g = {hover:.3} N (model.mass_kg {} × \
+                     {} m/s²), or the vehicle cannot hover (got {})",
+                    self.mass_kg, self.gravity_m_s2, self.thrust_max_n
+                ),
+            ));
+        }
         positive(
             "model.rate_command_limit_rad_s",
             self.rate_command_limit_rad_s,
@@ -144,6 +160,23 @@ impl ModelConfig {
             ));
         }
         Ok(())
+    }
+
+    /// A warning when the vehicle hovers but has little thrust to spare: under
+    /// [`MANOEUVRE_THRUST_RATIO`] × m·g a level turn banks at most acos(m·g / F_max) and a
+    /// climb or a braking manoeuvre has less still. `None` with enough margin.
+    pub fn thrust_margin_warning(&self) -> Option<String> {
+        let hover = self.hover_thrust_n();
+        let ratio = self.thrust_max_n / hover;
+        (hover > 0.0 && ratio < MANOEUVRE_THRUST_RATIO).then(|| {
+            format!(
+                "model.thrust_max_n: {} N is {ratio:.2} × the hover thrust m·g = {hover:.3} N, \
+                 under the {MANOEUVRE_THRUST_RATIO} × a manoeuvre needs: a level turn banks at \
+                 most {:.0}° and the vehicle may not hold a fast path",
+                self.thrust_max_n,
+                (1.0 / ratio).acos().to_degrees()
+            )
+        })
     }
 
     /// The hover thrust m·g (N).

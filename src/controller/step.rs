@@ -18,6 +18,16 @@ pub enum ControlError {
     /// The time given to [`Controller::step`](super::Controller::step) is NaN or infinite.
     #[error("the step time must be finite (got {0})")]
     NonFiniteTime(f64),
+    /// The time given to a step is not later than the last step's: a controller's clock
+    /// only moves forward (its delay line, observer and warm start assume one period
+    /// between steps).
+    #[error("the step time must advance: t = {t_s} s after the last step's t = {last_s} s")]
+    TimeNotAdvancing {
+        /// The last accepted step's time (s).
+        last_s: f64,
+        /// The refused step's time (s).
+        t_s: f64,
+    },
     /// The configuration is invalid.
     #[error(transparent)]
     Config(#[from] ConfigError),

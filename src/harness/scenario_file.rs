@@ -177,6 +177,9 @@ fn human_value(found: &str) -> String {
 /// `mppi.samples must be a whole number (got the string "500")`. Other messages pass
 /// through unchanged.
 fn reword(message: &str, at: Option<(String, bool)>) -> String {
+    if let Some(unknown) = reword_unknown(message, at.as_ref().map(|(k, _)| k.as_str())) {
+        return unknown;
+    }
     let Some((key, element)) = at else {
         return message.to_string();
     };
@@ -201,6 +204,106 @@ fn reword(message: &str, at: Option<(String, bool)>) -> String {
     } else {
         format!("{key} must be {wanted} (got {found})")
     }
+}
+
+/// serde's "unknown field" and "unknown variant" messages with the table or key they are
+/// in, and the nearest name offered: ``unknown field `sampels`, expected one of `samples`,
+/// …`` in `[mppi]` is ``[mppi]: unknown key `sampels`; did you mean `samples`?``, and
+/// ``unknown variant `sqaure`, expected one of `circle`, …`` at `reference.shape` is
+/// ``reference.shape must be one of `circle`, … (got `sqaure`)``. `None` for other messages.
+fn reword_unknown(message: &str, key: Option<&str>) -> Option<String> {
+    let (kind, rest) = ["unknown field ", "unknown variant "]
+        .into_iter()
+        .find_map(|k| message.strip_prefix(k).map(|r| (k, r)))?;
+    let names = backquoted(rest);
+    let (given, offered) = names.split_first()?;
+    let nearest = nearest_name(given, offered);
+    if kind == "unknown field " {
+        // The key path ends with the unknown key itself; what is before it is its table.
+        let table = key.and_then(|k| k.rsplit_once('.')).map(|(t, _)| t);
+        let place = match (key, table) {
+            // An array's table is named by its index (`obstacles[0]`), a table by its header.
+            (_, Some(t)) if t.ends_with(']') => format!("{t}: unknown key"),
+            (_, Some(t)) => format!("[{t}]: unknown key"),
+            (Some(_), None) => "unknown top-level key".to_string(),
+            (None, None) => "unknown key".to_string(),
+        };
+        return Some(match nearest {
+            Some(n) => format!("{place} `{given}`; did you mean `{n}`?"),
+            None => format!("{place} `{given}`; expected {}", list_of(offered)),
+        });
+    }
+    let hint = nearest.map_or(String::new(), |n| format!("; did you mean `{n}`?"));
+    Some(match key {
+        Some(k) => format!("{k} must be {} (got `{given}`{hint})", list_of(offered)),
+        None => format!(
+            "unknown value `{given}`; expected {}{hint}",
+            list_of(offered)
+        ),
+    })
+}
+
+/// The names between backquotes in `text`, in order.
+fn backquoted(text: &str) -> Vec<&str> {
+    text.split('`').skip(1).step_by(2).collect()
+}
+
+/// `` `a` ``, `` `a` or `b` ``, `` one of `a`, `b`, `c` ``: serde's own wording.
+fn list_of(names: &[&str]) -> String {
+    match names {
+        [] => "nothing here".to_string(),
+        [one] => format!("`{one}`"),
+        [a, b] => format!("`{a}` or `{b}`"),
+        _ => format!(
+            "one of {}",
+            names
+                .iter()
+                .map(|n| format!("`{n}`"))
+                .collect::<Vec<_>>()
+                .join(", ")
+        ),
+    }
+}
+
+/// The offered name `given` was most likely meant as: within two edits of it, or one that
+/// it starts (`radius` for `radius_m`) or whose first word it starts with (`windd` for
+/// `wind_m_s`); the fewest edits first. `None` when none is that close.
+fn nearest_name<'a>(given: &str, offered: &[&'a str]) -> Option<&'a str> {
+    offered
+        .iter()
+        .map(|&n| (edit_distance(given, n), n))
+        .filter(|&(d, n)| {
+            let stem = n.split(['_', '-']).next().unwrap_or(n);
+            d <= 2
+                || (given.len() >= 3 && n.starts_with(given))
+                || (stem.len() >= 3 && given.starts_with(stem))
+        })
+        .min_by_key(|&(d, _)| d)
+        .map(|(_, n)| n)
+}
+
+/// Levenshtein distance between `a` and `b`, a swap of neighbours counting one edit.
+fn edit_distance(a: &str, b: &str) -> usize {
+    let (a, b): (Vec<char>, Vec<char>) = (a.chars().collect(), b.chars().collect());
+    let mut d = vec![vec![0usize; b.len() + 1]; a.len() + 1];
+    for (i, row) in d.iter_mut().enumerate() {
+        row[0] = i;
+    }
+    for (j, first) in d[0].iter_mut().enumerate() {
+        *first = j;
+    }
+    for i in 1..=a.len() {
+        for j in 1..=b.len() {
+            let cost = usize::from(a[i - 1] != b[j - 1]);
+            d[i][j] = (d[i - 1][j] + 1)
+                .min(d[i][j - 1] + 1)
+                .min(d[i - 1][j - 1] + cost);
+            if i > 1 && j > 1 && a[i - 1] == b[j - 2] && a[i - 2] == b[j - 1] {
+                d[i][j] = d[i][j].min(d[i - 2][j - 2] + 1);
+            }
+        }
+    }
+    d[a.len()][b.len()]
 }
 
 /// The text of the file at `path` and its name for errors (the path as displayed).

@@ -122,13 +122,23 @@ impl StepTimeEstimate {
             format!(
                 "{samples} samples of horizon {horizon}: a control step is estimated at {:.0} ms \
                  on the CPU backend ({:.2} ms measured at K = {}, scaled to K), over the {period_ms} \
-                 ms control period; the flight will run about {:.0}x slower than real time",
+                 ms control period; the flight will run about {} real time",
                 self.estimated_ms,
                 self.calibration_ms,
                 self.calibration_samples,
-                self.estimated_ms / period_ms
+                times_slower(self.estimated_ms / period_ms)
             )
         })
+    }
+}
+
+/// How a step `ratio` times its period reads: "1.3 times slower than" under 10 (a whole
+/// number would round 1.26 to "1x"), "2048 times slower than" above.
+fn times_slower(ratio: f64) -> String {
+    if ratio < 10.0 {
+        format!("{ratio:.1} times slower than")
+    } else {
+        format!("{ratio:.0} times slower than")
     }
 }
 
@@ -203,9 +213,18 @@ mod tests {
             Some(
                 "67108864 samples of horizon 20: a control step is estimated at 102400 ms on the \
                  CPU backend (25.00 ms measured at K = 16384, scaled to K), over the 50 ms \
-                 control period; the flight will run about 2048x slower than real time"
+                 control period; the flight will run about 2048 times slower than real time"
             )
         );
+        // Just over the period: a whole number would say "1x".
+        let near = StepTimeEstimate {
+            estimated_ms: 63.0,
+            ..e
+        };
+        assert!(near
+            .warning(1 << 26, 20, 0.05)
+            .unwrap()
+            .ends_with("the flight will run about 1.3 times slower than real time"));
         let fits = StepTimeEstimate {
             estimated_ms: 49.0,
             ..e
