@@ -1029,7 +1029,7 @@ fn a_fleet_flies_each_vehicle_through_its_own_course_and_reports_its_clearance()
         "{text}"
     );
     assert!(
-        text.contains("| vehicle | trajectory | seed | RMS | max | RMS after loop 1 | diverged | collisions | min clearance |\n|---|---|---|---|---|---|---|---|---|\n| 0 | line | 0 | "),
+        text.contains("| vehicle | trajectory | seed | RMS | max | RMS after 2 s | diverged | collisions | min clearance |\n|---|---|---|---|---|---|---|---|---|\n| 0 | line | 0 | "),
         "{text}"
     );
     let _ = std::fs::remove_dir_all(&dir);
@@ -1529,8 +1529,9 @@ fn identify_fits_a_vehicle_to_a_log_and_refuses_a_log_that_excites_nothing() {
         log_to_csv(&simulate_log(&truth, 0.02, 1500)),
     );
     let out = dir.join("identified.toml");
-    let (stdout, _) = run_ok(&argv_with("identify {} --out {}", &[&log, &out]));
+    let (stdout, stderr) = run_ok(&argv_with("identify {} --out {}", &[&log, &out]));
     assert!(stdout.is_empty());
+    assert_eq!(stderr, format!("wrote {}\n", out.display()));
     let found = quadmppi::harness::scenario_file::load_vehicle(&out).unwrap();
     assert_eq!(found.name, "flight-log");
     assert!((found.mass_kg / 0.5 - 1.0).abs() < 0.01, "{found:?}");
@@ -1541,6 +1542,24 @@ fn identify_fits_a_vehicle_to_a_log_and_refuses_a_log_that_excites_nothing() {
     assert!((found.delay_s - 0.06).abs() < 1e-9, "{found:?}");
     let text = std::fs::read_to_string(&out).unwrap();
     assert!(text.contains("# 1 s open-loop prediction"), "{text}");
+    // The log's step and the delay as a log's clock gives them, not as their floats sum.
+    assert!(text.contains(" (0.02 s steps).\n"), "{text}");
+    assert!(text.contains("; delay 3 steps (0.06 s).\n"), "{text}");
+    assert!(text.contains("\ndelay_s = 0.06\n"), "{text}");
+    let one_step = write_file(
+        &dir,
+        "one-step.csv",
+        log_to_csv(&simulate_log(
+            &VehicleConfig {
+                delay_s: 0.02,
+                ..truth.clone()
+            },
+            0.02,
+            1500,
+        )),
+    );
+    let (stdout, _) = run_ok(&argv_with("identify {}", &[&one_step]));
+    assert!(stdout.contains("; delay 1 step (0.02 s).\n"), "{stdout}");
     let (v, _) = run_json(&["identify", log.to_str().unwrap(), "--json", "--name", "x"]);
     assert_eq!(v["delay_steps"], 3);
     assert_eq!(v["vehicle"]["name"], "x");
@@ -1563,4 +1582,128 @@ fn identify_fits_a_vehicle_to_a_log_and_refuses_a_log_that_excites_nothing() {
         (&["identify", missing.to_str().unwrap()], "missing.csv: cannot read"),
     ]);
     assert!(!dir.join("missing.toml").exists());
+}
+
+#[test]
+fn a_path_that_never_comes_back_counts_no_loops() {
+    // The forest's line is flown once and held: no loop, the errors after its 2 s settle.
+    let (stdout, _) = run_ok(&argv(
+        "fly --config scenarios/obstacles-forest.toml --duration 3 --samples 64 --backend cpu",
+    ));
+    assert!(stdout.contains("(60 steps)\n"), "{stdout}");
+    assert!(stdout.contains("\nafter 2 s         RMS "), "{stdout}");
+    assert!(!stdout.contains("loop"), "{stdout}");
+    let (stdout, _) = run_ok(&argv(
+        "fleet --config scenarios/obstacles-forest.toml --vehicles 2 --duration 3 --samples 64 --backend cpu",
+    ));
+    assert!(stdout.contains("; after 2 s: "), "{stdout}");
+    assert!(stdout.contains("| RMS after 2 s |"), "{stdout}");
+    assert!(!stdout.contains("loop"), "{stdout}");
+}
+
+#[test]
+fn a_fleet_under_one_loop_says_so_once() {
+    let (stdout, _) = run_ok(&argv(
+        "fleet --vehicles 3 --trajectory precise-circle --samples 64 --duration 1 --backend cpu",
+    ));
+    assert!(
+        stdout.contains("; after loop 1: n/a (under one loop)\n"),
+        "{stdout}"
+    );
+    assert!(!stdout.contains("inf"), "{stdout}");
+    let (v, _) = run_json(&argv(
+        "fleet --vehicles 3 --trajectory precise-circle --samples 64 --duration 1 --backend cpu --json",
+    ));
+    assert!(
+        v["worst_rms_position_error_after_first_loop_m"].is_null(),
+        "{v}"
+    );
+}
+
+#[cfg(unix)]
+#[test]
+fn output_to_a_closed_pipe_ends_quietly() {
+    // `quadmppi fly --help | head -1`: the reader goes after one line. Every subcommand's
+    // help is longer than a pipe holds once the reader has closed it.
+    use std::io::Read;
+    use std::process::{Command, Stdio};
+    for args in [
+        &["--help"][..],
+        &["fly", "--help"],
+        &["fleet", "--help"],
+        &["identify", "--help"],
+        &["presets"],
+        &[
+            "fly",
+            "--duration",
+            "1",
+            "--samples",
+            "32",
+            "--backend",
+            "cpu",
+        ],
+    ] {
+        let mut child = Command::new(env!("CARGO_BIN_EXE_quadmppi"))
+            .args(args)
+            .env("RUST_BACKTRACE", "1")
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap();
+        drop(child.stdout.take());
+        let mut stderr = String::new();
+        child
+            .stderr
+            .take()
+            .unwrap()
+            .read_to_string(&mut stderr)
+            .unwrap();
+        let status = child.wait().unwrap();
+        assert!(stderr.is_empty(), "{args:?}: {stderr}");
+        assert_ne!(status.code(), Some(101), "{args:?} panicked");
+    }
+}
+
+#[test]
+fn identify_reads_a_flown_log_and_the_identification_scenario_tells_every_parameter() {
+    // `fly --out`'s flight.csv holds the state after each step: read as a log of the state
+    // before it, every command was paired with the wrong state (τ 0.041 for 0.1, no
+    // damping, drag 0.052 for 0.1). Its layout is recognised and realigned.
+    let dir = made_dir("identify-flown");
+    run_ok(&argv_with(
+        "fly --config scenarios/identification.toml --samples 512 --backend cpu --out {}",
+        &[&dir],
+    ));
+    let (v, stderr) = run_json(&[
+        "identify",
+        dir.join("flight.csv").to_str().unwrap(),
+        "--json",
+    ]);
+    assert!(stderr.is_empty(), "{stderr}");
+    let paper = quadmppi::config::VehicleConfig::paper();
+    let found = &v["vehicle"];
+    for (key, truth, tolerance) in [
+        ("mass_kg", paper.mass_kg, 0.01),
+        ("linear_drag", paper.linear_drag, 0.02),
+        ("rate_time_constant_s", paper.rate_time_constant_s, 0.01),
+        ("rate_damping", paper.rate_damping, 0.02),
+    ] {
+        let got = found[key].as_f64().unwrap();
+        assert!(
+            (got / truth - 1.0).abs() < tolerance,
+            "{key}: {got} for {truth}"
+        );
+    }
+    assert_eq!(v["delay_steps"], 0);
+    assert_eq!(v["assumed"], serde_json::json!([]), "{v}");
+    assert_eq!(v["uncertain"], serde_json::json!([]), "{v}");
+    assert!(
+        v["sensitivity"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .all(|s| s["sensitivity"].as_f64().unwrap() > 1.0),
+        "{v}"
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
 }

@@ -269,6 +269,7 @@ fn identify<'py>(
     let found = py
         .detach(|| quadmppi::harness::identify::identify_file(&log, &base, name))
         .map_err(|e| convert::value_error(e.to_string()))?;
+    controller::emit_warnings(py, &found.uncertain)?;
     convert::to_py(py, &found)
 }
 

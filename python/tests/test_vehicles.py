@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 import os
+import warnings
 
 import numpy as np
 import pytest
@@ -59,7 +60,7 @@ def test_vehicle_reads_a_file_and_checks_a_dict():
     assert str(e.value) == "vehicle: vehicle.mass_kg must be a positive finite number (got -1)"
     with pytest.raises(ValueError) as e:
         quadmppi.vehicle({**v, "motor_lag_s": 0.01})
-    assert str(e.value).startswith("vehicle: unknown field `motor_lag_s`, expected one of `name`, `mass_kg`")
+    assert str(e.value).startswith("vehicle: [vehicle]: unknown key `motor_lag_s`; expected one of `name`, `mass_kg`")
     with pytest.raises(ValueError, match="^vehicle: .*missing.toml: cannot read"):
         quadmppi.vehicle(VEHICLES / "missing.toml")
     with pytest.raises(TypeError) as e:
@@ -123,7 +124,12 @@ def test_identify_finds_rotorpy_s_hummingbird_from_a_logged_flight(tmp_path):
     rf = _rotorpy()
     log = tmp_path / "hummingbird-log.csv"
     rf.fly("hummingbird", "quadmppi", duration=15.0, samples=512, seed=0, log=str(log))
-    found = quadmppi.identify(log)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        found = quadmppi.identify(log)
+    # Each parameter the log hardly tells is named, and warned of as the CLI does.
+    assert [str(w.message) for w in caught if w.category is RuntimeWarning] == found["uncertain"], found
+    assert {s["parameter"] for s in found["sensitivity"]} >= {"mass_kg", "linear_drag", "rate_time_constant_s", "rate_damping"}
     v = found["vehicle"]
     assert v["name"] == "hummingbird-log"
     # RotorPy's hummingbird weighs 0.5 kg; 60 s gave 0.4985 kg (docs/vehicles.md).

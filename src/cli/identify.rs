@@ -5,6 +5,7 @@ use clap::Args;
 use quadmppi::config::VehicleConfig;
 use quadmppi::harness::identify::{identify_file, Identified};
 use quadmppi::harness::report::atomic::write_atomic;
+use quadmppi::harness::report::{plural, without_negative_zeros};
 use quadmppi::harness::scenario_file::{load_vehicle, vehicle_to_toml};
 use std::path::PathBuf;
 
@@ -34,17 +35,17 @@ pub(crate) struct IdentifyArgs {
 fn vehicle_text(found: &Identified, log: &str) -> String {
     let v = &found.vehicle;
     let [bx, by, _] = found.steady_acceleration_m_s2;
-    format!(
+    let text = format!(
         "# Identified by `quadmppi identify` from {log} ({step} s steps).\n\
-         # Body-rate fit: RMS residual {rr:.3e} rad/s per step; delay {d} steps ({ds} s).\n\
+         # Body-rate fit: RMS residual {rr:.3e} rad/s per step; delay {d} ({ds} s).\n\
          # Acceleration fit: RMS residual {ar:.3e} m/s^2; a steady horizontal acceleration\n\
          # the model lacks of ({bx:.3}, {by:.3}) m/s^2 (wind's drag).\n\
          # 1 s open-loop prediction from every logged state: {pe:.4} m mean position error\n\
          # ({be:.4} m with the base vehicle).\n\
-         # Kept from the base vehicle: thrust range and command limits.\n{assumed}{toml}",
+         # Kept from the base vehicle: thrust range and command limits.\n{assumed}{uncertain}{toml}",
         step = found.step_s,
         rr = found.rate_residual_rad_s,
-        d = found.delay_steps,
+        d = plural(found.delay_steps as u64, "step"),
         ds = v.delay_s,
         ar = found.acceleration_residual_m_s2,
         pe = found.prediction_error_1s_m,
@@ -54,8 +55,14 @@ fn vehicle_text(found: &Identified, log: &str) -> String {
             .iter()
             .map(|a| format!("# Assumed, {a}.\n"))
             .collect::<String>(),
+        uncertain = found
+            .uncertain
+            .iter()
+            .map(|u| format!("# Uncertain, {u}.\n"))
+            .collect::<String>(),
         toml = vehicle_to_toml(v),
-    )
+    );
+    without_negative_zeros(&text)
 }
 
 pub(crate) fn run_identify(args: IdentifyArgs) -> Result<(), CliError> {
@@ -66,14 +73,20 @@ pub(crate) fn run_identify(args: IdentifyArgs) -> Result<(), CliError> {
     let file = args.log.display().to_string();
     let found =
         identify_file(&args.log, &base, args.name.clone()).map_err(|e| usage(e.to_string()))?;
+    for u in &found.uncertain {
+        eprintln!("warning: {u}");
+    }
     let out = if args.json {
         serde_json::to_string_pretty(&found).expect("the fit serialises") + "\n"
     } else {
         vehicle_text(&found, &file)
     };
     match &args.out {
-        Some(path) => write_atomic(path, out.as_bytes())
-            .map_err(|e| runtime(format!("--out {}: {e}", path.display())))?,
+        Some(path) => {
+            write_atomic(path, out.as_bytes())
+                .map_err(|e| runtime(format!("--out {}: {e}", path.display())))?;
+            super::report_written(std::slice::from_ref(path));
+        }
         None => print!("{out}"),
     }
     Ok(())

@@ -6,8 +6,9 @@
 //! The log is a CSV with a header naming at least `t_s`, the state (`px py pz qw qx qy qz
 //! vx vy vz wx wy wz`) and the command (`thrust_n rate_cmd_x rate_cmd_y rate_cmd_z`), one
 //! row per control step at a uniform step: the state measured at `t_s` and the command
-//! sent then, before any delay. Other columns are ignored. (`fly --out`'s `flight.csv` is
-//! not one: its rows hold the state after each step and the command as applied.)
+//! sent then, before any delay. Other columns are ignored. `fly --out`'s `flight.csv`,
+//! whose rows hold the state after each step and the command applied over it (its `step`
+//! and `ref_px` columns tell it), is read with each command moved to the row before.
 //!
 //! - Body rates: under a held command the model's response over a step h is exactly
 //!   ω⁺ = α·ω + β·u with α = e^(−a·h), a = 1/τ + c and β = (1 − α)/(1 + c·τ), fitted over
@@ -30,6 +31,10 @@
 //!   the least residual is kept, at each delay.
 //!
 //! A log that does not excite a parameter is refused naming it.
+
+mod sensitivity;
+
+pub use sensitivity::*;
 
 use crate::config::{ModelConfig, RateResponse, VehicleConfig};
 use crate::state::State;
@@ -116,6 +121,10 @@ pub struct Identified {
     pub base_prediction_error_1s_m: f64,
     /// The parameters the log hardly excites, each with what was assumed for it instead.
     pub assumed: Vec<String>,
+    /// How much the log tells each fitted parameter ([`sensitivities`]).
+    pub sensitivity: Vec<ParameterSensitivity>,
+    /// The fitted parameters the log hardly tells, each with a warning saying so.
+    pub uncertain: Vec<String>,
 }
 
 /// A log that cannot be read or does not determine a parameter.
@@ -144,6 +153,9 @@ pub fn parse_log(text: &str) -> Result<Vec<LogRow>, IdentifyError> {
             ))
         })?;
     }
+    // `fly --out`'s flight.csv: each row the state after its step and the command applied
+    // over it, so the command belongs to the state of the row before.
+    let flown = ["step", "ref_px"].iter().all(|c| names.contains(c));
     let mut rows = Vec::new();
     for (r, line) in lines.enumerate() {
         let cells: Vec<&str> = line.split(',').map(str::trim).collect();
@@ -180,7 +192,23 @@ pub fn parse_log(text: &str) -> Result<Vec<LogRow>, IdentifyError> {
             command: [v[14], v[15], v[16], v[17]],
         });
     }
+    if flown {
+        rows = after_each_step_to_before(rows);
+    }
     Ok(rows)
+}
+
+/// Rows of the state after each step and the command applied over it (`fly --out`'s
+/// flight.csv) as a log's rows: the state at each step's start with the command sent from
+/// it. The first step's start is not logged, so its command goes.
+fn after_each_step_to_before(rows: Vec<LogRow>) -> Vec<LogRow> {
+    rows.windows(2)
+        .map(|w| LogRow {
+            t: w[0].t,
+            state: w[0].state,
+            command: w[1].command,
+        })
+        .collect()
 }
 
 /// The uniform step of `rows` (s), or why there is none.
@@ -274,10 +302,24 @@ pub fn identify(rows: &[LogRow], base: &VehicleConfig) -> Result<Identified, Ide
         }
     }
     match (best, last_refusal) {
-        (Some((_, found)), _) => Ok(Identified {
-            base_prediction_error_1s_m: prediction_error(rows, base, h, 1.0),
-            ..found
-        }),
+        (Some((_, found)), _) => {
+            let lag_fitted = !found
+                .assumed
+                .iter()
+                .any(|a| a.starts_with("thrust_time_constant_s"));
+            let error = found.prediction_error_1s_m;
+            let sensitivity = sensitivities(rows, &found.vehicle, h, error, lag_fitted);
+            Ok(Identified {
+                base_prediction_error_1s_m: prediction_error(rows, base, h, 1.0),
+                uncertain: sensitivity
+                    .iter()
+                    .filter(|s| !s.told())
+                    .map(|s| s.warning(error, h))
+                    .collect(),
+                sensitivity,
+                ..found
+            })
+        }
         (None, Some(e)) => Err(e),
         (None, None) => fail("no delay could be fitted"),
     }
@@ -471,7 +513,7 @@ fn fit_with_delay(
         body_drag: drag.map(|d| d - least),
         rate_time_constant_s: tau,
         rate_damping: damping,
-        delay_s: d as f64 * h,
+        delay_s: to_significant(d as f64 * h, 9),
         thrust_time_constant_s: lag,
         ..base.clone()
     };
@@ -499,13 +541,27 @@ fn fit_with_delay(
         prediction_error_1s_m: score,
         base_prediction_error_1s_m: f64::NAN,
         vehicle,
-        step_s: h,
+        step_s: to_significant(h, 9),
         delay_steps: d,
         rate_residual_rad_s: rate_residual,
         acceleration_residual_m_s2: acceleration_residual,
         steady_acceleration_m_s2: [x[columns - 2], x[columns - 1], 0.0],
         assumed,
+        sensitivity: Vec::new(),
+        uncertain: Vec::new(),
     })
+}
+
+/// `v` rounded to `digits` significant digits: a log's step measured as
+/// (t_last − t_first)/(n − 1) reads 0.049999999999999996 s, and three of them 0.1499…; a
+/// log's clock is never that fine, so the step and the delay are reported as 0.05 and 0.15.
+pub fn to_significant(v: f64, digits: usize) -> f64 {
+    if v == 0.0 || !v.is_finite() {
+        return v;
+    }
+    format!("{v:.*e}", digits.saturating_sub(1))
+        .parse()
+        .unwrap_or(v)
 }
 
 /// [`identify`] of the log file at `path`, the result named `name` or after the file

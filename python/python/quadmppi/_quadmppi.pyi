@@ -391,8 +391,10 @@ def identify(
     ``vehicle`` is the base whose name, thrust range and limits are kept (default the
     paper's); ``name`` names the result (default the log's file name). The result's
     ``"vehicle"`` is a dict to pass as ``vehicle=``; beside it ``delay_steps``, the fits'
-    residuals, ``steady_acceleration_m_s2`` and the 1 s prediction errors with the
-    identified and the base vehicle.
+    residuals, ``steady_acceleration_m_s2``, the 1 s prediction errors with the
+    identified and the base vehicle, what was ``assumed``, each fitted parameter's
+    ``sensitivity`` and the ``uncertain`` ones, each also issued as a ``RuntimeWarning``.
+    ``fly``'s own ``flight.csv`` is read as a log too.
 
     Raises:
         ValueError: a log that cannot be read, lacks a column, holds a non-finite value or

@@ -118,3 +118,65 @@ fn a_bad_log_names_the_row_and_column() {
     let rows = parse_log(&format!("{header}\n{row}\n")).unwrap();
     assert_eq!(rows[0].command[0], 11.87);
 }
+
+/// `rows` as a sensor would give them: positions off by up to `noise_m`, velocities by
+/// `noise_m` per step, a deterministic pattern of no period the fit could learn.
+fn measured(rows: &[LogRow], noise_m: f64, h: f64) -> Vec<LogRow> {
+    rows.iter()
+        .enumerate()
+        .map(|(i, r)| {
+            let wobble = |k: f64| ((i as f64 * 12.9898 + k * 78.233).sin() * 43758.5453).fract();
+            let mut s = r.state;
+            for k in 0..3 {
+                s.p[k] += noise_m * wobble(k as f64);
+                s.v[k] += noise_m / h * 0.1 * wobble(3.0 + k as f64);
+            }
+            LogRow {
+                state: s,
+                ..r.clone()
+            }
+        })
+        .collect()
+}
+
+#[test]
+fn a_parameter_the_log_cannot_tell_is_named_uncertain() {
+    // A light damping under a fast rate loop (c·τ = 0.002) barely moves a 1 s prediction,
+    // and a sensor's centimetre hides what it moves: the fit gives it a number, and says
+    // that the log cannot tell it. The mass, the drag and the rate loop stay told.
+    let truth = VehicleConfig {
+        rate_damping: 0.05,
+        ..truth()
+    };
+    let h = 0.02;
+    let clean = simulate_log(&truth, h, 1500);
+    let told = |found: &Identified, name: &str| {
+        found
+            .sensitivity
+            .iter()
+            .find(|s| s.parameter == name)
+            .unwrap_or_else(|| panic!("{name} is measured"))
+            .told()
+    };
+    let found = identify(&clean, &VehicleConfig::paper()).unwrap();
+    assert!(found.uncertain.is_empty(), "{:?}", found.uncertain);
+    assert!(told(&found, "rate_damping"));
+    let noisy = identify(&measured(&clean, 0.01, h), &VehicleConfig::paper()).unwrap();
+    for name in ["mass_kg", "linear_drag", "rate_time_constant_s"] {
+        assert!(told(&noisy, name), "{name}: {:?}", noisy.sensitivity);
+    }
+    assert!(!told(&noisy, "rate_damping"));
+    let warning = noisy
+        .uncertain
+        .iter()
+        .find(|w| w.starts_with("rate_damping: "))
+        .expect("named");
+    assert!(
+        warning.starts_with("rate_damping: the log hardly tells it: at 0.075 or 0.0333 instead of 0.05 the 1 s predictions are "),
+        "{warning}"
+    );
+    assert!(
+        warning.ends_with("so the value is the fit's guess; fly a log that excites it (`quadmppi fly --config scenarios/identification.toml --out DIR` writes one)"),
+        "{warning}"
+    );
+}
