@@ -66,9 +66,8 @@ pub(crate) struct VehicleControl {
     /// commands in flight), and its time.
     planning: State,
     planning_t: f64,
-    /// The time of the step in progress, and of the last finished one.
-    step_t: f64,
-    last_step_t: Option<f64>,
+    /// The step's time, refused unless it advances.
+    clock: step::StepClock,
     nominal: Vec<ControlF32>,
     /// The nominal being shifted along an unequal schedule.
     shifted: Vec<ControlF32>,
@@ -79,9 +78,8 @@ pub(crate) struct VehicleControl {
     reference_slice: Vec<StateF32>,
     /// The control applied at the last step.
     previous_control: ControlF32,
-    /// The motors' thrust (N, the model's) at the measurement, tracked from the commands
-    /// the vehicle applied through the model's thrust lag (`model.thrust_time_constant_s`;
-    /// the hover thrust, unused, without one).
+    /// The motors' thrust (N, the model's) at the measurement, from the commands applied
+    /// through `model.thrust_time_constant_s` (the hover thrust, unused, without a lag).
     motor_thrust: f32,
     /// The motors' thrust at the state the step in progress plans from: `motor_thrust`
     /// carried over the commands in flight.
@@ -89,8 +87,7 @@ pub(crate) struct VehicleControl {
     pid: AltitudePid,
     /// What the controller tracks, sampled each step over the horizon.
     reference: Box<dyn ReferenceSource>,
-    /// The obstacles, each with the time (s) its `position_m` was seen at, and their
-    /// positions at the current step.
+    /// The obstacles, each with the time (s) its `position_m` was seen at, and now.
     obstacle_configs: Vec<(ObstacleConfig, f64)>,
     obstacles: Vec<crate::kernels::obstacles::Obstacle>,
     dt: f64,
@@ -103,8 +100,7 @@ pub(crate) struct VehicleControl {
     record: bool,
     /// The disturbance observer, with `observer.enabled`.
     observer: Option<crate::observer::DisturbanceObserver>,
-    /// The measured state (as the kernels read it) of the last finished step, which the
-    /// observer learns from at the next.
+    /// The last finished step's measured state (as the kernels read it), for the observer.
     last_measured: Option<StateF32>,
 }
 
@@ -140,8 +136,7 @@ impl VehicleControl {
             ),
             planning: State::hover_at(nalgebra::Vector3::zeros()),
             planning_t: 0.0,
-            step_t: 0.0,
-            last_step_t: None,
+            clock: Default::default(),
             nominal: vec![[hover, 0.0, 0.0, 0.0]; n],
             shifted: Vec::with_capacity(n),
             recovery_sequence: vec![[hover, 0.0, 0.0, 0.0]; n],
@@ -256,10 +251,7 @@ impl VehicleControl {
         if !t_s.is_finite() {
             return Err(ControlError::NonFiniteTime(t_s));
         }
-        if let Some(last_s) = self.last_step_t.filter(|&last| t_s <= last) {
-            return Err(ControlError::TimeNotAdvancing { last_s, t_s });
-        }
-        self.step_t = t_s;
+        self.clock.start(t_s)?;
         let now = measured.to_f32();
         let applied = self.applied_control_for_observer();
         // The model's thrust over the last period, the plant's command times the thrust
@@ -451,7 +443,7 @@ impl VehicleControl {
         passes: usize,
     ) -> StepOutput {
         self.save_batch();
-        self.last_step_t = Some(self.step_t);
+        self.clock.finish();
         let (t_s, measured) = (self.planning_t, self.planning);
         let target = self.reference.state_at(t_s);
         let (unusable, weights) = self.apply_update(weights, update);
@@ -546,10 +538,8 @@ impl Controller {
         scenario: &Scenario,
         backend: Box<dyn RolloutBackend>,
     ) -> Result<Self, ControlError> {
-        Ok(Self::with_vehicle(
-            VehicleControl::for_scenario(scenario)?,
-            backend,
-        ))
+        let vehicle = VehicleControl::for_scenario(scenario)?;
+        Ok(Self::with_vehicle(vehicle, backend))
     }
 
     /// Replaces the reference the controller tracks (from the next step on).

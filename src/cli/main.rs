@@ -30,6 +30,7 @@ use quadmppi::controller::Controller;
 use quadmppi::harness::report::atomic::write_atomic;
 use quadmppi::harness::report::csv_log::CsvLog;
 use quadmppi::harness::report::{metres_after_loop_1, plural, summary_text};
+use quadmppi::harness::scenario_file::edit_distance;
 use quadmppi::harness::sim::FlightSummary;
 use quadmppi::kernels::reduce::Weighting;
 use quadmppi::overrides::ScenarioOverrides;
@@ -512,29 +513,6 @@ fn subcommand_tip(e: &clap::Error) -> Option<String> {
         .filter(|(d, name)| *d <= 2 && *d < name.len().max(typed.len()) / 2 + 1)
         .min()?;
     Some(format!("; tip: a similar subcommand exists: '{}'", best.1))
-}
-
-/// Edits (insert, delete, substitute, swap two neighbours) between `a` and `b`: the
-/// optimal string alignment distance.
-fn edit_distance(a: &str, b: &str) -> usize {
-    let (a, b): (Vec<char>, Vec<char>) = (a.chars().collect(), b.chars().collect());
-    let mut d = vec![vec![0usize; b.len() + 1]; a.len() + 1];
-    for (i, row) in d.iter_mut().enumerate() {
-        row[0] = i;
-    }
-    d[0] = (0..=b.len()).collect();
-    for i in 1..=a.len() {
-        for j in 1..=b.len() {
-            let cost = usize::from(a[i - 1] != b[j - 1]);
-            d[i][j] = (d[i - 1][j] + 1)
-                .min(d[i][j - 1] + 1)
-                .min(d[i - 1][j - 1] + cost);
-            if i > 1 && j > 1 && a[i - 1] == b[j - 2] && a[i - 2] == b[j - 1] {
-                d[i][j] = d[i][j].min(d[i - 2][j - 2] + 1);
-            }
-        }
-    }
-    d[a.len()][b.len()]
 }
 
 /// Creates `dir` and proves it writable, before any flying.

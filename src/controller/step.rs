@@ -18,9 +18,7 @@ pub enum ControlError {
     /// The time given to [`Controller::step`](super::Controller::step) is NaN or infinite.
     #[error("the step time must be finite (got {0})")]
     NonFiniteTime(f64),
-    /// The time given to a step is not later than the last step's: a controller's clock
-    /// only moves forward (its delay line, observer and warm start assume one period
-    /// between steps).
+    /// The time given to a step is not later than the last step's (see `StepClock`).
     #[error("the step time must advance: t = {t_s} s after the last step's t = {last_s} s")]
     TimeNotAdvancing {
         /// The last accepted step's time (s).
@@ -37,6 +35,32 @@ pub enum ControlError {
     /// The flight was stopped by [`crate::harness::sim::interrupt`] (e.g. on Ctrl-C).
     #[error("interrupted")]
     Interrupted,
+}
+
+/// A controller's clock, which only moves forward: its delay line, observer and warm
+/// start assume one period between steps. A step's time is checked when it starts and
+/// kept once it finishes, so a step refused on the way (a fleet's other vehicle's bad
+/// state) leaves the last time as it was.
+#[derive(Clone, Copy, Debug, Default)]
+pub(crate) struct StepClock {
+    started: f64,
+    last: Option<f64>,
+}
+
+impl StepClock {
+    /// Starts a step at `t_s`: refused at or before the last finished one's.
+    pub(crate) fn start(&mut self, t_s: f64) -> Result<(), ControlError> {
+        if let Some(last_s) = self.last.filter(|&last| t_s <= last) {
+            return Err(ControlError::TimeNotAdvancing { last_s, t_s });
+        }
+        self.started = t_s;
+        Ok(())
+    }
+
+    /// The step started last has finished.
+    pub(crate) fn finish(&mut self) {
+        self.last = Some(self.started);
+    }
 }
 
 /// How one control step went.

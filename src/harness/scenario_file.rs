@@ -282,8 +282,9 @@ fn nearest_name<'a>(given: &str, offered: &[&'a str]) -> Option<&'a str> {
         .map(|(_, n)| n)
 }
 
-/// Levenshtein distance between `a` and `b`, a swap of neighbours counting one edit.
-fn edit_distance(a: &str, b: &str) -> usize {
+/// Edits (insert, delete, substitute, swap two neighbours) between `a` and `b`: the
+/// optimal string alignment distance, by which a misspelt key or flag finds its name.
+pub fn edit_distance(a: &str, b: &str) -> usize {
     let (a, b): (Vec<char>, Vec<char>) = (a.chars().collect(), b.chars().collect());
     let mut d = vec![vec![0usize; b.len() + 1]; a.len() + 1];
     for (i, row) in d.iter_mut().enumerate() {
