@@ -211,6 +211,10 @@ impl Preset {
     }
 }
 
+/// The precise circles' weight on the thrust's change between horizon steps (per N²;
+/// the paper's circle has 0.008).
+pub const CIRCLE_THRUST_SMOOTHNESS: f64 = 0.3;
+
 /// Our precise mode over a paper scenario: the same vehicle, shape and tracking weights,
 /// without the stage floor and the progressive and heading rewards (which flatten the cost
 /// within about 0.4 m of the reference), weighted with the adaptive temperature, explored
@@ -259,6 +263,10 @@ fn precise(paper: Scenario, name: &str) -> Scenario {
     // position weights pull the last centimetres in (the tilted circle, whose paper preset
     // weighs the horizon uniformly, also takes the others' time decay). The figure-8's
     // lobes ask for the thrust limit, which takes more exploration and a sharper average.
+    // On the circles the second pass made the thrust chatter (|ΔF| 0.38-0.40 N a step over
+    // 400 s); a thrust smoothness weight of 0.3 halves it (0.17-0.22 N) and leaves the
+    // error as it was (docs/measurements/2026-12-25-newcomer-round-two.md). On the
+    // figure-8, whose lobes need the thrust to swing, the same weight costs 14 % of error.
     match s.reference.shape {
         Shape::Figure8 => {
             s.mppi.noise_sigma = [1.75, 0.42, 0.42, 0.28];
@@ -268,10 +276,12 @@ fn precise(paper: Scenario, name: &str) -> Scenario {
             s.mppi.noise_sigma = [0.9, 0.22, 0.22, 0.15];
             s.cost.position_weight = 900.0;
             s.cost.time_decay = 0.05;
+            s.cost.smoothness_weight[0] = CIRCLE_THRUST_SMOOTHNESS;
         }
         Shape::Circle | Shape::Line => {
             s.mppi.noise_sigma = [0.9, 0.22, 0.22, 0.15];
             s.cost.position_weight = 400.0;
+            s.cost.smoothness_weight[0] = CIRCLE_THRUST_SMOOTHNESS;
         }
     }
     s
