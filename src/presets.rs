@@ -240,9 +240,12 @@ fn precise(paper: Scenario, name: &str) -> Scenario {
     s.mppi.iterations = 2;
     s.mppi.warm_start_iterations = 50;
     // The recovery controller's policy as a helper sample (mppi.recovery_sample) keeps a
-    // K of 128 on the figure-8, but at K = 500 and up it changes nothing, and under an
-    // unmodelled 2-step delay it pulls towards a policy that is not delay-robust (1 of 10
-    // seeds diverged with it, none without): off here, on for small K (docs/real-world.md).
+    // K of 128 on the figure-8, and over 400 s at K = 500 it keeps six seeds of ten from
+    // straying a metre (5-7 recovery steps each without it; docs/measurements/
+    // 2026-12-25-newcomer-round-two.md): on for the figure-8. On the circles it changes
+    // nothing at K = 500 and up, and under an unmodelled 2-step delay it pulls towards a
+    // policy that is not delay-robust (1 of 10 seeds diverged with it, none without): off
+    // there (docs/real-world.md). The figure-8 flies no untold 2-step delay either way.
     // The disturbance observer: undisturbed it changes the error by under 0.1 mm; with
     // +20 % mass, 3 m/s of wind and 2 cm of sensor noise it nearly halves it
     // (docs/robustness.md).
@@ -271,6 +274,7 @@ fn precise(paper: Scenario, name: &str) -> Scenario {
         Shape::Figure8 => {
             s.mppi.noise_sigma = [1.75, 0.42, 0.42, 0.28];
             s.mppi.ess_target = 0.01;
+            s.mppi.recovery_sample = true;
         }
         Shape::TiltedCircle => {
             s.mppi.noise_sigma = [0.9, 0.22, 0.22, 0.15];

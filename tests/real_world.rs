@@ -209,3 +209,24 @@ fn the_recovery_sample_keeps_a_small_k_on_the_path() {
         "{alone:?}"
     );
 }
+
+#[test]
+#[ignore = "two 400 s flights at K = 500: a minute; run with --ignored"]
+fn the_precise_figure8_at_k500_holds_400_s_without_the_recovery_controller() {
+    // Seed 2 without the recovery sample strayed 1.10 m and took 5 recovery steps
+    // (0.086 m RMS); seeds 0-9 with it: 0.0366-0.0381 m, none (docs/measurements).
+    for seed in [2, 3] {
+        let mut s = Preset::PreciseFigure8.scenario();
+        s.mppi.samples = 500;
+        s.mppi.seed = seed;
+        let f = fly_cpu(&s);
+        println!(
+            "seed {seed}: RMS {:.4} m, max {:.4} m after loop 1, {} recovery steps",
+            f.rms_position_error_after_first_loop_m,
+            f.max_position_error_after_first_loop_m,
+            f.recovery_steps
+        );
+        assert_eq!(f.recovery_steps, 0, "{f:?}");
+        assert!(f.rms_position_error_after_first_loop_m < 0.05, "{f:?}");
+    }
+}
