@@ -136,7 +136,13 @@ fn report_phase(on_phase: &Option<js_sys::Function>, phase: &str) {
 async fn webgpu_backend(on_phase: &Option<js_sys::Function>) -> Result<GpuBackend, BackendError> {
     report_phase(on_phase, "adapter");
     let instance = adapters::instance();
-    let found = adapters::enumerate_async(&instance).await;
+    let mut found = adapters::enumerate_async(&instance).await;
+    // Chromium's software WebGPU has answered a request with no adapter while the machine
+    // was loaded (a benchmark's first backend, right after the page's own request), and
+    // with one the next time: ask once more before calling WebGPU absent.
+    if found.is_empty() {
+        found = adapters::enumerate_async(&instance).await;
+    }
     let (index, why) = adapters::explain_choice(&found, false);
     let adapter = index
         .and_then(|i| found.into_iter().nth(i))
