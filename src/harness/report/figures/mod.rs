@@ -79,8 +79,8 @@ fn range(values: impl Iterator<Item = f64>) -> Range {
     (lo - pad)..(hi + pad)
 }
 
-/// A time panel's value axis: [`range`]'s, but one that never goes below zero for values
-/// that never do (an error, a distance, a thrust), so its axis shows no negative metres.
+/// A time panel's value axis: the values' range, padded, but never below zero for values
+/// that never are (an error, a distance, a thrust), so its axis shows no negative metres.
 pub fn value_range(values: impl Iterator<Item = f64>) -> Range {
     let mut lowest = f64::INFINITY;
     let r = range(values.inspect(|&v| {
