@@ -5,7 +5,9 @@ use super::*;
 use quadmppi::fleet::Fleet;
 use quadmppi::harness::fleet::{fleet_scenarios_from, fly_fleet, FleetSummary};
 use quadmppi::harness::report::figures::{fleet_paths, FleetTrack};
-use quadmppi::harness::report::{without_negative_zeros, UNDER_ONE_LOOP};
+use quadmppi::harness::report::{
+    after_label, metres_after, no_error_after, without_negative_zeros,
+};
 use quadmppi::reference::Shape;
 
 /// What `fleet --out DIR` writes.
@@ -335,30 +337,9 @@ fn fleet_csv(s: &FleetSummary) -> String {
     csv
 }
 
-/// What the fleet's "after" errors are after: loop 1, or the settle window of a path that
-/// does not loop ("after 2 s"), as `fly`'s summary says it.
-fn after_label(s: &FleetSummary) -> String {
-    match s.flights.first().and_then(|f| f.settle_s) {
-        Some(t) => format!("after {t} s"),
-        None => "after loop 1".to_string(),
-    }
-}
-
-/// What stands for an "after" error no flight has: under one loop, or under the window.
-fn after_missing(s: &FleetSummary) -> String {
-    match s.flights.first().and_then(|f| f.settle_s) {
-        Some(t) => format!("n/a (under {t} s)"),
-        None => UNDER_ONE_LOOP.to_string(),
-    }
-}
-
-/// `v` metres, or [`after_missing`]'s words when `v` is NaN.
-fn metres_after(v: f64, s: &FleetSummary) -> String {
-    if v.is_nan() {
-        after_missing(s)
-    } else {
-        format!("{:.3} m", v)
-    }
+/// The settle window of the fleet's path when it does not loop (its flights share one).
+fn settle_s(s: &FleetSummary) -> Option<f64> {
+    s.flights.first().and_then(|f| f.settle_s)
 }
 
 /// The readable summary: the fleet's throughput, its aggregate errors, and a table of
@@ -385,14 +366,14 @@ fn fleet_text(s: &FleetSummary) -> String {
         s.sample_steps_per_s,
         s.wall_time_s
     ));
-    let after_label = after_label(s);
+    let after_label = after_label(settle_s(s));
     let after = if s.worst_rms_position_error_after_first_loop_m.is_nan() {
-        after_missing(s)
+        no_error_after(settle_s(s))
     } else {
         format!(
             "{} mean, {} worst",
-            metres_after(s.mean_rms_position_error_after_first_loop_m, s),
-            metres_after(s.worst_rms_position_error_after_first_loop_m, s)
+            metres_after(s.mean_rms_position_error_after_first_loop_m, settle_s(s)),
+            metres_after(s.worst_rms_position_error_after_first_loop_m, settle_s(s))
         )
     };
     t.push_str(&format!(
@@ -464,7 +445,7 @@ fn fleet_text(s: &FleetSummary) -> String {
             f.seed,
             f.rms_position_error_m,
             f.max_position_error_m,
-            metres_after(f.rms_position_error_after_first_loop_m, s),
+            metres_after(f.rms_position_error_after_first_loop_m, f.settle_s),
             if f.diverged {
                 format!("at {:.1} s", f.flown_s)
             } else {

@@ -19,8 +19,31 @@ pub const UNDER_ONE_LOOP: &str = "n/a (under one loop)";
 /// `v` metres with three decimals, or [`UNDER_ONE_LOOP`] when `v` is NaN (no step after
 /// the first loop).
 pub fn metres_after_loop_1(v: f64) -> String {
+    metres_after(v, None)
+}
+
+/// What the "after" errors are after: `after loop 1`, or `after 2 s` for a path that does
+/// not loop (a summary's `settle_s`).
+pub fn after_label(settle_s: Option<f64>) -> String {
+    match settle_s {
+        Some(t) => format!("after {t} s"),
+        None => "after loop 1".to_string(),
+    }
+}
+
+/// What stands for an "after" error a flight does not have: [`UNDER_ONE_LOOP`], or
+/// `n/a (under 2 s)` for a path that does not loop.
+pub fn no_error_after(settle_s: Option<f64>) -> String {
+    match settle_s {
+        Some(t) => format!("n/a (under {t} s)"),
+        None => UNDER_ONE_LOOP.to_string(),
+    }
+}
+
+/// `v` metres with three decimals, or [`no_error_after`]'s words when `v` is NaN.
+pub fn metres_after(v: f64, settle_s: Option<f64>) -> String {
     if v.is_nan() {
-        UNDER_ONE_LOOP.to_string()
+        no_error_after(settle_s)
     } else {
         format!("{v:.3} m")
     }
@@ -69,18 +92,13 @@ pub fn plural(n: impl Into<u64>, word: &str) -> String {
 /// collisions and the minimum clearance even when both are unremarkable.
 pub fn summary_text(s: &FlightSummary, obstacles: usize) -> String {
     // A path that does not loop has a settle window instead of a first loop.
-    let (after_label, loops) = match s.settle_s {
-        Some(t) => (format!("after {t} s"), String::new()),
-        None => (
-            "after loop 1".to_string(),
-            format!(", {}", plural(s.loops_completed, "loop")),
-        ),
+    let after_label = after_label(s.settle_s);
+    let loops = match s.settle_s {
+        Some(_) => String::new(),
+        None => format!(", {}", plural(s.loops_completed, "loop")),
     };
     let after = if s.rms_position_error_after_first_loop_m.is_nan() {
-        match s.settle_s {
-            Some(t) => format!("n/a (under {t} s)"),
-            None => UNDER_ONE_LOOP.to_string(),
-        }
+        no_error_after(s.settle_s)
     } else {
         format!(
             "RMS {:.3} m, max {:.3} m",
